@@ -1,0 +1,27 @@
+//! Command-line definitions and one module per subcommand. anyhow is used only here.
+
+mod select;
+
+use clap::{Parser, Subcommand};
+
+/// geomimic: learn manipulation skills that respect the task's geometry from a few
+/// demonstrations.
+#[derive(Debug, Parser)]
+#[command(name = "geomimic", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Select the coordinate system that explains a set of poses best (paper eq. 11).
+    Select(select::Args),
+}
+
+/// Runs the parsed command.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Select(args) => select::run(args),
+    }
+}

@@ -1,0 +1,155 @@
+//! The library's error type.
+//!
+//! Every variant carries the data a user needs to find and fix the problem: the file, the row
+//! (1-based, counting data rows, the header excluded), the column, the offending value.
+//! Numerical solvers do not use this type for "did not converge": they return a status in their
+//! result instead (see [`crate::stats::MeanStatus`]); `Err` is for malformed input.
+
+use std::path::PathBuf;
+
+/// Result alias used throughout the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Everything that can go wrong in the library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be opened, read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+
+    /// A file's extension does not name a format geomimic reads.
+    #[error("{}: unsupported format (expected .csv or .parquet)", path.display())]
+    UnsupportedFormat {
+        /// The file.
+        path: PathBuf,
+    },
+
+    /// The table reader (polars) could not parse the file.
+    #[error("{}: cannot read table: {message}", path.display())]
+    Table {
+        /// The file.
+        path: PathBuf,
+        /// What the reader said.
+        message: String,
+    },
+
+    /// A required column is missing.
+    #[error("{}: missing column `{column}` ({expected}; found: {})", path.display(), found.join(", "))]
+    MissingColumn {
+        /// The file.
+        path: PathBuf,
+        /// The missing column.
+        column: String,
+        /// The columns that were expected.
+        expected: String,
+        /// The columns present in the file.
+        found: Vec<String>,
+    },
+
+    /// A cell is empty, is not a number, or is not finite.
+    #[error("{}: row {row}, column `{column}`: {reason} (value: {value:?})", path.display())]
+    BadValue {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row (the header is not counted).
+        row: usize,
+        /// The column.
+        column: String,
+        /// The cell as text.
+        value: String,
+        /// Why it was rejected.
+        reason: &'static str,
+    },
+
+    /// A quaternion is zero (or too close to zero to normalise).
+    #[error("{}: row {row}: quaternion (qw, qx, qy, qz) has norm {norm:e}, cannot be normalised", path.display())]
+    ZeroQuaternion {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// Its norm.
+        norm: f64,
+    },
+
+    /// A table has a header but no data rows.
+    #[error("{}: no data rows", path.display())]
+    EmptyTable {
+        /// The file.
+        path: PathBuf,
+    },
+
+    /// A pose cannot be represented in a coordinate system (on its axis, at its origin, at the
+    /// spherical frame's antipode).
+    #[error("pose cannot be represented in `{system}`: {reason}")]
+    Unrepresentable {
+        /// The coordinate system.
+        system: &'static str,
+        /// Why (with the offending quantity).
+        reason: String,
+    },
+
+    /// A coordinate-system name that geomimic does not know.
+    #[error("unknown coordinate system `{name}` (known: {known})")]
+    UnknownSystem {
+        /// The name given.
+        name: String,
+        /// The names geomimic knows.
+        known: String,
+    },
+
+    /// A coordinate system used with poses of the wrong dimension.
+    #[error("coordinate system `{system}` does not apply to {dimension}-D poses")]
+    WrongDimension {
+        /// The coordinate system.
+        system: &'static str,
+        /// The poses' dimension (2 or 3).
+        dimension: usize,
+    },
+
+    /// Every candidate coordinate system was excluded.
+    #[error("no candidate coordinate system can represent the poses: {reasons}")]
+    NoCandidate {
+        /// Why each candidate was excluded.
+        reasons: String,
+    },
+
+    /// A vector or point has the wrong length for the manifold it is used with.
+    #[error("{what}: expected length {expected}, got {got}")]
+    Length {
+        /// What was being checked.
+        what: &'static str,
+        /// The expected length.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+
+    /// Statistics were asked of no data, or of weights that do not sum to a positive number.
+    #[error("{0}")]
+    NoData(String),
+
+    /// A (regularised) covariance is not positive definite, so no density can be computed.
+    #[error(
+        "covariance is not positive definite (dimension {dimension}); increase the regulariser"
+    )]
+    NotPositiveDefinite {
+        /// The covariance's dimension.
+        dimension: usize,
+    },
+
+    /// A setting is out of its valid range.
+    #[error("invalid setting `{field}`: {reason}")]
+    InvalidSetting {
+        /// The setting.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}

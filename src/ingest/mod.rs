@@ -1,0 +1,5 @@
+//! Reading demonstrations from tables (CSV, Parquet) with polars.
+
+mod table;
+
+pub use table::{TableFormat, read_poses};

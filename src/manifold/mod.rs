@@ -1,0 +1,327 @@
+//! Riemannian manifolds used by geomimic (paper Sec. 3.2, eqs. 5-7 and 17).
+//!
+//! The [`Manifold`] trait follows pymanopt: the base point comes first, `exp(base, v)`,
+//! `log(base, x)`, `transport(from, to, v)`, `dist(a, b)`. Points are stored in their ambient
+//! (embedding) coordinates as `&[f64]`: a unit vector in R^(d+1) for S^d, `(w, x, y, z)` for a
+//! unit quaternion, the concatenation of the factors for a product. Tangent vectors are ambient
+//! vectors too (orthogonal to the base point on a sphere); [`Manifold::to_coords`] expresses one
+//! in an orthonormal basis of the tangent space, which is how covariances are reported (so a
+//! covariance on S^1 x R^2 is 3x3, DESIGN.md).
+//!
+//! The known manifolds are gathered in [`KnownManifold`] for static dispatch. The `*_into`
+//! methods write into a caller-provided buffer and do not allocate; the methods without suffix
+//! allocate and are for convenience.
+//!
+//! All methods expect slices of the right lengths ([`Manifold::ambient_dim`] for points and
+//! ambient tangent vectors, [`Manifold::dim`] for coordinates) and panic otherwise: lengths are
+//! checked where user data enters (for example in [`Points::push`]).
+
+mod euclidean;
+mod product;
+mod quaternion;
+mod sphere;
+
+pub use euclidean::Euclidean;
+pub use product::Product;
+pub use quaternion::UnitQuaternions;
+pub use sphere::Sphere;
+
+use crate::error::{Error, Result};
+
+/// A Riemannian manifold embedded in R^n with the induced metric.
+pub trait Manifold {
+    /// Length of a point's (and an ambient tangent vector's) coordinates in the embedding.
+    fn ambient_dim(&self) -> usize;
+
+    /// Dimension of the manifold, i.e. of its tangent spaces.
+    fn dim(&self) -> usize;
+
+    /// Exponential map: the point reached at time 1 along the geodesic leaving `base` with
+    /// velocity `v` (an ambient tangent vector at `base`).
+    fn exp_into(&self, base: &[f64], v: &[f64], out: &mut [f64]);
+
+    /// Logarithmic map, the inverse of [`Manifold::exp_into`]: the ambient tangent vector at
+    /// `base` whose geodesic reaches `x` at time 1, of norm `dist(base, x)`.
+    fn log_into(&self, base: &[f64], x: &[f64], out: &mut [f64]);
+
+    /// Parallel transport of the tangent vector `v` at `from` along the minimising geodesic to
+    /// `to`. It preserves inner products.
+    fn transport_into(&self, from: &[f64], to: &[f64], v: &[f64], out: &mut [f64]);
+
+    /// Geodesic distance.
+    fn dist(&self, a: &[f64], b: &[f64]) -> f64;
+
+    /// Coordinates (length [`Manifold::dim`]) of the ambient tangent vector `v` at `base` in this
+    /// manifold's orthonormal basis of the tangent space at `base`.
+    fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]);
+
+    /// The ambient tangent vector at `base` with coordinates `c` (inverse of
+    /// [`Manifold::to_coords_into`]).
+    fn vector_from_coords_into(&self, base: &[f64], c: &[f64], out: &mut [f64]);
+
+    /// The point of the manifold nearest to the ambient vector `x` (normalisation for spheres).
+    /// Returns `false` if there is none (a zero vector for a sphere); `out` is then unspecified.
+    fn project_into(&self, x: &[f64], out: &mut [f64]) -> bool;
+
+    /// The weighted extrinsic mean of points stored as rows of `data` with row length `stride`,
+    /// this manifold's coordinates starting at column `offset`: the arithmetic mean for
+    /// Euclidean spaces, the normalised arithmetic mean for spheres (quaternions first aligned to
+    /// the first point's hemisphere). It initialises the Fréchet mean (DESIGN.md). Where the
+    /// normalised mean is undefined (points cancelling out) the first point is used.
+    /// `weights` is `None` for equal weights; the caller guarantees at least one row and a
+    /// positive weight sum.
+    fn extrinsic_mean_into(
+        &self,
+        data: &[f64],
+        stride: usize,
+        offset: usize,
+        weights: Option<&[f64]>,
+        out: &mut [f64],
+    );
+
+    /// Riemannian inner product of two tangent vectors at a point: the Euclidean inner product
+    /// of their ambient representations (every manifold here is isometrically embedded).
+    fn inner(&self, _base: &[f64], u: &[f64], v: &[f64]) -> f64 {
+        dot(u, v)
+    }
+
+    /// Allocating form of [`Manifold::exp_into`].
+    fn exp(&self, base: &[f64], v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.ambient_dim()];
+        self.exp_into(base, v, &mut out);
+        out
+    }
+
+    /// Allocating form of [`Manifold::log_into`].
+    fn log(&self, base: &[f64], x: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.ambient_dim()];
+        self.log_into(base, x, &mut out);
+        out
+    }
+
+    /// Allocating form of [`Manifold::transport_into`].
+    fn transport(&self, from: &[f64], to: &[f64], v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.ambient_dim()];
+        self.transport_into(from, to, v, &mut out);
+        out
+    }
+
+    /// Allocating form of [`Manifold::to_coords_into`].
+    fn to_coords(&self, base: &[f64], v: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.dim()];
+        self.to_coords_into(base, v, &mut out);
+        out
+    }
+
+    /// Allocating form of [`Manifold::vector_from_coords_into`].
+    fn vector_from_coords(&self, base: &[f64], c: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.ambient_dim()];
+        self.vector_from_coords_into(base, c, &mut out);
+        out
+    }
+
+    /// `Log_base(x)` in tangent coordinates: `to_coords(base, log(base, x))`.
+    fn log_coords(&self, base: &[f64], x: &[f64]) -> Vec<f64> {
+        self.to_coords(base, &self.log(base, x))
+    }
+
+    /// `Exp_base(v)` of the tangent vector with coordinates `c`.
+    fn exp_coords(&self, base: &[f64], c: &[f64]) -> Vec<f64> {
+        self.exp(base, &self.vector_from_coords(base, c))
+    }
+}
+
+/// The manifolds geomimic knows, for static dispatch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum KnownManifold {
+    /// R^d.
+    Euclidean(Euclidean),
+    /// S^d as unit vectors in R^(d+1).
+    Sphere(Sphere),
+    /// Unit quaternions with q and -q identified (rotations).
+    Quaternion(UnitQuaternions),
+    /// A Cartesian product (eq. 17).
+    Product(Product),
+}
+
+impl KnownManifold {
+    /// R^d.
+    pub fn euclidean(d: usize) -> Self {
+        Self::Euclidean(Euclidean::new(d))
+    }
+
+    /// S^d.
+    pub fn sphere(d: usize) -> Self {
+        Self::Sphere(Sphere::new(d))
+    }
+
+    /// Unit quaternions (rotations).
+    pub fn quaternion() -> Self {
+        Self::Quaternion(UnitQuaternions)
+    }
+
+    /// The product of `factors`, in order.
+    pub fn product(factors: Vec<KnownManifold>) -> Self {
+        Self::Product(Product::new(factors))
+    }
+
+    /// A short name: `R^3`, `S^2`, `S^3/±1`, products joined with ` x `.
+    pub fn name(&self) -> String {
+        match self {
+            Self::Euclidean(m) => format!("R^{}", m.dim()),
+            Self::Sphere(m) => format!("S^{}", m.dim()),
+            Self::Quaternion(_) => "S^3/±1".to_string(),
+            Self::Product(p) => p
+                .factors()
+                .iter()
+                .map(KnownManifold::name)
+                .collect::<Vec<_>>()
+                .join(" x "),
+        }
+    }
+
+    /// The one-letter kind used in reports: `R` Euclidean, `S` sphere, `Q` quaternion, `P`
+    /// product.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Euclidean(_) => "R",
+            Self::Sphere(_) => "S",
+            Self::Quaternion(_) => "Q",
+            Self::Product(_) => "P",
+        }
+    }
+}
+
+macro_rules! dispatch {
+    ($self:ident, $m:ident => $e:expr) => {
+        match $self {
+            KnownManifold::Euclidean($m) => $e,
+            KnownManifold::Sphere($m) => $e,
+            KnownManifold::Quaternion($m) => $e,
+            KnownManifold::Product($m) => $e,
+        }
+    };
+}
+
+impl Manifold for KnownManifold {
+    fn ambient_dim(&self) -> usize {
+        dispatch!(self, m => m.ambient_dim())
+    }
+    fn dim(&self) -> usize {
+        dispatch!(self, m => m.dim())
+    }
+    fn exp_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.exp_into(base, v, out))
+    }
+    fn log_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.log_into(base, x, out))
+    }
+    fn transport_into(&self, from: &[f64], to: &[f64], v: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.transport_into(from, to, v, out))
+    }
+    fn dist(&self, a: &[f64], b: &[f64]) -> f64 {
+        dispatch!(self, m => m.dist(a, b))
+    }
+    fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.to_coords_into(base, v, out))
+    }
+    fn vector_from_coords_into(&self, base: &[f64], c: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.vector_from_coords_into(base, c, out))
+    }
+    fn project_into(&self, x: &[f64], out: &mut [f64]) -> bool {
+        dispatch!(self, m => m.project_into(x, out))
+    }
+    fn extrinsic_mean_into(
+        &self,
+        data: &[f64],
+        stride: usize,
+        offset: usize,
+        weights: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        dispatch!(self, m => m.extrinsic_mean_into(data, stride, offset, weights, out))
+    }
+}
+
+/// A set of points of one manifold, stored row by row in their ambient coordinates.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Points {
+    ambient_dim: usize,
+    data: Vec<f64>,
+}
+
+impl Points {
+    /// An empty set of points with `ambient_dim` coordinates each.
+    pub fn new(ambient_dim: usize) -> Self {
+        Self {
+            ambient_dim,
+            data: Vec::new(),
+        }
+    }
+
+    /// An empty set with room for `n` points.
+    pub fn with_capacity(ambient_dim: usize, n: usize) -> Self {
+        Self {
+            ambient_dim,
+            data: Vec::with_capacity(ambient_dim * n),
+        }
+    }
+
+    /// Appends a point; its length must be the ambient dimension.
+    pub fn push(&mut self, point: &[f64]) -> Result<()> {
+        if point.len() != self.ambient_dim {
+            return Err(Error::Length {
+                what: "point",
+                expected: self.ambient_dim,
+                got: point.len(),
+            });
+        }
+        self.data.extend_from_slice(point);
+        Ok(())
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.data.len().checked_div(self.ambient_dim).unwrap_or(0)
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// Coordinates per point.
+    pub fn ambient_dim(&self) -> usize {
+        self.ambient_dim
+    }
+
+    /// The `i`-th point. Panics if `i >= len()`.
+    pub fn get(&self, i: usize) -> &[f64] {
+        &self.data[i * self.ambient_dim..(i + 1) * self.ambient_dim]
+    }
+
+    /// All coordinates, row by row.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.data
+    }
+
+    /// Iterates over the points.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &[f64]> + '_ {
+        self.data.chunks_exact(self.ambient_dim.max(1))
+    }
+}
+
+/// Euclidean inner product of two slices of equal length.
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Euclidean norm.
+pub(crate) fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// Weight of row `i` (1 when `weights` is `None`).
+pub(crate) fn weight(weights: Option<&[f64]>, i: usize) -> f64 {
+    weights.map_or(1.0, |w| w[i])
+}

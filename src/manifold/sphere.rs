@@ -1,0 +1,227 @@
+use super::{Manifold, dot, norm, weight};
+
+/// The unit sphere S^d = { x in R^(d+1) : |x| = 1 } with the round metric.
+///
+/// Maps (paper eqs. 5-6):
+/// - `Exp_x(v) = x cos|v| + v/|v| sin|v|` (eq. 5);
+/// - `Log_x(y) = acos(x.y) (y - (x.y) x) / |y - (x.y) x|` (eq. 6), computed with
+///   `atan2(|y - (x.y) x|, x.y)` in place of `acos(x.y)`, which is the same angle but accurate
+///   for nearby points. At the antipode `y = -x` every direction is minimising; geomimic picks
+///   the first basis vector, so the result is deterministic and never NaN.
+///
+/// Tangent basis at x: for S^1, `(-x_2, x_1)` (anticlockwise, so the coordinate is the signed
+/// angle); for d >= 2, the first d columns of the Householder reflection that maps x to
+/// `-sign(x_(d+1)) e_(d+1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sphere {
+    d: usize,
+}
+
+impl Sphere {
+    /// S^d (embedded in R^(d+1)). `d` must be at least 1.
+    pub fn new(d: usize) -> Self {
+        Self::new_const(d)
+    }
+
+    /// `const` form of [`Sphere::new`].
+    pub const fn new_const(d: usize) -> Self {
+        Self {
+            d: if d == 0 { 1 } else { d },
+        }
+    }
+
+    /// Coordinate `j` of the Householder basis, applied to `v`: `b_j . v` with
+    /// `b_j = e_j - w w_j / (1 + |x_n|)`, `w = x + sign(x_n) e_n`.
+    fn householder_coords(x: &[f64], v: &[f64], out: &mut [f64]) {
+        let n = x.len() - 1;
+        let s = if x[n] >= 0.0 { 1.0 } else { -1.0 };
+        let denom = 1.0 + x[n].abs();
+        // w . v, with w = x except w_n = x_n + s.
+        let wv = dot(x, v) + s * v[n];
+        for (j, o) in out.iter_mut().enumerate() {
+            *o = v[j] - x[j] * wv / denom;
+        }
+    }
+
+    fn householder_vector(x: &[f64], c: &[f64], out: &mut [f64]) {
+        let n = x.len() - 1;
+        let s = if x[n] >= 0.0 { 1.0 } else { -1.0 };
+        let denom = 1.0 + x[n].abs();
+        // v = sum_j c_j b_j = c_pad - w (w . c_pad) / denom; w . c_pad = x[..n] . c.
+        let wc = dot(&x[..n], c);
+        for j in 0..n {
+            out[j] = c[j] - x[j] * wc / denom;
+        }
+        out[n] = -(x[n] + s) * wc / denom;
+    }
+}
+
+/// `sin(t) / t`, accurate near 0.
+fn sinc(t: f64) -> f64 {
+    if t.abs() < 1e-4 {
+        1.0 - t * t / 6.0
+    } else {
+        t.sin() / t
+    }
+}
+
+impl Manifold for Sphere {
+    fn ambient_dim(&self) -> usize {
+        self.d + 1
+    }
+
+    fn dim(&self) -> usize {
+        self.d
+    }
+
+    /// `Exp_x(v) = x cos|v| + v sin|v| / |v|` (eq. 5), renormalised against rounding.
+    fn exp_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
+        let t = norm(v);
+        let (c, s) = (t.cos(), sinc(t));
+        for ((o, x), v) in out.iter_mut().zip(base).zip(v) {
+            *o = x * c + v * s;
+        }
+        let n = norm(out);
+        for o in out.iter_mut() {
+            *o /= n;
+        }
+    }
+
+    /// `Log_x(y) = theta (y - (x.y) x) / |y - (x.y) x|`, `theta = atan2(|y - (x.y) x|, x.y)`
+    /// (eq. 6).
+    fn log_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        let c = dot(base, x);
+        for ((o, b), y) in out.iter_mut().zip(base).zip(x) {
+            *o = y - c * b;
+        }
+        let s = norm(out);
+        if s <= f64::MIN_POSITIVE {
+            if c >= 0.0 {
+                out.fill(0.0);
+            } else {
+                // Antipode: pi along the first basis vector.
+                let mut e = vec![0.0; self.d];
+                e[0] = std::f64::consts::PI;
+                self.vector_from_coords_into(base, &e, out);
+            }
+            return;
+        }
+        let theta = s.atan2(c);
+        let f = theta / s;
+        for o in out.iter_mut() {
+            *o *= f;
+        }
+    }
+
+    /// Transport along the geodesic `x cos t + u sin t`, `u = Log_x(y)/theta`:
+    /// `P(v) = v + (cos(theta) - 1)(u.v) u - sin(theta) (u.v) x`.
+    fn transport_into(&self, from: &[f64], to: &[f64], v: &[f64], out: &mut [f64]) {
+        let mut u = vec![0.0; self.d + 1];
+        self.log_into(from, to, &mut u);
+        let theta = norm(&u);
+        out.copy_from_slice(v);
+        if theta <= f64::MIN_POSITIVE {
+            return;
+        }
+        for e in u.iter_mut() {
+            *e /= theta;
+        }
+        let uv = dot(&u, v);
+        let (a, b) = ((theta.cos() - 1.0) * uv, theta.sin() * uv);
+        for ((o, u), x) in out.iter_mut().zip(&u).zip(from) {
+            *o += a * u - b * x;
+        }
+    }
+
+    /// `atan2(|y - (x.y) x|, x.y)`, the angle between x and y.
+    fn dist(&self, a: &[f64], b: &[f64]) -> f64 {
+        let c = dot(a, b);
+        let s = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (y - c * x) * (y - c * x))
+            .sum::<f64>()
+            .sqrt();
+        s.atan2(c)
+    }
+
+    fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
+        if self.d == 1 {
+            out[0] = -base[1] * v[0] + base[0] * v[1];
+        } else {
+            Self::householder_coords(base, v, out);
+        }
+    }
+
+    fn vector_from_coords_into(&self, base: &[f64], c: &[f64], out: &mut [f64]) {
+        if self.d == 1 {
+            out[0] = -base[1] * c[0];
+            out[1] = base[0] * c[0];
+        } else {
+            Self::householder_vector(base, c, out);
+        }
+    }
+
+    /// `x / |x|`; `false` for a zero or non-finite vector.
+    fn project_into(&self, x: &[f64], out: &mut [f64]) -> bool {
+        let n = norm(x);
+        if !(n.is_finite() && n > 1e-300) {
+            return false;
+        }
+        for (o, x) in out.iter_mut().zip(x) {
+            *o = x / n;
+        }
+        true
+    }
+
+    /// `sum_n w_n x_n / |sum_n w_n x_n|`, or the first point where the sum vanishes.
+    fn extrinsic_mean_into(
+        &self,
+        data: &[f64],
+        stride: usize,
+        offset: usize,
+        weights: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        extrinsic_sphere_mean(data, stride, offset, self.d + 1, weights, false, out);
+    }
+}
+
+/// Normalised weighted mean of unit vectors of length `n` at column `offset` of each row; with
+/// `align`, each row is first flipped into the first row's hemisphere (quaternions).
+pub(super) fn extrinsic_sphere_mean(
+    data: &[f64],
+    stride: usize,
+    offset: usize,
+    n: usize,
+    weights: Option<&[f64]>,
+    align: bool,
+    out: &mut [f64],
+) {
+    out.fill(0.0);
+    let mut rows = data.chunks_exact(stride);
+    let first = match rows.next() {
+        Some(r) => &r[offset..offset + n],
+        None => return,
+    };
+    let mut total = 0.0;
+    for (i, row) in data.chunks_exact(stride).enumerate() {
+        let x = &row[offset..offset + n];
+        let mut w = weight(weights, i);
+        total += w.abs();
+        if align && dot(first, x) < 0.0 {
+            w = -w;
+        }
+        for (o, x) in out.iter_mut().zip(x) {
+            *o += w * x;
+        }
+    }
+    let m = norm(out);
+    if m > 1e-12 * total && m.is_finite() {
+        for o in out.iter_mut() {
+            *o /= m;
+        }
+    } else {
+        out.copy_from_slice(first);
+    }
+}

@@ -1,0 +1,343 @@
+//! The Riemannian Gaussian of Sec. 3.3: Fréchet mean (eqs. 9-10), tangent covariance and the
+//! log-density of eq. (8).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::manifold::{KnownManifold, Manifold, Points, weight};
+
+/// Settings of the Fréchet-mean iteration (eq. 10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MeanSettings {
+    /// Maximum number of Gauss-Newton steps. Default 100 (DESIGN.md).
+    pub max_iterations: usize,
+    /// The iteration stops once the step norm `|e|` falls below this. Default 1e-12
+    /// (DESIGN.md).
+    pub tolerance: f64,
+}
+
+impl Default for MeanSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-12,
+        }
+    }
+}
+
+impl MeanSettings {
+    /// Checks that the iteration count is positive and the tolerance positive and finite.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0 {
+            return Err(Error::InvalidSetting {
+                field: "max_iterations",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(Error::InvalidSetting {
+                field: "tolerance",
+                reason: format!("must be positive and finite, got {}", self.tolerance),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How the Fréchet-mean iteration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeanStatus {
+    /// The step norm fell below the tolerance.
+    Converged,
+    /// The iteration limit was reached first.
+    MaxIterations,
+}
+
+/// The result of [`frechet_mean`]: the mean, the status and the history of step norms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrechetMean {
+    /// The mean (ambient coordinates).
+    pub mean: Vec<f64>,
+    /// How the iteration ended.
+    pub status: MeanStatus,
+    /// Number of steps taken.
+    pub iterations: usize,
+    /// Norm of the last step.
+    pub final_step: f64,
+    /// Norm of every step, in order.
+    pub history: Vec<f64>,
+}
+
+fn check_data<M: Manifold>(m: &M, points: &Points, weights: Option<&[f64]>) -> Result<f64> {
+    if points.ambient_dim() != m.ambient_dim() {
+        return Err(Error::Length {
+            what: "points",
+            expected: m.ambient_dim(),
+            got: points.ambient_dim(),
+        });
+    }
+    if points.is_empty() {
+        return Err(Error::NoData("no points to average".into()));
+    }
+    match weights {
+        None => Ok(points.len() as f64),
+        Some(w) => {
+            if w.len() != points.len() {
+                return Err(Error::Length {
+                    what: "weights",
+                    expected: points.len(),
+                    got: w.len(),
+                });
+            }
+            if let Some(bad) = w.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+                return Err(Error::NoData(format!(
+                    "weights must be finite and non-negative, got {bad}"
+                )));
+            }
+            let total: f64 = w.iter().sum();
+            if total > 0.0 {
+                Ok(total)
+            } else {
+                Err(Error::NoData("weights sum to zero".into()))
+            }
+        }
+    }
+}
+
+/// Weighted Fréchet mean by the Gauss-Newton iteration of eq. (10):
+///
+/// `e = sum_n w_n Log_mu(x_n) / sum_n w_n`, `mu <- Exp_mu(e)`,
+///
+/// the minimiser of `sum_n w_n |Log_mu(x_n)|^2` (eq. 9). It starts at the extrinsic mean
+/// ([`Manifold::extrinsic_mean_into`]) and stops when `|e| < tolerance` (status
+/// [`MeanStatus::Converged`]) or after `max_iterations` steps ([`MeanStatus::MaxIterations`]).
+/// `weights = None` weighs every point equally.
+pub fn frechet_mean<M: Manifold>(
+    m: &M,
+    points: &Points,
+    weights: Option<&[f64]>,
+    settings: &MeanSettings,
+) -> Result<FrechetMean> {
+    settings.validate()?;
+    let total = check_data(m, points, weights)?;
+    let n = m.ambient_dim();
+    let mut mean = vec![0.0; n];
+    m.extrinsic_mean_into(points.as_slice(), n, 0, weights, &mut mean);
+    let mut log = vec![0.0; n];
+    let mut step = vec![0.0; n];
+    let mut next = vec![0.0; n];
+    let mut history = Vec::new();
+    let mut status = MeanStatus::MaxIterations;
+    for _ in 0..settings.max_iterations {
+        step.fill(0.0);
+        for (i, x) in points.iter().enumerate() {
+            let w = weight(weights, i);
+            if w == 0.0 {
+                continue;
+            }
+            m.log_into(&mean, x, &mut log);
+            for (s, l) in step.iter_mut().zip(&log) {
+                *s += w * l;
+            }
+        }
+        for s in step.iter_mut() {
+            *s /= total;
+        }
+        let size = m.inner(&mean, &step, &step).sqrt();
+        m.exp_into(&mean, &step, &mut next);
+        std::mem::swap(&mut mean, &mut next);
+        history.push(size);
+        if size < settings.tolerance {
+            status = MeanStatus::Converged;
+            break;
+        }
+    }
+    Ok(FrechetMean {
+        mean,
+        status,
+        iterations: history.len(),
+        final_step: history.last().copied().unwrap_or(0.0),
+        history,
+    })
+}
+
+/// The tangent covariance `Sigma = sum_n w_n c_n c_n^T / sum_n w_n` with
+/// `c_n = Log_mu(x_n)` in tangent coordinates (Sec. 3.3; `1/N` for equal weights: the maximum
+/// likelihood estimate, without regularisation).
+pub fn tangent_covariance<M: Manifold>(
+    m: &M,
+    mean: &[f64],
+    points: &Points,
+    weights: Option<&[f64]>,
+) -> Result<DMatrix<f64>> {
+    let total = check_data(m, points, weights)?;
+    let d = m.dim();
+    let mut log = vec![0.0; m.ambient_dim()];
+    let mut c = vec![0.0; d];
+    let mut cov = DMatrix::<f64>::zeros(d, d);
+    for (i, x) in points.iter().enumerate() {
+        let w = weight(weights, i);
+        if w == 0.0 {
+            continue;
+        }
+        m.log_into(mean, x, &mut log);
+        m.to_coords_into(mean, &log, &mut c);
+        for a in 0..d {
+            let wa = w * c[a];
+            for b in a..d {
+                cov[(a, b)] += wa * c[b];
+            }
+        }
+    }
+    for a in 0..d {
+        for b in a..d {
+            let v = cov[(a, b)] / total;
+            cov[(a, b)] = v;
+            cov[(b, a)] = v;
+        }
+    }
+    Ok(cov)
+}
+
+/// Eigenvalues, numerical rank and determinant of a symmetric positive semi-definite matrix.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spectrum {
+    /// Eigenvalues in ascending order.
+    pub eigenvalues: Vec<f64>,
+    /// Number of eigenvalues above `n * eps * lambda_max` (numpy's `matrix_rank` rule).
+    pub rank: usize,
+    /// `ln det = sum_i ln lambda_i`, or `None` when the matrix is singular (rank < n).
+    pub log_determinant: Option<f64>,
+    /// `det = prod_i lambda_i`; 0 when singular.
+    pub determinant: f64,
+}
+
+/// The [`Spectrum`] of a symmetric matrix, by a symmetric eigendecomposition (robust where an
+/// LU determinant of a nearly singular covariance can come out negative).
+pub fn spectrum(matrix: &DMatrix<f64>) -> Spectrum {
+    let n = matrix.nrows();
+    let mut eigenvalues: Vec<f64> = if n == 0 {
+        Vec::new()
+    } else {
+        matrix
+            .clone()
+            .symmetric_eigenvalues()
+            .iter()
+            .copied()
+            .collect()
+    };
+    eigenvalues.sort_by(f64::total_cmp);
+    let max = eigenvalues.last().copied().unwrap_or(0.0).max(0.0);
+    let threshold = n as f64 * f64::EPSILON * max;
+    let rank = eigenvalues
+        .iter()
+        .filter(|l| **l > threshold && **l > 0.0)
+        .count();
+    let (log_determinant, determinant) = if rank == n {
+        let ld: f64 = eigenvalues.iter().map(|l| l.ln()).sum();
+        (Some(ld), eigenvalues.iter().product())
+    } else {
+        (None, 0.0)
+    };
+    Spectrum {
+        eigenvalues,
+        rank,
+        log_determinant,
+        determinant,
+    }
+}
+
+/// A Gaussian on a Riemannian manifold (eq. 8): a mean on the manifold and a covariance in the
+/// tangent coordinates at the mean.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiemannianGaussian {
+    /// The manifold.
+    pub manifold: KnownManifold,
+    /// The mean (ambient coordinates).
+    pub mean: Vec<f64>,
+    /// The covariance in tangent coordinates at the mean.
+    pub covariance: DMatrix<f64>,
+}
+
+/// A fitted Gaussian with the report of its mean's iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussianFit {
+    /// The Gaussian.
+    pub gaussian: RiemannianGaussian,
+    /// How the Fréchet mean was found.
+    pub mean: FrechetMean,
+}
+
+impl RiemannianGaussian {
+    /// Maximum-likelihood fit (Sec. 3.3): the weighted Fréchet mean and the tangent covariance
+    /// at it.
+    pub fn fit(
+        manifold: &KnownManifold,
+        points: &Points,
+        weights: Option<&[f64]>,
+        settings: &MeanSettings,
+    ) -> Result<GaussianFit> {
+        let mean = frechet_mean(manifold, points, weights, settings)?;
+        let covariance = tangent_covariance(manifold, &mean.mean, points, weights)?;
+        Ok(GaussianFit {
+            gaussian: RiemannianGaussian {
+                manifold: manifold.clone(),
+                mean: mean.mean.clone(),
+                covariance,
+            },
+            mean,
+        })
+    }
+
+    /// Log-density of eq. (8) at the points, with covariance `Sigma + lambda I`:
+    ///
+    /// `ln N(x) = -(d ln(2 pi) + ln|Sigma|)/2 - Log_mu(x)^T Sigma^-1 Log_mu(x) / 2`,
+    ///
+    /// computed with a Cholesky factor `Sigma = L L^T`: `ln|Sigma| = 2 sum_i ln L_ii` and the
+    /// quadratic form as `|L^-1 c|^2`, so nothing under- or overflows before the logarithm.
+    /// Errors if `Sigma + lambda I` is not positive definite.
+    pub fn log_densities(&self, points: &Points, regularization: f64) -> Result<Vec<f64>> {
+        let d = self.manifold.dim();
+        let mut cov = self.covariance.clone();
+        for i in 0..d {
+            cov[(i, i)] += regularization;
+        }
+        let chol = cov
+            .cholesky()
+            .ok_or(Error::NotPositiveDefinite { dimension: d })?;
+        let l = chol.l();
+        let log_det: f64 = 2.0 * (0..d).map(|i| l[(i, i)].ln()).sum::<f64>();
+        let constant = -0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det);
+        let mut log = vec![0.0; self.manifold.ambient_dim()];
+        let mut c = DVector::<f64>::zeros(d);
+        points
+            .iter()
+            .map(|x| {
+                if x.len() != self.manifold.ambient_dim() {
+                    return Err(Error::Length {
+                        what: "point",
+                        expected: self.manifold.ambient_dim(),
+                        got: x.len(),
+                    });
+                }
+                self.manifold.log_into(&self.mean, x, &mut log);
+                self.manifold
+                    .to_coords_into(&self.mean, &log, c.as_mut_slice());
+                let y = l
+                    .solve_lower_triangular(&c)
+                    .ok_or(Error::NotPositiveDefinite { dimension: d })?;
+                Ok(constant - 0.5 * y.norm_squared())
+            })
+            .collect()
+    }
+
+    /// [`RiemannianGaussian::log_densities`] at one point.
+    pub fn log_density(&self, x: &[f64], regularization: f64) -> Result<f64> {
+        let mut p = Points::new(self.manifold.ambient_dim());
+        p.push(x)?;
+        Ok(self.log_densities(&p, regularization)?[0])
+    }
+}

@@ -1,0 +1,273 @@
+//! `geomimic select` end to end through the binary: the bundled examples, formats, flags and
+//! every kind of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_geomimic"))
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run geomimic")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn example(name: &str) -> String {
+    root()
+        .join("recordings/raw")
+        .join(name)
+        .display()
+        .to_string()
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    assert!(o.status.success(), "failed: {}", stderr(o));
+    serde_json::from_slice(&o.stdout).expect("JSON output")
+}
+
+#[test]
+fn bundled_can_example_selects_cylindrical_z() {
+    let o = run(&["select", &example("can_side_grasps.csv"), "--json"]);
+    let v = json(&o);
+    assert_eq!(v["dimension"], 3);
+    assert_eq!(v["count"], 40);
+    assert_eq!(v["criterion"], "metric");
+    assert_eq!(v["selected"], "cylindrical-z");
+    assert_eq!(v["winners"]["paper"], "cylindrical-z");
+    let cands = v["candidates"].as_array().expect("candidates");
+    let names: Vec<&str> = cands
+        .iter()
+        .map(|c| c["name"].as_str().expect("name"))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "cartesian",
+            "cylindrical-x",
+            "cylindrical-y",
+            "cylindrical-z",
+            "spherical"
+        ]
+    );
+    for c in cands {
+        for field in ["determinant", "metric_determinant", "log_determinant"] {
+            assert!(c[field].as_f64().expect(field).is_finite(), "{field}");
+        }
+        let cov = c["covariance"].as_array().expect("covariance");
+        assert_eq!(cov.len(), 6);
+        assert!(cov.iter().all(|r| r.as_array().expect("row").len() == 6));
+        // The covariance is symmetric and its determinant is the reported one (checked here
+        // by an LU determinant, independent of the eigenvalues the library uses).
+        let m = nalgebra::DMatrix::from_fn(6, 6, |i, j| cov[i][j].as_f64().expect("number"));
+        assert!((m.clone() - m.transpose()).norm() < 1e-18);
+        let det = c["determinant"].as_f64().expect("det");
+        assert!((m.determinant() - det).abs() < 1e-6 * det.abs());
+        assert!(c["mean"]["position"].as_array().expect("position").len() == 3);
+        assert!(
+            c["mean"]["orientation"]
+                .as_array()
+                .expect("orientation")
+                .len()
+                == 4
+        );
+        assert!(c["mean"]["factors"].is_array());
+    }
+    // The table names the winner.
+    let o = run(&["select", &example("can_side_grasps.csv")]);
+    assert!(o.status.success());
+    let table = stdout(&o);
+    let line = table
+        .lines()
+        .find(|l| l.starts_with("cylindrical-z"))
+        .expect("a row for cylindrical-z");
+    assert!(line.contains("selected"), "{table}");
+}
+
+#[test]
+fn bundled_box_example_selects_cartesian() {
+    let v = json(&run(&["select", &example("box_face_grasps.csv"), "--json"]));
+    assert_eq!(v["selected"], "cartesian");
+}
+
+#[test]
+fn output_is_deterministic_and_flags_apply() {
+    let a = run(&["select", &example("can_side_grasps.csv"), "--json"]);
+    let b = run(&["select", &example("can_side_grasps.csv"), "--json"]);
+    assert_eq!(a.stdout, b.stdout);
+
+    let v = json(&run(&[
+        "select",
+        &example("can_side_grasps.csv"),
+        "--json",
+        "--criterion",
+        "paper",
+        "--candidates",
+        "spherical,cartesian",
+    ]));
+    assert_eq!(v["criterion"], "paper");
+    let names: Vec<&str> = v["candidates"]
+        .as_array()
+        .expect("candidates")
+        .iter()
+        .map(|c| c["name"].as_str().expect("name"))
+        .collect();
+    assert_eq!(names, ["cartesian", "spherical"]);
+}
+
+#[test]
+fn parquet_gives_the_same_answer_as_csv() {
+    use polars::prelude::*;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = example("can_side_grasps.csv");
+    let mut df = CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(csv.clone().into()))
+        .expect("reader")
+        .finish()
+        .expect("csv");
+    let pq = dir.path().join("can.parquet");
+    let file = std::fs::File::create(&pq).expect("create");
+    ParquetWriter::new(file)
+        .finish(&mut df)
+        .expect("write parquet");
+    let a = run(&["select", &csv, "--json"]);
+    let b = run(&["select", &pq.display().to_string(), "--json"]);
+    assert!(b.status.success(), "{}", stderr(&b));
+    assert_eq!(a.stdout, b.stdout);
+}
+
+#[test]
+fn excluded_candidates_are_reported_with_their_rows() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("poses.csv");
+    let text = std::fs::read_to_string(example("can_side_grasps.csv")).expect("read");
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    // Data row 2 on the z axis.
+    lines[2] = "0,0,0.05,1,0,0,0".into();
+    std::fs::write(&path, lines.join("\n")).expect("write");
+    let v = json(&run(&["select", &path.display().to_string(), "--json"]));
+    let cz = &v["candidates"][3];
+    assert_eq!(cz["name"], "cylindrical-z");
+    assert_eq!(cz["excluded"], true);
+    assert_eq!(cz["rows"], serde_json::json!([2]));
+    assert!(cz["reason"].as_str().expect("reason").contains("z axis"));
+    assert_ne!(v["selected"], "cylindrical-z");
+}
+
+fn bad(name: &str, contents: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join(name);
+    std::fs::write(&path, contents).expect("write");
+    (dir, path)
+}
+
+/// Runs `select` on `path` and checks it fails cleanly (exit 1, no panic) with a message
+/// containing every one of `needles`.
+fn fails_with(path: &Path, needles: &[&str]) {
+    let o = run(&["select", &path.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1), "stderr: {}", stderr(&o));
+    let err = stderr(&o);
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in {err:?}");
+    }
+    assert!(o.stdout.is_empty(), "nothing on stdout after an error");
+}
+
+#[test]
+fn missing_file() {
+    fails_with(
+        Path::new("/nonexistent/poses.csv"),
+        &["/nonexistent/poses.csv"],
+    );
+}
+
+#[test]
+fn missing_column() {
+    let (_d, p) = bad("p.csv", "x,y,z,qw,qx,qy\n0.1,0,0,1,0,0\n");
+    fails_with(&p, &["p.csv", "missing column `qz`"]);
+}
+
+#[test]
+fn text_in_a_number() {
+    let (_d, p) = bad(
+        "p.csv",
+        "x,y,z,qw,qx,qy,qz\n0.1,0,0,1,0,0,0\n0.1,abc,0,1,0,0,0\n",
+    );
+    fails_with(&p, &["p.csv", "row 2", "column `y`", "not a number", "abc"]);
+}
+
+#[test]
+fn nan_value() {
+    let (_d, p) = bad("p.csv", "x,y,theta\n0.1,0,0\n0.2,0.1,NaN\n");
+    fails_with(&p, &["row 2", "column `theta`", "not finite"]);
+}
+
+#[test]
+fn empty_cell() {
+    let (_d, p) = bad("p.csv", "x,y,theta\n0.1,,0\n");
+    fails_with(&p, &["row 1", "column `y`", "empty"]);
+}
+
+#[test]
+fn empty_files() {
+    let (_d, p) = bad("p.csv", "");
+    fails_with(&p, &["p.csv", "no data rows"]);
+    let (_d, p) = bad("p.csv", "x,y,z,qw,qx,qy,qz\n");
+    fails_with(&p, &["p.csv", "no data rows"]);
+}
+
+#[test]
+fn zero_quaternion() {
+    let (_d, p) = bad(
+        "p.csv",
+        "x,y,z,qw,qx,qy,qz\n0.1,0,0,1,0,0,0\n0.1,0.2,0,0,0,0,0\n",
+    );
+    fails_with(&p, &["row 2", "quaternion"]);
+}
+
+#[test]
+fn unsupported_extension() {
+    let (_d, p) = bad("p.txt", "x,y,theta\n0.1,0,0\n");
+    fails_with(&p, &["p.txt", "unsupported format"]);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let o = run(&[
+        "select",
+        &example("can_side_grasps.csv"),
+        "--candidates",
+        "conical",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("conical"));
+    let o = run(&[
+        "select",
+        &example("can_side_grasps.csv"),
+        "--criterion",
+        "best",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    // A 2-D system for 3-D poses is an input error.
+    let o = run(&[
+        "select",
+        &example("can_side_grasps.csv"),
+        "--candidates",
+        "polar",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("polar"));
+}

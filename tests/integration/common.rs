@@ -1,0 +1,179 @@
+//! Shared helpers: a seeded generator, synthetic grasp sets, reference files.
+
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use geomimic::coords::{Pose3, PoseSet};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// SplitMix64: a tiny seeded generator, so test data is the same on every machine.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+
+    /// Standard normal (Box-Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.uniform().max(1e-300);
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// A rotation by a small random rotation vector with standard deviation `sd` per axis.
+    pub fn small_rotation(&mut self, sd: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_scaled_axis(Vector3::new(
+            sd * self.normal(),
+            sd * self.normal(),
+            sd * self.normal(),
+        ))
+    }
+
+    /// A uniformly distributed unit vector in R^n.
+    pub fn unit(&mut self, n: usize) -> Vec<f64> {
+        loop {
+            let v: Vec<f64> = (0..n).map(|_| self.normal()).collect();
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 1e-3 {
+                return v.iter().map(|x| x / norm).collect();
+            }
+        }
+    }
+}
+
+/// The gripper pointing along the object's -x (approach axis z_g = -e_x, fingers along y).
+pub fn pointing_minus_x() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2)
+}
+
+/// Side grasps of a can about z: radius `radius` (sd 3% of it), any direction, a habitual height
+/// `height` (sd 12% of the radius), pointing at the axis with 3 degrees of noise.
+pub fn can_grasps(n: usize, radius: f64, height: f64, seed: u64) -> Vec<Pose3> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| {
+            let theta = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+            let r = radius * (1.0 + 0.03 * rng.normal());
+            let h = height + 0.12 * radius * rng.normal();
+            let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
+                * pointing_minus_x()
+                * rng.small_rotation(3f64.to_radians());
+            Pose3 {
+                position: Vector3::new(r * theta.cos(), r * theta.sin(), h),
+                orientation: q,
+            }
+        })
+        .collect()
+}
+
+/// The rotation taking e_z to e_x, e_x to e_y and e_y to e_z (a cyclic permutation of axes).
+pub fn z_to_x() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(
+        nalgebra::Matrix3::new(0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+    ))
+}
+
+/// `poses` rotated (positions and orientations) by `r`.
+pub fn rotated(poses: &[Pose3], r: &UnitQuaternion<f64>) -> Vec<Pose3> {
+    poses
+        .iter()
+        .map(|p| Pose3 {
+            position: r * p.position,
+            orientation: r * p.orientation,
+        })
+        .collect()
+}
+
+/// Grasps on one face of a box: x = `depth` (sd 3 mm), y and z uniform over +-`half`, pointing
+/// along -x with 3 degrees of noise.
+pub fn box_grasps(n: usize, depth: f64, half: f64, seed: u64) -> Vec<Pose3> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|_| Pose3 {
+            position: Vector3::new(
+                depth + 0.003 * rng.normal(),
+                rng.range(-half, half),
+                rng.range(-half, half),
+            ),
+            orientation: pointing_minus_x() * rng.small_rotation(3f64.to_radians()),
+        })
+        .collect()
+}
+
+/// The spherical frame at the unit vector `i`: the rotation about e_z x i by acos(e_z . i),
+/// built here with nalgebra's own rotation-between (an independent construction).
+pub fn transported_frame(i: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::z(), i).unwrap_or_else(UnitQuaternion::identity)
+}
+
+/// A ball grasped from all around its upper part: radius `radius` (sd 3%), directions over the
+/// sphere above 60 degrees below the equator... restricted to colatitudes up to 100 degrees,
+/// the gripper pointing at the centre with its twist following the frame transported from the
+/// pole, 3 degrees of noise.
+pub fn ball_grasps(n: usize, radius: f64, seed: u64) -> Vec<Pose3> {
+    let mut rng = Rng::new(seed);
+    // At the pole, the gripper points down (-z): a half turn about x.
+    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    (0..n)
+        .map(|_| {
+            let colat = rng.range(0.0, 100f64.to_radians());
+            let az = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+            let i = Vector3::new(colat.sin() * az.cos(), colat.sin() * az.sin(), colat.cos());
+            let r = radius * (1.0 + 0.03 * rng.normal());
+            Pose3 {
+                position: i * r,
+                orientation: transported_frame(&i) * down * rng.small_rotation(3f64.to_radians()),
+            }
+        })
+        .collect()
+}
+
+pub fn spatial(p: Vec<Pose3>) -> PoseSet {
+    PoseSet::Spatial(p)
+}
+
+pub fn quat(w: f64, x: f64, y: f64, z: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+}
+
+/// `../shared/reference/...` relative to the crate root.
+pub fn reference(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/reference")
+        .join(rel)
+}
+
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("bad JSON {}: {e}", path.display()))
+}
+
+/// `|a - b| <= tol * max(1, |a|, |b|)`.
+pub fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * 1f64.max(a.abs()).max(b.abs())
+}
+
+/// `|a - b| <= tol * max(|a|, |b|)`: relative, for quantities far from 1 (determinants).
+pub fn rel_close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol * a.abs().max(b.abs())
+}

@@ -1,0 +1,340 @@
+//! The Riemannian Gaussian: Fréchet means against closed forms and a brute-force search,
+//! covariance and log-density against hand calculations.
+
+use geomimic::Error;
+use geomimic::manifold::{KnownManifold, Manifold, Points};
+use geomimic::stats::{
+    MeanSettings, MeanStatus, RiemannianGaussian, frechet_mean, spectrum, tangent_covariance,
+};
+use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+
+use crate::common::Rng;
+
+fn points(dim: usize, rows: &[Vec<f64>]) -> Points {
+    let mut p = Points::new(dim);
+    for r in rows {
+        p.push(r).expect("length");
+    }
+    p
+}
+
+fn normalized(v: &[f64]) -> Vec<f64> {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    v.iter().map(|x| x / n).collect()
+}
+
+/// A point on the great circle through orthonormal `a` and `b` at angle `t`.
+fn on_circle(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| a * t.cos() + b * t.sin())
+        .collect()
+}
+
+#[test]
+fn mean_of_points_on_a_great_circle_is_the_mean_angle() {
+    // On a geodesic the Logs are angle differences, so the Fréchet mean (eq. 9) is at the
+    // arithmetic mean of the angles; the extrinsic mean (the start) is not.
+    let m = KnownManifold::sphere(2);
+    let a = normalized(&[1.0, 2.0, 2.0]);
+    let b = normalized(&[2.0, -1.0, 0.0]);
+    let angles = [0.0, 0.2, 1.5, -0.4, 0.9];
+    let rows: Vec<Vec<f64>> = angles.iter().map(|t| on_circle(&a, &b, *t)).collect();
+    let fm = frechet_mean(&m, &points(3, &rows), None, &MeanSettings::default()).expect("mean");
+    let expected = on_circle(&a, &b, angles.iter().sum::<f64>() / angles.len() as f64);
+    assert!(
+        m.dist(&fm.mean, &expected) < 1e-12,
+        "{:?} vs {expected:?}",
+        fm.mean
+    );
+    assert_eq!(fm.status, MeanStatus::Converged);
+    assert!(fm.iterations > 1, "the start is not the answer");
+    assert!(fm.final_step < 1e-12);
+    assert_eq!(fm.history.len(), fm.iterations);
+}
+
+#[test]
+fn weighted_two_point_mean_is_on_the_geodesic() {
+    // Two points with weights w1, w2: the minimiser of w1 d(x, a)^2 + w2 d(x, b)^2 lies on the
+    // geodesic at the fraction w2 / (w1 + w2) of the way from a to b.
+    let m = KnownManifold::sphere(2);
+    let a = normalized(&[0.3, -0.2, 0.9]);
+    let b = normalized(&[-0.5, 0.6, 0.4]);
+    let (w1, w2) = (1.0, 3.0);
+    let fm = frechet_mean(
+        &m,
+        &points(3, &[a.clone(), b.clone()]),
+        Some(&[w1, w2]),
+        &MeanSettings::default(),
+    )
+    .expect("mean");
+    let d = m.dist(&a, &b);
+    assert!((m.dist(&a, &fm.mean) - d * w2 / (w1 + w2)).abs() < 1e-12);
+    assert!((m.dist(&b, &fm.mean) - d * w1 / (w1 + w2)).abs() < 1e-12);
+
+    // On S^3 (rotations) the same mean is nalgebra's slerp, an independent construction.
+    let q = KnownManifold::quaternion();
+    let qa = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.5, 0.2));
+    let qb = UnitQuaternion::from_scaled_axis(Vector3::new(-0.4, 0.9, 1.1));
+    let as_row = |q: &UnitQuaternion<f64>| vec![q.w, q.i, q.j, q.k];
+    // Give b with the opposite sign: it is the same rotation.
+    let neg_b: Vec<f64> = as_row(&qb).iter().map(|v| -v).collect();
+    let fm = frechet_mean(
+        &q,
+        &points(4, &[as_row(&qa), neg_b]),
+        Some(&[w1, w2]),
+        &MeanSettings::default(),
+    )
+    .expect("mean");
+    let expected = qa.slerp(&qb, w2 / (w1 + w2));
+    assert!(q.dist(&fm.mean, &as_row(&expected)) < 1e-12);
+}
+
+#[test]
+fn mean_of_a_symmetric_configuration_is_its_centre() {
+    // Points Exp_mu(+-a e1), Exp_mu(+-b e2) (and for S^3 also +-c e3) average to mu.
+    for m in [KnownManifold::sphere(2), KnownManifold::quaternion()] {
+        let mu = normalized(&if m.ambient_dim() == 3 {
+            vec![0.2, -0.4, 0.8]
+        } else {
+            vec![0.7, 0.1, -0.3, 0.5]
+        });
+        let d = m.dim();
+        let mut rows = Vec::new();
+        for (k, size) in [0.7, 0.3, 0.5][..d].iter().enumerate() {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; d];
+                c[k] = sign * size;
+                rows.push(m.exp_coords(&mu, &c));
+            }
+        }
+        let fm = frechet_mean(
+            &m,
+            &points(m.ambient_dim(), &rows),
+            None,
+            &MeanSettings::default(),
+        )
+        .expect("mean");
+        assert!(m.dist(&fm.mean, &mu) < 1e-12);
+        // The covariance is diagonal with the squared sizes / 2 (two of 2d points each).
+        let cov =
+            tangent_covariance(&m, &fm.mean, &points(m.ambient_dim(), &rows), None).expect("cov");
+        let n = rows.len() as f64;
+        let mut expected: Vec<f64> = [0.7f64, 0.3, 0.5][..d]
+            .iter()
+            .map(|s| 2.0 * s * s / n)
+            .collect();
+        expected.sort_by(f64::total_cmp);
+        let eig = spectrum(&cov).eigenvalues;
+        for (e, x) in eig.iter().zip(&expected) {
+            assert!((e - x).abs() < 1e-12, "{eig:?} vs {expected:?}");
+        }
+    }
+}
+
+/// Minimises `sum_n d(p, x_n)^2` by a coarse-to-fine grid in the tangent coordinates around
+/// `start`: a second method, independent of the Gauss-Newton iteration.
+fn grid_minimum(m: &KnownManifold, rows: &[Vec<f64>], start: &[f64]) -> Vec<f64> {
+    let cost = |p: &[f64]| rows.iter().map(|x| m.dist(p, x).powi(2)).sum::<f64>();
+    let mut centre = start.to_vec();
+    let mut half = 0.5;
+    let steps = 10i32;
+    for _ in 0..8 {
+        let d = m.dim();
+        let mut best = (cost(&centre), centre.clone());
+        let total = (2 * steps + 1).pow(d as u32);
+        for k in 0..total {
+            let mut c = vec![0.0; d];
+            let mut r = k;
+            for ci in c.iter_mut() {
+                let i = (r % (2 * steps + 1)) - steps;
+                r /= 2 * steps + 1;
+                *ci = half * i as f64 / steps as f64;
+            }
+            let p = m.exp_coords(&centre, &c);
+            let f = cost(&p);
+            if f < best.0 {
+                best = (f, p);
+            }
+        }
+        centre = best.1;
+        half /= 5.0;
+    }
+    centre
+}
+
+#[test]
+fn mean_agrees_with_a_brute_force_search() {
+    let mut rng = Rng::new(7);
+    for m in [KnownManifold::sphere(2), KnownManifold::quaternion()] {
+        let centre = rng.unit(m.ambient_dim());
+        let rows: Vec<Vec<f64>> = (0..7)
+            .map(|_| {
+                let c: Vec<f64> = (0..m.dim()).map(|_| 0.4 * rng.normal()).collect();
+                let mut p = m.exp_coords(&centre, &c);
+                if m.ambient_dim() == 4 && rng.uniform() < 0.5 {
+                    p.iter_mut().for_each(|v| *v = -*v);
+                }
+                p
+            })
+            .collect();
+        let fm = frechet_mean(
+            &m,
+            &points(m.ambient_dim(), &rows),
+            None,
+            &MeanSettings::default(),
+        )
+        .expect("mean");
+        let brute = grid_minimum(&m, &rows, &centre);
+        // The last grid step is 0.5 / 5^7 / 10 ~ 6e-7.
+        assert!(m.dist(&fm.mean, &brute) < 2e-6, "{} vs grid", m.name());
+        // And it is a stationary point: the mean of the Logs vanishes.
+        let mut g = vec![0.0; m.dim()];
+        for x in &rows {
+            for (gi, c) in g.iter_mut().zip(m.log_coords(&fm.mean, x)) {
+                *gi += c;
+            }
+        }
+        assert!(g.iter().all(|v| v.abs() < 1e-11), "{g:?}");
+    }
+}
+
+#[test]
+fn iteration_limit_is_reported_not_an_error() {
+    let m = KnownManifold::sphere(2);
+    let a = normalized(&[1.0, 0.0, 0.0]);
+    let b = normalized(&[0.0, 1.0, 0.0]);
+    let rows: Vec<Vec<f64>> = [0.0, 0.1, 1.4]
+        .iter()
+        .map(|t| on_circle(&a, &b, *t))
+        .collect();
+    let settings = MeanSettings {
+        max_iterations: 1,
+        ..MeanSettings::default()
+    };
+    let fm = frechet_mean(&m, &points(3, &rows), None, &settings).expect("mean");
+    assert_eq!(fm.status, MeanStatus::MaxIterations);
+    assert_eq!(fm.iterations, 1);
+    assert!(fm.final_step > 1e-12);
+    assert!(
+        MeanSettings {
+            max_iterations: 0,
+            ..MeanSettings::default()
+        }
+        .validate()
+        .is_err()
+    );
+}
+
+#[test]
+fn bad_statistics_inputs_are_errors() {
+    let m = KnownManifold::sphere(2);
+    let empty = Points::new(3);
+    assert!(matches!(
+        frechet_mean(&m, &empty, None, &MeanSettings::default()),
+        Err(Error::NoData(_))
+    ));
+    let p = points(3, &[vec![1.0, 0.0, 0.0]]);
+    assert!(frechet_mean(&m, &p, Some(&[0.0]), &MeanSettings::default()).is_err());
+    assert!(frechet_mean(&m, &p, Some(&[-1.0]), &MeanSettings::default()).is_err());
+    assert!(frechet_mean(&m, &p, Some(&[1.0, 2.0]), &MeanSettings::default()).is_err());
+    let wrong = points(2, &[vec![1.0, 0.0]]);
+    assert!(frechet_mean(&m, &wrong, None, &MeanSettings::default()).is_err());
+}
+
+#[test]
+fn euclidean_covariance_and_density_by_hand() {
+    let m = KnownManifold::euclidean(2);
+    // The corners of a 2 x 2 square: mean (1, 1), covariance (1/N) = I.
+    let p = points(
+        2,
+        &[
+            vec![0.0, 0.0],
+            vec![2.0, 0.0],
+            vec![0.0, 2.0],
+            vec![2.0, 2.0],
+        ],
+    );
+    let fit = RiemannianGaussian::fit(&m, &p, None, &MeanSettings::default()).expect("fit");
+    assert!(
+        (fit.gaussian.mean[0] - 1.0).abs() < 1e-15 && (fit.gaussian.mean[1] - 1.0).abs() < 1e-15
+    );
+    assert!((fit.gaussian.covariance.clone() - DMatrix::identity(2, 2)).norm() < 1e-15);
+
+    // Sigma = [[2, 1], [1, 2]], |Sigma| = 3, x - mu = (1, 0): quadratic form 2/3, so
+    // ln N = -ln(2 pi) - ln(3)/2 - 1/3 (eq. 8).
+    let g = RiemannianGaussian {
+        manifold: m.clone(),
+        mean: vec![0.5, -1.0],
+        covariance: DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0, 2.0]),
+    };
+    let expected = -(2.0 * std::f64::consts::PI).ln() - 3f64.ln() / 2.0 - 1.0 / 3.0;
+    assert!((g.log_density(&[1.5, -1.0], 0.0).expect("density") - expected).abs() < 1e-14);
+    // The regulariser is added to the diagonal: Sigma + I = [[3, 1], [1, 3]], det 8, quad 3/8.
+    let expected = -(2.0 * std::f64::consts::PI).ln() - 8f64.ln() / 2.0 - 3.0 / 16.0;
+    assert!((g.log_density(&[1.5, -1.0], 1.0).expect("density") - expected).abs() < 1e-14);
+}
+
+#[test]
+fn log_density_does_not_underflow() {
+    // Sigma = 1e-200 I: |Sigma| = 1e-400 underflows in f64, its logarithm does not.
+    // x - mu = (1e-99, 0): quadratic form 100, so
+    // ln N = -ln(2 pi) + 200 ln(10) - 50.
+    let g = RiemannianGaussian {
+        manifold: KnownManifold::euclidean(2),
+        mean: vec![0.0, 0.0],
+        covariance: DMatrix::identity(2, 2) * 1e-200,
+    };
+    let expected = -(2.0 * std::f64::consts::PI).ln() + 200.0 * 10f64.ln() - 50.0;
+    let got = g.log_density(&[1e-99, 0.0], 0.0).expect("density");
+    assert!(
+        (got - expected).abs() < 1e-9 * expected.abs(),
+        "{got} vs {expected}"
+    );
+    // A singular covariance is an error unless regularised.
+    let singular = RiemannianGaussian {
+        covariance: DMatrix::zeros(2, 2),
+        ..g
+    };
+    assert!(matches!(
+        singular.log_density(&[0.0, 0.0], 0.0),
+        Err(Error::NotPositiveDefinite { dimension: 2 })
+    ));
+    assert!(
+        singular
+            .log_density(&[0.0, 0.0], 1e-6)
+            .expect("regularised")
+            .is_finite()
+    );
+}
+
+#[test]
+fn density_on_the_sphere_uses_the_tangent_residual() {
+    // On S^2 with Sigma = s^2 I, ln N(x) = -ln(2 pi s^2) - d(mu, x)^2 / (2 s^2) (eq. 8).
+    let s = 0.2;
+    let mu = normalized(&[0.1, 0.2, 0.9]);
+    let g = RiemannianGaussian {
+        manifold: KnownManifold::sphere(2),
+        mean: mu.clone(),
+        covariance: DMatrix::identity(2, 2) * (s * s),
+    };
+    let x = normalized(&[0.5, -0.1, 0.7]);
+    let d = g.manifold.dist(&mu, &x);
+    let expected = -(2.0 * std::f64::consts::PI * s * s).ln() - d * d / (2.0 * s * s);
+    assert!((g.log_density(&x, 0.0).expect("density") - expected).abs() < 1e-12);
+}
+
+#[test]
+fn spectrum_reports_rank_and_log_determinant() {
+    let full = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1e-30, 2e-10, 3.0]));
+    let s = spectrum(&full);
+    assert_eq!(s.rank, 2, "1e-30 is below 3 * eps * 3");
+    assert_eq!(s.log_determinant, None);
+    assert_eq!(s.determinant, 0.0);
+    let ok = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1e-10, 2e-10, 3.0]));
+    let s = spectrum(&ok);
+    assert_eq!(s.rank, 3);
+    let expected = (1e-10f64).ln() + (2e-10f64).ln() + 3f64.ln();
+    assert!((s.log_determinant.expect("full rank") - expected).abs() < 1e-12);
+    assert!((s.determinant - 6e-20).abs() < 1e-32);
+}
