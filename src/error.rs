@@ -152,4 +152,46 @@ pub enum Error {
         /// What is wrong with it.
         reason: String,
     },
+
+    /// A URDF could not be parsed or describes an unsupported robot.
+    #[error("{file}: invalid URDF: {message}")]
+    Urdf {
+        /// The file (or "built-in ...").
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+
+    /// A frame (link) that the robot does not have.
+    #[error("unknown frame `{frame}` (frames: {known})")]
+    UnknownFrame {
+        /// The name given.
+        frame: String,
+        /// The robot's links.
+        known: String,
+    },
+
+    /// A joint vector of the wrong length.
+    #[error("expected {expected} joint values ({joints}), got {got}")]
+    JointCount {
+        /// Number of movable joints.
+        expected: usize,
+        /// Number given.
+        got: usize,
+        /// Their names, in order.
+        joints: String,
+    },
+
+    /// A joint value outside the joint's limits (or not finite).
+    #[error("joint `{joint}`: q = {q} is outside its limits [{lo}, {hi}]")]
+    JointOutOfLimit {
+        /// The joint.
+        joint: String,
+        /// The value given.
+        q: f64,
+        /// Lower limit.
+        lo: f64,
+        /// Upper limit.
+        hi: f64,
+    },
 }

@@ -3,13 +3,14 @@
 //! # Library layout
 //!
 //! Modules in pipeline order: [`manifold`] (Riemannian maps), [`coords`] (candidate coordinate
-//! systems), [`stats`] (Riemannian Gaussians), [`select`] (coordinate-system selection), and at
-//! the edge [`ingest`] (tables). Errors are [`Error`].
+//! systems), [`stats`] (Riemannian Gaussians), [`select`] (coordinate-system selection), [`robot`]
+//! (kinematics), and at the edge [`ingest`] (tables). Errors are [`Error`].
 
 pub mod coords;
 pub mod error;
 pub mod ingest;
 pub mod manifold;
+pub mod robot;
 pub mod select;
 pub mod stats;
 

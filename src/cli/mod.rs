@@ -1,5 +1,6 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
+mod robot;
 mod select;
 
 use clap::{Parser, Subcommand};
@@ -17,11 +18,14 @@ pub struct Cli {
 enum Command {
     /// Select the coordinate system that explains a set of poses best (paper eq. 11).
     Select(select::Args),
+    /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
+    Robot(robot::Args),
 }
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Select(args) => select::run(args),
+        Command::Robot(args) => robot::run(args),
     }
 }

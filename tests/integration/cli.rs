@@ -271,3 +271,88 @@ fn usage_errors_exit_2() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("polar"));
 }
+
+#[test]
+fn robot_fk_prints_pose_and_jacobian() {
+    // The ready pose: pinocchio's panda_hand in reference/panda/fk_reference.json.
+    let doc = crate::common::read_json(&crate::common::reference("panda/fk_reference.json"));
+    let ready = &doc["configurations"][0];
+    let q: Vec<String> = ready["q"]
+        .as_array()
+        .expect("q")
+        .iter()
+        .map(|v| format!("{:.17}", v.as_f64().expect("number")))
+        .collect();
+    let o = run(&[
+        "robot",
+        "fk",
+        "--q",
+        &q.join(","),
+        "--frame",
+        "panda_hand",
+        "--json",
+    ]);
+    let v = json(&o);
+    assert_eq!(v["frame"], "panda_hand");
+    let expected = &ready["frames"]["panda_hand"]["position"];
+    for i in 0..3 {
+        let (a, b) = (
+            v["position"][i].as_f64().expect("x"),
+            expected[i].as_f64().expect("x"),
+        );
+        assert!((a - b).abs() < 1e-9);
+    }
+    assert_eq!(v["rotation"].as_array().expect("rotation").len(), 3);
+    assert_eq!(v["orientation"].as_array().expect("orientation").len(), 4);
+    let jac = v["jacobian"].as_array().expect("jacobian");
+    assert_eq!(jac.len(), 6);
+    assert!(jac.iter().all(|r| r.as_array().expect("row").len() == 7));
+
+    // With the reference URDF file.
+    let urdf = crate::common::reference("panda/panda.urdf")
+        .display()
+        .to_string();
+    let o = run(&[
+        "robot",
+        "fk",
+        "--q",
+        &q.join(","),
+        "--frame",
+        "panda_hand",
+        "--urdf",
+        &urdf,
+        "--json",
+    ]);
+    let w = json(&o);
+    for i in 0..3 {
+        let (a, b) = (
+            v["position"][i].as_f64().expect("x"),
+            w["position"][i].as_f64().expect("x"),
+        );
+        assert!((a - b).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn robot_errors_name_the_joint_or_frame() {
+    let o = run(&["robot", "fk", "--q", "0,0,0,0,0,0,0"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("panda_joint4"), "{}", stderr(&o));
+    let o = run(&["robot", "fk", "--q", "0,0,0"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("expected 7 joint values"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["robot", "fk", "--q", "0,0,0,-1,0,1,0", "--frame", "gripper"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("unknown frame `gripper`"));
+    let o = run(&["robot", "info", "--urdf", "/nonexistent.urdf"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/nonexistent.urdf"));
+    let o = run(&["robot", "info", "--json"]);
+    let v = json(&o);
+    assert_eq!(v["default_frame"], "panda_hand_tcp");
+    assert_eq!(v["joints"].as_array().expect("joints").len(), 10);
+}

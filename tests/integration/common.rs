@@ -125,10 +125,9 @@ pub fn transported_frame(i: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::rotation_between(&Vector3::z(), i).unwrap_or_else(UnitQuaternion::identity)
 }
 
-/// A ball grasped from all around its upper part: radius `radius` (sd 3%), directions over the
-/// sphere above 60 degrees below the equator... restricted to colatitudes up to 100 degrees,
-/// the gripper pointing at the centre with its twist following the frame transported from the
-/// pole, 3 degrees of noise.
+/// A ball grasped from all around: radius `radius` (sd 3%), directions uniform in azimuth and
+/// in colatitude up to 100 degrees (the table hides the bottom), the gripper pointing at the
+/// centre with its twist following the frame transported from the pole, 3 degrees of noise.
 pub fn ball_grasps(n: usize, radius: f64, seed: u64) -> Vec<Pose3> {
     let mut rng = Rng::new(seed);
     // At the pole, the gripper points down (-z): a half turn about x.

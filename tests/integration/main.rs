@@ -1,8 +1,12 @@
 //! geomimic's integration tests: one binary, one module per area.
 
+// Index loops read like the formulas they check.
+#![allow(clippy::needless_range_loop)]
+
 mod cli;
 mod common;
 mod coords;
 mod manifold;
+mod robot;
 mod select;
 mod stats;

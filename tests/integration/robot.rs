@@ -1,0 +1,182 @@
+//! Kinematics: the built-in Panda and the reference URDF against pinocchio's values
+//! (`reference/panda/fk_reference.json`), the Jacobian against central finite differences, and
+//! the errors.
+
+use geomimic::Error;
+use geomimic::robot::{Chain, Robot};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+
+use crate::common::{Rng, read_json, reference};
+
+const FRAMES: [&str; 3] = ["panda_link8", "panda_hand", "panda_hand_tcp"];
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn robots() -> Vec<(&'static str, Robot)> {
+    vec![
+        ("built-in", Robot::panda().expect("built-in panda")),
+        (
+            "reference",
+            Robot::from_urdf_file(&reference("panda/panda.urdf")).expect("reference urdf"),
+        ),
+    ]
+}
+
+#[test]
+fn both_pandas_reproduce_pinocchio() {
+    let doc = read_json(&reference("panda/fk_reference.json"));
+    let configs = doc["configurations"].as_array().expect("configurations");
+    assert_eq!(configs.len(), 5);
+    for (label, robot) in robots() {
+        for frame in FRAMES {
+            let chain = robot.chain(frame).expect("chain");
+            assert_eq!(chain.dof(), 7, "{label} {frame}");
+            for c in configs {
+                let q = floats(&c["q"]);
+                let f = &c["frames"][frame];
+                let s = chain.forward(&q, true).expect("fk");
+                let p = floats(&f["position"]);
+                for i in 0..3 {
+                    assert!(
+                        (s.position[i] - p[i]).abs() < 1e-9,
+                        "{label} {frame} position"
+                    );
+                }
+                let r = floats(&f["rotation_row_major"]);
+                for i in 0..3 {
+                    for j in 0..3 {
+                        assert!(
+                            (s.rotation[(i, j)] - r[3 * i + j]).abs() < 1e-9,
+                            "{label} {frame} R"
+                        );
+                    }
+                }
+                let quat = floats(&f["quaternion_wxyz"]);
+                let o = s.orientation();
+                let got = [o.w, o.i, o.j, o.k];
+                let sign = if got.iter().zip(&quat).map(|(a, b)| a * b).sum::<f64>() < 0.0 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                for i in 0..4 {
+                    assert!(
+                        (sign * got[i] - quat[i]).abs() < 1e-9,
+                        "{label} {frame} q {got:?} vs {quat:?}"
+                    );
+                }
+                let jac = floats(&f["jacobian_local_world_aligned_row_major"]);
+                let j = s.jacobian.expect("jacobian");
+                for row in 0..6 {
+                    for col in 0..7 {
+                        assert!(
+                            (j[(row, col)] - jac[7 * row + col]).abs() < 1e-9,
+                            "{label} {frame} J[{row},{col}]"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The rotation vector of `R` (world frame), `log(R)^vee`.
+fn rotation_vector(r: &Matrix3<f64>) -> nalgebra::Vector3<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)).scaled_axis()
+}
+
+fn finite_difference_jacobian(chain: &Chain, q: &[f64], h: f64) -> nalgebra::Matrix6xX<f64> {
+    let mut j = nalgebra::Matrix6xX::zeros(chain.dof());
+    for i in 0..chain.dof() {
+        let mut qp = q.to_vec();
+        let mut qm = q.to_vec();
+        qp[i] += h;
+        qm[i] -= h;
+        let sp = chain.forward_unchecked(&qp, false);
+        let sm = chain.forward_unchecked(&qm, false);
+        let lin = (sp.position - sm.position) / (2.0 * h);
+        // Angular velocity in world axes: log(R(q+h) R(q-h)^T) / 2h.
+        let ang = rotation_vector(&(sp.rotation * sm.rotation.transpose())) / (2.0 * h);
+        for k in 0..3 {
+            j[(k, i)] = lin[k];
+            j[(k + 3, i)] = ang[k];
+        }
+    }
+    j
+}
+
+#[test]
+fn jacobian_matches_central_differences() {
+    let mut rng = Rng::new(42);
+    for (label, robot) in robots() {
+        let chain = robot.chain("panda_hand_tcp").expect("chain");
+        for _ in 0..20 {
+            let q: Vec<f64> = chain
+                .joints
+                .iter()
+                .map(|j| rng.range(j.lower + 1e-3, j.upper - 1e-3))
+                .collect();
+            let j = chain
+                .forward(&q, true)
+                .expect("fk")
+                .jacobian
+                .expect("jacobian");
+            let fd = finite_difference_jacobian(&chain, &q, 1e-6);
+            let err = (j - &fd).abs().max();
+            assert!(err < 1e-8, "{label}: max |J - J_fd| = {err}");
+        }
+    }
+}
+
+#[test]
+fn bad_joint_vectors_name_the_joint() {
+    let robot = Robot::panda().expect("panda");
+    let chain = robot.chain("panda_hand").expect("chain");
+    match chain.forward(&[0.0; 6], false) {
+        Err(Error::JointCount {
+            expected: 7,
+            got: 6,
+            joints,
+        }) => {
+            assert!(joints.contains("panda_joint7"))
+        }
+        other => panic!("expected a count error, got {other:?}"),
+    }
+    // Joint 4's limits are [-3.0718, -0.0698]: 0 is outside.
+    let q = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+    match chain.forward(&q, false) {
+        Err(Error::JointOutOfLimit { joint, q, lo, hi }) => {
+            assert_eq!(joint, "panda_joint4");
+            assert_eq!(q, 0.0);
+            assert_eq!((lo, hi), (-3.0718, -0.0698));
+        }
+        other => panic!("expected a limit error, got {other:?}"),
+    }
+    let nan = [0.0, 0.0, 0.0, -1.0, 0.0, f64::NAN, 0.0];
+    assert!(
+        matches!(chain.forward(&nan, false), Err(Error::JointOutOfLimit { joint, .. }) if joint == "panda_joint6")
+    );
+    assert!(matches!(
+        robot.chain("panda_link9"),
+        Err(Error::UnknownFrame { .. })
+    ));
+}
+
+#[test]
+fn urdf_structure_is_read() {
+    let r = Robot::from_urdf_file(&reference("panda/panda.urdf")).expect("urdf");
+    assert_eq!(r.root, "panda_link0");
+    assert_eq!(r.default_frame(), "panda_hand_tcp");
+    // The mimic finger is treated as fixed: the left finger's chain has 8 joints, the right 7.
+    assert_eq!(r.chain("panda_leftfinger").expect("chain").dof(), 8);
+    assert_eq!(r.chain("panda_rightfinger").expect("chain").dof(), 7);
+    assert!(r.joints.iter().any(|j| j.mimic));
+    assert!(Robot::from_urdf_str("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>", "test").is_err());
+    assert!(Robot::from_urdf_str("not xml", "test").is_err());
+}
