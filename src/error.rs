@@ -194,4 +194,40 @@ pub enum Error {
         /// Upper limit.
         hi: f64,
     },
+
+    /// The MCAP library reported an error while writing or reading.
+    #[error("{}: MCAP: {message}", path.display())]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// What the library said.
+        message: String,
+    },
+
+    /// A file is not MCAP.
+    #[error("{}: not an MCAP file ({reason})", path.display())]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+
+    /// An output file exists and `--force` was not given.
+    #[error("{}: already exists (use --force to overwrite)", path.display())]
+    Exists {
+        /// The file.
+        path: PathBuf,
+    },
+
+    /// Log times went backwards on a channel.
+    #[error("topic `{topic}`: log time {got} ns is before the previous {previous} ns")]
+    TimeNotMonotonic {
+        /// The topic.
+        topic: String,
+        /// The previous log time.
+        previous: u64,
+        /// The new one.
+        got: u64,
+    },
 }

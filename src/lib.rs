@@ -13,5 +13,6 @@ pub mod manifold;
 pub mod robot;
 pub mod select;
 pub mod stats;
+pub mod store;
 
 pub use error::{Error, Result};

@@ -1,5 +1,6 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
+mod inspect;
 mod robot;
 mod select;
 
@@ -18,6 +19,8 @@ pub struct Cli {
 enum Command {
     /// Select the coordinate system that explains a set of poses best (paper eq. 11).
     Select(select::Args),
+    /// Describe MCAP files: channels, schemas, counts, time ranges, metadata, damage.
+    Inspect(inspect::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
     Robot(robot::Args),
 }
@@ -27,5 +30,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Select(args) => select::run(args),
         Command::Robot(args) => robot::run(args),
+        Command::Inspect(args) => inspect::run(args),
     }
 }

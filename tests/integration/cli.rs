@@ -356,3 +356,35 @@ fn robot_errors_name_the_joint_or_frame() {
     assert_eq!(v["default_frame"], "panda_hand_tcp");
     assert_eq!(v["joints"].as_array().expect("joints").len(), 10);
 }
+
+#[test]
+fn inspect_reports_channels_and_damage() {
+    let good = crate::common::reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
+    let bad = crate::common::reference("mcap/malformed_chunk_not_closed.mcap");
+    let o = run(&["inspect", &good.display().to_string(), "--json"]);
+    let v = json(&o);
+    let f = &v[0];
+    assert_eq!(f["message_count"], 826);
+    assert_eq!(f["complete"], true);
+    assert_eq!(f["channels"][0]["topic"], "/diagnostics");
+    assert_eq!(f["channels"][0]["message_count"], 52);
+    assert_eq!(f["channels"][1]["topic"], "/tf");
+    assert_eq!(f["channels"][1]["message_count"], 774);
+    assert_eq!(f["time_range"][0].as_u64(), Some(1490149580103843113));
+    assert_eq!(f["time_range"][1].as_u64(), Some(1490149587884601617));
+
+    let o = run(&["inspect", &bad.display().to_string(), "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON before the error");
+    assert!(
+        v[0]["warnings"][0]
+            .as_str()
+            .expect("warning")
+            .contains("offset 39")
+    );
+    assert!(stderr(&o).contains("damaged"));
+
+    let o = run(&["inspect", "/nonexistent.mcap"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("/nonexistent.mcap"));
+}

@@ -10,3 +10,4 @@ mod manifold;
 mod robot;
 mod select;
 mod stats;
+mod store;

@@ -1,0 +1,216 @@
+//! Provenance of a recording: the `geomimic.recording` metadata record.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// What a recording holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordingKind {
+    /// Demonstrated end-effector poses in the object frame.
+    Demonstration,
+    /// Raw ArUco marker tracks and the hand's pose derived from them.
+    MarkerTrack,
+    /// A robot's joint states and their forward kinematics.
+    RobotRun,
+}
+
+impl RecordingKind {
+    /// `demonstration`, `marker_track`, `robot_run`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Demonstration => "demonstration",
+            Self::MarkerTrack => "marker_track",
+            Self::RobotRun => "robot_run",
+        }
+    }
+}
+
+impl FromStr for RecordingKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "demonstration" => Ok(Self::Demonstration),
+            "marker_track" => Ok(Self::MarkerTrack),
+            "robot_run" => Ok(Self::RobotRun),
+            _ => Err(Error::InvalidSetting {
+                field: "kind",
+                reason: format!("unknown recording kind `{s}`"),
+            }),
+        }
+    }
+}
+
+/// The manipulated object: a geometric primitive and its dimensions in metres.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ObjectSpec {
+    /// Object name (free text, e.g. `chips_can`).
+    #[serde(default)]
+    pub name: String,
+    /// `cylinder`, `sphere`, `box` or `none`.
+    pub primitive: String,
+    /// Dimensions by name (`radius`, `height`, `x`, `y`, `z`, ...), metres.
+    #[serde(default)]
+    pub dimensions: BTreeMap<String, f64>,
+}
+
+impl fmt::Display for ObjectSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.primitive)?;
+        let dims: Vec<String> = self
+            .dimensions
+            .iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect();
+        if !dims.is_empty() {
+            write!(f, ":{}", dims.join(","))?;
+        }
+        Ok(())
+    }
+}
+
+impl FromStr for ObjectSpec {
+    type Err = Error;
+    /// `PRIMITIVE[:NAME=VALUE,...]`, e.g. `cylinder:radius=0.0375,height=0.23`.
+    fn from_str(s: &str) -> Result<Self> {
+        let bad = |reason: String| Error::InvalidSetting {
+            field: "object",
+            reason,
+        };
+        let (primitive, rest) = s.split_once(':').unwrap_or((s, ""));
+        let primitive = primitive.trim().to_ascii_lowercase();
+        if !["cylinder", "sphere", "box", "none"].contains(&primitive.as_str()) {
+            return Err(bad(format!(
+                "primitive `{primitive}` is not one of cylinder, sphere, box, none"
+            )));
+        }
+        let mut dimensions = BTreeMap::new();
+        for part in rest.split(',').filter(|p| !p.trim().is_empty()) {
+            let (k, v) = part
+                .split_once('=')
+                .ok_or_else(|| bad(format!("`{part}` is not NAME=VALUE")))?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .map_err(|_| bad(format!("`{v}` is not a number")))?;
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(format!("dimension `{k}` must be positive, got {v}")));
+            }
+            dimensions.insert(k.trim().to_string(), v);
+        }
+        Ok(Self {
+            name: String::new(),
+            primitive,
+            dimensions,
+        })
+    }
+}
+
+/// Provenance stored in every recording.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecordingMeta {
+    /// What the recording holds.
+    pub kind: RecordingKind,
+    /// The task (free text, e.g. `grasp`).
+    pub task: String,
+    /// The object.
+    pub object: ObjectSpec,
+    /// The source file (or generator) it was made from.
+    pub source: String,
+    /// SHA-256 of the source file's bytes (hex), empty for generated data.
+    pub source_sha256: String,
+    /// The geomimic version that wrote it.
+    pub geomimic_version: String,
+    /// Generator seed, for generated data.
+    pub seed: Option<u64>,
+    /// Further key-value pairs (sorted).
+    pub extra: BTreeMap<String, String>,
+}
+
+impl RecordingMeta {
+    /// A record for `kind` from `source`, stamped with this geomimic's version.
+    pub fn new(kind: RecordingKind, source: &str, source_sha256: &str) -> Self {
+        Self {
+            kind,
+            task: String::new(),
+            object: ObjectSpec {
+                name: String::new(),
+                primitive: "none".into(),
+                dimensions: BTreeMap::new(),
+            },
+            source: source.to_string(),
+            source_sha256: source_sha256.to_string(),
+            geomimic_version: env!("CARGO_PKG_VERSION").to_string(),
+            seed: None,
+            extra: BTreeMap::new(),
+        }
+    }
+
+    /// The MCAP metadata map: string values, the object as JSON.
+    pub fn to_map(&self) -> BTreeMap<String, String> {
+        let mut m = self.extra.clone();
+        m.insert("kind".into(), self.kind.name().into());
+        m.insert("task".into(), self.task.clone());
+        m.insert(
+            "object".into(),
+            serde_json::to_string(&self.object).unwrap_or_default(),
+        );
+        m.insert("source".into(), self.source.clone());
+        m.insert("source_sha256".into(), self.source_sha256.clone());
+        m.insert("geomimic_version".into(), self.geomimic_version.clone());
+        if let Some(seed) = self.seed {
+            m.insert("seed".into(), seed.to_string());
+        }
+        m
+    }
+
+    /// Reads the map written by [`RecordingMeta::to_map`].
+    pub fn from_map(map: &BTreeMap<String, String>) -> Result<Self> {
+        let get = |k: &'static str| {
+            map.get(k).cloned().ok_or(Error::InvalidSetting {
+                field: k,
+                reason: "missing from the geomimic.recording metadata".into(),
+            })
+        };
+        let object: ObjectSpec =
+            serde_json::from_str(&get("object")?).map_err(|e| Error::InvalidSetting {
+                field: "object",
+                reason: e.to_string(),
+            })?;
+        let seed = match map.get("seed") {
+            Some(s) => Some(s.parse().map_err(|_| Error::InvalidSetting {
+                field: "seed",
+                reason: format!("`{s}` is not an integer"),
+            })?),
+            None => None,
+        };
+        let known = [
+            "kind",
+            "task",
+            "object",
+            "source",
+            "source_sha256",
+            "geomimic_version",
+            "seed",
+        ];
+        Ok(Self {
+            kind: get("kind")?.parse()?,
+            task: get("task")?,
+            object,
+            source: get("source")?,
+            source_sha256: get("source_sha256")?,
+            geomimic_version: get("geomimic_version")?,
+            seed,
+            extra: map
+                .iter()
+                .filter(|(k, _)| !known.contains(&k.as_str()))
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect(),
+        })
+    }
+}

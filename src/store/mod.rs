@@ -1,0 +1,14 @@
+//! Recordings on disk: MCAP files with JSON messages (the only module that imports mcap).
+//!
+//! One file per take. Topics and schemas are in [`schema`]; provenance in [`meta`]; writing in
+//! [`writer`] (temporary file renamed at the end, never overwriting without `force`); streaming
+//! reading that survives damage in [`reader`].
+
+pub mod meta;
+pub mod reader;
+pub mod schema;
+pub mod writer;
+
+pub use meta::{ObjectSpec, RecordingKind, RecordingMeta};
+pub use reader::{Scan, scan};
+pub use writer::{METADATA_NAME, RecordingWriter};

@@ -1,0 +1,256 @@
+//! Recordings: write and read back, provenance, no overwriting, damage, and the reference MCAP
+//! files written by other tools.
+
+use std::collections::BTreeMap;
+
+use geomimic::Error;
+use geomimic::coords::Pose3;
+use geomimic::store::schema::{Header, JointState, PoseInFrame, RosTime, TOPIC_DEMO_EE_POSE};
+use geomimic::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter, scan};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::common::{read_json, reference};
+
+fn sample_meta() -> RecordingMeta {
+    let mut m = RecordingMeta::new(RecordingKind::Demonstration, "demo.csv", "ab12");
+    m.task = "grasp".into();
+    m.object = "cylinder:radius=0.0375,height=0.23"
+        .parse()
+        .expect("object");
+    m.seed = Some(7);
+    m
+}
+
+fn pose(i: usize) -> Pose3 {
+    Pose3 {
+        position: Vector3::new(0.1 * i as f64, -0.2, 1.0 / 3.0),
+        orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.2 * i as f64, -0.3)),
+    }
+}
+
+fn write_sample(path: &std::path::Path, n: usize) {
+    let mut w = RecordingWriter::create(path, false).expect("create");
+    w.write_meta(&sample_meta()).expect("meta");
+    w.attach("robot.urdf", "application/xml", b"<robot name='r'/>")
+        .expect("attach");
+    for i in 0..n {
+        w.write_pose(
+            TOPIC_DEMO_EE_POSE,
+            "object",
+            1_000_000_000 + i as u64 * 10_000_000,
+            &pose(i),
+        )
+        .expect("pose");
+        let js = JointState {
+            header: Header {
+                stamp: RosTime {
+                    sec: 1,
+                    nanosec: i as u32,
+                },
+                frame_id: String::new(),
+            },
+            name: vec!["a".into(), "b".into()],
+            position: vec![0.1 * i as f64, -0.5],
+            velocity: vec![],
+            effort: vec![],
+        };
+        w.write_joint_state(1_000_000_000 + i as u64, &js)
+            .expect("joint state");
+    }
+    w.finish().expect("finish");
+}
+
+#[test]
+fn written_recordings_read_back_exactly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("take.mcap");
+    write_sample(&path, 500);
+    let mut poses = Vec::new();
+    let mut joints = 0;
+    let s = scan(&path, |m| {
+        match m.channel.topic.as_str() {
+            TOPIC_DEMO_EE_POSE => {
+                let p: PoseInFrame = serde_json::from_slice(m.data).expect("json");
+                assert_eq!(m.schema.expect("schema").name, "foxglove.PoseInFrame");
+                assert_eq!(m.schema.expect("schema").encoding, "jsonschema");
+                assert_eq!(m.channel.message_encoding, "json");
+                poses.push((m.log_time, p));
+            }
+            "/robot/joint_states" => joints += 1,
+            other => panic!("unexpected topic {other}"),
+        }
+        Ok(())
+    })
+    .expect("scan");
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    assert!(s.complete && s.has_summary);
+    assert_eq!(s.chunks.get("zstd").copied().unwrap_or(0), s.chunk_indexes);
+    assert!(s.chunk_indexes >= 1);
+    let stats = s.statistics.as_ref().expect("statistics");
+    assert_eq!(stats.message_count, 1000);
+    assert_eq!(poses.len(), 500);
+    assert_eq!(joints, 500);
+    for (i, (t, p)) in poses.iter().enumerate() {
+        assert_eq!(*t, 1_000_000_000 + i as u64 * 10_000_000);
+        assert_eq!(p.timestamp.nanos(), *t);
+        assert_eq!(p.frame_id, "object");
+        let expected = pose(i);
+        // JSON floats round-trip exactly.
+        assert_eq!(p.pose.position.x, expected.position.x);
+        assert_eq!(p.pose.position.z, expected.position.z);
+        assert_eq!(p.pose.orientation.w, expected.orientation.w);
+        assert_eq!(p.pose.orientation.y, expected.orientation.j);
+    }
+    // Provenance and the attachment.
+    let (name, map) = &s.metadata[0];
+    assert_eq!(name, "geomimic.recording");
+    let meta = RecordingMeta::from_map(map).expect("meta");
+    assert_eq!(meta, sample_meta());
+    assert_eq!(meta.object.dimensions["radius"], 0.0375);
+    assert_eq!(s.attachments[0].name, "robot.urdf");
+    assert_eq!(s.attachments[0].data, b"<robot name='r'/>");
+    // Deterministic: the same content gives the same bytes.
+    let again = dir.path().join("again.mcap");
+    write_sample(&again, 500);
+    assert_eq!(
+        std::fs::read(&path).expect("read"),
+        std::fs::read(&again).expect("read")
+    );
+}
+
+#[test]
+fn nothing_is_overwritten_or_left_behind() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("take.mcap");
+    std::fs::write(&path, b"precious").expect("write");
+    assert!(matches!(
+        RecordingWriter::create(&path, false),
+        Err(Error::Exists { .. })
+    ));
+    assert_eq!(std::fs::read(&path).expect("read"), b"precious");
+    // An unfinished writer leaves nothing.
+    let other = dir.path().join("other.mcap");
+    {
+        let mut w = RecordingWriter::create(&other, false).expect("create");
+        w.write_pose(TOPIC_DEMO_EE_POSE, "object", 5, &pose(1))
+            .expect("pose");
+        // Time going backwards on a channel is refused.
+        assert!(matches!(
+            w.write_pose(TOPIC_DEMO_EE_POSE, "object", 4, &pose(1)),
+            Err(Error::TimeNotMonotonic {
+                previous: 5,
+                got: 4,
+                ..
+            })
+        ));
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
+    assert_eq!(left.len(), 1, "only the precious file: {left:?}");
+    // With force the file is replaced once finished.
+    let w = RecordingWriter::create(&path, true).expect("create");
+    w.finish().expect("finish");
+    assert_ne!(std::fs::read(&path).expect("read"), b"precious");
+}
+
+#[test]
+fn truncated_files_are_read_up_to_the_damage() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("take.mcap");
+    write_sample(&path, 20_000);
+    let bytes = std::fs::read(&path).expect("read");
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).expect("write");
+    let mut n = 0;
+    let s = scan(&cut, |_| {
+        n += 1;
+        Ok(())
+    })
+    .expect("scan");
+    assert!(!s.complete);
+    assert!(n > 0 && n < 40_000, "{n} messages before the damage");
+    assert_eq!(s.warnings.len(), 1);
+    assert!(s.warnings[0].starts_with("offset "), "{}", s.warnings[0]);
+    // Not MCAP at all: an error naming the file.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello world, not mcap").expect("write");
+    assert!(matches!(
+        scan(&junk, |_| Ok(())),
+        Err(Error::NotMcap { .. })
+    ));
+}
+
+#[test]
+fn reference_files_from_other_tools() {
+    // Real data written by Foxglove's Go library; expected values from mcap-python.
+    let path = reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
+    let expected = read_json(&reference(
+        "mcap/foxglove_demo_tf_diagnostics_zstd.inspect.json",
+    ));
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let (mut first, mut last) = (u64::MAX, 0);
+    let s = scan(&path, |m| {
+        *counts.entry(m.channel.id).or_default() += 1;
+        first = first.min(m.log_time);
+        last = last.max(m.log_time);
+        Ok(())
+    })
+    .expect("scan");
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    assert!(s.complete && s.has_summary);
+    for c in expected["channels"].as_array().expect("channels") {
+        let id = c["id"].as_u64().expect("id") as u16;
+        let ch = &s.channels[&id];
+        assert_eq!(ch.topic, c["topic"].as_str().expect("topic"));
+        assert_eq!(
+            s.schemas[&ch.schema_id].name,
+            c["schema_name"].as_str().expect("schema")
+        );
+        assert_eq!(
+            counts[&id],
+            c["message_count_iterated"].as_u64().expect("count")
+        );
+    }
+    assert_eq!(
+        s.chunks["zstd"] as u64,
+        expected["chunk_compressions"]["zstd"].as_u64().expect("n")
+    );
+    assert_eq!(
+        s.chunk_indexes as u64,
+        expected["n_chunk_indexes"].as_u64().expect("n")
+    );
+    assert_eq!(
+        first,
+        expected["start_time_ns_iterated"].as_u64().expect("start")
+    );
+    assert_eq!(
+        last,
+        expected["end_time_ns_iterated"].as_u64().expect("end")
+    );
+
+    // A chunk that was never closed: the header is read, the damage named at its offset
+    // (8 bytes of magic + the 31-byte header record).
+    let s = scan(&reference("mcap/malformed_chunk_not_closed.mcap"), |_| {
+        Ok(())
+    })
+    .expect("scan");
+    assert_eq!(
+        s.header.as_ref().map(|h| h.1.as_str()),
+        Some("mcap-rs-0.23.3")
+    );
+    assert_eq!(s.warnings.len(), 1);
+    assert!(
+        s.warnings[0].starts_with("offset 39: Chunk record"),
+        "{}",
+        s.warnings[0]
+    );
+}
+
+#[test]
+fn object_specs_parse_and_reject() {
+    let o: ObjectSpec = "sphere:radius=0.037".parse().expect("sphere");
+    assert_eq!(o.primitive, "sphere");
+    assert_eq!(o.to_string(), "sphere:radius=0.037");
+    assert!("cone:radius=1".parse::<ObjectSpec>().is_err());
+    assert!("box:x=-1".parse::<ObjectSpec>().is_err());
+    assert!("box:x".parse::<ObjectSpec>().is_err());
+}
