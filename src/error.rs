@@ -230,4 +230,19 @@ pub enum Error {
         /// The new one.
         got: u64,
     },
+
+    /// Times that do not strictly increase within a take.
+    #[error("{}: row {row}, column `t`: time {got} ns {} the previous row's {previous} ns{}", path.display(), if *duplicate { "repeats" } else { "is before" }, if *duplicate { "" } else { " (use --sort to sort by time)" })]
+    TimeOrder {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// The previous time, ns.
+        previous: u64,
+        /// This row's time, ns.
+        got: u64,
+        /// Whether it equals the previous one.
+        duplicate: bool,
+    },
 }

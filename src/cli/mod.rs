@@ -1,5 +1,7 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
+mod export;
+mod ingest;
 mod inspect;
 mod robot;
 mod select;
@@ -19,6 +21,10 @@ pub struct Cli {
 enum Command {
     /// Select the coordinate system that explains a set of poses best (paper eq. 11).
     Select(select::Args),
+    /// Turn demonstrations into recordings (one MCAP file per take).
+    Ingest(ingest::Args),
+    /// Write a recording's topic as a CSV or Parquet table.
+    Export(export::Args),
     /// Describe MCAP files: channels, schemas, counts, time ranges, metadata, damage.
     Inspect(inspect::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
@@ -31,5 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Select(args) => select::run(args),
         Command::Robot(args) => robot::run(args),
         Command::Inspect(args) => inspect::run(args),
+        Command::Ingest(args) => ingest::run(args),
+        Command::Export(args) => export::run(args),
     }
 }

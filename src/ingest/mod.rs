@@ -1,5 +1,10 @@
-//! Reading demonstrations from tables (CSV, Parquet) with polars.
+//! Getting data in: tables (CSV, Parquet) read with polars, demonstrations into recordings,
+//! and recordings back out as tables.
 
+mod demos;
+mod export;
 mod table;
 
-pub use table::{TableFormat, read_poses};
+pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file};
+pub use export::export;
+pub use table::{Table, TableFormat, format_seconds, read_poses};

@@ -1,5 +1,10 @@
-//! Pose tables: CSV or Parquet with columns `x,y,z,qw,qx,qy,qz` (3-D) or `x,y,theta` (2-D).
-//! Other columns are ignored; quaternions are normalised.
+//! Tables (CSV or Parquet, read with polars) and the pose tables of `geomimic select`:
+//! columns `x,y,z,qw,qx,qy,qz` (3-D) or `x,y,theta` (2-D). Other columns are ignored;
+//! quaternions are normalised.
+//!
+//! CSV cells are read as text and parsed here, so that a bad cell is reported with its file,
+//! 1-based data row and column, and so that times are read to the nanosecond from their
+//! decimal text.
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +19,7 @@ const COLUMNS_2D: [&str; 3] = ["x", "y", "theta"];
 const EXPECTED: &str = "expected x,y,z,qw,qx,qy,qz for 3-D poses or x,y,theta for 2-D poses";
 
 /// Quaternions with a norm below this are rejected as zero.
-const MIN_QUATERNION_NORM: f64 = 1e-12;
+pub const MIN_QUATERNION_NORM: f64 = 1e-12;
 
 /// A table format geomimic reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,94 +55,308 @@ fn table_error(path: &Path, e: PolarsError) -> Error {
     }
 }
 
-/// Reads a whole table. CSV cells are all read as text (and parsed by [`read_column`]) so that
-/// a bad cell is reported with its row and column rather than as a type-inference failure.
-fn read_frame(path: &Path) -> Result<DataFrame> {
-    let format = TableFormat::from_path(path)?;
-    let meta = std::fs::metadata(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    if meta.len() == 0 {
-        return Err(Error::EmptyTable {
-            path: path.to_path_buf(),
-        });
-    }
-    let df = match format {
-        TableFormat::Csv => CsvReadOptions::default()
-            .with_has_header(true)
-            .with_infer_schema_length(Some(0))
-            .try_into_reader_with_file_path(Some(PathBuf::from(path)))
-            .and_then(|r| r.finish()),
-        TableFormat::Parquet => {
-            let file = std::fs::File::open(path).map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-            ParquetReader::new(file).finish()
-        }
-    }
-    .map_err(|e| table_error(path, e))?;
-    Ok(df)
+/// A table read from a file, with cell access that reports bad cells precisely.
+pub struct Table {
+    path: PathBuf,
+    df: DataFrame,
+    names: Vec<String>,
 }
 
-/// The column named `name` (surrounding white space in headers is ignored) as finite `f64`s.
-fn read_column(path: &Path, df: &DataFrame, name: &str) -> Result<Vec<f64>> {
-    let found: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|c| c.to_string())
-        .collect();
-    let Some(actual) = found.iter().find(|c| c.trim() == name) else {
-        return Err(Error::MissingColumn {
+/// One cell as text or as a number, as the file stores it.
+enum Cell<'a> {
+    Text(&'a str),
+    Number(f64),
+    Missing,
+}
+
+impl Table {
+    /// Reads a whole CSV or Parquet file. An empty file is [`Error::EmptyTable`].
+    pub fn read(path: &Path) -> Result<Self> {
+        let format = TableFormat::from_path(path)?;
+        let meta = std::fs::metadata(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
-            column: name.to_string(),
-            expected: EXPECTED.to_string(),
-            found,
-        });
-    };
-    let series = df
-        .column(actual)
-        .map_err(|e| table_error(path, e))?
-        .as_materialized_series()
-        .clone();
-    let bad = |row: usize, value: String, reason: &'static str| Error::BadValue {
-        path: path.to_path_buf(),
-        row: row + 1,
-        column: name.to_string(),
-        value,
-        reason,
-    };
-    let mut out = Vec::with_capacity(series.len());
-    if series.dtype() == &DataType::String {
-        let ca = series.str().map_err(|e| table_error(path, e))?;
-        for (row, cell) in ca.iter().enumerate() {
-            let text = cell.unwrap_or("").trim();
-            if text.is_empty() {
-                return Err(bad(row, String::new(), "empty cell"));
-            }
-            let v: f64 = text
-                .parse()
-                .map_err(|_| bad(row, text.to_string(), "not a number"))?;
-            if !v.is_finite() {
-                return Err(bad(row, text.to_string(), "not finite"));
-            }
-            out.push(v);
+            source,
+        })?;
+        if meta.len() == 0 {
+            return Err(Error::EmptyTable {
+                path: path.to_path_buf(),
+            });
         }
-    } else {
-        let cast = series
-            .cast(&DataType::Float64)
-            .map_err(|e| table_error(path, e))?;
-        let ca = cast.f64().map_err(|e| table_error(path, e))?;
-        for (row, cell) in ca.iter().enumerate() {
-            match cell {
-                None => return Err(bad(row, String::new(), "empty cell")),
-                Some(v) if !v.is_finite() => return Err(bad(row, v.to_string(), "not finite")),
-                Some(v) => out.push(v),
+        let df = match format {
+            TableFormat::Csv => CsvReadOptions::default()
+                .with_has_header(true)
+                .with_infer_schema_length(Some(0))
+                .try_into_reader_with_file_path(Some(PathBuf::from(path)))
+                .and_then(|r| r.finish()),
+            TableFormat::Parquet => {
+                let file = std::fs::File::open(path).map_err(|source| Error::Io {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+                ParquetReader::new(file).finish()
             }
+        }
+        .map_err(|e| table_error(path, e))?;
+        let names = df
+            .get_column_names()
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        Ok(Self {
+            path: path.to_path_buf(),
+            df,
+            names,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Number of data rows.
+    pub fn height(&self) -> usize {
+        self.df.height()
+    }
+
+    /// Whether a column of this name exists (surrounding white space in headers is ignored).
+    pub fn has(&self, name: &str) -> bool {
+        self.names.iter().any(|c| c.trim() == name)
+    }
+
+    /// The column names, as in the file.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    fn series(&self, name: &str, expected: &str) -> Result<Series> {
+        let Some(actual) = self.names.iter().find(|c| c.trim() == name) else {
+            return Err(Error::MissingColumn {
+                path: self.path.clone(),
+                column: name.to_string(),
+                expected: expected.to_string(),
+                found: self.names.clone(),
+            });
+        };
+        Ok(self
+            .df
+            .column(actual)
+            .map_err(|e| table_error(&self.path, e))?
+            .as_materialized_series()
+            .clone())
+    }
+
+    fn bad(&self, row: usize, column: &str, value: String, reason: &'static str) -> Error {
+        Error::BadValue {
+            path: self.path.clone(),
+            row: row + 1,
+            column: column.to_string(),
+            value,
+            reason,
         }
     }
-    Ok(out)
+
+    /// Calls `f(row, cell)` for every cell of a column.
+    fn cells(
+        &self,
+        name: &str,
+        expected: &str,
+        mut f: impl FnMut(usize, Cell<'_>) -> Result<()>,
+    ) -> Result<()> {
+        let series = self.series(name, expected)?;
+        if series.dtype() == &DataType::String {
+            let ca = series.str().map_err(|e| table_error(&self.path, e))?;
+            for (row, cell) in ca.iter().enumerate() {
+                match cell.map(str::trim) {
+                    None | Some("") => f(row, Cell::Missing)?,
+                    Some(t) => f(row, Cell::Text(t))?,
+                }
+            }
+        } else {
+            let cast = series
+                .cast(&DataType::Float64)
+                .map_err(|e| table_error(&self.path, e))?;
+            let ca = cast.f64().map_err(|e| table_error(&self.path, e))?;
+            for (row, cell) in ca.iter().enumerate() {
+                f(row, cell.map_or(Cell::Missing, Cell::Number))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A column of finite numbers. `expected` describes the expected layout for the error of a
+    /// missing column.
+    pub fn f64_column(&self, name: &str, expected: &str) -> Result<Vec<f64>> {
+        let mut out = Vec::with_capacity(self.height());
+        self.cells(name, expected, |row, cell| {
+            let v = match cell {
+                Cell::Missing => return Err(self.bad(row, name, String::new(), "empty cell")),
+                Cell::Text(t) => t
+                    .parse::<f64>()
+                    .map_err(|_| self.bad(row, name, t.to_string(), "not a number"))?,
+                Cell::Number(v) => v,
+            };
+            if !v.is_finite() {
+                return Err(self.bad(row, name, v.to_string(), "not finite"));
+            }
+            out.push(v);
+            Ok(())
+        })?;
+        Ok(out)
+    }
+
+    /// A column of times in seconds, as u64 nanoseconds. Decimal text (`12.000000001`) is read
+    /// exactly; other forms (`1e-3`, floating-point Parquet columns) through `f64`, splitting
+    /// whole seconds from the fraction so that large times keep their nanoseconds. Negative or
+    /// non-finite times are errors.
+    pub fn time_column(&self, name: &str, expected: &str) -> Result<Vec<u64>> {
+        let mut out = Vec::with_capacity(self.height());
+        self.cells(name, expected, |row, cell| {
+            let ns = match cell {
+                Cell::Missing => return Err(self.bad(row, name, String::new(), "empty cell")),
+                Cell::Text(t) => match decimal_nanos(t) {
+                    Some(ns) => ns,
+                    None => {
+                        let v: f64 = t
+                            .parse()
+                            .map_err(|_| self.bad(row, name, t.to_string(), "not a number"))?;
+                        float_nanos(v)
+                            .ok_or_else(|| self.bad(row, name, t.to_string(), "not a time"))?
+                    }
+                },
+                Cell::Number(v) => float_nanos(v)
+                    .ok_or_else(|| self.bad(row, name, v.to_string(), "not a time"))?,
+            };
+            out.push(ns);
+            Ok(())
+        })?;
+        Ok(out)
+    }
+
+    /// Times in nanoseconds: the exact integer column `t_ns` when the table has one (as
+    /// geomimic's Parquet export writes), otherwise [`Table::time_column`] of `t`.
+    pub fn times(&self, expected: &str) -> Result<Vec<u64>> {
+        if !self.has("t_ns") {
+            return self.time_column("t", expected);
+        }
+        let series = self.series("t_ns", expected)?;
+        if series.dtype() == &DataType::String {
+            return self
+                .text_column("t_ns", expected)?
+                .iter()
+                .enumerate()
+                .map(|(row, t)| {
+                    t.parse::<u64>()
+                        .map_err(|_| self.bad(row, "t_ns", t.clone(), "not a whole number of ns"))
+                })
+                .collect();
+        }
+        let cast = series
+            .cast(&DataType::UInt64)
+            .map_err(|e| table_error(&self.path, e))?;
+        let ca = cast.u64().map_err(|e| table_error(&self.path, e))?;
+        ca.iter()
+            .enumerate()
+            .map(|(row, v)| v.ok_or_else(|| self.bad(row, "t_ns", String::new(), "empty cell")))
+            .collect()
+    }
+
+    /// A column as text (numbers formatted as they print).
+    pub fn text_column(&self, name: &str, expected: &str) -> Result<Vec<String>> {
+        let mut out = Vec::with_capacity(self.height());
+        self.cells(name, expected, |row, cell| {
+            out.push(match cell {
+                Cell::Missing => return Err(self.bad(row, name, String::new(), "empty cell")),
+                Cell::Text(t) => t.to_string(),
+                Cell::Number(v) => v.to_string(),
+            });
+            Ok(())
+        })?;
+        Ok(out)
+    }
+
+    /// Unit quaternions from four columns, normalised (those already unit to within 4 eps are
+    /// kept as given); a (near-)zero one is an error naming the row.
+    pub fn quaternions(
+        &self,
+        names: [&str; 4],
+        expected: &str,
+    ) -> Result<Vec<UnitQuaternion<f64>>> {
+        let [w, x, y, z] = names.map(|n| self.f64_column(n, expected));
+        let (w, x, y, z) = (w?, x?, y?, z?);
+        (0..self.height())
+            .map(|i| {
+                let q = Quaternion::new(w[i], x[i], y[i], z[i]);
+                let norm = q.norm();
+                if norm.is_nan() || norm < MIN_QUATERNION_NORM {
+                    return Err(Error::ZeroQuaternion {
+                        path: self.path.clone(),
+                        row: i + 1,
+                        norm,
+                    });
+                }
+                // Quaternions that are unit to rounding are kept bit for bit, so that ingest
+                // and export give back the input exactly.
+                if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
+                    Ok(UnitQuaternion::new_unchecked(q))
+                } else {
+                    Ok(UnitQuaternion::from_quaternion(q))
+                }
+            })
+            .collect()
+    }
+
+    /// Positions from three columns.
+    pub fn positions(&self, names: [&str; 3], expected: &str) -> Result<Vec<Vector3<f64>>> {
+        let [x, y, z] = names.map(|n| self.f64_column(n, expected));
+        let (x, y, z) = (x?, y?, z?);
+        Ok((0..self.height())
+            .map(|i| Vector3::new(x[i], y[i], z[i]))
+            .collect())
+    }
+}
+
+/// Exact nanoseconds of a non-negative decimal `digits[.digits]` (rounded half up beyond nine
+/// decimals); `None` for other forms.
+fn decimal_nanos(t: &str) -> Option<u64> {
+    let (int, frac) = t.split_once('.').unwrap_or((t, ""));
+    let int = int.strip_prefix('+').unwrap_or(int);
+    if int.is_empty() && frac.is_empty() {
+        return None;
+    }
+    if !int.bytes().all(|b| b.is_ascii_digit()) || !frac.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let sec: u64 = if int.is_empty() { 0 } else { int.parse().ok()? };
+    let mut ns: u64 = 0;
+    for (i, b) in frac.bytes().take(9).enumerate() {
+        ns += u64::from(b - b'0') * 10u64.pow(8 - i as u32);
+    }
+    let round_up = frac.as_bytes().get(9).is_some_and(|b| *b >= b'5');
+    sec.checked_mul(1_000_000_000)?
+        .checked_add(ns + u64::from(round_up))
+}
+
+/// Nanoseconds of a non-negative finite time in seconds: whole seconds and the fraction are
+/// converted separately.
+fn float_nanos(t: f64) -> Option<u64> {
+    if !(0.0..1.8e10).contains(&t) {
+        return None;
+    }
+    let sec = t.floor();
+    let ns = ((t - sec) * 1e9).round() as u64;
+    Some(sec as u64 * 1_000_000_000 + ns)
+}
+
+/// Formats nanoseconds as seconds in decimal, exactly, without trailing zeros
+/// (`1500000000` -> `1.5`).
+pub fn format_seconds(ns: u64) -> String {
+    let frac = ns % 1_000_000_000;
+    if frac == 0 {
+        return format!("{}", ns / 1_000_000_000);
+    }
+    let s = format!("{}.{:09}", ns / 1_000_000_000, frac);
+    s.trim_end_matches('0').to_string()
 }
 
 /// Reads poses from a CSV or Parquet file.
@@ -147,51 +366,40 @@ fn read_column(path: &Path, df: &DataFrame, name: &str) -> Result<Vec<f64>> {
 /// a finite number; quaternions are normalised and a (near-)zero one is an error. Errors name
 /// the file, the 1-based data row and the column.
 pub fn read_poses(path: &Path) -> Result<PoseSet> {
-    let df = read_frame(path)?;
-    let names: Vec<String> = df
-        .get_column_names()
-        .iter()
-        .map(|c| c.trim().to_string())
-        .collect();
-    let has = |c: &str| names.iter().any(|n| n == c);
-    let spatial = has("z") || COLUMNS_3D[3..].iter().any(|c| has(c));
-    let planar = !spatial && has("theta");
-    let columns: &[&str] = if planar { &COLUMNS_2D } else { &COLUMNS_3D };
-    let values = columns
-        .iter()
-        .map(|c| read_column(path, &df, c))
-        .collect::<Result<Vec<_>>>()?;
-    if df.height() == 0 {
-        return Err(Error::EmptyTable {
-            path: path.to_path_buf(),
-        });
-    }
-    let n = df.height();
+    let table = Table::read(path)?;
+    let spatial = table.has("z") || COLUMNS_3D[3..].iter().any(|c| table.has(c));
+    let planar = !spatial && table.has("theta");
     if planar {
-        let poses = (0..n)
+        let [x, y, h] = COLUMNS_2D.map(|c| table.f64_column(c, EXPECTED));
+        let (x, y, h) = (x?, y?, h?);
+        if table.height() == 0 {
+            return Err(Error::EmptyTable {
+                path: path.to_path_buf(),
+            });
+        }
+        let poses = (0..table.height())
             .map(|i| Pose2 {
-                position: Vector2::new(values[0][i], values[1][i]),
-                heading: values[2][i],
+                position: Vector2::new(x[i], y[i]),
+                heading: h[i],
             })
             .collect();
         return Ok(PoseSet::Planar(poses));
     }
-    let [x, y, z, qw, qx, qy, qz] = [0, 1, 2, 3, 4, 5, 6].map(|c| &values[c]);
-    let mut poses = Vec::with_capacity(n);
-    for i in 0..n {
-        let q = Quaternion::new(qw[i], qx[i], qy[i], qz[i]);
-        let norm = q.norm();
-        if norm.is_nan() || norm < MIN_QUATERNION_NORM {
-            return Err(Error::ZeroQuaternion {
-                path: path.to_path_buf(),
-                row: i + 1,
-                norm,
-            });
-        }
-        poses.push(Pose3 {
-            position: Vector3::new(x[i], y[i], z[i]),
-            orientation: UnitQuaternion::from_quaternion(q),
+    let positions = table.positions(["x", "y", "z"], EXPECTED)?;
+    let orientations = table.quaternions(["qw", "qx", "qy", "qz"], EXPECTED)?;
+    if table.height() == 0 {
+        return Err(Error::EmptyTable {
+            path: path.to_path_buf(),
         });
     }
-    Ok(PoseSet::Spatial(poses))
+    Ok(PoseSet::Spatial(
+        positions
+            .into_iter()
+            .zip(orientations)
+            .map(|(position, orientation)| Pose3 {
+                position,
+                orientation,
+            })
+            .collect(),
+    ))
 }

@@ -1,0 +1,102 @@
+//! `geomimic ingest demos ...`: tables of demonstrations into recordings.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use geomimic::coords::Pose3;
+use geomimic::ingest::{DemoFrame, DemoOptions, ingest_demos, length_scale};
+use geomimic::store::ObjectSpec;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// Arguments of `geomimic ingest`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Demonstrations: CSV or Parquet with columns t,x,y,z,qw,qx,qy,qz.
+    Demos(DemoArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct DemoArgs {
+    /// Tables of demonstrations.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// The task, e.g. `grasp`.
+    #[arg(long, default_value = "")]
+    task: String,
+    /// The object: PRIMITIVE[:NAME=VALUE,...], e.g. `cylinder:radius=0.0375,height=0.23`.
+    #[arg(long, default_value = "none")]
+    object: String,
+    /// A column whose values split each file into takes.
+    #[arg(long)]
+    demo_column: Option<String>,
+    /// Frame of the poses: `object`, or `world` with --object-pose.
+    #[arg(long, default_value = "object")]
+    frame: String,
+    /// The object's pose in the world, x,y,z,qw,qx,qy,qz (with --frame world).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    object_pose: Option<Vec<f64>>,
+    /// Unit of the position columns: m, cm or mm.
+    #[arg(long, default_value = "m")]
+    length_unit: String,
+    /// Sort each take by time instead of rejecting times that go backwards.
+    #[arg(long)]
+    sort: bool,
+    /// Overwrite existing recordings.
+    #[arg(long)]
+    force: bool,
+}
+
+fn object_pose(v: &[f64]) -> anyhow::Result<Pose3> {
+    anyhow::ensure!(
+        v.len() == 7 && v.iter().all(|x| x.is_finite()),
+        "--object-pose takes 7 finite numbers x,y,z,qw,qx,qy,qz, got {}",
+        v.len()
+    );
+    let q = Quaternion::new(v[3], v[4], v[5], v[6]);
+    anyhow::ensure!(q.norm() > 1e-12, "--object-pose: zero quaternion");
+    Ok(Pose3 {
+        position: Vector3::new(v[0], v[1], v[2]),
+        orientation: UnitQuaternion::from_quaternion(q),
+    })
+}
+
+/// Runs `geomimic ingest`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Command::Demos(a) => {
+            let frame = match (a.frame.as_str(), &a.object_pose) {
+                ("object", None) => DemoFrame::Object,
+                ("world", Some(p)) => DemoFrame::World(object_pose(p)?),
+                ("world", None) => anyhow::bail!("--frame world needs --object-pose"),
+                ("object", Some(_)) => anyhow::bail!("--object-pose goes with --frame world"),
+                (other, _) => anyhow::bail!("--frame `{other}` is neither `object` nor `world`"),
+            };
+            let opts = DemoOptions {
+                task: a.task.clone(),
+                object: a.object.parse::<ObjectSpec>()?,
+                demo_column: a.demo_column.clone(),
+                frame,
+                length_scale: length_scale(&a.length_unit)?,
+                sort: a.sort,
+                force: a.force,
+            };
+            for f in &a.files {
+                let written = ingest_demos(f, &a.out, &opts)
+                    .with_context(|| format!("ingesting {}", f.display()))?;
+                for w in written {
+                    println!("{}", w.display());
+                }
+            }
+        }
+    }
+    Ok(())
+}
