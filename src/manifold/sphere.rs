@@ -56,6 +56,38 @@ impl Sphere {
     }
 }
 
+/// Eq. (6) on arrays of length `N`; `false` (nothing written) when `x` is at or next to the
+/// antipode or equal to the base, which the general path handles.
+#[inline]
+fn log_fixed<const N: usize>(base: &[f64], x: &[f64], out: &mut [f64]) -> bool {
+    let (Ok(b), Ok(y), Ok(o)) = (
+        <&[f64; N]>::try_from(base),
+        <&[f64; N]>::try_from(x),
+        <&mut [f64; N]>::try_from(out),
+    ) else {
+        return false;
+    };
+    let mut c = 0.0;
+    for i in 0..N {
+        c += b[i] * y[i];
+    }
+    let mut w = [0.0; N];
+    let mut s2 = 0.0;
+    for i in 0..N {
+        w[i] = y[i] - c * b[i];
+        s2 += w[i] * w[i];
+    }
+    let s = s2.sqrt();
+    if s <= f64::MIN_POSITIVE {
+        return false;
+    }
+    let f = s.atan2(c) / s;
+    for i in 0..N {
+        o[i] = w[i] * f;
+    }
+    true
+}
+
 /// `sin(t) / t`, accurate near 0.
 fn sinc(t: f64) -> f64 {
     if t.abs() < 1e-4 {
@@ -90,6 +122,16 @@ impl Manifold for Sphere {
     /// `Log_x(y) = theta (y - (x.y) x) / |y - (x.y) x|`, `theta = atan2(|y - (x.y) x|, x.y)`
     /// (eq. 6).
     fn log_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        // Fixed-size fast paths for the spheres geomimic uses most (S^1, S^2, S^3).
+        let done = match self.d {
+            1 => log_fixed::<2>(base, x, out),
+            2 => log_fixed::<3>(base, x, out),
+            3 => log_fixed::<4>(base, x, out),
+            _ => false,
+        };
+        if done {
+            return;
+        }
         let c = dot(base, x);
         for ((o, b), y) in out.iter_mut().zip(base).zip(x) {
             *o = y - c * b;

@@ -164,6 +164,54 @@ pub fn frechet_mean<M: Manifold>(
     })
 }
 
+/// [`frechet_mean`] for the known manifolds. On a product `sum_n |Log_mu(x_n)|^2` separates
+/// into one sum per factor (eq. 17), and the product iteration of eq. (10) moves every factor
+/// exactly as that factor's own iteration would; so each factor is iterated on its own with the
+/// same rule and stops when its own step is below the tolerance (a Euclidean factor after one
+/// step). The reported history is the product step norm per iteration,
+/// `sqrt(sum_f |e_f|^2)` (0 for factors that have stopped), and the status is `Converged` only
+/// if every factor converged.
+pub fn frechet_mean_known(
+    m: &KnownManifold,
+    points: &Points,
+    weights: Option<&[f64]>,
+    settings: &MeanSettings,
+) -> Result<FrechetMean> {
+    let KnownManifold::Product(p) = m else {
+        return frechet_mean(m, points, weights, settings);
+    };
+    settings.validate()?;
+    check_data(m, points, weights)?;
+    let mut mean = vec![0.0; m.ambient_dim()];
+    let mut history: Vec<f64> = Vec::new();
+    let mut status = MeanStatus::Converged;
+    for (i, f) in p.factors().iter().enumerate() {
+        let r = p.ambient_range(i);
+        let mut sub = Points::with_capacity(r.len(), points.len());
+        for x in points.iter() {
+            sub.push(&x[r.clone()])?;
+        }
+        let fm = frechet_mean_known(f, &sub, weights, settings)?;
+        mean[r].copy_from_slice(&fm.mean);
+        if fm.status != MeanStatus::Converged {
+            status = MeanStatus::MaxIterations;
+        }
+        if history.len() < fm.history.len() {
+            history.resize(fm.history.len(), 0.0);
+        }
+        for (h, e) in history.iter_mut().zip(&fm.history) {
+            *h = (*h * *h + e * e).sqrt();
+        }
+    }
+    Ok(FrechetMean {
+        mean,
+        status,
+        iterations: history.len(),
+        final_step: history.last().copied().unwrap_or(0.0),
+        history,
+    })
+}
+
 /// The tangent covariance `Sigma = sum_n w_n c_n c_n^T / sum_n w_n` with
 /// `c_n = Log_mu(x_n)` in tangent coordinates (Sec. 3.3; `1/N` for equal weights: the maximum
 /// likelihood estimate, without regularisation).
@@ -280,7 +328,7 @@ impl RiemannianGaussian {
         weights: Option<&[f64]>,
         settings: &MeanSettings,
     ) -> Result<GaussianFit> {
-        let mean = frechet_mean(manifold, points, weights, settings)?;
+        let mean = frechet_mean_known(manifold, points, weights, settings)?;
         let covariance = tangent_covariance(manifold, &mean.mean, points, weights)?;
         Ok(GaussianFit {
             gaussian: RiemannianGaussian {
