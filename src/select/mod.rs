@@ -310,18 +310,24 @@ pub fn select(poses: &PoseSet, settings: &SelectSettings) -> Result<Selection> {
             "no poses to select a coordinate system for".into(),
         ));
     }
-    let mut candidates = Vec::new();
-    for system in settings.candidate_list(dimension) {
-        candidates.push(match encode_poses(system, poses)? {
-            Ok(points) => Candidate::Fitted(Box::new(fit_candidate(
-                system,
-                dimension,
-                &points,
-                &settings.mean,
-            )?)),
-            Err(excluded) => Candidate::Excluded(excluded),
-        });
-    }
+    // Candidates are independent: fit them in parallel, collected in the listed order, so the
+    // result does not depend on the number of threads.
+    use rayon::prelude::*;
+    let candidates = settings
+        .candidate_list(dimension)
+        .into_par_iter()
+        .map(|system| {
+            Ok(match encode_poses(system, poses)? {
+                Ok(points) => Candidate::Fitted(Box::new(fit_candidate(
+                    system,
+                    dimension,
+                    &points,
+                    &settings.mean,
+                )?)),
+                Err(excluded) => Candidate::Excluded(excluded),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     let fits: Vec<&CandidateFit> = candidates.iter().filter_map(Candidate::fit).collect();
     if fits.is_empty() {
         let reasons = candidates
