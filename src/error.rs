@@ -245,4 +245,28 @@ pub enum Error {
         /// Whether it equals the previous one.
         duplicate: bool,
     },
+
+    /// An error at a data row of a file.
+    #[error("{}: row {row}: {source}", path.display())]
+    AtRow {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// The error.
+        source: Box<Error>,
+    },
+
+    /// A joint of the robot is missing from a JointState message.
+    #[error("{}: message {message}: no joint `{joint}` (message has: {present})", path.display())]
+    JointMissing {
+        /// The file.
+        path: PathBuf,
+        /// 1-based message index on the topic.
+        message: usize,
+        /// The robot's joint.
+        joint: String,
+        /// The names in the message.
+        present: String,
+    },
 }

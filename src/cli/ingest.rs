@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use geomimic::coords::Pose3;
-use geomimic::ingest::{DemoFrame, DemoOptions, ingest_demos, length_scale};
+use geomimic::ingest::{
+    DemoFrame, DemoOptions, RobotOptions, ingest_demos, ingest_robot, length_scale,
+};
 use geomimic::store::ObjectSpec;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -19,6 +21,38 @@ pub struct Args {
 enum Command {
     /// Demonstrations: CSV or Parquet with columns t,x,y,z,qw,qx,qy,qz.
     Demos(DemoArgs),
+    /// A robot run: CSV/Parquet t,q1..qN[,dq1..dqN], or a ROS 2 bag (.mcap) of JointState.
+    Robot(RobotArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct RobotArgs {
+    /// The run: a table or a ROS 2 bag in MCAP.
+    file: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// A URDF file instead of the built-in Panda.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// The frame recorded on /robot/ee_pose (default: the robot's default frame).
+    #[arg(long)]
+    frame: Option<String>,
+    /// The JointState topic of a bag, when it has several.
+    #[arg(long)]
+    topic: Option<String>,
+    /// The task.
+    #[arg(long, default_value = "")]
+    task: String,
+    /// The object: PRIMITIVE[:NAME=VALUE,...].
+    #[arg(long)]
+    object: Option<String>,
+    /// Sort a table by time instead of rejecting times that go backwards.
+    #[arg(long)]
+    sort: bool,
+    /// Overwrite an existing recording.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -96,6 +130,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     println!("{}", w.display());
                 }
             }
+        }
+        Command::Robot(a) => {
+            let opts = RobotOptions {
+                urdf: a.urdf.clone(),
+                frame: a.frame.clone(),
+                topic: a.topic.clone(),
+                task: a.task.clone(),
+                object: a
+                    .object
+                    .as_deref()
+                    .map(str::parse::<ObjectSpec>)
+                    .transpose()?,
+                sort: a.sort,
+                force: a.force,
+            };
+            let written = ingest_robot(&a.file, &a.out, &opts)
+                .with_context(|| format!("ingesting {}", a.file.display()))?;
+            println!("{}", written.display());
         }
     }
     Ok(())

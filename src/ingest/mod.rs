@@ -1,10 +1,14 @@
 //! Getting data in: tables (CSV, Parquet) read with polars, demonstrations into recordings,
 //! and recordings back out as tables.
 
+mod cdr;
 mod demos;
 mod export;
+mod robot;
 mod table;
 
+pub use cdr::decode_joint_state;
 pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file};
 pub use export::export;
+pub use robot::{RobotOptions, ingest_robot};
 pub use table::{Table, TableFormat, format_seconds, read_poses};

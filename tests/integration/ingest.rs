@@ -315,3 +315,183 @@ fn bad_demonstrations_are_rejected_cleanly() {
         "--sort",
     ]));
 }
+
+fn rows_of(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).expect("read");
+    let header = text
+        .lines()
+        .next()
+        .expect("header")
+        .split(',')
+        .map(String::from)
+        .collect();
+    let rows = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn robot_run_from_a_table_records_pinocchio_poses() {
+    let doc = crate::common::read_json(&crate::common::reference("panda/fk_reference.json"));
+    let configs = doc["configurations"].as_array().expect("configurations");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("run.csv");
+    let mut text = String::from("t,q1,q2,q3,q4,q5,q6,q7\n");
+    for (k, c) in configs.iter().enumerate() {
+        let q: Vec<String> = c["q"]
+            .as_array()
+            .expect("q")
+            .iter()
+            .map(|v| v.to_string())
+            .collect();
+        text.push_str(&format!("{},{}\n", k as f64 * 0.5, q.join(",")));
+    }
+    std::fs::write(&src, text).expect("write");
+    let out = dir.path().join("rec");
+    ok(&run(&[
+        "ingest",
+        "robot",
+        &p(&src),
+        "--out",
+        &p(&out),
+        "--task",
+        "replay",
+    ]));
+    let rec = out.join("run.mcap");
+    let ee = dir.path().join("ee.csv");
+    ok(&run(&[
+        "export",
+        &p(&rec),
+        "--topic",
+        "/robot/ee_pose",
+        "--out",
+        &p(&ee),
+    ]));
+    let (_, rows) = rows_of(&ee);
+    assert_eq!(rows.len(), configs.len());
+    for (r, c) in rows.iter().zip(configs) {
+        let f = &c["frames"]["panda_hand_tcp"];
+        for k in 0..3 {
+            assert!((r[1 + k] - f["position"][k].as_f64().expect("x")).abs() < 1e-9);
+        }
+        // q and -q: compare |<q, q_ref>| = 1.
+        let d: f64 = (0..4)
+            .map(|k| r[4 + k] * f["quaternion_wxyz"][k].as_f64().expect("q"))
+            .sum();
+        assert!((d.abs() - 1.0).abs() < 1e-9);
+    }
+    let js = dir.path().join("js.csv");
+    ok(&run(&[
+        "export",
+        &p(&rec),
+        "--topic",
+        "/robot/joint_states",
+        "--out",
+        &p(&js),
+    ]));
+    let (header, rows) = rows_of(&js);
+    assert_eq!(header[1], "panda_joint1");
+    assert_eq!(header[7], "panda_joint7");
+    for (r, c) in rows.iter().zip(configs) {
+        let q: Vec<f64> = c["q"]
+            .as_array()
+            .expect("q")
+            .iter()
+            .map(|v| v.as_f64().expect("q"))
+            .collect();
+        assert_eq!(&r[1..], &q[..]);
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&run(&["inspect", &p(&rec), "--json"]))).expect("json");
+    assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "robot_run");
+    assert_eq!(v[0]["attachments"][0]["name"], "panda.urdf");
+    assert_eq!(v[0]["channels"][1]["topic"], "/robot/ee_pose");
+
+    // A joint outside its limits names the row and the joint; a missing column names it.
+    std::fs::write(
+        &src,
+        "t,q1,q2,q3,q4,q5,q6,q7\n0,0,0,0,-1,0,1,0\n1,0,0,0,0.5,0,1,0\n",
+    )
+    .expect("write");
+    let o = run(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("row 2") && stderr(&o).contains("panda_joint4"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::write(&src, "t,q1,q2,q3,q4,q5,q6\n0,0,0,0,-1,0,1\n").expect("write");
+    let o = run(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
+    assert!(stderr(&o).contains("missing column `q7`"), "{}", stderr(&o));
+}
+
+/// Writes a ROS 2 bag with the `rosbags` Python library (installed by .ci/run).
+fn ros2_bag(dir: &Path, extra: &[&str]) -> PathBuf {
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/integration/data/make_ros2_bag.py");
+    let bag = dir.join("bag");
+    let o = Command::new("python3")
+        .arg(&script)
+        .arg(&bag)
+        .args(extra)
+        .output()
+        .expect("python3");
+    assert!(
+        o.status.success(),
+        "making the bag needs `pip install rosbags==0.11.9` (.ci/run installs it): {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    bag.join("bag.mcap")
+}
+
+#[test]
+fn ros2_bags_are_matched_by_joint_name() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = ros2_bag(dir.path(), &[]);
+    let out = dir.path().join("rec");
+    ok(&run(&["ingest", "robot", &p(&bag), "--out", &p(&out)]));
+    let js = dir.path().join("js.csv");
+    ok(&run(&[
+        "export",
+        &p(&out.join("bag.mcap")),
+        "--topic",
+        "/robot/joint_states",
+        "--out",
+        &p(&js),
+    ]));
+    let (header, rows) = rows_of(&js);
+    assert_eq!(header.len(), 8);
+    assert_eq!(rows.len(), 10);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r[0], 1.0 + 0.01 * k as f64);
+        for i in 1..=7 {
+            // The script's positions, computed the same way in Python (IEEE doubles).
+            let base = match i {
+                4 => -2.0,
+                6 => 1.5,
+                _ => -0.1 * i as f64,
+            };
+            assert_eq!(r[i], base + 0.001 * k as f64, "joint {i}, message {k}");
+        }
+    }
+    // A joint missing from the messages is named.
+    let dir2 = tempfile::tempdir().expect("tempdir");
+    let bag = ros2_bag(dir2.path(), &["--drop", "panda_joint3"]);
+    let o = run(&[
+        "ingest",
+        "robot",
+        &p(&bag),
+        "--out",
+        &p(&dir2.path().join("rec")),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("no joint `panda_joint3`") && err.contains("message 1"),
+        "{err}"
+    );
+    assert!(!dir2.path().join("rec/bag.mcap").exists());
+}

@@ -1,0 +1,282 @@
+//! Robot runs: joint positions over time, from a table (`t,q1..qN`, optionally `dq1..dqN`) or
+//! from a ROS 2 bag in MCAP (`sensor_msgs/msg/JointState` in CDR, as `ros2 bag record` writes
+//! it), joints matched by name. The recording holds `/robot/joint_states`, their forward
+//! kinematics on `/robot/ee_pose` (frame = the robot's root link) and the URDF as an attachment.
+
+use std::path::{Path, PathBuf};
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::ingest::cdr::decode_joint_state;
+use crate::ingest::demos::{order_rows, sha256_file};
+use crate::ingest::{Table, TableFormat};
+use crate::robot::{Chain, Robot};
+use crate::store::schema::{Header, JOINT_STATE, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
+use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter, scan};
+
+/// Options of [`ingest_robot`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RobotOptions {
+    /// A URDF file; the built-in Panda when `None`.
+    pub urdf: Option<PathBuf>,
+    /// The frame whose pose is recorded; the robot's default frame when `None`.
+    pub frame: Option<String>,
+    /// For bags: the JointState topic, needed only when there are several.
+    pub topic: Option<String>,
+    /// The task.
+    pub task: String,
+    /// The object, if any.
+    pub object: Option<ObjectSpec>,
+    /// Sort by time instead of rejecting times that go backwards (tables).
+    pub sort: bool,
+    /// Overwrite an existing recording.
+    pub force: bool,
+}
+
+/// Joint positions (and velocities, possibly empty) over time, in the chain's joint order.
+struct Samples {
+    times: Vec<u64>,
+    q: Vec<Vec<f64>>,
+    dq: Vec<Vec<f64>>,
+}
+
+fn read_table(file: &Path, chain: &Chain, sort: bool) -> Result<Samples> {
+    let n = chain.dof();
+    let expected = format!(
+        "expected t,q1..q{n} (optionally dq1..dq{n}) for joints {}",
+        chain.joint_names().join(", ")
+    );
+    let table = Table::read(file)?;
+    let times = table.times(&expected)?;
+    let q: Vec<Vec<f64>> = (1..=n)
+        .map(|i| table.f64_column(&format!("q{i}"), &expected))
+        .collect::<Result<_>>()?;
+    let has_dq = (1..=n).any(|i| table.has(&format!("dq{i}")));
+    let dq: Vec<Vec<f64>> = if has_dq {
+        (1..=n)
+            .map(|i| table.f64_column(&format!("dq{i}"), &expected))
+            .collect::<Result<_>>()?
+    } else {
+        Vec::new()
+    };
+    if table.height() == 0 {
+        return Err(Error::EmptyTable {
+            path: file.to_path_buf(),
+        });
+    }
+    let mut rows: Vec<usize> = (0..table.height()).collect();
+    order_rows(file, &mut rows, &times, sort)?;
+    let mut s = Samples {
+        times: Vec::with_capacity(rows.len()),
+        q: Vec::with_capacity(rows.len()),
+        dq: Vec::with_capacity(rows.len()),
+    };
+    for r in rows {
+        let qr: Vec<f64> = q.iter().map(|c| c[r]).collect();
+        chain.check(&qr).map_err(|e| Error::AtRow {
+            path: file.to_path_buf(),
+            row: r + 1,
+            source: Box::new(e),
+        })?;
+        s.times.push(times[r]);
+        s.q.push(qr);
+        s.dq.push(dq.iter().map(|c| c[r]).collect());
+    }
+    Ok(s)
+}
+
+fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> {
+    let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
+    // First pass over the channels: which JointState topics are there?
+    let probe = scan(file, |_| Ok(()))?;
+    let topics: Vec<&str> = probe
+        .channels
+        .values()
+        .filter(|c| {
+            probe
+                .schemas
+                .get(&c.schema_id)
+                .is_some_and(|s| s.name == JOINT_STATE)
+        })
+        .map(|c| c.topic.as_str())
+        .collect();
+    let chosen = match (topic, topics.as_slice()) {
+        (Some(t), _) if topics.contains(&t) => t.to_string(),
+        (Some(t), _) => {
+            return Err(Error::Mcap {
+                path: file.to_path_buf(),
+                message: format!(
+                    "no {JOINT_STATE} topic `{t}` (found: {})",
+                    topics.join(", ")
+                ),
+            });
+        }
+        (None, [one]) => one.to_string(),
+        (None, []) => {
+            return Err(Error::Mcap {
+                path: file.to_path_buf(),
+                message: format!("no {JOINT_STATE} messages"),
+            });
+        }
+        (None, many) => {
+            return Err(Error::Mcap {
+                path: file.to_path_buf(),
+                message: format!(
+                    "several {JOINT_STATE} topics ({}); choose one with --topic",
+                    many.join(", ")
+                ),
+            });
+        }
+    };
+    let mut s = Samples {
+        times: Vec::new(),
+        q: Vec::new(),
+        dq: Vec::new(),
+    };
+    let mut index = 0usize;
+    let result = scan(file, |m| {
+        if m.channel.topic != chosen {
+            return Ok(());
+        }
+        index += 1;
+        let bad = |message: String| Error::Mcap {
+            path: file.to_path_buf(),
+            message: format!(
+                "topic `{chosen}`, message {index} (log time {} ns): {message}",
+                m.log_time
+            ),
+        };
+        let js: JointState = match m.channel.message_encoding.as_str() {
+            "cdr" => decode_joint_state(m.data).map_err(bad)?,
+            "json" => serde_json::from_slice(m.data).map_err(|e| bad(e.to_string()))?,
+            other => {
+                return Err(bad(format!(
+                    "message encoding `{other}` is not cdr or json"
+                )));
+            }
+        };
+        let mut q = Vec::with_capacity(names.len());
+        let mut dq = Vec::with_capacity(names.len());
+        let with_velocity = js.velocity.len() == js.name.len();
+        for n in &names {
+            let Some(i) = js.name.iter().position(|x| x == n) else {
+                return Err(Error::JointMissing {
+                    path: file.to_path_buf(),
+                    message: index,
+                    joint: n.clone(),
+                    present: js.name.join(", "),
+                });
+            };
+            q.push(
+                *js.position
+                    .get(i)
+                    .ok_or_else(|| bad(format!("no position for `{n}`")))?,
+            );
+            if with_velocity {
+                dq.push(js.velocity[i]);
+            }
+        }
+        chain.check(&q).map_err(|e| bad(e.to_string()))?;
+        if let Some(&prev) = s.times.last()
+            && m.log_time <= prev
+        {
+            return Err(bad(format!(
+                "log time does not increase (previous {prev} ns)"
+            )));
+        }
+        s.times.push(m.log_time);
+        s.q.push(q);
+        s.dq.push(dq);
+        Ok(())
+    })?;
+    if let Some(w) = result.warnings.first() {
+        return Err(Error::Mcap {
+            path: file.to_path_buf(),
+            message: format!("damaged: {w}"),
+        });
+    }
+    if s.times.is_empty() {
+        return Err(Error::EmptyTable {
+            path: file.to_path_buf(),
+        });
+    }
+    Ok(s)
+}
+
+/// Ingests one robot run into `out_dir/<stem>.mcap`; returns the file written.
+pub fn ingest_robot(file: &Path, out_dir: &Path, opts: &RobotOptions) -> Result<PathBuf> {
+    let robot = match &opts.urdf {
+        Some(p) => Robot::from_urdf_file(p)?,
+        None => Robot::panda()?,
+    };
+    let frame = opts
+        .frame
+        .clone()
+        .unwrap_or_else(|| robot.default_frame().to_string());
+    let chain = robot.chain(&frame)?;
+    let is_bag = file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    let samples = if is_bag {
+        read_bag(file, &chain, opts.topic.as_deref())?
+    } else {
+        TableFormat::from_path(file)?;
+        read_table(file, &chain, opts.sort)?
+    };
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    let out = out_dir.join(format!("{stem}.mcap"));
+    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let mut meta = RecordingMeta::new(
+        RecordingKind::RobotRun,
+        &file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        &sha256_file(file)?,
+    );
+    meta.task = opts.task.clone();
+    if let Some(o) = &opts.object {
+        meta.object = o.clone();
+    }
+    meta.extra.insert("robot".into(), robot.name.clone());
+    meta.extra.insert("frame".into(), frame.clone());
+    let mut w = RecordingWriter::create(&out, opts.force)?;
+    w.write_meta(&meta)?;
+    let urdf_name = opts
+        .urdf
+        .as_ref()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "panda.urdf".into());
+    w.attach(&urdf_name, "application/xml", robot.urdf.as_bytes())?;
+    let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
+    for ((t, q), dq) in samples.times.iter().zip(&samples.q).zip(&samples.dq) {
+        let state = chain.forward_unchecked(q, false);
+        let js = JointState {
+            header: Header {
+                stamp: RosTime {
+                    sec: (t / 1_000_000_000) as i64,
+                    nanosec: (t % 1_000_000_000) as u32,
+                },
+                frame_id: String::new(),
+            },
+            name: names.clone(),
+            position: q.clone(),
+            velocity: dq.clone(),
+            effort: Vec::new(),
+        };
+        w.write_joint_state(*t, &js)?;
+        let pose = Pose3 {
+            position: state.position,
+            orientation: state.orientation(),
+        };
+        w.write_pose(TOPIC_ROBOT_EE_POSE, &robot.root, *t, &pose)?;
+    }
+    w.finish()
+}
