@@ -269,4 +269,17 @@ pub enum Error {
         /// The names in the message.
         present: String,
     },
+
+    /// A marker id given on the command line never appears in the track.
+    #[error("{}: the {role} marker {id} is never seen (markers in the file: {present})", path.display())]
+    UnknownMarker {
+        /// The file.
+        path: PathBuf,
+        /// The id given.
+        id: u32,
+        /// `hand` or `object`.
+        role: &'static str,
+        /// The ids present.
+        present: String,
+    },
 }

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use geomimic::coords::Pose3;
 use geomimic::ingest::{
-    DemoFrame, DemoOptions, RobotOptions, ingest_demos, ingest_robot, length_scale,
+    DemoFrame, DemoOptions, MarkerOptions, RobotOptions, ingest_demos, ingest_markers,
+    ingest_robot, length_scale,
 };
 use geomimic::store::ObjectSpec;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -21,8 +22,37 @@ pub struct Args {
 enum Command {
     /// Demonstrations: CSV or Parquet with columns t,x,y,z,qw,qx,qy,qz.
     Demos(DemoArgs),
+    /// ArUco marker tracks: t,marker_id,tx,ty,tz,rx,ry,rz (camera frame, rvec axis-angle).
+    Markers(MarkerArgs),
     /// A robot run: CSV/Parquet t,q1..qN[,dq1..dqN], or a ROS 2 bag (.mcap) of JointState.
     Robot(RobotArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct MarkerArgs {
+    /// The track table.
+    file: PathBuf,
+    /// The hand's marker id.
+    #[arg(long)]
+    hand: u32,
+    /// The object's marker id.
+    #[arg(long)]
+    object: u32,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// The end effector in the hand marker's frame, x,y,z,qw,qx,qy,qz.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    hand_offset: Option<Vec<f64>>,
+    /// The task.
+    #[arg(long, default_value = "")]
+    task: String,
+    /// The object: PRIMITIVE[:NAME=VALUE,...].
+    #[arg(long = "object-spec")]
+    object_spec: Option<String>,
+    /// Overwrite an existing recording.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -92,11 +122,11 @@ struct DemoArgs {
 fn object_pose(v: &[f64]) -> anyhow::Result<Pose3> {
     anyhow::ensure!(
         v.len() == 7 && v.iter().all(|x| x.is_finite()),
-        "--object-pose takes 7 finite numbers x,y,z,qw,qx,qy,qz, got {}",
+        "a pose takes 7 finite numbers x,y,z,qw,qx,qy,qz, got {}",
         v.len()
     );
     let q = Quaternion::new(v[3], v[4], v[5], v[6]);
-    anyhow::ensure!(q.norm() > 1e-12, "--object-pose: zero quaternion");
+    anyhow::ensure!(q.norm() > 1e-12, "zero quaternion in a pose");
     Ok(Pose3 {
         position: Vector3::new(v[0], v[1], v[2]),
         orientation: UnitQuaternion::from_quaternion(q),
@@ -109,7 +139,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Command::Demos(a) => {
             let frame = match (a.frame.as_str(), &a.object_pose) {
                 ("object", None) => DemoFrame::Object,
-                ("world", Some(p)) => DemoFrame::World(object_pose(p)?),
+                ("world", Some(p)) => DemoFrame::World(object_pose(p).context("--object-pose")?),
                 ("world", None) => anyhow::bail!("--frame world needs --object-pose"),
                 ("object", Some(_)) => anyhow::bail!("--object-pose goes with --frame world"),
                 (other, _) => anyhow::bail!("--frame `{other}` is neither `object` nor `world`"),
@@ -130,6 +160,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     println!("{}", w.display());
                 }
             }
+        }
+        Command::Markers(a) => {
+            let hand_offset = match &a.hand_offset {
+                Some(v) => object_pose(v).context("--hand-offset")?,
+                None => Pose3 {
+                    position: Vector3::zeros(),
+                    orientation: UnitQuaternion::identity(),
+                },
+            };
+            let opts = MarkerOptions {
+                hand: a.hand,
+                object: a.object,
+                hand_offset,
+                task: a.task.clone(),
+                object_spec: a
+                    .object_spec
+                    .as_deref()
+                    .map(str::parse::<ObjectSpec>)
+                    .transpose()?,
+                force: a.force,
+            };
+            let r = ingest_markers(&a.file, &a.out, &opts)
+                .with_context(|| format!("ingesting {}", a.file.display()))?;
+            println!("{}", r.file.display());
+            eprintln!(
+                "{} camera frames used; skipped {} without the hand marker, {} without the object marker",
+                r.frames_used, r.missing_hand, r.missing_object
+            );
         }
         Command::Robot(a) => {
             let opts = RobotOptions {

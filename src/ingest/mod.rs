@@ -4,11 +4,13 @@
 mod cdr;
 mod demos;
 mod export;
+mod markers;
 mod robot;
 mod table;
 
 pub use cdr::decode_joint_state;
 pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file};
 pub use export::export;
+pub use markers::{MarkerOptions, MarkerReport, ingest_markers};
 pub use robot::{RobotOptions, ingest_robot};
 pub use table::{Table, TableFormat, format_seconds, read_poses};

@@ -495,3 +495,137 @@ fn ros2_bags_are_matched_by_joint_name() {
     );
     assert!(!dir2.path().join("rec/bag.mcap").exists());
 }
+
+#[test]
+fn marker_tracks_give_the_hand_in_the_object_frame() {
+    // Hand-computed cases. Frame 0: object marker at (0, 0, 1), unrotated; hand at (0.1, 0, 1)
+    // turned 90 degrees about z: in the object frame (0.1, 0, 0), q = (cos 45, 0, 0, sin 45).
+    // Frame 1: object turned 90 degrees about x (y -> z, z -> -y) at (0, 0, 1); hand at
+    // (0, 0, 1.1), unrotated: R_x(90)^T (0, 0, 0.1) = (0, 0.1, 0), q = R_x(-90).
+    // Frame 2: only the hand (skipped); frame 3: only the object (skipped). Marker 9 is another
+    // marker, kept raw.
+    let h = std::f64::consts::FRAC_PI_2;
+    let text = format!(
+        "t,marker_id,tx,ty,tz,rx,ry,rz
+0,3,0,0,1,0,0,0
+0,7,0.1,0,1,0,0,{h}
+0,9,0.5,0.5,2,0,0,0
+0.033,3,0,0,1,{h},0,0
+0.033,7,0,0,1.1,0,0,0
+0.066,7,0,0,1.1,0,0,0
+0.1,3,0,0,1,0,0,0
+"
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("aruco.csv");
+    std::fs::write(&src, &text).expect("write");
+    let out = dir.path().join("rec");
+    let o = run(&[
+        "ingest",
+        "markers",
+        &p(&src),
+        "--hand",
+        "7",
+        "--object",
+        "3",
+        "--out",
+        &p(&out),
+    ]);
+    ok(&o);
+    assert!(
+        stderr(&o).contains(
+            "2 camera frames used; skipped 1 without the hand marker, 1 without the object marker"
+        ),
+        "{}",
+        stderr(&o)
+    );
+    let rec = out.join("aruco.mcap");
+    let csv = dir.path().join("hand.csv");
+    ok(&run(&[
+        "export",
+        &p(&rec),
+        "--topic",
+        "/demo/ee_pose",
+        "--out",
+        &p(&csv),
+    ]));
+    let (_, rows) = rows_of(&csv);
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let expected = [
+        [0.0, 0.1, 0.0, 0.0, s, 0.0, 0.0, s],
+        [0.033, 0.0, 0.1, 0.0, s, -s, 0.0, 0.0],
+    ];
+    assert_eq!(rows.len(), 2);
+    for (r, e) in rows.iter().zip(expected) {
+        for k in 0..8 {
+            assert!((r[k] - e[k]).abs() < 1e-12, "{r:?} vs {e:?}");
+        }
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&run(&["inspect", &p(&rec), "--json"]))).expect("json");
+    let topics: Vec<&str> = v[0]["channels"]
+        .as_array()
+        .expect("channels")
+        .iter()
+        .map(|c| c["topic"].as_str().expect("t"))
+        .collect();
+    assert_eq!(
+        topics,
+        ["/markers/3", "/markers/7", "/markers/9", "/demo/ee_pose"]
+    );
+    assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "marker_track");
+
+    // A hand offset of 5 cm along the hand marker's z.
+    let o = run(&[
+        "ingest",
+        "markers",
+        &p(&src),
+        "--hand",
+        "7",
+        "--object",
+        "3",
+        "--out",
+        &p(&out),
+        "--force",
+        "--hand-offset",
+        "0,0,0.05,1,0,0,0",
+    ]);
+    ok(&o);
+    ok(&run(&[
+        "export",
+        &p(&rec),
+        "--topic",
+        "/demo/ee_pose",
+        "--out",
+        &p(&csv),
+        "--force",
+    ]));
+    let (_, rows) = rows_of(&csv);
+    // Frame 0: the hand's z is the object's z, so z = 0.05. Frame 1: R_x(-90) takes the hand's z
+    // to the object's y, so y = 0.1 + 0.05.
+    assert!(
+        (rows[0][3] - 0.05).abs() < 1e-12
+            && (rows[1][2] - 0.15).abs() < 1e-12
+            && rows[1][3].abs() < 1e-12,
+        "{rows:?}"
+    );
+    // Unknown marker ids are named.
+    let o = run(&[
+        "ingest",
+        "markers",
+        &p(&src),
+        "--hand",
+        "8",
+        "--object",
+        "3",
+        "--out",
+        &p(&out),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("hand marker 8 is never seen") && stderr(&o).contains("3, 7, 9"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -1,0 +1,194 @@
+//! ArUco marker tracks, as OpenCV's `estimatePoseSingleMarkers` gives them: one row per
+//! detection, `t,marker_id,tx,ty,tz,rx,ry,rz` with `(rx, ry, rz)` the axis-angle (Rodrigues)
+//! rotation vector of the marker in the camera frame. For every camera frame (one `t`) in which
+//! both the hand's and the object's markers are seen, the hand's pose in the object marker's
+//! frame is `T_obj^-1 T_hand T_offset`; frames missing either marker are skipped and counted.
+//! The raw tracks are kept on `/markers/<id>`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::ingest::Table;
+use crate::ingest::demos::sha256_file;
+use crate::store::schema::{TOPIC_DEMO_EE_POSE, TOPIC_MARKERS};
+use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
+
+const EXPECTED: &str = "expected t,marker_id,tx,ty,tz,rx,ry,rz";
+
+/// Options of [`ingest_markers`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerOptions {
+    /// The hand's marker id.
+    pub hand: u32,
+    /// The object's marker id.
+    pub object: u32,
+    /// The end effector's pose in the hand marker's frame (identity by default).
+    pub hand_offset: Pose3,
+    /// The task.
+    pub task: String,
+    /// The object's primitive.
+    pub object_spec: Option<ObjectSpec>,
+    /// Overwrite an existing recording.
+    pub force: bool,
+}
+
+/// What [`ingest_markers`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MarkerReport {
+    /// The recording written.
+    pub file: PathBuf,
+    /// Camera frames with both markers (poses written).
+    pub frames_used: usize,
+    /// Camera frames without the hand marker.
+    pub missing_hand: usize,
+    /// Camera frames without the object marker.
+    pub missing_object: usize,
+}
+
+fn iso(p: &Pose3) -> Isometry3<f64> {
+    Isometry3::from_parts(Translation3::from(p.position), p.orientation)
+}
+
+/// Ingests one marker-track table into `out_dir/<stem>.mcap`.
+pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Result<MarkerReport> {
+    let table = Table::read(file)?;
+    let times = table.times(EXPECTED)?;
+    let ids = table.f64_column("marker_id", EXPECTED)?;
+    let positions = table.positions(["tx", "ty", "tz"], EXPECTED)?;
+    let rvecs = table.positions(["rx", "ry", "rz"], EXPECTED)?;
+    if table.height() == 0 {
+        return Err(Error::EmptyTable {
+            path: file.to_path_buf(),
+        });
+    }
+    let bad = |row: usize, column: &str, value: String, reason: &'static str| Error::BadValue {
+        path: file.to_path_buf(),
+        row: row + 1,
+        column: column.to_string(),
+        value,
+        reason,
+    };
+    // Detections per camera frame, per marker; times must not go backwards.
+    let mut frames: BTreeMap<u64, BTreeMap<u32, Pose3>> = BTreeMap::new();
+    let mut tracks: BTreeMap<u32, Vec<(u64, Pose3)>> = BTreeMap::new();
+    for row in 0..table.height() {
+        let id = ids[row];
+        if !(id >= 0.0 && id.fract() == 0.0 && id <= f64::from(u32::MAX)) {
+            return Err(bad(row, "marker_id", id.to_string(), "not a marker id"));
+        }
+        let id = id as u32;
+        if row > 0 && times[row] < times[row - 1] {
+            return Err(Error::TimeOrder {
+                path: file.to_path_buf(),
+                row: row + 1,
+                previous: times[row - 1],
+                got: times[row],
+                duplicate: false,
+            });
+        }
+        let pose = Pose3 {
+            position: positions[row],
+            orientation: UnitQuaternion::from_scaled_axis(rvecs[row]),
+        };
+        if frames
+            .entry(times[row])
+            .or_default()
+            .insert(id, pose)
+            .is_some()
+        {
+            return Err(bad(
+                row,
+                "t",
+                times[row].to_string(),
+                "marker seen twice in one camera frame",
+            ));
+        }
+        tracks.entry(id).or_default().push((times[row], pose));
+    }
+    for (id, role) in [(opts.hand, "hand"), (opts.object, "object")] {
+        if !tracks.contains_key(&id) {
+            return Err(Error::UnknownMarker {
+                path: file.to_path_buf(),
+                id,
+                role,
+                present: tracks
+                    .keys()
+                    .map(|k| k.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            });
+        }
+    }
+    let offset = iso(&opts.hand_offset);
+    let mut poses = Vec::new();
+    let (mut missing_hand, mut missing_object) = (0, 0);
+    for (t, seen) in &frames {
+        match (seen.get(&opts.hand), seen.get(&opts.object)) {
+            (Some(h), Some(o)) => {
+                let rel = iso(o).inverse() * iso(h) * offset;
+                poses.push((
+                    *t,
+                    Pose3 {
+                        position: rel.translation.vector,
+                        orientation: rel.rotation,
+                    },
+                ));
+            }
+            (None, _) => missing_hand += 1,
+            (_, None) => missing_object += 1,
+        }
+    }
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "markers".into());
+    let out = out_dir.join(format!("{stem}.mcap"));
+    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let mut meta = RecordingMeta::new(
+        RecordingKind::MarkerTrack,
+        &file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        &sha256_file(file)?,
+    );
+    meta.task = opts.task.clone();
+    if let Some(o) = &opts.object_spec {
+        meta.object = o.clone();
+    }
+    meta.extra
+        .insert("hand_marker".into(), opts.hand.to_string());
+    meta.extra
+        .insert("object_marker".into(), opts.object.to_string());
+    meta.extra
+        .insert("frames_used".into(), poses.len().to_string());
+    meta.extra
+        .insert("frames_missing_hand".into(), missing_hand.to_string());
+    meta.extra
+        .insert("frames_missing_object".into(), missing_object.to_string());
+    let mut w = RecordingWriter::create(&out, opts.force)?;
+    w.write_meta(&meta)?;
+    for (id, track) in &tracks {
+        let topic = format!("{TOPIC_MARKERS}{id}");
+        for (t, p) in track {
+            w.write_pose(&topic, "camera", *t, p)?;
+        }
+    }
+    for (t, p) in &poses {
+        w.write_pose(TOPIC_DEMO_EE_POSE, "object", *t, p)?;
+    }
+    let file = w.finish()?;
+    Ok(MarkerReport {
+        file,
+        frames_used: poses.len(),
+        missing_hand,
+        missing_object,
+    })
+}
