@@ -1,6 +1,7 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
 mod export;
+mod generate;
 mod ingest;
 mod inspect;
 mod robot;
@@ -23,6 +24,8 @@ enum Command {
     Select(select::Args),
     /// Turn demonstrations into recordings (one MCAP file per take).
     Ingest(ingest::Args),
+    /// Write the bundled synthetic datasets (seeded demonstrations following the paper).
+    Generate(generate::Args),
     /// Write a recording's topic as a CSV or Parquet table.
     Export(export::Args),
     /// Describe MCAP files: channels, schemas, counts, time ranges, metadata, damage.
@@ -39,5 +42,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect::run(args),
         Command::Ingest(args) => ingest::run(args),
         Command::Export(args) => export::run(args),
+        Command::Generate(args) => generate::run(args),
     }
 }

@@ -6,6 +6,7 @@ mod demos;
 mod export;
 mod markers;
 mod robot;
+mod synthetic;
 mod table;
 
 pub use cdr::decode_joint_state;
@@ -13,4 +14,5 @@ pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file}
 pub use export::export;
 pub use markers::{MarkerOptions, MarkerReport, ingest_markers};
 pub use robot::{RobotOptions, ingest_robot};
+pub use synthetic::{DATASETS, Generated, Rng, generate};
 pub use table::{Table, TableFormat, format_seconds, read_poses};

@@ -6,6 +6,7 @@
 mod cli;
 mod common;
 mod coords;
+mod generate;
 mod ingest;
 mod manifold;
 mod robot;

@@ -1,0 +1,544 @@
+//! Seeded synthetic demonstrations following the paper's experiments (Sec. 5.2-5.5, Appendix
+//! B.1), written as recordings: the bundled default data of the main job.
+//!
+//! Every demonstration is a sequence of key poses in the object frame, joined by smooth
+//! (smoothstep) motions with pauses at the key poses, sampled at 50 Hz, plus per-sample jitter
+//! (1 mm, 0.5 degrees) and per-demonstration "habits" drawn once. All randomness comes from a
+//! SplitMix64 generator seeded by `--seed` and the dataset's and demonstration's index, so the
+//! same seed gives the same bytes.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::path::{Path, PathBuf};
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::store::schema::TOPIC_DEMO_EE_POSE;
+use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
+
+/// The bundled datasets.
+pub const DATASETS: [&str; 4] = [
+    "planar-grasp",
+    "planar-box-opening",
+    "grasp-3d",
+    "box-opening-3d",
+];
+
+/// Sampling period, ns (50 Hz).
+const DT_NS: u64 = 20_000_000;
+
+/// SplitMix64 with Box-Muller normals: small, fast and stable across versions.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a seed.
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+
+    /// Normal with standard deviation `sd`.
+    pub fn normal(&mut self, sd: f64) -> f64 {
+        let u1 = self.uniform(0.0, 1.0).max(1e-300);
+        let u2 = self.uniform(0.0, 1.0);
+        sd * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+    }
+
+    /// A random rotation with rotation-vector components of standard deviation `sd` (rad).
+    pub fn rotation(&mut self, sd: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_scaled_axis(Vector3::new(
+            self.normal(sd),
+            self.normal(sd),
+            self.normal(sd),
+        ))
+    }
+}
+
+/// A key pose: where to go, how long the motion there takes and how long to pause.
+struct Key {
+    pose: Pose3,
+    move_s: f64,
+    pause_s: f64,
+    /// Orientation jitter (rad) while moving towards and pausing at this key.
+    jitter: f64,
+    /// Move along a circle about the object's x axis (a hinge) instead of a straight line.
+    arc_x: bool,
+}
+
+fn smoothstep(s: f64) -> f64 {
+    s * s * (3.0 - 2.0 * s)
+}
+
+/// Samples the motion through `keys` (the first is the start) at 50 Hz with jitter.
+fn sample(keys: &[Key], rng: &mut Rng) -> Vec<Pose3> {
+    let mut out = Vec::new();
+    let mut push = |p: Pose3, jitter: f64, rng: &mut Rng| {
+        out.push(Pose3 {
+            position: p.position
+                + Vector3::new(rng.normal(0.001), rng.normal(0.001), rng.normal(0.001)),
+            orientation: p.orientation * rng.rotation(jitter),
+        });
+    };
+    let dt = DT_NS as f64 * 1e-9;
+    for (i, k) in keys.iter().enumerate() {
+        if i > 0 {
+            let a = &keys[i - 1].pose;
+            let n = (k.move_s / dt).round().max(1.0) as usize;
+            for j in 1..=n {
+                let s = smoothstep(j as f64 / n as f64);
+                let p = if k.arc_x {
+                    // The rotation about x taking a's (y, z) direction to k's.
+                    let angle = |p: &Vector3<f64>| p.z.atan2(-p.y);
+                    let turn = angle(&k.pose.position) - angle(&a.position);
+                    let r = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -s * turn);
+                    Pose3 {
+                        position: r * a.position,
+                        orientation: r * a.orientation,
+                    }
+                } else {
+                    Pose3 {
+                        position: a.position.lerp(&k.pose.position, s),
+                        orientation: a.orientation.slerp(&k.pose.orientation, s),
+                    }
+                };
+                push(p, k.jitter, rng);
+            }
+        }
+        for _ in 0..(k.pause_s / dt).round() as usize {
+            push(k.pose, k.jitter, rng);
+        }
+    }
+    out
+}
+
+/// The gripper's approach axis (its z) pointing along `dir` (unit), with its y axis as close to
+/// `up`-orthogonal as possible: fingers close horizontally for side grasps.
+fn pointing(dir: &Vector3<f64>, twist: f64) -> UnitQuaternion<f64> {
+    let z = dir.normalize();
+    let helper = if z.z.abs() < 0.9 {
+        Vector3::z()
+    } else {
+        Vector3::x()
+    };
+    let y = z.cross(&helper).normalize();
+    let x = y.cross(&z);
+    let m = nalgebra::Matrix3::from_columns(&[x, y, z]);
+    UnitQuaternion::from_matrix(&m) * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), twist)
+}
+
+fn key(
+    position: Vector3<f64>,
+    orientation: UnitQuaternion<f64>,
+    move_s: f64,
+    pause_s: f64,
+    jitter: f64,
+) -> Key {
+    Key {
+        pose: Pose3 {
+            position,
+            orientation,
+        },
+        move_s,
+        pause_s,
+        jitter,
+        arc_x: false,
+    }
+}
+
+/// One object of `grasp-3d`: its name, primitive and a generator of one demonstration's keys.
+struct Object {
+    name: &'static str,
+    spec: &'static str,
+    keys: fn(&mut Rng) -> Vec<Key>,
+}
+
+/// Four stages for every grasp: the start far away, a way point, the pre-grasp and the grasp
+/// (the demonstrations end at the grasp, as in the paper's Fig. 9).
+fn side_grasp(dir: Vector3<f64>, grasp: Vector3<f64>, rng: &mut Rng) -> Vec<Key> {
+    let d = dir.normalize();
+    let q = pointing(&-d, 0.0);
+    let start =
+        grasp + d * 0.35 + Vector3::new(rng.normal(0.02), rng.normal(0.02), 0.1 + rng.normal(0.02));
+    let way = grasp + d * 0.22 + Vector3::new(0.0, 0.0, 0.04);
+    vec![
+        key(
+            start,
+            pointing(&(grasp - start), 0.0) * rng.rotation(0.15),
+            0.0,
+            0.4,
+            0.08,
+        ),
+        key(way, pointing(&(grasp - way), 0.0), 1.0, 0.2, 0.05),
+        key(grasp + d * 0.10, q, 0.8, 0.3, 0.02),
+        key(grasp, q, 0.7, 0.6, 0.01),
+    ]
+}
+
+fn chips_can(rng: &mut Rng) -> Vec<Key> {
+    // Side grasp from any direction around the can (radius 3.75 cm), at a habitual height.
+    let theta = rng.uniform(-PI, PI);
+    let dir = Vector3::new(theta.cos(), theta.sin(), 0.0);
+    side_grasp(
+        dir,
+        dir * 0.0375 + Vector3::new(0.0, 0.0, 0.03 + rng.normal(0.01)),
+        rng,
+    )
+}
+
+fn baseball(rng: &mut Rng) -> Vec<Key> {
+    // Towards the centre of a ball (radius 3.66 cm) from directions over the upper hemisphere.
+    let az = rng.uniform(-PI, PI);
+    let colat = rng.uniform(0.15 * FRAC_PI_2, 0.95 * FRAC_PI_2);
+    let dir = Vector3::new(colat.sin() * az.cos(), colat.sin() * az.sin(), colat.cos());
+    let grasp = dir * 0.0366;
+    // The twist follows the frame transported from the pole (the gripper pointing down there):
+    // a human turning the wrist around the ball.
+    let q = UnitQuaternion::rotation_between(&Vector3::z(), &dir)
+        .unwrap_or_else(UnitQuaternion::identity)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI);
+    let start = dir * 0.40 + Vector3::new(rng.normal(0.02), rng.normal(0.02), 0.05);
+    vec![
+        key(
+            start,
+            pointing(&-start, 0.0) * rng.rotation(0.15),
+            0.0,
+            0.4,
+            0.08,
+        ),
+        key(dir * 0.25, q * rng.rotation(0.05), 1.0, 0.2, 0.05),
+        key(dir * 0.12, q, 0.8, 0.3, 0.02),
+        key(grasp, q, 0.7, 0.6, 0.01),
+    ]
+}
+
+fn bowl(rng: &mut Rng) -> Vec<Key> {
+    // The rim (radius 8 cm, 5.5 cm high) from above, anywhere around, fingers across the rim.
+    let theta = rng.uniform(-PI, PI);
+    let rim = Vector3::new(0.08 * theta.cos(), 0.08 * theta.sin(), 0.0275);
+    let q = pointing(&-Vector3::z(), theta);
+    let start = rim * 3.0 + Vector3::new(0.0, 0.0, 0.30 + rng.normal(0.02));
+    vec![
+        key(start, q * rng.rotation(0.15), 0.0, 0.4, 0.08),
+        key(
+            rim * 1.8 + Vector3::new(0.0, 0.0, 0.2),
+            q * rng.rotation(0.05),
+            1.0,
+            0.2,
+            0.05,
+        ),
+        key(rim + Vector3::new(0.0, 0.0, 0.10), q, 0.8, 0.3, 0.02),
+        key(rim, q, 0.7, 0.6, 0.01),
+    ]
+}
+
+fn rubiks_cube(rng: &mut Rng) -> Vec<Key> {
+    // From the front face (5.7 cm cube), the grasp point along its height.
+    side_grasp(
+        Vector3::new(1.0, rng.normal(0.05), 0.0),
+        Vector3::new(0.0285, 0.0, rng.uniform(-0.015, 0.015)),
+        rng,
+    )
+}
+
+fn cracker_box(rng: &mut Rng) -> Vec<Key> {
+    // From the wide face of a 6 x 15.8 x 21 cm box, along its height.
+    side_grasp(
+        Vector3::new(1.0, rng.normal(0.05), 0.0),
+        Vector3::new(0.03, 0.0, rng.uniform(-0.06, 0.06)),
+        rng,
+    )
+}
+
+fn pitcher_handle(rng: &mut Rng) -> Vec<Key> {
+    // The handle: a bar 12 cm tall behind the pitcher, grasped from behind along its height.
+    side_grasp(
+        Vector3::new(0.0, -1.0, 0.0) + Vector3::new(rng.normal(0.05), 0.0, 0.0),
+        Vector3::new(0.0, -0.01, rng.uniform(-0.04, 0.04)),
+        rng,
+    )
+}
+
+const OBJECTS: [Object; 6] = [
+    Object {
+        name: "chips_can",
+        spec: "cylinder:radius=0.0375,height=0.23",
+        keys: chips_can,
+    },
+    Object {
+        name: "baseball",
+        spec: "sphere:radius=0.0366",
+        keys: baseball,
+    },
+    Object {
+        name: "bowl",
+        spec: "cylinder:radius=0.08,height=0.055",
+        keys: bowl,
+    },
+    Object {
+        name: "rubiks_cube",
+        spec: "box:x=0.057,y=0.057,z=0.057",
+        keys: rubiks_cube,
+    },
+    Object {
+        name: "cracker_box",
+        spec: "box:x=0.06,y=0.158,z=0.21",
+        keys: cracker_box,
+    },
+    Object {
+        name: "pitcher_handle",
+        spec: "box:x=0.02,y=0.03,z=0.12",
+        keys: pitcher_handle,
+    },
+];
+
+fn planar_pose(x: f64, y: f64, heading: f64) -> Pose3 {
+    Pose3 {
+        position: Vector3::new(x, y, 0.0),
+        orientation: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading),
+    }
+}
+
+/// Planar grasp: three via points at radii 0.35, 0.22 and 0.10 m along one direction, the
+/// gripper pointing at the object with noise decreasing from 0.25 to 0.02 rad.
+fn planar_grasp(rng: &mut Rng) -> Vec<Key> {
+    let theta = rng.uniform(-PI, PI);
+    let keys = [(0.35, 0.25), (0.22, 0.08), (0.10, 0.02)];
+    keys.iter()
+        .enumerate()
+        .map(|(i, (r, noise))| {
+            let th = theta + rng.normal(0.02);
+            let mut p = planar_pose(r * th.cos(), r * th.sin(), th + PI + rng.normal(*noise));
+            p.position.z = 0.0;
+            Key {
+                pose: p,
+                move_s: if i == 0 { 0.0 } else { 1.0 },
+                pause_s: 0.6,
+                jitter: 0.0,
+                arc_x: false,
+            }
+        })
+        .collect()
+}
+
+/// Planar box opening: the gripper on the lid's edge 0.2 m from the hinge, pausing, sweeping
+/// 100 degrees at constant radius, pausing.
+fn planar_box_arc(rng: &mut Rng) -> Vec<Pose3> {
+    let r = 0.2;
+    let mut out = Vec::new();
+    let dt = DT_NS as f64 * 1e-9;
+    let pose = |a: f64, rng: &mut Rng| {
+        let rr = r + rng.normal(0.001);
+        planar_pose(rr * a.cos(), rr * a.sin(), a + PI + rng.normal(0.01))
+    };
+    for _ in 0..(0.8 / dt) as usize {
+        out.push(pose(0.0, rng));
+    }
+    let n = (2.0 / dt) as usize;
+    for j in 1..=n {
+        out.push(pose(
+            100f64.to_radians() * smoothstep(j as f64 / n as f64),
+            rng,
+        ));
+    }
+    for _ in 0..(0.8 / dt) as usize {
+        out.push(pose(100f64.to_radians(), rng));
+    }
+    out
+}
+
+/// Box opening in 3-D: the hinge is the object frame's x axis, the lid 0.25 m deep; the hand
+/// starts above, grasps the lid's front edge at a point spread along its 0.3 m length, opens
+/// it by 110 degrees at constant radius, and withdraws.
+fn box_opening(rng: &mut Rng, k: usize, n: usize) -> Vec<Key> {
+    let along = -0.12 + 0.24 * (k as f64 + 0.5) / n as f64 + rng.normal(0.01);
+    let r = 0.25;
+    let edge = |a: f64| Vector3::new(along, -r * a.cos(), r * a.sin());
+    // Gripper pointing down at the closed lid, then following the lid's normal as it turns.
+    let q = |a: f64| {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -a)
+            * pointing(&-Vector3::z(), FRAC_PI_2)
+    };
+    let start = edge(0.0) + Vector3::new(rng.normal(0.02), -0.1 + rng.normal(0.02), 0.25);
+    let mut keys = vec![
+        key(start, q(0.0) * rng.rotation(0.1), 0.0, 0.3, 0.05),
+        key(
+            edge(0.0) + Vector3::new(0.0, 0.0, 0.01),
+            q(0.0),
+            1.0,
+            0.4,
+            0.01,
+        ),
+    ];
+    let opened = 110f64.to_radians();
+    keys.push(Key {
+        arc_x: true,
+        ..key(edge(opened), q(opened), 1.8, 0.3, 0.01)
+    });
+    let a = 110f64.to_radians();
+    keys.push(key(
+        edge(a) + (edge(a) - Vector3::new(along, 0.0, 0.0)).normalize() * 0.1,
+        q(a),
+        0.8,
+        0.3,
+        0.02,
+    ));
+    keys
+}
+
+/// A dataset written by [`generate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Generated {
+    /// The dataset.
+    pub dataset: String,
+    /// The recordings written.
+    pub files: Vec<PathBuf>,
+}
+
+fn write_demo(
+    out: &Path,
+    name: &str,
+    poses: &[Pose3],
+    meta: &RecordingMeta,
+    force: bool,
+) -> Result<PathBuf> {
+    let path = out.join(format!("{name}.mcap"));
+    let mut w = RecordingWriter::create(&path, force)?;
+    w.write_meta(meta)?;
+    for (i, p) in poses.iter().enumerate() {
+        w.write_pose(TOPIC_DEMO_EE_POSE, "object", i as u64 * DT_NS, p)?;
+    }
+    w.finish()
+}
+
+/// Writes `dataset` into `out/<dataset>/` with `seed`; returns the files written.
+pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Generated> {
+    let index =
+        DATASETS
+            .iter()
+            .position(|d| *d == dataset)
+            .ok_or_else(|| Error::InvalidSetting {
+                field: "dataset",
+                reason: format!(
+                    "unknown dataset `{dataset}` (known: {})",
+                    DATASETS.join(", ")
+                ),
+            })?;
+    let dir = out.join(dataset);
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
+        path: dir.clone(),
+        source,
+    })?;
+    let base = |task: &str, spec: &str| -> Result<RecordingMeta> {
+        let mut m = RecordingMeta::new(
+            RecordingKind::Demonstration,
+            &format!("geomimic generate {dataset}"),
+            "",
+        );
+        m.task = task.to_string();
+        m.object = spec.parse::<ObjectSpec>()?;
+        m.seed = Some(seed);
+        m.extra.insert("dataset".into(), dataset.to_string());
+        Ok(m)
+    };
+    let rng_for = |k: u64| {
+        Rng::new(
+            seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)
+                ^ k.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7),
+        )
+    };
+    let mut files = Vec::new();
+    match dataset {
+        "planar-grasp" => {
+            let mut m = base("grasp", "cylinder:radius=0.0375,height=0.23")?;
+            m.object.name = "chips_can".into();
+            m.extra.insert("dimension".into(), "2".into());
+            for k in 0..6 {
+                let mut rng = rng_for(k);
+                let poses = sample(&planar_grasp(&mut rng), &mut rng);
+                let poses: Vec<Pose3> = poses
+                    .into_iter()
+                    .map(|mut p| {
+                        p.position.z = 0.0;
+                        // Keep the heading a pure rotation about z.
+                        let (_, _, yaw) = p.orientation.euler_angles();
+                        p.orientation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+                        p
+                    })
+                    .collect();
+                files.push(write_demo(
+                    &dir,
+                    &format!("demo-{}", k + 1),
+                    &poses,
+                    &m,
+                    force,
+                )?);
+            }
+        }
+        "planar-box-opening" => {
+            let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
+            m.object.name = "box_lid".into();
+            m.extra.insert("dimension".into(), "2".into());
+            let mut rng = rng_for(0);
+            files.push(write_demo(
+                &dir,
+                "demo-1",
+                &planar_box_arc(&mut rng),
+                &m,
+                force,
+            )?);
+        }
+        "grasp-3d" => {
+            for (oi, o) in OBJECTS.iter().enumerate() {
+                let mut m = base("grasp", o.spec)?;
+                m.object.name = o.name.into();
+                for k in 0..6 {
+                    let mut rng = rng_for((oi * 6 + k) as u64);
+                    let keys = (o.keys)(&mut rng);
+                    let poses = sample(&keys, &mut rng);
+                    files.push(write_demo(
+                        &dir,
+                        &format!("{}-demo-{}", o.name, k + 1),
+                        &poses,
+                        &m,
+                        force,
+                    )?);
+                }
+            }
+        }
+        _ => {
+            let mut m = base("box-opening", "box:x=0.3,y=0.25,z=0.15")?;
+            m.object.name = "box_lid".into();
+            for k in 0..6 {
+                let mut rng = rng_for(k as u64);
+                let keys = box_opening(&mut rng, k, 6);
+                let poses = sample(&keys, &mut rng);
+                files.push(write_demo(
+                    &dir,
+                    &format!("demo-{}", k + 1),
+                    &poses,
+                    &m,
+                    force,
+                )?);
+            }
+        }
+    }
+    Ok(Generated {
+        dataset: dataset.to_string(),
+        files,
+    })
+}
