@@ -1,4 +1,4 @@
-//! Writing recordings: one MCAP file per take, zstd chunks, summary with chunk indexes and
+//! Writing recordings: one MCAP file per take, zstd chunks (level 1, single-threaded), summary with chunk indexes and
 //! statistics, JSON messages with JSON Schemas. The file is written under a temporary name
 //! beside the destination and renamed by [`RecordingWriter::finish`]; dropped unfinished, the
 //! temporary file is removed, so no partial recording is ever left behind.
@@ -27,6 +27,8 @@ pub struct RecordingWriter {
     schemas: BTreeMap<&'static str, u16>,
     /// Channel id, last log time and message count per topic.
     channels: BTreeMap<String, (u16, Option<u64>, u32)>,
+    /// Reused serialisation buffer.
+    buf: Vec<u8>,
 }
 
 fn mcap_error(path: &Path, e: mcap::McapError) -> Error {
@@ -70,6 +72,9 @@ impl RecordingWriter {
         })?;
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            // Level 1 and one thread: fast, and the same bytes on every machine.
+            .compression_level(1)
+            .compression_threads(0)
             .profile("")
             .library(format!("geomimic {}", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -88,6 +93,7 @@ impl RecordingWriter {
             force,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
+            buf: Vec::with_capacity(512),
         })
     }
 
@@ -156,8 +162,13 @@ impl RecordingWriter {
         message: &T,
     ) -> Result<()> {
         let id = self.channel(topic, schema, text)?;
-        let (_, last, count) = self.channels.get(topic).copied().unwrap_or((id, None, 0));
-        if let Some(prev) = last
+        let Some(entry) = self.channels.get_mut(topic) else {
+            return Err(Error::Mcap {
+                path: self.dest.clone(),
+                message: format!("channel `{topic}` vanished"),
+            });
+        };
+        if let Some(prev) = entry.1
             && log_time < prev
         {
             return Err(Error::TimeNotMonotonic {
@@ -166,22 +177,27 @@ impl RecordingWriter {
                 got: log_time,
             });
         }
-        let data = serde_json::to_vec(message).map_err(|e| Error::Mcap {
-            path: self.dest.clone(),
-            message: e.to_string(),
-        })?;
         let header = mcap::records::MessageHeader {
             channel_id: id,
-            sequence: count,
+            sequence: entry.2,
             log_time,
             publish_time: log_time,
         };
-        let dest = self.dest.clone();
-        self.w()?
-            .write_to_known_channel(&header, &data)
-            .map_err(|e| mcap_error(&dest, e))?;
-        self.channels
-            .insert(topic.to_string(), (id, Some(log_time), count + 1));
+        entry.1 = Some(log_time);
+        entry.2 += 1;
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, message).map_err(|e| Error::Mcap {
+            path: self.dest.clone(),
+            message: e.to_string(),
+        })?;
+        let dest = &self.dest;
+        let writer = self.writer.as_mut().ok_or_else(|| Error::Mcap {
+            path: dest.clone(),
+            message: "writer already finished".into(),
+        })?;
+        writer
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(|e| mcap_error(dest, e))?;
         Ok(())
     }
 
