@@ -7,8 +7,10 @@
 pub mod meta;
 pub mod reader;
 pub mod schema;
+pub mod take;
 pub mod writer;
 
 pub use meta::{ObjectSpec, RecordingKind, RecordingMeta};
 pub use reader::{Scan, scan};
+pub use take::{StampedPose, Take, read_take, recording_files};
 pub use writer::{METADATA_NAME, RecordingWriter};

@@ -254,3 +254,39 @@ fn object_specs_parse_and_reject() {
     assert!("box:x=-1".parse::<ObjectSpec>().is_err());
     assert!("box:x".parse::<ObjectSpec>().is_err());
 }
+
+#[test]
+fn takes_read_typed() {
+    use geomimic::store::{read_take, recording_files};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("take.mcap");
+    write_sample(&path, 50);
+    let take = read_take(&path).expect("take");
+    assert!(take.warnings.is_empty());
+    assert_eq!(take.meta.as_ref().expect("meta"), &sample_meta());
+    let poses = take.demo_poses();
+    assert_eq!(poses.len(), 50);
+    for (i, p) in poses.iter().enumerate() {
+        assert_eq!(p.time, 1_000_000_000 + i as u64 * 10_000_000);
+        assert_eq!(p.frame_id, "object");
+        let e = pose(i);
+        assert_eq!(p.pose.position, e.position);
+        assert!(p.pose.orientation.angle_to(&e.orientation) < 1e-12);
+    }
+    assert_eq!(take.joint_states.len(), 50);
+    assert_eq!(take.joint_states[3].1.position, vec![0.1 * 3.0, -0.5]);
+    assert_eq!(take.attachments.len(), 1);
+    // A folder expands to its recordings, sorted.
+    write_sample(&dir.path().join("a.mcap"), 1);
+    std::fs::write(dir.path().join("notes.txt"), "x").expect("write");
+    let files = recording_files(&[dir.path().to_path_buf()]).expect("files");
+    let names: Vec<_> = files
+        .iter()
+        .map(|f| f.file_name().expect("name").to_owned())
+        .collect();
+    assert_eq!(names, ["a.mcap", "take.mcap"]);
+    // Another tool's file: nothing decoded, everything counted as skipped.
+    let t = read_take(&reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap")).expect("take");
+    assert_eq!(t.skipped, 826);
+    assert!(t.meta.is_none());
+}
