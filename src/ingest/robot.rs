@@ -89,6 +89,12 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
     let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
     // First pass over the channels: which JointState topics are there?
     let probe = scan(file, |_| Ok(()))?;
+    if let Some(w) = probe.warnings.first() {
+        return Err(Error::Mcap {
+            path: file.to_path_buf(),
+            message: format!("damaged: {w}"),
+        });
+    }
     let topics: Vec<&str> = probe
         .channels
         .values()

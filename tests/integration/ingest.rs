@@ -629,3 +629,28 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
         stderr(&o)
     );
 }
+
+#[test]
+fn truncated_or_foreign_bags_are_rejected_without_output() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("rec");
+    // Not MCAP at all.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"SQLite format 3\0 not a bag").expect("write");
+    let o = run(&["ingest", "robot", &p(&junk), "--out", &p(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("not an MCAP file"), "{}", stderr(&o));
+    // A real bag cut short.
+    let bag = ros2_bag(dir.path(), &[]);
+    let bytes = std::fs::read(&bag).expect("read");
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let o = run(&["ingest", "robot", &p(&cut), "--out", &p(&out)]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("damaged") && stderr(&o).contains("offset"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("cut.mcap").exists() && !out.join("junk.mcap").exists());
+}
