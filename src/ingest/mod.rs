@@ -14,5 +14,5 @@ pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file}
 pub use export::export;
 pub use markers::{MarkerOptions, MarkerReport, ingest_markers};
 pub use robot::{RobotOptions, ingest_robot};
-pub use synthetic::{DATASETS, Generated, Rng, generate};
+pub use synthetic::{DATASETS, Generated, generate};
 pub use table::{Table, TableFormat, format_seconds, read_poses};

@@ -1,8 +1,10 @@
-//! Statistics on Riemannian manifolds (paper Sec. 3.3).
+//! Statistics: Riemannian Gaussians (paper Sec. 3.3) and Gaussian mixtures by EM (Sec. 5.4).
 
 mod gaussian;
+mod gmm;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
     spectrum, tangent_covariance,
 };
+pub use gmm::{EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm};

@@ -7,6 +7,7 @@ mod cli;
 mod common;
 mod coords;
 mod generate;
+mod gmm;
 mod ingest;
 mod manifold;
 mod robot;

@@ -1,0 +1,412 @@
+//! Gaussian mixture models by expectation-maximisation, in the log domain (paper Sec. 5.4: the
+//! staging GMM).
+//!
+//! E-step: `ln p_ik = ln pi_k + ln N(x_i | mu_k, Sigma_k)` with the Gaussian's log-density from a
+//! Cholesky factor, responsibilities `r_ik = exp(ln p_ik - LSE_k ln p_ik)` (log-sum-exp, nothing
+//! is exponentiated before normalising) and the log-likelihood `sum_i LSE_k ln p_ik`.
+//! M-step: `N_k = sum_i r_ik`, `pi_k = N_k / n`, `mu_k = sum_i r_ik x_i / N_k`,
+//! `Sigma_k = sum_i r_ik (x_i - mu_k)(x_i - mu_k)^T / N_k + lambda I`.
+//! The iteration stops when the relative change of the log-likelihood is below the tolerance.
+//! A component that loses all its samples keeps its previous mean and covariance, and its weight
+//! is floored at `f64::MIN_POSITIVE` so that its logarithm stays finite.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// How the components are initialised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GmmInit {
+    /// Equal slices of the first column (time), as pbdlib's `init_GMM_timeBased` (the
+    /// default, for staging).
+    #[default]
+    TimeBased,
+    /// k-means++ seeding and Lloyd iterations, with the settings' seed.
+    KMeansPlusPlus,
+}
+
+/// Settings of [`fit_gmm`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GmmSettings {
+    /// Number of components. Default 4 (the paper's four stages).
+    pub components: usize,
+    /// Maximum EM iterations. Default 200.
+    pub max_iterations: usize,
+    /// Stop when `|LL_t - LL_(t-1)| <= tolerance |LL_(t-1)|`. Default 1e-10.
+    pub tolerance: f64,
+    /// `lambda` added to every covariance's diagonal. Default 1e-8.
+    pub regularization: f64,
+    /// Initialisation. Default time-based.
+    pub init: GmmInit,
+    /// Seed for k-means++. Default 0.
+    pub seed: u64,
+}
+
+impl Default for GmmSettings {
+    fn default() -> Self {
+        Self {
+            components: 4,
+            max_iterations: 200,
+            tolerance: 1e-10,
+            regularization: 1e-8,
+            init: GmmInit::TimeBased,
+            seed: 0,
+        }
+    }
+}
+
+impl GmmSettings {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad =
+            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        if self.components == 0 {
+            return bad("components", "must be at least 1".into());
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be at least 1".into());
+        }
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return bad(
+                "tolerance",
+                format!("must be finite and >= 0, got {}", self.tolerance),
+            );
+        }
+        if !(self.regularization.is_finite() && self.regularization >= 0.0) {
+            return bad(
+                "regularization",
+                format!("must be finite and >= 0, got {}", self.regularization),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// How EM ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EmStatus {
+    /// The relative change of the log-likelihood fell below the tolerance.
+    Converged,
+    /// The iteration limit came first.
+    MaxIterations,
+}
+
+/// A Gaussian mixture.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Gmm {
+    /// Mixing weights (sum 1).
+    pub weights: Vec<f64>,
+    /// Means.
+    pub means: Vec<DVector<f64>>,
+    /// Covariances (regularised).
+    pub covariances: Vec<DMatrix<f64>>,
+}
+
+/// The result of [`fit_gmm`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GmmFit {
+    /// The mixture.
+    pub gmm: Gmm,
+    /// Final log-likelihood.
+    pub log_likelihood: f64,
+    /// EM iterations run.
+    pub iterations: usize,
+    /// How EM ended.
+    pub status: EmStatus,
+    /// Log-likelihood after the initialisation and after every iteration.
+    pub history: Vec<f64>,
+}
+
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// Cholesky factor and log-determinant of each covariance.
+fn factors(covs: &[DMatrix<f64>]) -> Result<Vec<(DMatrix<f64>, f64)>> {
+    covs.iter()
+        .map(|c| {
+            let chol = c.clone().cholesky().ok_or(Error::NotPositiveDefinite {
+                dimension: c.nrows(),
+            })?;
+            let l = chol.l();
+            let log_det = 2.0 * l.diagonal().iter().map(|v| v.ln()).sum::<f64>();
+            Ok((l, log_det))
+        })
+        .collect()
+}
+
+/// `ln N(x | mu, L L^T)` given the Cholesky factor and log-determinant.
+fn log_normal(x: &[f64], mu: &DVector<f64>, l: &DMatrix<f64>, log_det: f64) -> f64 {
+    let d = mu.len();
+    // Forward substitution of L y = x - mu.
+    let mut y = vec![0.0; d];
+    let mut quad = 0.0;
+    for i in 0..d {
+        let mut s = x[i] - mu[i];
+        for j in 0..i {
+            s -= l[(i, j)] * y[j];
+        }
+        y[i] = s / l[(i, i)];
+        quad += y[i] * y[i];
+    }
+    -0.5 * (d as f64 * LN_2PI + log_det + quad)
+}
+
+/// `ln sum_k exp(a_k)`, stable.
+fn log_sum_exp(a: &[f64]) -> f64 {
+    let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + a.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+}
+
+impl Gmm {
+    /// Number of components.
+    pub fn len(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.weights.is_empty()
+    }
+
+    /// `ln pi_k + ln N(x_i | mu_k, Sigma_k)` for every row i and component k (n x K).
+    pub fn log_joint(&self, data: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+        let f = factors(&self.covariances)?;
+        let n = data.nrows();
+        let mut out = DMatrix::zeros(n, self.len());
+        let mut row = vec![0.0; data.ncols()];
+        for i in 0..n {
+            for (j, r) in row.iter_mut().enumerate() {
+                *r = data[(i, j)];
+            }
+            for k in 0..self.len() {
+                out[(i, k)] = self.weights[k].max(f64::MIN_POSITIVE).ln()
+                    + log_normal(&row, &self.means[k], &f[k].0, f[k].1);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Responsibilities `r_ik` (rows sum to 1) and the log-likelihood.
+    pub fn responsibilities(&self, data: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64)> {
+        let mut lj = self.log_joint(data)?;
+        let mut ll = 0.0;
+        let mut buf = vec![0.0; self.len()];
+        for i in 0..lj.nrows() {
+            for (k, b) in buf.iter_mut().enumerate() {
+                *b = lj[(i, k)];
+            }
+            let lse = log_sum_exp(&buf);
+            ll += lse;
+            for k in 0..self.len() {
+                lj[(i, k)] = (lj[(i, k)] - lse).exp();
+            }
+        }
+        Ok((lj, ll))
+    }
+
+    /// The log-likelihood `sum_i ln sum_k pi_k N(x_i | mu_k, Sigma_k)`.
+    pub fn log_likelihood(&self, data: &DMatrix<f64>) -> Result<f64> {
+        Ok(self.responsibilities(data)?.1)
+    }
+
+    /// Number of free parameters: `(K - 1) + K d + K d (d + 1) / 2`.
+    pub fn parameter_count(&self) -> usize {
+        let (k, d) = (self.len(), self.means.first().map_or(0, |m| m.len()));
+        (k - 1) + k * d + k * d * (d + 1) / 2
+    }
+
+    /// Bayesian information criterion `-2 LL + p ln n`.
+    pub fn bic(&self, data: &DMatrix<f64>) -> Result<f64> {
+        Ok(-2.0 * self.log_likelihood(data)?
+            + self.parameter_count() as f64 * (data.nrows() as f64).ln())
+    }
+}
+
+/// Weighted means and covariances (+ lambda I) of the rows for responsibilities `r` (n x K);
+/// components with no weight keep `previous`.
+fn m_step(data: &DMatrix<f64>, r: &DMatrix<f64>, lambda: f64, previous: Option<&Gmm>) -> Gmm {
+    let (n, d) = (data.nrows(), data.ncols());
+    let k = r.ncols();
+    let mut gmm = Gmm {
+        weights: Vec::with_capacity(k),
+        means: Vec::with_capacity(k),
+        covariances: Vec::with_capacity(k),
+    };
+    for c in 0..k {
+        let nk: f64 = r.column(c).sum();
+        if nk <= f64::MIN_POSITIVE * n as f64 {
+            gmm.weights.push(0.0);
+            match previous {
+                Some(p) => {
+                    gmm.means.push(p.means[c].clone());
+                    gmm.covariances.push(p.covariances[c].clone());
+                }
+                None => {
+                    gmm.means.push(DVector::zeros(d));
+                    gmm.covariances.push(DMatrix::identity(d, d));
+                }
+            }
+            continue;
+        }
+        let mut mu = DVector::zeros(d);
+        for i in 0..n {
+            for j in 0..d {
+                mu[j] += r[(i, c)] * data[(i, j)];
+            }
+        }
+        mu /= nk;
+        let mut cov = DMatrix::zeros(d, d);
+        for i in 0..n {
+            let w = r[(i, c)];
+            if w == 0.0 {
+                continue;
+            }
+            for a in 0..d {
+                let da = data[(i, a)] - mu[a];
+                for b in a..d {
+                    cov[(a, b)] += w * da * (data[(i, b)] - mu[b]);
+                }
+            }
+        }
+        for a in 0..d {
+            for b in a..d {
+                let v = cov[(a, b)] / nk;
+                cov[(a, b)] = v;
+                cov[(b, a)] = v;
+            }
+            cov[(a, a)] += lambda;
+        }
+        gmm.weights.push(nk / n as f64);
+        gmm.means.push(mu);
+        gmm.covariances.push(cov);
+    }
+    gmm
+}
+
+/// Hard assignments as one-hot responsibilities.
+fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
+    let mut r = DMatrix::zeros(labels.len(), k);
+    for (i, &l) in labels.iter().enumerate() {
+        r[(i, l)] = 1.0;
+    }
+    r
+}
+
+/// pbdlib's time-based initialisation: K equal slices of the first column's range.
+fn time_based(data: &DMatrix<f64>, k: usize) -> Vec<usize> {
+    let t = data.column(0);
+    let (lo, hi) = (t.min(), t.max());
+    let span = (hi - lo).max(f64::MIN_POSITIVE);
+    t.iter()
+        .map(|v| (((v - lo) / span * k as f64) as usize).min(k - 1))
+        .collect()
+}
+
+/// k-means++ seeding, then Lloyd iterations until the labels no longer change (at most 100).
+fn kmeans_pp(data: &DMatrix<f64>, k: usize, seed: u64) -> Vec<usize> {
+    let n = data.nrows();
+    let mut rng = crate::rng::Rng::new(seed);
+    let dist2 = |i: usize, c: &DVector<f64>| {
+        (0..data.ncols())
+            .map(|j| (data[(i, j)] - c[j]).powi(2))
+            .sum::<f64>()
+    };
+    let row = |i: usize| data.row(i).transpose();
+    let mut centres = vec![row((rng.next_u64() % n as u64) as usize)];
+    let mut d2: Vec<f64> = (0..n).map(|i| dist2(i, &centres[0])).collect();
+    while centres.len() < k {
+        let total: f64 = d2.iter().sum();
+        let pick = if total > 0.0 {
+            let mut u = rng.uniform(0.0, total);
+            let mut chosen = n - 1;
+            for (i, v) in d2.iter().enumerate() {
+                if u < *v {
+                    chosen = i;
+                    break;
+                }
+                u -= v;
+            }
+            chosen
+        } else {
+            (rng.next_u64() % n as u64) as usize
+        };
+        centres.push(row(pick));
+        for (i, d) in d2.iter_mut().enumerate() {
+            *d = d.min(dist2(i, &centres[centres.len() - 1]));
+        }
+    }
+    let mut labels = vec![usize::MAX; n];
+    for _ in 0..100 {
+        let mut changed = false;
+        for (i, l) in labels.iter_mut().enumerate() {
+            let best = (0..k)
+                .min_by(|a, b| dist2(i, &centres[*a]).total_cmp(&dist2(i, &centres[*b])))
+                .unwrap_or(0);
+            if *l != best {
+                *l = best;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        for (c, centre) in centres.iter_mut().enumerate() {
+            let members: Vec<usize> = (0..n).filter(|i| labels[*i] == c).collect();
+            if members.is_empty() {
+                continue;
+            }
+            *centre = members.iter().map(|&i| row(i)).sum::<DVector<f64>>() / members.len() as f64;
+        }
+    }
+    labels
+}
+
+/// Fits a GMM to the rows of `data` (n x d) by EM.
+pub fn fit_gmm(data: &DMatrix<f64>, settings: &GmmSettings) -> Result<GmmFit> {
+    settings.validate()?;
+    let (n, k) = (data.nrows(), settings.components);
+    if n < k {
+        return Err(Error::NoData(format!(
+            "{n} samples for {k} mixture components"
+        )));
+    }
+    if data.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NoData("data contain non-finite values".into()));
+    }
+    let labels = match settings.init {
+        GmmInit::TimeBased => time_based(data, k),
+        GmmInit::KMeansPlusPlus => kmeans_pp(data, k, settings.seed),
+    };
+    let mut gmm = m_step(data, &one_hot(&labels, k), settings.regularization, None);
+    let (mut r, mut ll) = gmm.responsibilities(data)?;
+    let mut history = vec![ll];
+    let mut status = EmStatus::MaxIterations;
+    let mut iterations = 0;
+    for _ in 0..settings.max_iterations {
+        iterations += 1;
+        gmm = m_step(data, &r, settings.regularization, Some(&gmm));
+        let (r2, ll2) = gmm.responsibilities(data)?;
+        r = r2;
+        let change = (ll2 - ll).abs();
+        history.push(ll2);
+        let prev = ll;
+        ll = ll2;
+        if change <= settings.tolerance * prev.abs() {
+            status = EmStatus::Converged;
+            break;
+        }
+    }
+    Ok(GmmFit {
+        gmm,
+        log_likelihood: ll,
+        iterations,
+        status,
+        history,
+    })
+}
