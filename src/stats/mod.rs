@@ -2,9 +2,11 @@
 
 mod gaussian;
 mod gmm;
+mod gmr;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
     spectrum, tangent_covariance,
 };
 pub use gmm::{EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm};
+pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};

@@ -8,6 +8,7 @@ mod common;
 mod coords;
 mod generate;
 mod gmm;
+mod gmr;
 mod ingest;
 mod manifold;
 mod robot;

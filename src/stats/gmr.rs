@@ -1,0 +1,368 @@
+//! Gaussian mixture regression over time, in R^d and on manifolds (Calinon 2016; Zeestraten et
+//! al. 2017; Calinon 2020), and the Riemannian GMM it conditions.
+//!
+//! Euclidean GMR: for an input `t` (the first `n_in` dimensions) and component k,
+//! `h_k(t) = pi_k N(t | mu_I^k, Sigma_II^k) / sum_j pi_j N(t | mu_I^j, Sigma_II^j)` (log domain),
+//! `mu_k(t) = mu_O^k + Sigma_OI^k (Sigma_II^k)^-1 (t - mu_I^k)`,
+//! `Sigma_k = Sigma_OO^k - Sigma_OI^k (Sigma_II^k)^-1 Sigma_IO^k`, and the output is
+//! `mu(t) = sum_k h_k mu_k(t)`, `Sigma(t) = sum_k h_k (Sigma_k + mu_k mu_k^T) - mu mu^T`.
+//!
+//! On a manifold M with a Euclidean time input, each component's mean is `(mu_t^k, mu_M^k)` and
+//! its covariance lives in `R x T_(mu_M^k) M`. The conditional mean of a component is
+//! `y_k = Exp_(mu_M^k)(Sigma_MT^k / sigma_tt^k (t - mu_t^k))`, the output mean is the
+//! `h_k`-weighted Fréchet mean `m` of the `y_k`, and the output covariance is
+//! `sum_k h_k (A_k Sigma_k A_k^T + d_k d_k^T)` with `A_k` the parallel transport from
+//! `T_(mu_M^k)` to `T_m` in coordinates and `d_k = Log_m(y_k)`.
+
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::manifold::{KnownManifold, Manifold, Points};
+use crate::stats::gaussian::{MeanSettings, frechet_mean_known};
+use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings};
+
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// `ln sum exp`, stable.
+fn log_sum_exp(a: &[f64]) -> f64 {
+    let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !m.is_finite() {
+        return m;
+    }
+    m + a.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+}
+
+/// Normalised weights from log-weights.
+fn normalise(log_w: &[f64]) -> Vec<f64> {
+    let lse = log_sum_exp(log_w);
+    log_w.iter().map(|v| (v - lse).exp()).collect()
+}
+
+/// Euclidean GMR: the conditional mean and covariance of the last `d - n_in` dimensions given
+/// the first `n_in` at each input row of `inputs` (m x n_in).
+pub fn gmr(
+    gmm: &Gmm,
+    n_in: usize,
+    inputs: &DMatrix<f64>,
+) -> Result<Vec<(DVector<f64>, DMatrix<f64>)>> {
+    let d = gmm.means.first().map_or(0, |m| m.len());
+    if n_in == 0 || n_in >= d || inputs.ncols() != n_in {
+        return Err(Error::Length {
+            what: "GMR inputs",
+            expected: n_in,
+            got: inputs.ncols(),
+        });
+    }
+    let n_out = d - n_in;
+    // Per component: inverse of Sigma_II, its log-determinant, the regression matrix and the
+    // conditional covariance.
+    let mut parts = Vec::with_capacity(gmm.len());
+    for (mu, cov) in gmm.means.iter().zip(&gmm.covariances) {
+        let sii = cov.view((0, 0), (n_in, n_in)).into_owned();
+        let soi = cov.view((n_in, 0), (n_out, n_in)).into_owned();
+        let soo = cov.view((n_in, n_in), (n_out, n_out)).into_owned();
+        let chol = sii
+            .clone()
+            .cholesky()
+            .ok_or(Error::NotPositiveDefinite { dimension: n_in })?;
+        let inv = chol.inverse();
+        let log_det = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+        let a = &soi * &inv;
+        let cond = &soo - &a * soi.transpose();
+        parts.push((
+            mu.rows(0, n_in).into_owned(),
+            mu.rows(n_in, n_out).into_owned(),
+            inv,
+            log_det,
+            a,
+            cond,
+        ));
+    }
+    let mut out = Vec::with_capacity(inputs.nrows());
+    for r in 0..inputs.nrows() {
+        let x = inputs.row(r).transpose();
+        let log_w: Vec<f64> = gmm
+            .weights
+            .iter()
+            .zip(&parts)
+            .map(|(w, (mi, _, inv, ld, _, _))| {
+                let dx = &x - mi;
+                w.max(f64::MIN_POSITIVE).ln()
+                    - 0.5 * (n_in as f64 * LN_2PI + ld + (dx.transpose() * inv * &dx)[0])
+            })
+            .collect();
+        let h = normalise(&log_w);
+        let mut mean = DVector::zeros(n_out);
+        let mut second = DMatrix::zeros(n_out, n_out);
+        for (hk, (mi, mo, _, _, a, cond)) in h.iter().zip(&parts) {
+            let mk = mo + a * (&x - mi);
+            second += (cond + &mk * mk.transpose()) * *hk;
+            mean += mk * *hk;
+        }
+        let cov = second - &mean * mean.transpose();
+        out.push((mean, (&cov + cov.transpose()) * 0.5));
+    }
+    Ok(out)
+}
+
+/// A Gaussian mixture on `R x M` (time and a manifold), each covariance in
+/// `R x T_(mu_k) M` coordinates (time first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiemannianGmm {
+    /// The manifold M.
+    pub manifold: KnownManifold,
+    /// Mixing weights.
+    pub weights: Vec<f64>,
+    /// Time means.
+    pub time_means: Vec<f64>,
+    /// Means on M (ambient coordinates).
+    pub means: Vec<Vec<f64>>,
+    /// Covariances, (1 + dim M) square, time first.
+    pub covariances: Vec<DMatrix<f64>>,
+}
+
+/// The result of [`fit_riemannian_gmm`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiemannianGmmFit {
+    /// The mixture.
+    pub gmm: RiemannianGmm,
+    /// Final log-likelihood (tangent-space densities, eq. 8).
+    pub log_likelihood: f64,
+    /// EM iterations.
+    pub iterations: usize,
+    /// How EM ended.
+    pub status: EmStatus,
+    /// Log-likelihood after the initialisation and every iteration.
+    pub history: Vec<f64>,
+}
+
+/// A regression output on M: the mean point and the covariance in `T_mean M` coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ManifoldPrediction {
+    /// The mean (ambient coordinates).
+    pub mean: Vec<f64>,
+    /// Covariance in tangent coordinates at the mean.
+    pub covariance: DMatrix<f64>,
+}
+
+impl RiemannianGmm {
+    fn joint_residual(&self, k: usize, t: f64, x: &[f64], buf: &mut [f64]) -> DVector<f64> {
+        let d = self.manifold.dim();
+        let mut c = DVector::zeros(1 + d);
+        c[0] = t - self.time_means[k];
+        self.manifold.log_into(&self.means[k], x, buf);
+        let mut coords = vec![0.0; d];
+        self.manifold
+            .to_coords_into(&self.means[k], buf, &mut coords);
+        for i in 0..d {
+            c[1 + i] = coords[i];
+        }
+        c
+    }
+
+    /// Responsibilities (n x K) and log-likelihood of `(times, points)` with the densities of
+    /// eq. (8) on `R x M`.
+    pub fn responsibilities(&self, times: &[f64], points: &Points) -> Result<(DMatrix<f64>, f64)> {
+        let k = self.weights.len();
+        let n = points.len();
+        let mut chols = Vec::with_capacity(k);
+        for c in &self.covariances {
+            let ch = c.clone().cholesky().ok_or(Error::NotPositiveDefinite {
+                dimension: c.nrows(),
+            })?;
+            let ld = 2.0 * ch.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+            chols.push((ch.l(), ld));
+        }
+        let mut r = DMatrix::zeros(n, k);
+        let mut ll = 0.0;
+        let mut buf = vec![0.0; self.manifold.ambient_dim()];
+        let mut lj = vec![0.0; k];
+        for i in 0..n {
+            for c in 0..k {
+                let res = self.joint_residual(c, times[i], points.get(i), &mut buf);
+                let (l, ld) = &chols[c];
+                let y = l
+                    .solve_lower_triangular(&res)
+                    .ok_or(Error::NotPositiveDefinite {
+                        dimension: res.len(),
+                    })?;
+                lj[c] = self.weights[c].max(f64::MIN_POSITIVE).ln()
+                    - 0.5 * (res.len() as f64 * LN_2PI + ld + y.norm_squared());
+            }
+            let lse = log_sum_exp(&lj);
+            ll += lse;
+            for c in 0..k {
+                r[(i, c)] = (lj[c] - lse).exp();
+            }
+        }
+        Ok((r, ll))
+    }
+
+    /// GMR at time `t` on M (see the module docs).
+    pub fn regress(&self, t: f64, mean_settings: &MeanSettings) -> Result<ManifoldPrediction> {
+        let m = &self.manifold;
+        let d = m.dim();
+        let k = self.weights.len();
+        let mut log_w = Vec::with_capacity(k);
+        let mut ys = Points::with_capacity(m.ambient_dim(), k);
+        let mut conds = Vec::with_capacity(k);
+        for c in 0..k {
+            let cov = &self.covariances[c];
+            let stt = cov[(0, 0)];
+            let dt = t - self.time_means[c];
+            log_w.push(
+                self.weights[c].max(f64::MIN_POSITIVE).ln()
+                    - 0.5 * (LN_2PI + stt.ln() + dt * dt / stt),
+            );
+            let smt = cov.view((1, 0), (d, 1)).into_owned();
+            let xi = &smt * (dt / stt);
+            let y = m.exp_coords(&self.means[c], xi.as_slice());
+            ys.push(&y)?;
+            let smm = cov.view((1, 1), (d, d)).into_owned();
+            conds.push(&smm - &smt * smt.transpose() / stt);
+        }
+        let h = normalise(&log_w);
+        let mean = frechet_mean_known(m, &ys, Some(&h), mean_settings)?.mean;
+        let mut cov = DMatrix::zeros(d, d);
+        for c in 0..k {
+            if h[c] == 0.0 {
+                continue;
+            }
+            // Transport of the component's tangent basis to the mean, in coordinates.
+            let mut a = DMatrix::zeros(d, d);
+            for j in 0..d {
+                let mut e = vec![0.0; d];
+                e[j] = 1.0;
+                let v = m.vector_from_coords(&self.means[c], &e);
+                let pv = m.transport(&self.means[c], &mean, &v);
+                let col = m.to_coords(&mean, &pv);
+                for i in 0..d {
+                    a[(i, j)] = col[i];
+                }
+            }
+            let dk = DVector::from_vec(m.log_coords(&mean, ys.get(c)));
+            cov += (&a * &conds[c] * a.transpose() + &dk * dk.transpose()) * h[c];
+        }
+        Ok(ManifoldPrediction {
+            mean,
+            covariance: (&cov + cov.transpose()) * 0.5,
+        })
+    }
+}
+
+/// EM for a Gaussian mixture on `R x M` (time x manifold): E-step with the tangent-space
+/// densities of eq. (8), M-step with weighted arithmetic time means, weighted Fréchet means on
+/// M (eq. 10) and joint covariances of `[t - mu_t, Log_mu(x)]` (+ lambda I). Initialised
+/// time-based (equal slices of time; `settings.init` must be [`GmmInit::TimeBased`]).
+pub fn fit_riemannian_gmm(
+    manifold: &KnownManifold,
+    times: &[f64],
+    points: &Points,
+    settings: &GmmSettings,
+    mean_settings: &MeanSettings,
+) -> Result<RiemannianGmmFit> {
+    settings.validate()?;
+    let (n, k) = (points.len(), settings.components);
+    if times.len() != n {
+        return Err(Error::Length {
+            what: "times",
+            expected: n,
+            got: times.len(),
+        });
+    }
+    if n < k {
+        return Err(Error::NoData(format!(
+            "{n} samples for {k} mixture components"
+        )));
+    }
+    if settings.init != GmmInit::TimeBased {
+        return Err(Error::InvalidSetting {
+            field: "init",
+            reason: "the Riemannian GMM is initialised time-based".into(),
+        });
+    }
+    let (lo, hi) = times
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(*t), b.max(*t))
+        });
+    let span = (hi - lo).max(f64::MIN_POSITIVE);
+    let mut r = DMatrix::zeros(n, k);
+    for (i, t) in times.iter().enumerate() {
+        r[(i, (((t - lo) / span * k as f64) as usize).min(k - 1))] = 1.0;
+    }
+    let mut gmm: Option<RiemannianGmm> = None;
+    let mut history = Vec::new();
+    let mut ll = f64::NEG_INFINITY;
+    let mut status = EmStatus::MaxIterations;
+    let mut iterations = 0;
+    for it in 0..=settings.max_iterations {
+        // M-step.
+        let d = manifold.dim();
+        let mut next = RiemannianGmm {
+            manifold: manifold.clone(),
+            weights: Vec::with_capacity(k),
+            time_means: Vec::with_capacity(k),
+            means: Vec::with_capacity(k),
+            covariances: Vec::with_capacity(k),
+        };
+        for c in 0..k {
+            let w: Vec<f64> = r.column(c).iter().copied().collect();
+            let nk: f64 = w.iter().sum();
+            if nk <= f64::MIN_POSITIVE * n as f64 {
+                let prev = gmm.as_ref();
+                next.weights.push(0.0);
+                next.time_means.push(prev.map_or(lo, |g| g.time_means[c]));
+                next.means
+                    .push(prev.map_or_else(|| points.get(0).to_vec(), |g| g.means[c].clone()));
+                next.covariances.push(prev.map_or_else(
+                    || DMatrix::identity(1 + d, 1 + d),
+                    |g| g.covariances[c].clone(),
+                ));
+                continue;
+            }
+            let tm = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
+            let mu = frechet_mean_known(manifold, points, Some(&w), mean_settings)?.mean;
+            next.weights.push(nk / n as f64);
+            next.time_means.push(tm);
+            next.means.push(mu);
+            next.covariances.push(DMatrix::zeros(1 + d, 1 + d));
+            let mut buf = vec![0.0; manifold.ambient_dim()];
+            let mut cov = DMatrix::zeros(1 + d, 1 + d);
+            for i in 0..n {
+                if w[i] == 0.0 {
+                    continue;
+                }
+                let res = next.joint_residual(c, times[i], points.get(i), &mut buf);
+                cov += &res * res.transpose() * w[i];
+            }
+            cov /= nk;
+            for a in 0..=d {
+                cov[(a, a)] += settings.regularization;
+            }
+            next.covariances[c] = cov;
+        }
+        let (r2, ll2) = next.responsibilities(times, points)?;
+        history.push(ll2);
+        let converged = it > 0 && (ll2 - ll).abs() <= settings.tolerance * ll.abs();
+        r = r2;
+        ll = ll2;
+        gmm = Some(next);
+        if it > 0 {
+            iterations = it;
+        }
+        if converged {
+            status = EmStatus::Converged;
+            break;
+        }
+    }
+    let gmm = gmm.ok_or_else(|| Error::NoData("no EM iteration ran".into()))?;
+    Ok(RiemannianGmmFit {
+        gmm,
+        log_likelihood: ll,
+        iterations,
+        status,
+        history,
+    })
+}
