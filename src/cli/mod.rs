@@ -1,5 +1,6 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
+mod analyze;
 mod export;
 mod generate;
 mod ingest;
@@ -30,6 +31,8 @@ enum Command {
     Export(export::Args),
     /// Describe MCAP files: channels, schemas, counts, time ranges, metadata, damage.
     Inspect(inspect::Args),
+    /// Stages, per-stage coordinate systems, references and precisions of demonstrations.
+    Analyze(analyze::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
     Robot(robot::Args),
 }
@@ -43,5 +46,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Ingest(args) => ingest::run(args),
         Command::Export(args) => export::run(args),
         Command::Generate(args) => generate::run(args),
+        Command::Analyze(args) => analyze::run(args),
     }
 }

@@ -139,3 +139,43 @@ pub fn recording_files(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     }
     Ok(out)
 }
+
+/// Expands files, folders and `folder/prefix*suffix` patterns, sorted within each entry.
+pub fn expand_recordings(entries: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for e in entries {
+        let name = e
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if let Some((prefix, suffix)) = name.split_once('*') {
+            let dir = e.parent().unwrap_or(Path::new("."));
+            let mut v: Vec<PathBuf> = recording_files(&[dir.to_path_buf()])?
+                .into_iter()
+                .filter(|f| {
+                    let n = f
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default();
+                    n.starts_with(prefix)
+                        && n.ends_with(suffix)
+                        && n.len() >= prefix.len() + suffix.len()
+                })
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                return Err(Error::NoData(format!(
+                    "no recordings match {}",
+                    e.display()
+                )));
+            }
+            out.extend(v);
+        } else {
+            out.extend(recording_files(std::slice::from_ref(e))?);
+        }
+    }
+    if out.is_empty() {
+        return Err(Error::NoData("no recordings".into()));
+    }
+    Ok(out)
+}

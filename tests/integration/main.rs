@@ -3,6 +3,7 @@
 // Index loops read like the formulas they check.
 #![allow(clippy::needless_range_loop)]
 
+mod analyze;
 mod cli;
 mod common;
 mod coords;

@@ -1,0 +1,151 @@
+//! `geomimic analyze ANALYSIS.toml [--out DIR] [--force]` or
+//! `geomimic analyze --recordings DIR... --stages K [--name N]`: staging, per-stage selection,
+//! references and precisions, written to `reports/<name>/analysis.json`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use geomimic::select::Criterion;
+use geomimic::select::analysis::{AnalysisSettings, TakeData, analyze_takes};
+use geomimic::store::{expand_recordings, read_take};
+
+/// Arguments of `geomimic analyze`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// An analysis file (`analyses/*.toml`).
+    analysis: Option<PathBuf>,
+    /// Recordings (files, folders or `folder/prefix*` patterns) instead of an analysis file.
+    #[arg(long, conflicts_with = "analysis", num_args = 1..)]
+    recordings: Vec<PathBuf>,
+    /// Number of stages (with --recordings).
+    #[arg(long, default_value_t = 4)]
+    stages: usize,
+    /// Report name (with --recordings; default: the first folder's name).
+    #[arg(long)]
+    name: Option<String>,
+    /// Override the deciding criterion.
+    #[arg(long, value_parser = parse_criterion)]
+    criterion: Option<Criterion>,
+    /// Reports folder.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+    /// Overwrite an existing report.
+    #[arg(long)]
+    force: bool,
+}
+
+fn parse_criterion(s: &str) -> Result<Criterion, String> {
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
+}
+
+fn settings(args: &Args) -> anyhow::Result<AnalysisSettings> {
+    let mut s = match &args.analysis {
+        Some(p) => AnalysisSettings::from_file(p)?,
+        None => {
+            anyhow::ensure!(
+                !args.recordings.is_empty(),
+                "give an analysis file or --recordings"
+            );
+            // Default name: the folder given, or the folder of the first file.
+            let first = &args.recordings[0];
+            let folder = if first.is_dir() {
+                Some(first.as_path())
+            } else {
+                first.parent()
+            };
+            let name = args.name.clone().unwrap_or_else(|| {
+                folder
+                    .and_then(|f| f.file_name())
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "analysis".into())
+            });
+            AnalysisSettings {
+                name,
+                recordings: args.recordings.clone(),
+                stages: args.stages,
+                candidates: None,
+                criterion: Criterion::default(),
+                regularization: 1e-6,
+                seed: 0,
+                reference_points: 101,
+            }
+        }
+    };
+    if let Some(c) = args.criterion {
+        s.criterion = c;
+    }
+    s.validate()?;
+    Ok(s)
+}
+
+fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        force || !path.exists(),
+        "{}: already exists (use --force to overwrite)",
+        path.display()
+    );
+    let tmp = path.with_extension(format!("json.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    Ok(())
+}
+
+/// Runs `geomimic analyze`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let s = settings(&args)?;
+    let files = expand_recordings(&s.recordings)?;
+    let mut takes = Vec::with_capacity(files.len());
+    for f in &files {
+        let t = read_take(f)?;
+        if let Some(w) = t.warnings.first() {
+            anyhow::bail!("{}: damaged: {w}", f.display());
+        }
+        takes.push(TakeData {
+            name: f
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            dimension: match t.meta.as_ref().and_then(|m| m.extra.get("dimension")) {
+                Some(d) if d == "2" => 2,
+                _ => 3,
+            },
+            samples: t.demo_poses().iter().map(|p| (p.time, p.pose)).collect(),
+        });
+    }
+    let analysis = analyze_takes(&s, &takes).with_context(|| format!("analysis `{}`", s.name))?;
+    let dir = args.out.join(&s.name);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let json = serde_json::to_vec_pretty(&analysis)?;
+    let out = dir.join("analysis.json");
+    write_atomic(&out, &json, args.force)?;
+    let mut o = std::io::stdout().lock();
+    writeln!(
+        o,
+        "{}: {} takes, {} stages, criterion `{}`",
+        s.name,
+        takes.len(),
+        analysis.stages.len(),
+        analysis.criterion
+    )?;
+    writeln!(
+        o,
+        "{:<6} {:>13} {:>8}  {:<15} {:<15} {:<15}",
+        "stage", "phase", "samples", "selected", "metric", "paper"
+    )?;
+    for st in &analysis.stages {
+        writeln!(
+            o,
+            "{:<6} {:>5.2}..{:<5.2} {:>8}  {:<15} {:<15} {:<15}",
+            st.index,
+            st.phase_range[0],
+            st.phase_range[1],
+            st.samples,
+            st.selected,
+            st.winners.metric,
+            st.winners.paper
+        )?;
+    }
+    writeln!(o, "{}", out.display())?;
+    Ok(())
+}

@@ -1,0 +1,128 @@
+//! `geomimic analyze` end to end on a bundled dataset: the JSON shape of issue 4 and the
+//! selections the paper reports.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn analyze(toml: &str, out: &std::path::Path) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args([
+            "analyze",
+            &root().join("analyses").join(toml).display().to_string(),
+            "--out",
+            &out.display().to_string(),
+        ])
+        .output()
+        .expect("run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let name = toml.trim_end_matches(".toml");
+    let text =
+        std::fs::read_to_string(out.join(name).join("analysis.json")).expect("analysis.json");
+    serde_json::from_str(&text).expect("json")
+}
+
+#[test]
+fn analysis_json_has_the_documented_shape() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let v = analyze("grasp-3d-chips_can.toml", dir.path());
+    assert_eq!(v["name"], "grasp-3d-chips_can");
+    assert_eq!(v["criterion"], "metric");
+    let stages = v["stages"].as_array().expect("stages");
+    assert_eq!(stages.len(), 4);
+    let mut total = 0;
+    for (i, s) in stages.iter().enumerate() {
+        assert_eq!(s["index"], i);
+        let r = s["phase_range"].as_array().expect("range");
+        assert!(r[0].as_f64().expect("a") <= r[1].as_f64().expect("b"));
+        total += s["samples"].as_u64().expect("samples");
+        // The chips can is cylindrical about z in every stage (paper Fig. 10).
+        assert_eq!(s["selected"], "cylindrical-z");
+        let c = s["candidates"].as_array().expect("candidates");
+        assert_eq!(c.len(), 5);
+        for f in [
+            "name",
+            "determinant",
+            "metric_determinant",
+            "mean",
+            "covariance",
+        ] {
+            assert!(!c[0][f].is_null(), "{f}");
+        }
+    }
+    // Stages are in time order.
+    let starts: Vec<f64> = v["gmm"]["means"]
+        .as_array()
+        .expect("means")
+        .iter()
+        .map(|m| m[0].as_f64().expect("t"))
+        .collect();
+    assert!(starts.windows(2).all(|w| w[0] < w[1]));
+    // Every sample is assigned, in take order.
+    let assignments = v["assignments"].as_array().expect("assignments");
+    assert_eq!(assignments.len(), 6);
+    let assigned: u64 = assignments
+        .iter()
+        .map(|a| a["stage"].as_array().expect("stage").len() as u64)
+        .sum();
+    assert_eq!(assigned, total);
+    assert_eq!(assignments[0]["take"], "chips_can-demo-1.mcap");
+    for f in [
+        "weights",
+        "means",
+        "covariances",
+        "log_likelihood",
+        "iterations",
+        "status",
+    ] {
+        assert!(!v["gmm"][f].is_null(), "gmm.{f}");
+    }
+    let refs = v["references"].as_object().expect("references");
+    assert_eq!(refs.len(), 5);
+    let cz = &refs["cylindrical-z"];
+    assert_eq!(cz["phase"].as_array().expect("phase").len(), 101);
+    assert_eq!(cz["mean"][0].as_array().expect("mean").len(), 8);
+    assert_eq!(cz["covariance"][0].as_array().expect("cov").len(), 6);
+    let p = &v["precision"];
+    assert_eq!(p["matrices"].as_array().expect("matrices").len(), 101);
+    assert_eq!(p["selected"][0], "cylindrical-z");
+    // Precision matrices are symmetric positive definite (checked by Cholesky).
+    for m in p["matrices"].as_array().expect("matrices") {
+        let q = nalgebra::DMatrix::from_fn(6, 6, |i, j| m[i][j].as_f64().expect("q"));
+        assert!((q.clone() - q.transpose()).abs().max() < 1e-6 * q.abs().max());
+        assert!(q.cholesky().is_some());
+    }
+    // No overwriting without --force.
+    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args([
+            "analyze",
+            &root()
+                .join("analyses/grasp-3d-chips_can.toml")
+                .display()
+                .to_string(),
+            "--out",
+            &dir.path().display().to_string(),
+        ])
+        .output()
+        .expect("run");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+}
+
+#[test]
+fn box_opening_is_cylindrical_about_the_hinge_while_opening() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let v = analyze("box-opening-3d.toml", dir.path());
+    let selected: Vec<&str> = v["stages"]
+        .as_array()
+        .expect("stages")
+        .iter()
+        .map(|s| s["selected"].as_str().expect("s"))
+        .collect();
+    assert!(selected.contains(&"cylindrical-x"), "{selected:?}");
+    let v = analyze("planar-box-opening.toml", dir.path());
+    assert_eq!(v["stages"][1]["selected"], "polar");
+}
