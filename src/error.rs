@@ -282,4 +282,13 @@ pub enum Error {
         /// The ids present.
         present: String,
     },
+
+    /// A figure could not be drawn or written.
+    #[error("{}: cannot draw figure: {message}", path.display())]
+    Figure {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
 }

@@ -10,6 +10,7 @@ pub mod coords;
 pub mod error;
 pub mod ingest;
 pub mod manifold;
+pub mod report;
 pub mod rng;
 pub mod robot;
 pub mod select;

@@ -119,6 +119,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let json = serde_json::to_vec_pretty(&analysis)?;
     let out = dir.join("analysis.json");
     write_atomic(&out, &json, args.force)?;
+    let demos: Vec<Vec<geomimic::coords::Pose3>> = takes
+        .iter()
+        .map(|t| t.samples.iter().map(|s| s.1).collect())
+        .collect();
+    let figures = geomimic::report::write_figures(
+        &dir.join("figures"),
+        &geomimic::report::FigureInput {
+            analysis: &analysis,
+            demos: &demos,
+        },
+    )?;
     let mut o = std::io::stdout().lock();
     writeln!(
         o,
@@ -147,5 +158,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )?;
     }
     writeln!(o, "{}", out.display())?;
+    for f in figures {
+        writeln!(o, "{}", f.display())?;
+    }
     Ok(())
 }

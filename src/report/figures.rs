@@ -1,0 +1,279 @@
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::select::analysis::Analysis;
+
+/// What the figures draw: the analysis and the demonstrations it was made from.
+pub struct FigureInput<'a> {
+    /// The analysis.
+    pub analysis: &'a Analysis,
+    /// Each take's poses, in the order of `analysis.takes`.
+    pub demos: &'a [Vec<Pose3>],
+}
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the `dejavu` crate.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// One colour per candidate system, in DESIGN order.
+fn system_colour(name: &str) -> RGBColor {
+    match name {
+        "cartesian" => RGBColor(31, 119, 180),
+        "cylindrical-x" => RGBColor(255, 127, 14),
+        "cylindrical-y" => RGBColor(44, 160, 44),
+        "cylindrical-z" => RGBColor(214, 39, 40),
+        "spherical" => RGBColor(148, 103, 189),
+        "polar" => RGBColor(214, 39, 40),
+        _ => RGBColor(90, 90, 90),
+    }
+}
+
+fn stage_colour(i: usize) -> RGBColor {
+    [
+        RGBColor(228, 26, 28),
+        RGBColor(55, 126, 184),
+        RGBColor(77, 175, 74),
+        RGBColor(255, 127, 0),
+        RGBColor(152, 78, 163),
+        RGBColor(166, 86, 40),
+    ][i % 6]
+}
+
+fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Figure {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+type DrawResult<DB> =
+    std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// Paper Fig. 10: the determinant of every candidate in every stage, on a log scale, the
+/// selected one outlined.
+fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let metric = a.criterion == "metric";
+    let value = |c: &crate::select::analysis::StageCandidate| {
+        if metric {
+            c.metric_determinant
+        } else {
+            c.determinant
+        }
+    };
+    let values: Vec<f64> = a
+        .stages
+        .iter()
+        .flat_map(|s| s.candidates.iter().filter_map(value))
+        .filter(|v| *v > 0.0)
+        .collect();
+    let lo = values
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-300)
+        / 10.0;
+    let hi = values.iter().copied().fold(0.0, f64::max).max(lo * 100.0) * 10.0;
+    let n = a.stages.len();
+    let m = a.stages.first().map_or(1, |s| s.candidates.len());
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!(
+                "{}: covariance determinants per stage ({} criterion)",
+                a.name, a.criterion
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0f64..n as f64, (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.26 || i >= n {
+                String::new()
+            } else {
+                format!("stage {i}")
+            }
+        })
+        .x_desc("stage")
+        .y_desc(if metric {
+            "det of the metric-scaled covariance"
+        } else {
+            "det of the covariance"
+        })
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (s, stage) in a.stages.iter().enumerate() {
+        for (j, c) in stage.candidates.iter().enumerate() {
+            let Some(v) = value(c).filter(|v| *v > 0.0) else {
+                continue;
+            };
+            let x0 = s as f64 + (j as f64 + 0.5) / (m as f64 + 1.0);
+            let x1 = x0 + 0.9 / (m as f64 + 1.0);
+            let colour = system_colour(c.name);
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, lo), (x1, v)],
+                colour.filled(),
+            )))?;
+            if c.name == stage.selected {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x0, lo), (x1, v)],
+                    BLACK.stroke_width(3),
+                )))?;
+            }
+        }
+    }
+    // Legend: one entry per candidate.
+    if let Some(first) = a.stages.first() {
+        for c in &first.candidates {
+            let colour = system_colour(c.name);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, lo), (0.0, lo)],
+                    colour.filled(),
+                )))?
+                .label(c.name)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
+                });
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()
+}
+
+/// Paper Fig. 9: the demonstrations in the object frame, coloured by stage, in the x-y and
+/// x-z planes.
+fn demonstrations<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    input: &FigureInput<'_>,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let a = input.analysis;
+    let titled = root.titled(
+        &format!("{}: demonstrations by stage (object frame)", a.name),
+        ("sans-serif", 22),
+    )?;
+    let panels = titled.split_evenly((1, 2));
+    for (panel, (axis, label)) in panels.iter().zip([(1usize, "y (m)"), (2usize, "z (m)")]) {
+        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for d in input.demos {
+            for p in d {
+                xlo = xlo.min(p.position.x);
+                xhi = xhi.max(p.position.x);
+                ylo = ylo.min(p.position[axis]);
+                yhi = yhi.max(p.position[axis]);
+            }
+        }
+        let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
+        let mut chart = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc(label)
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (d, poses) in input.demos.iter().enumerate() {
+            let stages = a
+                .assignments
+                .get(d)
+                .map(|x| x.stage.as_slice())
+                .unwrap_or(&[]);
+            chart.draw_series(poses.iter().zip(stages).map(|(p, s)| {
+                Circle::new(
+                    (p.position.x, p.position[axis]),
+                    2,
+                    stage_colour(*s).filled(),
+                )
+            }))?;
+        }
+        for s in &a.stages {
+            let colour = stage_colour(s.index);
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+                .label(format!("stage {} ({})", s.index, s.selected))
+                .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    root.present()
+}
+
+/// Draws a figure with `$draw(&root, ...)` into `$dir/$stem.svg` and `.png`.
+macro_rules! render {
+    ($files:expr, $dir:expr, $stem:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
+        let svg = $dir.join(format!("{}.svg", $stem));
+        let png = $dir.join(format!("{}.png", $stem));
+        $draw(&SVGBackend::new(&svg, $size).into_drawing_area(), $($arg),*)
+            .map_err(|e| figure_error(&svg, e))?;
+        $draw(&BitMapBackend::new(&png, $size).into_drawing_area(), $($arg),*)
+            .map_err(|e| figure_error(&png, e))?;
+        $files.extend([svg, png]);
+    }};
+}
+
+/// Writes the figures into `dir` (created if missing); returns the files.
+pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>> {
+    register_font();
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files = Vec::new();
+    render!(
+        files,
+        dir,
+        "determinants",
+        (1000, 560),
+        determinants(input.analysis)
+    );
+    render!(
+        files,
+        dir,
+        "demonstrations",
+        (1200, 560),
+        demonstrations(input)
+    );
+    Ok(files)
+}
