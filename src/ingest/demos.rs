@@ -84,6 +84,27 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
 }
 
+/// Creates `out_dir` and the provenance record of a recording made from `file`: its name, its
+/// SHA-256 and `task`.
+pub(crate) fn provenance(
+    kind: RecordingKind,
+    file: &Path,
+    out_dir: &Path,
+    task: &str,
+) -> Result<RecordingMeta> {
+    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let name = file
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut meta = RecordingMeta::new(kind, &name, &sha256_file(file)?);
+    meta.task = task.to_string();
+    Ok(meta)
+}
+
 fn file_safe(s: &str) -> String {
     s.chars()
         .map(|c| {
@@ -168,19 +189,7 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
     {
         return Err(Error::Exists { path: p.clone() });
     }
-    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
-    let mut meta = RecordingMeta::new(
-        RecordingKind::Demonstration,
-        &file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        &sha256_file(file)?,
-    );
-    meta.task = opts.task.clone();
+    let mut meta = provenance(RecordingKind::Demonstration, file, out_dir, &opts.task)?;
     meta.object = opts.object.clone();
     // Write every take to its temporary file first; rename only when all succeeded.
     let mut writers = Vec::with_capacity(takes.len());

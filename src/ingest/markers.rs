@@ -13,9 +13,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::Table;
-use crate::ingest::demos::sha256_file;
+use crate::ingest::demos::provenance;
 use crate::store::schema::{TOPIC_DEMO_EE_POSE, TOPIC_MARKERS};
-use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
+use crate::store::{ObjectSpec, RecordingKind, RecordingWriter};
 
 const EXPECTED: &str = "expected t,marker_id,tx,ty,tz,rx,ry,rz";
 
@@ -147,19 +147,7 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "markers".into());
     let out = out_dir.join(format!("{stem}.mcap"));
-    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
-    let mut meta = RecordingMeta::new(
-        RecordingKind::MarkerTrack,
-        &file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        &sha256_file(file)?,
-    );
-    meta.task = opts.task.clone();
+    let mut meta = provenance(RecordingKind::MarkerTrack, file, out_dir, &opts.task)?;
     if let Some(o) = &opts.object_spec {
         meta.object = o.clone();
     }

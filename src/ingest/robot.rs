@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::cdr::decode_joint_state;
-use crate::ingest::demos::{order_rows, sha256_file};
+use crate::ingest::demos::{order_rows, provenance};
 use crate::ingest::{Table, TableFormat};
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{Header, JOINT_STATE, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
-use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter, scan};
+use crate::store::{ObjectSpec, RecordingKind, RecordingWriter, scan};
 
 /// Options of [`ingest_robot`].
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -234,19 +234,7 @@ pub fn ingest_robot(file: &Path, out_dir: &Path, opts: &RobotOptions) -> Result<
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "run".into());
     let out = out_dir.join(format!("{stem}.mcap"));
-    std::fs::create_dir_all(out_dir).map_err(|source| Error::Io {
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
-    let mut meta = RecordingMeta::new(
-        RecordingKind::RobotRun,
-        &file
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        &sha256_file(file)?,
-    );
-    meta.task = opts.task.clone();
+    let mut meta = provenance(RecordingKind::RobotRun, file, out_dir, &opts.task)?;
     if let Some(o) = &opts.object {
         meta.object = o.clone();
     }
