@@ -240,6 +240,204 @@ fn demonstrations<DB: DrawingBackend>(
     root.present()
 }
 
+/// Scalar coordinates of a position point of `system` for plotting: Cartesian x, y, z;
+/// cylindrical r, theta, h; spherical r, polar angle, azimuth.
+fn plot_coords(system: &str, point: &[f64]) -> [f64; 3] {
+    match system {
+        "cartesian" => [point[0], point[1], point[2]],
+        "spherical" => [
+            point[0],
+            point[3].clamp(-1.0, 1.0).acos(),
+            point[2].atan2(point[1]),
+        ],
+        _ => [point[0], point[2].atan2(point[1]), point[3]],
+    }
+}
+
+fn coord_labels(system: &str) -> [String; 3] {
+    match system {
+        "cartesian" => ["x (m)".into(), "y (m)".into(), "z (m)".into()],
+        "spherical" => [
+            "r (m)".into(),
+            "polar angle (rad)".into(),
+            "azimuth (rad)".into(),
+        ],
+        s => {
+            let axis = s.trim_start_matches("cylindrical-");
+            ["r (m)".into(), "theta (rad)".into(), format!("{axis} (m)")]
+        }
+    }
+}
+
+/// Paper Fig. 11: the references over phase in `cartesian`, the most selected cylindrical
+/// system and `spherical` (mean and one standard deviation), the demonstrations behind them,
+/// and a strip with the system selected at each phase.
+fn timelines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    input: &FigureInput<'_>,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let a = input.analysis;
+    let titled = root.titled(
+        &format!("{}: references over phase", a.name),
+        ("sans-serif", 22),
+    )?;
+    let (grid, strip) = titled.split_vertically(titled.dim_in_pixel().1.saturating_sub(70));
+    let cylinder = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
+        .into_iter()
+        .max_by_key(|c| {
+            a.precision.selected.iter().filter(|s| *s == c).count() * 10
+                + usize::from(*c == "cylindrical-z")
+        })
+        .unwrap_or("cylindrical-z");
+    let systems: Vec<&str> = ["cartesian", cylinder, "spherical"]
+        .into_iter()
+        .filter(|s| a.references.contains_key(s))
+        .collect();
+    let cells = grid.split_evenly((3, systems.len().max(1)));
+    for (col, system) in systems.iter().enumerate() {
+        let r = &a.references[system];
+        let demo_coords: Vec<Vec<(f64, [f64; 3])>> = input
+            .demos
+            .iter()
+            .map(|d| {
+                let n = d.len().max(2) - 1;
+                d.iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| {
+                        let sys: crate::coords::System = system.parse().ok()?;
+                        let pt = sys.encode3(p).ok()?;
+                        Some((i as f64 / n as f64, plot_coords(system, &pt)))
+                    })
+                    .collect()
+            })
+            .collect();
+        let labels = coord_labels(system);
+        for row in 0..3 {
+            let cell = &cells[row * systems.len() + col];
+            let mean: Vec<(f64, f64)> = r
+                .phase
+                .iter()
+                .zip(&r.mean)
+                .map(|(t, m)| (*t, plot_coords(system, m)[row]))
+                .collect();
+            let sd: Vec<f64> = r
+                .covariance
+                .iter()
+                .map(|c| {
+                    // Tangent coordinate of this position coordinate (spherical: the two S^2
+                    // coordinates share the angles; their mean variance is shown).
+                    let v = match (*system, row) {
+                        ("spherical", 1 | 2) => 0.5 * (c[1][1] + c[2][2]),
+                        _ => c[row][row],
+                    };
+                    v.max(0.0).sqrt()
+                })
+                .collect();
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for d in &demo_coords {
+                for (_, c) in d {
+                    lo = lo.min(c[row]);
+                    hi = hi.max(c[row]);
+                }
+            }
+            for ((_, m), s) in mean.iter().zip(&sd) {
+                lo = lo.min(m - s);
+                hi = hi.max(m + s);
+            }
+            if !(lo.is_finite() && hi.is_finite()) {
+                continue;
+            }
+            let pad = 0.05 * (hi - lo).max(1e-6);
+            let mut chart = ChartBuilder::on(cell)
+                .margin(6)
+                .caption(
+                    if row == 0 {
+                        system.to_string()
+                    } else {
+                        String::new()
+                    },
+                    ("sans-serif", 16),
+                )
+                .x_label_area_size(if row == 2 { 30 } else { 12 })
+                .y_label_area_size(60)
+                .build_cartesian_2d(0f64..1f64, (lo - pad)..(hi + pad))?;
+            chart
+                .configure_mesh()
+                .x_desc(if row == 2 { "phase" } else { "" })
+                .y_desc(labels[row].as_str())
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for d in &demo_coords {
+                chart.draw_series(d.iter().map(|(t, c)| {
+                    Circle::new((*t, c[row]), 1, RGBColor(170, 170, 170).filled())
+                }))?;
+            }
+            let colour = system_colour(system);
+            let upper: Vec<(f64, f64)> = mean
+                .iter()
+                .zip(&sd)
+                .map(|((t, m), s)| (*t, m + s))
+                .collect();
+            let lower: Vec<(f64, f64)> = mean
+                .iter()
+                .zip(&sd)
+                .map(|((t, m), s)| (*t, m - s))
+                .collect();
+            chart.draw_series(LineSeries::new(upper, colour.mix(0.5).stroke_width(1)))?;
+            chart.draw_series(LineSeries::new(lower, colour.mix(0.5).stroke_width(1)))?;
+            chart.draw_series(LineSeries::new(mean, colour.stroke_width(3)))?;
+        }
+    }
+    // The strip of selected systems.
+    let mut chart = ChartBuilder::on(&strip)
+        .margin(6)
+        .x_label_area_size(25)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..1f64, 0f64..1f64)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .y_labels(0)
+        .x_desc("phase (selected system)")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    let p = &a.precision.phase;
+    for (i, s) in a.precision.selected.iter().enumerate() {
+        let x0 = if i == 0 { 0.0 } else { 0.5 * (p[i - 1] + p[i]) };
+        let x1 = if i + 1 == p.len() {
+            1.0
+        } else {
+            0.5 * (p[i] + p[i + 1])
+        };
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x0, 0.0), (x1, 1.0)],
+            system_colour(s).filled(),
+        )))?;
+    }
+    let mut seen: Vec<&str> = Vec::new();
+    for s in &a.precision.selected {
+        if !seen.contains(s) {
+            seen.push(s);
+        }
+    }
+    for s in seen {
+        let colour = system_colour(s);
+        chart
+            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
+            .label(s)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.9))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 12))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()
+}
+
 /// Draws a figure with `$draw(&root, ...)` into `$dir/$stem.svg` and `.png`.
 macro_rules! render {
     ($files:expr, $dir:expr, $stem:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
@@ -275,5 +473,8 @@ pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>
         (1200, 560),
         demonstrations(input)
     );
+    if input.analysis.dimension == 3 {
+        render!(files, dir, "timelines", (1400, 960), timelines(input));
+    }
     Ok(files)
 }

@@ -97,13 +97,17 @@ fn analysis_json_has_the_documented_shape() {
     }
     // Figures, each as SVG and PNG: a real PNG of the stated size and an SVG with its labels.
     let figures = dir.path().join("grasp-3d-chips_can/figures");
-    for stem in ["determinants", "demonstrations"] {
+    for (stem, label) in [
+        ("determinants", "stage 0"),
+        ("demonstrations", "stage 0"),
+        ("timelines", "phase (selected system)"),
+    ] {
         let png = std::fs::read(figures.join(format!("{stem}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
         let width = u32::from_be_bytes([png[16], png[17], png[18], png[19]]);
         assert!(width >= 1000, "{stem}: width {width}");
         let svg = std::fs::read_to_string(figures.join(format!("{stem}.svg"))).expect("svg");
-        assert!(svg.starts_with("<svg") && svg.contains("stage 0"), "{stem}");
+        assert!(svg.starts_with("<svg") && svg.contains(label), "{stem}");
     }
     let svg = std::fs::read_to_string(figures.join("determinants.svg")).expect("svg");
     assert!(svg.contains("cylindrical-z") && svg.contains("det of the metric-scaled covariance"));
