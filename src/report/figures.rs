@@ -438,6 +438,134 @@ fn timelines<DB: DrawingBackend>(
     root.present()
 }
 
+/// Points of the one-standard-deviation shell of a stage's Gaussian, drawn in its own system
+/// and mapped back to Cartesian positions: `Exp_mu(L u)` decoded, for unit `u` over the
+/// position coordinates (orientation coordinates at 0), `Sigma_pos = L L^T`.
+fn shell(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<nalgebra::Vector3<f64>> {
+    let Ok(sys) = system.parse::<crate::coords::System>() else {
+        return Vec::new();
+    };
+    let Ok(m) = sys.manifold(3) else {
+        return Vec::new();
+    };
+    let pos = nalgebra::Matrix3::from_fn(|i, j| cov[i][j]);
+    let Some(chol) = (pos + nalgebra::Matrix3::identity() * 1e-12).cholesky() else {
+        return Vec::new();
+    };
+    let l = chol.l();
+    use crate::manifold::Manifold;
+    let mut out = Vec::new();
+    for i in 0..24 {
+        let polar = std::f64::consts::PI * (i as f64 + 0.5) / 24.0;
+        for j in 0..48 {
+            let az = 2.0 * std::f64::consts::PI * j as f64 / 48.0;
+            let u =
+                nalgebra::Vector3::new(polar.sin() * az.cos(), polar.sin() * az.sin(), polar.cos());
+            let c = l * u;
+            let mut coords = vec![0.0; m.dim()];
+            coords[..3].copy_from_slice(c.as_slice());
+            if let Ok(p) = sys.decode3(&m.exp_coords(mean, &coords)) {
+                out.push(p.position);
+            }
+        }
+    }
+    out
+}
+
+/// Paper Fig. 6 and 8: each stage's Gaussian in its selected system, mapped back into the
+/// Cartesian x-y and x-z planes, over the demonstrations.
+fn ellipses<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    input: &FigureInput<'_>,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let a = input.analysis;
+    let titled = root.titled(
+        &format!(
+            "{}: stage Gaussians (1 sd) in their systems, in Cartesian space",
+            a.name
+        ),
+        ("sans-serif", 22),
+    )?;
+    let shells: Vec<(usize, &str, Vec<nalgebra::Vector3<f64>>)> = a
+        .stages
+        .iter()
+        .filter_map(|s| {
+            let c = s.candidates.iter().find(|c| c.name == s.selected)?;
+            Some((
+                s.index,
+                s.selected,
+                shell(s.selected, c.mean.as_ref()?, c.covariance.as_ref()?),
+            ))
+        })
+        .collect();
+    for (panel, (axis, label)) in titled
+        .split_evenly((1, 2))
+        .iter()
+        .zip([(1usize, "y (m)"), (2usize, "z (m)")])
+    {
+        let all = input
+            .demos
+            .iter()
+            .flatten()
+            .map(|p| p.position)
+            .chain(shells.iter().flat_map(|s| s.2.iter().copied()));
+        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for p in all {
+            xlo = xlo.min(p.x);
+            xhi = xhi.max(p.x);
+            ylo = ylo.min(p[axis]);
+            yhi = yhi.max(p[axis]);
+        }
+        if !(xlo.is_finite() && ylo.is_finite()) {
+            continue;
+        }
+        let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
+        let mut chart = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("x (m)")
+            .y_desc(label)
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for d in input.demos {
+            chart.draw_series(d.iter().map(|p| {
+                Circle::new(
+                    (p.position.x, p.position[axis]),
+                    1,
+                    RGBColor(160, 160, 160).filled(),
+                )
+            }))?;
+        }
+        for (i, system, pts) in &shells {
+            let colour = stage_colour(*i);
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|p| Circle::new((p.x, p[axis]), 1, colour.mix(0.35).filled())),
+                )?
+                .label(format!("stage {i} ({system})"))
+                .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+    }
+    root.present()
+}
+
 /// Draws a figure with `$draw(&root, ...)` into `$dir/$stem.svg` and `.png`.
 macro_rules! render {
     ($files:expr, $dir:expr, $stem:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
@@ -475,6 +603,7 @@ pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>
     );
     if input.analysis.dimension == 3 {
         render!(files, dir, "timelines", (1400, 960), timelines(input));
+        render!(files, dir, "ellipses", (1200, 560), ellipses(input));
     }
     Ok(files)
 }

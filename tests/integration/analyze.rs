@@ -101,6 +101,7 @@ fn analysis_json_has_the_documented_shape() {
         ("determinants", "stage 0"),
         ("demonstrations", "stage 0"),
         ("timelines", "phase (selected system)"),
+        ("ellipses", "stage 0 (cylindrical-z)"),
     ] {
         let png = std::fs::read(figures.join(format!("{stem}.png"))).expect("png");
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
