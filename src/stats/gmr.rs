@@ -152,12 +152,8 @@ impl RiemannianGmm {
         let mut c = DVector::zeros(1 + d);
         c[0] = t - self.time_means[k];
         self.manifold.log_into(&self.means[k], x, buf);
-        let mut coords = vec![0.0; d];
         self.manifold
-            .to_coords_into(&self.means[k], buf, &mut coords);
-        for i in 0..d {
-            c[1 + i] = coords[i];
-        }
+            .to_coords_into(&self.means[k], buf, &mut c.as_mut_slice()[1..=d]);
         c
     }
 
