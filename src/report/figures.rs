@@ -169,6 +169,50 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis)
     root.present()
 }
 
+type PlaneChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A panel of x against position coordinate `axis` (1: y, 2: z), its range fitted to `points`
+/// with a 5 % margin, its mesh and axis labels drawn.
+fn plane_chart<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, Shift>,
+    points: impl Iterator<Item = nalgebra::Vector3<f64>>,
+    axis: usize,
+    label: &str,
+) -> std::result::Result<PlaneChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let (mut xlo, mut xhi, mut ylo, mut yhi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for p in points {
+        xlo = xlo.min(p.x);
+        xhi = xhi.max(p.x);
+        ylo = ylo.min(p[axis]);
+        yhi = yhi.max(p[axis]);
+    }
+    if !(xlo.is_finite() && ylo.is_finite()) {
+        (xlo, xhi, ylo, yhi) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
+    let mut chart = ChartBuilder::on(panel)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc(label)
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    Ok(chart)
+}
+
 /// Paper Fig. 9: the demonstrations in the object frame, coloured by stage, in the x-y and
 /// x-z planes.
 fn demonstrations<DB: DrawingBackend>(
@@ -183,32 +227,12 @@ fn demonstrations<DB: DrawingBackend>(
     )?;
     let panels = titled.split_evenly((1, 2));
     for (panel, (axis, label)) in panels.iter().zip([(1usize, "y (m)"), (2usize, "z (m)")]) {
-        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for d in input.demos {
-            for p in d {
-                xlo = xlo.min(p.position.x);
-                xhi = xhi.max(p.position.x);
-                ylo = ylo.min(p.position[axis]);
-                yhi = yhi.max(p.position[axis]);
-            }
-        }
-        let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
-        let mut chart = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc(label)
-            .label_style(("sans-serif", 14))
-            .draw()?;
+        let mut chart = plane_chart(
+            panel,
+            input.demos.iter().flatten().map(|p| p.position),
+            axis,
+            label,
+        )?;
         for (d, poses) in input.demos.iter().enumerate() {
             let stages = a
                 .assignments
@@ -510,33 +534,7 @@ fn ellipses<DB: DrawingBackend>(
             .flatten()
             .map(|p| p.position)
             .chain(shells.iter().flat_map(|s| s.2.iter().copied()));
-        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for p in all {
-            xlo = xlo.min(p.x);
-            xhi = xhi.max(p.x);
-            ylo = ylo.min(p[axis]);
-            yhi = yhi.max(p[axis]);
-        }
-        if !(xlo.is_finite() && ylo.is_finite()) {
-            continue;
-        }
-        let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
-        let mut chart = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("x (m)")
-            .y_desc(label)
-            .label_style(("sans-serif", 14))
-            .draw()?;
+        let mut chart = plane_chart(panel, all, axis, label)?;
         for d in input.demos {
             chart.draw_series(d.iter().map(|p| {
                 Circle::new(

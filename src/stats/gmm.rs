@@ -121,10 +121,11 @@ pub struct GmmFit {
     pub history: Vec<f64>,
 }
 
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
+/// `ln(2 pi)`.
+pub(super) const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
 /// Cholesky factor and log-determinant of each covariance.
-fn factors(covs: &[DMatrix<f64>]) -> Result<Vec<(DMatrix<f64>, f64)>> {
+pub(super) fn factors(covs: &[DMatrix<f64>]) -> Result<Vec<(DMatrix<f64>, f64)>> {
     covs.iter()
         .map(|c| {
             let chol = c.clone().cholesky().ok_or(Error::NotPositiveDefinite {
@@ -155,7 +156,7 @@ fn log_normal(x: &[f64], mu: &DVector<f64>, l: &DMatrix<f64>, log_det: f64) -> f
 }
 
 /// `ln sum_k exp(a_k)`, stable.
-fn log_sum_exp(a: &[f64]) -> f64 {
+pub(super) fn log_sum_exp(a: &[f64]) -> f64 {
     let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if !m.is_finite() {
         return m;

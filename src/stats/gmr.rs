@@ -20,18 +20,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::gaussian::{MeanSettings, frechet_mean_known};
-use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings};
-
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
-
-/// `ln sum exp`, stable.
-fn log_sum_exp(a: &[f64]) -> f64 {
-    let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if !m.is_finite() {
-        return m;
-    }
-    m + a.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
-}
+use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
 
 /// Normalised weights from log-weights.
 fn normalise(log_w: &[f64]) -> Vec<f64> {
@@ -162,14 +151,7 @@ impl RiemannianGmm {
     pub fn responsibilities(&self, times: &[f64], points: &Points) -> Result<(DMatrix<f64>, f64)> {
         let k = self.weights.len();
         let n = points.len();
-        let mut chols = Vec::with_capacity(k);
-        for c in &self.covariances {
-            let ch = c.clone().cholesky().ok_or(Error::NotPositiveDefinite {
-                dimension: c.nrows(),
-            })?;
-            let ld = 2.0 * ch.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
-            chols.push((ch.l(), ld));
-        }
+        let chols = factors(&self.covariances)?;
         let mut r = DMatrix::zeros(n, k);
         let mut ll = 0.0;
         let mut buf = vec![0.0; self.manifold.ambient_dim()];

@@ -7,55 +7,16 @@ use std::path::PathBuf;
 use geomimic::coords::{Pose3, PoseSet};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-/// SplitMix64: a tiny seeded generator, so test data is the same on every machine.
-pub struct Rng(u64);
+/// The library's seeded generator (SplitMix64): test data are the same on every machine.
+pub use geomimic::rng::Rng;
 
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
-
-    /// Standard normal (Box-Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-
-    /// A rotation by a small random rotation vector with standard deviation `sd` per axis.
-    pub fn small_rotation(&mut self, sd: f64) -> UnitQuaternion<f64> {
-        UnitQuaternion::from_scaled_axis(Vector3::new(
-            sd * self.normal(),
-            sd * self.normal(),
-            sd * self.normal(),
-        ))
-    }
-
-    /// A uniformly distributed unit vector in R^n.
-    pub fn unit(&mut self, n: usize) -> Vec<f64> {
-        loop {
-            let v: Vec<f64> = (0..n).map(|_| self.normal()).collect();
-            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if norm > 1e-3 {
-                return v.iter().map(|x| x / norm).collect();
-            }
+/// A uniformly distributed unit vector in R^n.
+pub fn unit(rng: &mut Rng, n: usize) -> Vec<f64> {
+    loop {
+        let v: Vec<f64> = (0..n).map(|_| rng.normal(1.0)).collect();
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-3 {
+            return v.iter().map(|x| x / norm).collect();
         }
     }
 }
@@ -71,12 +32,12 @@ pub fn can_grasps(n: usize, radius: f64, height: f64, seed: u64) -> Vec<Pose3> {
     let mut rng = Rng::new(seed);
     (0..n)
         .map(|_| {
-            let theta = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
-            let r = radius * (1.0 + 0.03 * rng.normal());
-            let h = height + 0.12 * radius * rng.normal();
+            let theta = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
+            let r = radius * (1.0 + 0.03 * rng.normal(1.0));
+            let h = height + 0.12 * radius * rng.normal(1.0);
             let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta)
                 * pointing_minus_x()
-                * rng.small_rotation(3f64.to_radians());
+                * rng.rotation(3f64.to_radians());
             Pose3 {
                 position: Vector3::new(r * theta.cos(), r * theta.sin(), h),
                 orientation: q,
@@ -110,11 +71,11 @@ pub fn box_grasps(n: usize, depth: f64, half: f64, seed: u64) -> Vec<Pose3> {
     (0..n)
         .map(|_| Pose3 {
             position: Vector3::new(
-                depth + 0.003 * rng.normal(),
-                rng.range(-half, half),
-                rng.range(-half, half),
+                depth + 0.003 * rng.normal(1.0),
+                rng.uniform(-half, half),
+                rng.uniform(-half, half),
             ),
-            orientation: pointing_minus_x() * rng.small_rotation(3f64.to_radians()),
+            orientation: pointing_minus_x() * rng.rotation(3f64.to_radians()),
         })
         .collect()
 }
@@ -134,13 +95,13 @@ pub fn ball_grasps(n: usize, radius: f64, seed: u64) -> Vec<Pose3> {
     let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     (0..n)
         .map(|_| {
-            let colat = rng.range(0.0, 100f64.to_radians());
-            let az = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+            let colat = rng.uniform(0.0, 100f64.to_radians());
+            let az = rng.uniform(-std::f64::consts::PI, std::f64::consts::PI);
             let i = Vector3::new(colat.sin() * az.cos(), colat.sin() * az.sin(), colat.cos());
-            let r = radius * (1.0 + 0.03 * rng.normal());
+            let r = radius * (1.0 + 0.03 * rng.normal(1.0));
             Pose3 {
                 position: i * r,
-                orientation: transported_frame(&i) * down * rng.small_rotation(3f64.to_radians()),
+                orientation: transported_frame(&i) * down * rng.rotation(3f64.to_radians()),
             }
         })
         .collect()

@@ -127,14 +127,13 @@ fn ingest_then_export_gives_back_the_input() {
             &p(&src),
         ])
         .output();
-    if let Ok(o) = sha
-        && o.status.success()
-    {
-        assert_eq!(
-            meta["metadata"]["source_sha256"],
-            String::from_utf8_lossy(&o.stdout).trim()
-        );
-    }
+    // python3 is required by the test suite anyway (the ROS 2 bags), so this always runs.
+    let o = sha.expect("python3");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        meta["metadata"]["source_sha256"],
+        String::from_utf8_lossy(&o.stdout).trim()
+    );
     let object: serde_json::Value =
         serde_json::from_str(meta["metadata"]["object"].as_str().expect("object")).expect("json");
     assert_eq!(object["primitive"], "cylinder");

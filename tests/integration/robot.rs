@@ -120,7 +120,7 @@ fn jacobian_matches_central_differences() {
             let q: Vec<f64> = chain
                 .joints
                 .iter()
-                .map(|j| rng.range(j.lower + 1e-3, j.upper - 1e-3))
+                .map(|j| rng.uniform(j.lower + 1e-3, j.upper - 1e-3))
                 .collect();
             let j = chain
                 .forward(&q, true)

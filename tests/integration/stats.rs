@@ -8,7 +8,7 @@ use geomimic::stats::{
 };
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
-use crate::common::Rng;
+use crate::common::{Rng, unit};
 
 fn points(dim: usize, rows: &[Vec<f64>]) -> Points {
     let mut p = Points::new(dim);
@@ -167,12 +167,12 @@ fn grid_minimum(m: &KnownManifold, rows: &[Vec<f64>], start: &[f64]) -> Vec<f64>
 fn mean_agrees_with_a_brute_force_search() {
     let mut rng = Rng::new(7);
     for m in [KnownManifold::sphere(2), KnownManifold::quaternion()] {
-        let centre = rng.unit(m.ambient_dim());
+        let centre = unit(&mut rng, m.ambient_dim());
         let rows: Vec<Vec<f64>> = (0..7)
             .map(|_| {
-                let c: Vec<f64> = (0..m.dim()).map(|_| 0.4 * rng.normal()).collect();
+                let c: Vec<f64> = (0..m.dim()).map(|_| 0.4 * rng.normal(1.0)).collect();
                 let mut p = m.exp_coords(&centre, &c);
-                if m.ambient_dim() == 4 && rng.uniform() < 0.5 {
+                if m.ambient_dim() == 4 && rng.uniform(0.0, 1.0) < 0.5 {
                     p.iter_mut().for_each(|v| *v = -*v);
                 }
                 p
