@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::Table;
+use crate::ingest::table::sha256_hex;
 use crate::store::schema::TOPIC_DEMO_EE_POSE;
 use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
 
@@ -75,20 +76,19 @@ pub fn length_scale(unit: &str) -> Result<f64> {
 
 /// Lower-case hex SHA-256 of a file's bytes.
 pub fn sha256_file(path: &Path) -> Result<String> {
-    use sha2::Digest;
     let bytes = std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let digest = sha2::Sha256::digest(&bytes);
-    Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
+    Ok(sha256_hex(&bytes))
 }
 
 /// Creates `out_dir` and the provenance record of a recording made from `file`: its name, its
-/// SHA-256 and `task`.
+/// SHA-256 (`sha256`, hex) and `task`.
 pub(crate) fn provenance(
     kind: RecordingKind,
     file: &Path,
+    sha256: &str,
     out_dir: &Path,
     task: &str,
 ) -> Result<RecordingMeta> {
@@ -100,7 +100,7 @@ pub(crate) fn provenance(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let mut meta = RecordingMeta::new(kind, &name, &sha256_file(file)?);
+    let mut meta = RecordingMeta::new(kind, &name, sha256);
     meta.task = task.to_string();
     Ok(meta)
 }
@@ -148,7 +148,7 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
             reason: format!("scale must be positive, got {}", opts.length_scale),
         });
     }
-    let table = Table::read(file)?;
+    let table = Table::read_with_numbers(file, &["x", "y", "z", "qw", "qx", "qy", "qz"])?;
     let times = table.times(EXPECTED)?;
     let positions = table.positions(["x", "y", "z"], EXPECTED)?;
     let orientations = table.quaternions(["qw", "qx", "qy", "qz"], EXPECTED)?;
@@ -189,7 +189,13 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
     {
         return Err(Error::Exists { path: p.clone() });
     }
-    let mut meta = provenance(RecordingKind::Demonstration, file, out_dir, &opts.task)?;
+    let mut meta = provenance(
+        RecordingKind::Demonstration,
+        file,
+        table.sha256(),
+        out_dir,
+        &opts.task,
+    )?;
     meta.object = opts.object.clone();
     // Write every take to its temporary file first; rename only when all succeeded.
     let mut writers = Vec::with_capacity(takes.len());

@@ -55,7 +55,7 @@ fn iso(p: &Pose3) -> Isometry3<f64> {
 
 /// Ingests one marker-track table into `out_dir/<stem>.mcap`.
 pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Result<MarkerReport> {
-    let table = Table::read(file)?;
+    let table = Table::read_with_numbers(file, &["marker_id", "tx", "ty", "tz", "rx", "ry", "rz"])?;
     let times = table.times(EXPECTED)?;
     let ids = table.f64_column("marker_id", EXPECTED)?;
     let positions = table.positions(["tx", "ty", "tz"], EXPECTED)?;
@@ -147,7 +147,13 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "markers".into());
     let out = out_dir.join(format!("{stem}.mcap"));
-    let mut meta = provenance(RecordingKind::MarkerTrack, file, out_dir, &opts.task)?;
+    let mut meta = provenance(
+        RecordingKind::MarkerTrack,
+        file,
+        table.sha256(),
+        out_dir,
+        &opts.task,
+    )?;
     if let Some(o) = &opts.object_spec {
         meta.object = o.clone();
     }

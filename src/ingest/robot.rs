@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::cdr::decode_joint_state;
-use crate::ingest::demos::{order_rows, provenance};
+use crate::ingest::demos::{order_rows, provenance, sha256_file};
 use crate::ingest::{Table, TableFormat};
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{Header, JOINT_STATE, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
@@ -46,7 +46,11 @@ fn read_table(file: &Path, chain: &Chain, sort: bool) -> Result<Samples> {
         "expected t,q1..q{n} (optionally dq1..dq{n}) for joints {}",
         chain.joint_names().join(", ")
     );
-    let table = Table::read(file)?;
+    let numeric: Vec<String> = (1..=n)
+        .flat_map(|i| [format!("q{i}"), format!("dq{i}")])
+        .collect();
+    let numeric: Vec<&str> = numeric.iter().map(String::as_str).collect();
+    let table = Table::read_with_numbers(file, &numeric)?;
     let times = table.times(&expected)?;
     let q: Vec<Vec<f64>> = (1..=n)
         .map(|i| table.f64_column(&format!("q{i}"), &expected))
@@ -234,7 +238,13 @@ pub fn ingest_robot(file: &Path, out_dir: &Path, opts: &RobotOptions) -> Result<
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "run".into());
     let out = out_dir.join(format!("{stem}.mcap"));
-    let mut meta = provenance(RecordingKind::RobotRun, file, out_dir, &opts.task)?;
+    let mut meta = provenance(
+        RecordingKind::RobotRun,
+        file,
+        &sha256_file(file)?,
+        out_dir,
+        &opts.task,
+    )?;
     if let Some(o) = &opts.object {
         meta.object = o.clone();
     }

@@ -2,14 +2,17 @@
 //! columns `x,y,z,qw,qx,qy,qz` (3-D) or `x,y,theta` (2-D). Other columns are ignored;
 //! quaternions are normalised.
 //!
-//! CSV cells are read as text and parsed here, so that a bad cell is reported with its file,
-//! 1-based data row and column, and so that times are read to the nanosecond from their
-//! decimal text.
+//! The file is read once: its bytes are hashed (SHA-256, for provenance) and parsed from memory.
+//! Columns the caller names as numeric are parsed by polars (correctly rounded); every other
+//! CSV cell is read as text and parsed here, so that times are read to the nanosecond from
+//! their decimal text. When polars rejects a numeric cell, the file is parsed again as text, so
+//! that the bad cell is reported with its file, 1-based data row and column.
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 use polars::prelude::*;
+use polars_utils::mmap::MMapSemaphore;
 
 use crate::coords::{Pose2, Pose3, PoseSet};
 use crate::error::{Error, Result};
@@ -60,6 +63,22 @@ pub struct Table {
     path: PathBuf,
     df: DataFrame,
     names: Vec<String>,
+    sha256: String,
+}
+
+/// A file's bytes, memory-mapped or read.
+enum FileBytes {
+    Mapped(MMapSemaphore),
+    Read(Vec<u8>),
+}
+
+impl AsRef<[u8]> for FileBytes {
+    fn as_ref(&self) -> &[u8] {
+        match self {
+            Self::Mapped(m) => m.as_ref(),
+            Self::Read(v) => v,
+        }
+    }
 }
 
 /// One cell as text or as a number, as the file stores it.
@@ -70,30 +89,62 @@ enum Cell<'a> {
 }
 
 impl Table {
-    /// Reads a whole CSV or Parquet file. An empty file is [`Error::EmptyTable`].
+    /// Reads a whole CSV or Parquet file, every CSV cell as text. An empty file is
+    /// [`Error::EmptyTable`].
     pub fn read(path: &Path) -> Result<Self> {
+        Self::read_with_numbers(path, &[])
+    }
+
+    /// Reads a whole CSV or Parquet file; the CSV columns named in `numbers` (headers compared
+    /// without surrounding white space) are parsed as `f64` by polars, the others as text. If
+    /// polars cannot parse one of those cells, the file is parsed again with every cell as
+    /// text, so that the column accessors can name the bad cell. An empty file is
+    /// [`Error::EmptyTable`].
+    pub fn read_with_numbers(path: &Path, numbers: &[&str]) -> Result<Self> {
         let format = TableFormat::from_path(path)?;
-        let meta = std::fs::metadata(path).map_err(|source| Error::Io {
+        let io = |source| Error::Io {
             path: path.to_path_buf(),
             source,
-        })?;
-        if meta.len() == 0 {
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        if file.metadata().map_err(io)?.len() == 0 {
             return Err(Error::EmptyTable {
                 path: path.to_path_buf(),
             });
         }
+        // Mapped where the file system allows it (no copy), read otherwise.
+        let bytes = match MMapSemaphore::new_from_file(&file) {
+            Ok(map) => FileBytes::Mapped(map),
+            Err(_) => {
+                let mut buf = Vec::new();
+                std::io::Read::read_to_end(&mut &file, &mut buf).map_err(io)?;
+                FileBytes::Read(buf)
+            }
+        };
+        let bytes = bytes.as_ref();
+        let sha256 = sha256_hex(bytes);
         let df = match format {
-            TableFormat::Csv => CsvReadOptions::default()
-                .with_has_header(true)
-                .with_infer_schema_length(Some(0))
-                .try_into_reader_with_file_path(Some(PathBuf::from(path)))
-                .and_then(|r| r.finish()),
+            TableFormat::Csv => {
+                let text_read = || {
+                    CsvReadOptions::default()
+                        .with_has_header(true)
+                        .with_infer_schema_length(Some(0))
+                        .into_reader_with_file_handle(std::io::Cursor::new(bytes))
+                        .finish()
+                };
+                match numeric_dtypes(bytes, numbers) {
+                    Some(dtypes) => CsvReadOptions::default()
+                        .with_has_header(true)
+                        .with_infer_schema_length(Some(0))
+                        .with_dtype_overwrite(Some(Arc::new(dtypes)))
+                        .into_reader_with_file_handle(std::io::Cursor::new(bytes))
+                        .finish()
+                        .or_else(|_| text_read()),
+                    None => text_read(),
+                }
+            }
             TableFormat::Parquet => {
-                let file = std::fs::File::open(path).map_err(|source| Error::Io {
-                    path: path.to_path_buf(),
-                    source,
-                })?;
-                ParquetReader::new(file).finish()
+                ParquetReader::new(std::io::Cursor::new(bytes)).finish()
             }
         }
         .map_err(|e| table_error(path, e))?;
@@ -106,7 +157,13 @@ impl Table {
             path: path.to_path_buf(),
             df,
             names,
+            sha256,
         })
+    }
+
+    /// Lower-case hex SHA-256 of the file's bytes.
+    pub fn sha256(&self) -> &str {
+        &self.sha256
     }
 
     /// The file.
@@ -187,6 +244,16 @@ impl Table {
     /// A column of finite numbers. `expected` describes the expected layout for the error of a
     /// missing column.
     pub fn f64_column(&self, name: &str, expected: &str) -> Result<Vec<f64>> {
+        let series = self.series(name, expected)?;
+        if let Ok(ca) = series.f64()
+            && let Ok(values) = ca.rechunk().cont_slice()
+        {
+            // Parsed by polars, no missing cells: only finiteness is left to check.
+            if let Some(row) = values.iter().position(|v| !v.is_finite()) {
+                return Err(self.bad(row, name, values[row].to_string(), "not finite"));
+            }
+            return Ok(values.to_vec());
+        }
         let mut out = Vec::with_capacity(self.height());
         self.cells(name, expected, |row, cell| {
             let v = match cell {
@@ -316,6 +383,48 @@ impl Table {
     }
 }
 
+/// Lower-case hex SHA-256 of `bytes`.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    let digest = sha2::Sha256::digest(bytes);
+    let mut hex = String::with_capacity(64);
+    for b in digest.iter() {
+        hex.push(char::from(HEX[usize::from(b >> 4)]));
+        hex.push(char::from(HEX[usize::from(b & 15)]));
+    }
+    hex
+}
+
+const HEX: &[u8; 16] = b"0123456789abcdef";
+
+/// Column dtypes, by position, that make polars parse the columns named in `numbers` as `f64`
+/// and the others as text; `None` when no column is numeric or the header cannot be split
+/// safely (quoted names).
+fn numeric_dtypes(bytes: &[u8], numbers: &[&str]) -> Option<Vec<DataType>> {
+    if numbers.is_empty() {
+        return None;
+    }
+    let end = bytes.iter().position(|&b| b == b'\n').unwrap_or(bytes.len());
+    let header = std::str::from_utf8(&bytes[..end]).ok()?;
+    let header = header.strip_suffix('\r').unwrap_or(header);
+    if header.contains('"') {
+        return None;
+    }
+    let dtypes: Vec<DataType> = header
+        .split(',')
+        .map(|name| {
+            if numbers.contains(&name.trim()) {
+                DataType::Float64
+            } else {
+                DataType::String
+            }
+        })
+        .collect();
+    dtypes
+        .contains(&DataType::Float64)
+        .then_some(dtypes)
+}
+
 /// Exact nanoseconds of a non-negative decimal `digits[.digits]` (rounded half up beyond nine
 /// decimals); `None` for other forms.
 fn decimal_nanos(t: &str) -> Option<u64> {
@@ -366,7 +475,9 @@ pub fn format_seconds(ns: u64) -> String {
 /// a finite number; quaternions are normalised and a (near-)zero one is an error. Errors name
 /// the file, the 1-based data row and the column.
 pub fn read_poses(path: &Path) -> Result<PoseSet> {
-    let table = Table::read(path)?;
+    let mut numeric = COLUMNS_3D.to_vec();
+    numeric.push("theta");
+    let table = Table::read_with_numbers(path, &numeric)?;
     let spatial = table.has("z") || COLUMNS_3D[3..].iter().any(|c| table.has(c));
     let planar = !spatial && table.has("theta");
     if planar {

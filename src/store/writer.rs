@@ -48,6 +48,45 @@ fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
     }
 }
 
+/// Appends the JSON of a `foxglove.PoseInFrame` to `buf`: the bytes serde_json writes for
+/// [`PoseInFrame`] (fields in declaration order, integers by itoa, floats as the shortest text
+/// that reads back to the same `f64` by zmij, non-finite floats as `null`), without going
+/// through serde. Ingest writes one per pose, so this is its hot path.
+pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &Pose3) {
+    let mut int = itoa::Buffer::new();
+    let mut float = zmij::Buffer::new();
+    let mut number = |buf: &mut Vec<u8>, v: f64| {
+        if v.is_finite() {
+            buf.extend_from_slice(float.format_finite(v).as_bytes());
+        } else {
+            buf.extend_from_slice(b"null");
+        }
+    };
+    buf.extend_from_slice(b"{\"timestamp\":{\"sec\":");
+    buf.extend_from_slice(int.format(time.sec).as_bytes());
+    buf.extend_from_slice(b",\"nsec\":");
+    buf.extend_from_slice(int.format(time.nsec).as_bytes());
+    buf.extend_from_slice(b"},\"frame_id\":");
+    // A &str always serialises; the escaping is serde_json's own.
+    let _ = serde_json::to_writer(&mut *buf, frame_id);
+    buf.extend_from_slice(b",\"pose\":{\"position\":{\"x\":");
+    let (p, q) = (&pose.position, &pose.orientation);
+    number(buf, p.x);
+    buf.extend_from_slice(b",\"y\":");
+    number(buf, p.y);
+    buf.extend_from_slice(b",\"z\":");
+    number(buf, p.z);
+    buf.extend_from_slice(b"},\"orientation\":{\"x\":");
+    number(buf, q.i);
+    buf.extend_from_slice(b",\"y\":");
+    number(buf, q.j);
+    buf.extend_from_slice(b",\"z\":");
+    number(buf, q.k);
+    buf.extend_from_slice(b",\"w\":");
+    number(buf, q.w);
+    buf.extend_from_slice(b"}}}");
+}
+
 impl RecordingWriter {
     /// Starts a recording at `dest`. Errors if `dest` exists and `force` is not set (it is then
     /// replaced only when [`RecordingWriter::finish`] succeeds).
@@ -161,6 +200,24 @@ impl RecordingWriter {
         log_time: u64,
         message: &T,
     ) -> Result<()> {
+        let dest = self.dest.clone();
+        self.write_encoded(topic, schema, text, log_time, |buf| {
+            serde_json::to_writer(buf, message).map_err(|e| Error::Mcap {
+                path: dest,
+                message: e.to_string(),
+            })
+        })
+    }
+
+    /// Writes one message whose bytes `encode` appends to the (cleared) buffer.
+    fn write_encoded(
+        &mut self,
+        topic: &str,
+        schema: &'static str,
+        text: &'static str,
+        log_time: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<()>,
+    ) -> Result<()> {
         let id = self.channel(topic, schema, text)?;
         let Some(entry) = self.channels.get_mut(topic) else {
             return Err(Error::Mcap {
@@ -186,10 +243,7 @@ impl RecordingWriter {
         entry.1 = Some(log_time);
         entry.2 += 1;
         self.buf.clear();
-        serde_json::to_writer(&mut self.buf, message).map_err(|e| Error::Mcap {
-            path: self.dest.clone(),
-            message: e.to_string(),
-        })?;
+        encode(&mut self.buf)?;
         let dest = &self.dest;
         let writer = self.writer.as_mut().ok_or_else(|| Error::Mcap {
             path: dest.clone(),
@@ -209,19 +263,10 @@ impl RecordingWriter {
         log_time: u64,
         pose: &Pose3,
     ) -> Result<()> {
-        let msg = PoseInFrame {
-            timestamp: Time::from_nanos(log_time),
-            frame_id: frame_id.to_string(),
-            pose: Pose {
-                position: Vector3 {
-                    x: pose.position.x,
-                    y: pose.position.y,
-                    z: pose.position.z,
-                },
-                orientation: quaternion(&pose.orientation),
-            },
-        };
-        self.write_json(topic, POSE_IN_FRAME, POSE_IN_FRAME_SCHEMA, log_time, &msg)
+        self.write_encoded(topic, POSE_IN_FRAME, POSE_IN_FRAME_SCHEMA, log_time, |buf| {
+            pose_in_frame_json(buf, Time::from_nanos(log_time), frame_id, pose);
+            Ok(())
+        })
     }
 
     /// Writes a `foxglove.FrameTransform` (the child's pose in the parent) on `/tf`.
