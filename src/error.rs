@@ -39,6 +39,19 @@ pub enum Error {
         message: String,
     },
 
+    /// A CSV row has more or fewer fields than the header.
+    #[error("{}: row {row} has {fields} fields, the header has {expected}", path.display())]
+    RaggedRow {
+        /// The file.
+        path: PathBuf,
+        /// 1-based data row.
+        row: usize,
+        /// Fields in the row.
+        fields: usize,
+        /// Fields in the header.
+        expected: usize,
+    },
+
     /// A required column is missing.
     #[error("{}: missing column `{column}` ({expected}; found: {})", path.display(), found.join(", "))]
     MissingColumn {

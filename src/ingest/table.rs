@@ -143,11 +143,12 @@ impl Table {
                     None => text_read(),
                 }
             }
-            TableFormat::Parquet => {
-                ParquetReader::new(std::io::Cursor::new(bytes)).finish()
-            }
+            TableFormat::Parquet => ParquetReader::new(std::io::Cursor::new(bytes)).finish(),
         }
-        .map_err(|e| table_error(path, e))?;
+        .map_err(|e| match format {
+            TableFormat::Csv => ragged_row(path, bytes).unwrap_or_else(|| table_error(path, e)),
+            TableFormat::Parquet => table_error(path, e),
+        })?;
         let names = df
             .get_column_names()
             .iter()
@@ -397,6 +398,30 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 const HEX: &[u8; 16] = b"0123456789abcdef";
 
+/// The first data row whose field count differs from the header's, as an error; `None` when
+/// every row has the header's count or the file quotes fields (commas in quotes are not
+/// separators, so counting them would be wrong).
+fn ragged_row(path: &Path, bytes: &[u8]) -> Option<Error> {
+    if bytes.contains(&b'"') {
+        return None;
+    }
+    let mut lines = bytes
+        .split(|&b| b == b'\n')
+        .map(|l| l.strip_suffix(b"\r").unwrap_or(l));
+    let fields = |l: &[u8]| l.iter().filter(|&&b| b == b',').count() + 1;
+    let expected = fields(lines.next()?);
+    lines
+        .enumerate()
+        .filter(|(_, l)| !l.is_empty())
+        .find(|(_, l)| fields(l) != expected)
+        .map(|(i, l)| Error::RaggedRow {
+            path: path.to_path_buf(),
+            row: i + 1,
+            fields: fields(l),
+            expected,
+        })
+}
+
 /// Column dtypes, by position, that make polars parse the columns named in `numbers` as `f64`
 /// and the others as text; `None` when no column is numeric or the header cannot be split
 /// safely (quoted names).
@@ -404,7 +429,10 @@ fn numeric_dtypes(bytes: &[u8], numbers: &[&str]) -> Option<Vec<DataType>> {
     if numbers.is_empty() {
         return None;
     }
-    let end = bytes.iter().position(|&b| b == b'\n').unwrap_or(bytes.len());
+    let end = bytes
+        .iter()
+        .position(|&b| b == b'\n')
+        .unwrap_or(bytes.len());
     let header = std::str::from_utf8(&bytes[..end]).ok()?;
     let header = header.strip_suffix('\r').unwrap_or(header);
     if header.contains('"') {
@@ -420,9 +448,7 @@ fn numeric_dtypes(bytes: &[u8], numbers: &[&str]) -> Option<Vec<DataType>> {
             }
         })
         .collect();
-    dtypes
-        .contains(&DataType::Float64)
-        .then_some(dtypes)
+    dtypes.contains(&DataType::Float64).then_some(dtypes)
 }
 
 /// Exact nanoseconds of a non-negative decimal `digits[.digits]` (rounded half up beyond nine

@@ -263,10 +263,16 @@ impl RecordingWriter {
         log_time: u64,
         pose: &Pose3,
     ) -> Result<()> {
-        self.write_encoded(topic, POSE_IN_FRAME, POSE_IN_FRAME_SCHEMA, log_time, |buf| {
-            pose_in_frame_json(buf, Time::from_nanos(log_time), frame_id, pose);
-            Ok(())
-        })
+        self.write_encoded(
+            topic,
+            POSE_IN_FRAME,
+            POSE_IN_FRAME_SCHEMA,
+            log_time,
+            |buf| {
+                pose_in_frame_json(buf, Time::from_nanos(log_time), frame_id, pose);
+                Ok(())
+            },
+        )
     }
 
     /// Writes a `foxglove.FrameTransform` (the child's pose in the parent) on `/tf`.

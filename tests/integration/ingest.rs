@@ -261,6 +261,33 @@ fn bad_demonstrations_are_rejected_cleanly() {
         &[],
         &["row 2", "column `x`", "not a number"],
     );
+    // A bad cell far from the first rows, in a column polars parses as numbers: the text
+    // re-read still names it.
+    let mut long = String::from(head);
+    for i in 0..500 {
+        long.push_str(&format!("{}.5,0.1,0.2,0.3,1,0,0,0\n", i));
+    }
+    long.push_str("600,0.1,0.2,0.3,1,0,0,1,5\n");
+    fails(
+        &long,
+        &[],
+        &["bad.csv", "row 501 has 9 fields, the header has 8"],
+    );
+    let mut long = String::from(head);
+    for i in 0..500 {
+        long.push_str(&format!("{}.5,0.1,0.2,0.3,1,0,0,0\n", i));
+    }
+    long.push_str("600,0.1,0.2,0.3,1,0,0,0.2x\n");
+    fails(
+        &long,
+        &[],
+        &["row 501", "column `qz`", "0.2x", "not a number"],
+    );
+    fails(
+        &format!("{head}0,0,0,0,1,0,0,0\n0.1,0,0,0,1,,0,0\n"),
+        &[],
+        &["row 2", "column `qx`", "empty"],
+    );
     fails(
         &format!("{head}0,0,0,0,1,0,0,0\n0.1,0,inf,0,1,0,0,0\n"),
         &[],
@@ -297,6 +324,28 @@ fn bad_demonstrations_are_rejected_cleanly() {
         &["--length-unit", "inch"],
         &["inch"],
     );
+    // Cells with white space around the number are read (through the text path).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("spaced.csv");
+    std::fs::write(&src, format!("{head}0, 0.25 ,0,0, 1,0,0,0\n")).expect("write");
+    ok(&run(&[
+        "ingest",
+        "demos",
+        &p(&src),
+        "--out",
+        &p(dir.path()),
+    ]));
+    let exported = dir.path().join("spaced-out.csv");
+    ok(&run(&[
+        "export",
+        &p(&dir.path().join("spaced.mcap")),
+        "--topic",
+        "/demo/ee_pose",
+        "--out",
+        &p(&exported),
+    ]));
+    let rows = parse_rows(&std::fs::read_to_string(&exported).expect("export"));
+    assert_eq!(rows[0][0], 0.25);
     // Out of order, but sorted on request.
     let dir = tempfile::tempdir().expect("tempdir");
     let src = dir.path().join("late.csv");

@@ -6,8 +6,11 @@ use std::collections::BTreeMap;
 use geomimic::Error;
 use geomimic::coords::Pose3;
 use geomimic::store::schema::{Header, JointState, PoseInFrame, RosTime, TOPIC_DEMO_EE_POSE};
+use geomimic::store::schema::{Pose, Quaternion, Time, Vector3 as JsonVector3};
+use geomimic::store::writer::pose_in_frame_json;
 use geomimic::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter, scan};
 use nalgebra::{UnitQuaternion, Vector3};
+use proptest::prelude::*;
 
 use crate::common::{read_json, reference};
 
@@ -289,4 +292,42 @@ fn takes_read_typed() {
     let t = read_take(&reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap")).expect("take");
     assert_eq!(t.skipped, 826);
     assert!(t.meta.is_none());
+}
+
+/// Any finite f64, from its bits: subnormals, huge and tiny exponents, negative zero.
+fn any_finite() -> impl Strategy<Value = f64> {
+    any::<u64>()
+        .prop_map(f64::from_bits)
+        .prop_filter("finite", |v| v.is_finite())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    /// The hand-written PoseInFrame encoder writes exactly what serde_json writes for the same
+    /// message (the second method), whatever the numbers and the frame name.
+    #[test]
+    fn pose_json_is_serde_jsons(
+        ns in any::<u64>(),
+        v in proptest::array::uniform7(any_finite()),
+        frame in "[a-z_\"\\\\/\u{e9}\u{1}]{0,12}",
+    ) {
+        let pose = Pose3 {
+            position: Vector3::new(v[0], v[1], v[2]),
+            orientation: UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(v[3], v[4], v[5], v[6])),
+        };
+        let time = Time::from_nanos(ns);
+        let mut mine = Vec::new();
+        pose_in_frame_json(&mut mine, time, &frame, &pose);
+        let message = PoseInFrame {
+            timestamp: time,
+            frame_id: frame.clone(),
+            pose: Pose {
+                position: JsonVector3 { x: v[0], y: v[1], z: v[2] },
+                orientation: Quaternion { x: v[4], y: v[5], z: v[6], w: v[3] },
+            },
+        };
+        let serde = serde_json::to_vec(&message).expect("serialise");
+        prop_assert_eq!(String::from_utf8_lossy(&mine), String::from_utf8_lossy(&serde));
+    }
 }
