@@ -50,6 +50,7 @@ fn bench(c: &mut Criterion) {
                 let s = AnalysisSettings {
                     name: name.clone(),
                     recordings: vec![PathBuf::from(name)],
+                    staging: Default::default(),
                     stages: 4,
                     candidates: None,
                     criterion: Default::default(),

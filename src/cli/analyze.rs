@@ -1,26 +1,31 @@
-//! `geomimic analyze ANALYSIS.toml [--out DIR] [--force]` or
-//! `geomimic analyze --recordings DIR... --stages K [--name N]`: staging, per-stage selection,
-//! references and precisions, written to `reports/<name>/analysis.json`.
+//! `geomimic analyze ANALYSIS.toml... [--out DIR] [--force]` or
+//! `geomimic analyze --recordings DIR... --stages K [--name N] [--staging gmm|phase]`: staging,
+//! per-stage selection, references and precisions, written to `reports/<name>/analysis.json`
+//! with the figures in `reports/<name>/figures/`.
 
-use std::io::Write;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use geomimic::select::Criterion;
-use geomimic::select::analysis::{AnalysisSettings, TakeData, analyze_takes};
+use geomimic::select::analysis::{AnalysisSettings, Staging, TakeData, analyze_takes};
 use geomimic::store::{expand_recordings, read_take};
 
 /// Arguments of `geomimic analyze`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// An analysis file (`analyses/*.toml`).
-    analysis: Option<PathBuf>,
+    /// Analysis files (`analyses/*.toml`), run in turn.
+    analyses: Vec<PathBuf>,
     /// Recordings (files, folders or `folder/prefix*` patterns) instead of an analysis file.
-    #[arg(long, conflicts_with = "analysis", num_args = 1..)]
+    #[arg(long, conflicts_with = "analyses", num_args = 1..)]
     recordings: Vec<PathBuf>,
     /// Number of stages (with --recordings).
     #[arg(long, default_value_t = 4)]
     stages: usize,
+    /// How stages are found (with --recordings): `gmm` (EM on phase and position) or `phase`
+    /// (equal phase intervals).
+    #[arg(long, default_value = "gmm", value_parser = parse_staging)]
+    staging: Staging,
     /// Report name (with --recordings; default: the first folder's name).
     #[arg(long)]
     name: Option<String>,
@@ -39,10 +44,43 @@ fn parse_criterion(s: &str) -> Result<Criterion, String> {
     s.parse().map_err(|e: geomimic::Error| e.to_string())
 }
 
-fn settings(args: &Args) -> anyhow::Result<AnalysisSettings> {
-    let mut s = match &args.analysis {
-        Some(p) => AnalysisSettings::from_file(p)?,
-        None => {
+fn parse_staging(s: &str) -> Result<Staging, String> {
+    match s {
+        "gmm" => Ok(Staging::Gmm),
+        "phase" => Ok(Staging::Phase),
+        _ => Err(format!("`{s}` is not one of gmm, phase")),
+    }
+}
+
+/// The analyses to run: one per file, or one from `--recordings`.
+fn settings(args: &Args) -> anyhow::Result<Vec<AnalysisSettings>> {
+    let mut list = Vec::new();
+    if args.analyses.is_empty() {
+        list.push(from_recordings(args)?);
+    }
+    for p in &args.analyses {
+        list.push(AnalysisSettings::from_file(p)?);
+    }
+    for s in &mut list {
+        if let Some(c) = args.criterion {
+            s.criterion = c;
+        }
+        s.validate()?;
+    }
+    let mut names: Vec<&str> = list.iter().map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        anyhow::bail!(
+            "two analyses are named `{}`; their reports would collide",
+            w[0]
+        );
+    }
+    Ok(list)
+}
+
+fn from_recordings(args: &Args) -> anyhow::Result<AnalysisSettings> {
+    let s = {
+        {
             anyhow::ensure!(
                 !args.recordings.is_empty(),
                 "give an analysis file or --recordings"
@@ -64,6 +102,7 @@ fn settings(args: &Args) -> anyhow::Result<AnalysisSettings> {
                 name,
                 recordings: args.recordings.clone(),
                 stages: args.stages,
+                staging: args.staging,
                 candidates: None,
                 criterion: Criterion::default(),
                 regularization: 1e-6,
@@ -72,10 +111,6 @@ fn settings(args: &Args) -> anyhow::Result<AnalysisSettings> {
             }
         }
     };
-    if let Some(c) = args.criterion {
-        s.criterion = c;
-    }
-    s.validate()?;
     Ok(s)
 }
 
@@ -91,9 +126,32 @@ fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Runs `geomimic analyze`.
+/// Runs `geomimic analyze`: every analysis in turn, a progress line on a terminal.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let s = settings(&args)?;
+    let list = settings(&args)?;
+    // Refuse before anything is written, not half-way through the list.
+    if !args.force
+        && let Some(p) = list
+            .iter()
+            .map(|s| args.out.join(&s.name).join("analysis.json"))
+            .find(|p| p.exists())
+    {
+        anyhow::bail!("{}: already exists (use --force to overwrite)", p.display());
+    }
+    let mut progress = super::progress::Progress::new("analyze", list.len());
+    for s in &list {
+        progress.step(&s.name);
+        let summary = run_one(s, &args.out, args.force)?;
+        progress.clear();
+        std::io::stdout().lock().write_all(summary.as_bytes())?;
+    }
+    progress.finish();
+    Ok(())
+}
+
+/// One analysis: reads its takes, analyses them, writes the report; returns what to print.
+fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<String> {
+    use std::fmt::Write as _;
     let files = expand_recordings(&s.recordings)?;
     let mut takes = Vec::with_capacity(files.len());
     for f in &files {
@@ -113,12 +171,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             samples: t.demo_poses().iter().map(|p| (p.time, p.pose)).collect(),
         });
     }
-    let analysis = analyze_takes(&s, &takes).with_context(|| format!("analysis `{}`", s.name))?;
-    let dir = args.out.join(&s.name);
+    let analysis = analyze_takes(s, &takes).with_context(|| format!("analysis `{}`", s.name))?;
+    let dir = out.join(&s.name);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let json = serde_json::to_vec_pretty(&analysis)?;
     let out = dir.join("analysis.json");
-    write_atomic(&out, &json, args.force)?;
+    write_atomic(&out, &json, force)?;
     let demos: Vec<Vec<geomimic::coords::Pose3>> = takes
         .iter()
         .map(|t| t.samples.iter().map(|s| s.1).collect())
@@ -130,7 +188,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             demos: &demos,
         },
     )?;
-    let mut o = std::io::stdout().lock();
+    let mut o = String::new();
     writeln!(
         o,
         "{}: {} takes, {} stages, criterion `{}`",
@@ -161,5 +219,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for f in figures {
         writeln!(o, "{}", f.display())?;
     }
-    Ok(())
+    Ok(o)
 }

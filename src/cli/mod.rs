@@ -5,6 +5,7 @@ mod export;
 mod generate;
 mod ingest;
 mod inspect;
+mod progress;
 mod robot;
 mod select;
 

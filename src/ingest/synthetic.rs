@@ -206,31 +206,47 @@ fn bowl(rng: &mut Rng) -> Vec<Key> {
     ]
 }
 
+/// Four stages of a grasp on a flat face with outward normal `normal` (unit, horizontal) at
+/// `grasp` on the face. The hand stays square to the face (approach axis along `-normal`) and
+/// moves along lines parallel to it: the start and the way point are offset along the face by a
+/// habit drawn once per demonstration, and the grasp point lies anywhere on the face. The
+/// spread is a translation with a constant orientation, which Cartesian coordinates describe
+/// best (the paper selects `M_1` for its prismatic objects, Sec. 5.5).
+fn face_grasp(normal: Vector3<f64>, grasp: Vector3<f64>, rng: &mut Rng) -> Vec<Key> {
+    let d = normal.normalize();
+    let q = pointing(&-d, 0.0);
+    let along = d.cross(&Vector3::z()).normalize();
+    let habit = along * rng.normal(0.05) + Vector3::z() * rng.normal(0.03);
+    let start = grasp + d * 0.35 + habit + Vector3::new(0.0, 0.0, 0.1);
+    let way = grasp + d * 0.22 + habit * 0.3;
+    vec![
+        key(start, q * rng.rotation(0.05), 0.0, 0.4, 0.04),
+        key(way, q * rng.rotation(0.03), 1.0, 0.2, 0.04),
+        key(grasp + d * 0.10, q, 0.8, 0.3, 0.02),
+        key(grasp, q, 0.7, 0.6, 0.01),
+    ]
+}
+
 fn rubiks_cube(rng: &mut Rng) -> Vec<Key> {
-    // From the front face (5.7 cm cube), the grasp point along its height.
-    side_grasp(
-        Vector3::new(1.0, rng.normal(0.05), 0.0),
-        Vector3::new(0.0285, 0.0, rng.uniform(-0.015, 0.015)),
-        rng,
-    )
+    // The front face (x = +2.85 cm) of a 5.7 cm cube, anywhere on it.
+    let grasp = Vector3::new(
+        0.0285,
+        rng.uniform(-0.012, 0.012),
+        rng.uniform(-0.015, 0.015),
+    );
+    face_grasp(Vector3::x(), grasp, rng)
 }
 
 fn cracker_box(rng: &mut Rng) -> Vec<Key> {
-    // From the wide face of a 6 x 15.8 x 21 cm box, along its height.
-    side_grasp(
-        Vector3::new(1.0, rng.normal(0.05), 0.0),
-        Vector3::new(0.03, 0.0, rng.uniform(-0.06, 0.06)),
-        rng,
-    )
+    // The wide face (x = +3 cm) of a 6 x 15.8 x 21 cm box, anywhere along its width and height.
+    let grasp = Vector3::new(0.03, rng.uniform(-0.05, 0.05), rng.uniform(-0.06, 0.06));
+    face_grasp(Vector3::x(), grasp, rng)
 }
 
 fn pitcher_handle(rng: &mut Rng) -> Vec<Key> {
-    // The handle: a bar 12 cm tall behind the pitcher, grasped from behind along its height.
-    side_grasp(
-        Vector3::new(0.0, -1.0, 0.0) + Vector3::new(rng.normal(0.05), 0.0, 0.0),
-        Vector3::new(0.0, -0.01, rng.uniform(-0.04, 0.04)),
-        rng,
-    )
+    // The handle: a 2 x 3 x 12 cm bar, grasped on its back face (y = -1.5 cm) along its height.
+    let grasp = Vector3::new(rng.uniform(-0.004, 0.004), -0.015, rng.uniform(-0.04, 0.04));
+    face_grasp(-Vector3::y(), grasp, rng)
 }
 
 const OBJECTS: [Object; 6] = [

@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::coords::Pose3;
+use crate::coords::{Pose2, Pose3, System};
 use crate::error::{Error, Result};
 use crate::select::analysis::Analysis;
 
@@ -264,12 +264,15 @@ fn demonstrations<DB: DrawingBackend>(
     root.present()
 }
 
-/// Scalar coordinates of a position point of `system` for plotting: Cartesian x, y, z;
-/// cylindrical r, theta, h; spherical r, polar angle, azimuth.
-fn plot_coords(system: &str, point: &[f64]) -> [f64; 3] {
-    match system {
-        "cartesian" => [point[0], point[1], point[2]],
-        "spherical" => [
+/// Scalar coordinates of a point of `system` for plotting. 3-D (position only): Cartesian
+/// x, y, z; cylindrical r, theta, h; spherical r, polar angle, azimuth. 2-D: Cartesian x, y,
+/// heading; polar r, theta, heading - theta.
+fn plot_coords(system: &str, dimension: usize, point: &[f64]) -> [f64; 3] {
+    match (system, dimension) {
+        ("cartesian", 2) => [point[0], point[1], point[3].atan2(point[2])],
+        ("polar", _) => [point[0], point[2].atan2(point[1]), point[4].atan2(point[3])],
+        ("cartesian", _) => [point[0], point[1], point[2]],
+        ("spherical", _) => [
             point[0],
             point[3].clamp(-1.0, 1.0).acos(),
             point[2].atan2(point[1]),
@@ -278,24 +281,60 @@ fn plot_coords(system: &str, point: &[f64]) -> [f64; 3] {
     }
 }
 
-fn coord_labels(system: &str) -> [String; 3] {
-    match system {
-        "cartesian" => ["x (m)".into(), "y (m)".into(), "z (m)".into()],
-        "spherical" => [
+/// Whether plotted coordinate `row` of [`plot_coords`] is an angle on a circle (wraps at pi).
+fn is_angle(system: &str, dimension: usize, row: usize) -> bool {
+    match (system, dimension) {
+        ("cartesian", 2) => row == 2,
+        ("polar", _) => row >= 1,
+        ("cartesian", _) => false,
+        ("spherical", _) => row == 2,
+        _ => row == 1,
+    }
+}
+
+fn coord_labels(system: &str, dimension: usize) -> [String; 3] {
+    match (system, dimension) {
+        ("cartesian", 2) => ["x (m)".into(), "y (m)".into(), "heading (rad)".into()],
+        ("polar", _) => [
+            "r (m)".into(),
+            "theta (rad)".into(),
+            "heading - theta (rad)".into(),
+        ],
+        ("cartesian", _) => ["x (m)".into(), "y (m)".into(), "z (m)".into()],
+        ("spherical", _) => [
             "r (m)".into(),
             "polar angle (rad)".into(),
             "azimuth (rad)".into(),
         ],
-        s => {
+        (s, _) => {
             let axis = s.trim_start_matches("cylindrical-");
             ["r (m)".into(), "theta (rad)".into(), format!("{axis} (m)")]
         }
     }
 }
 
+/// A planar pose from a pose in the plane (its yaw), as the analysis makes them.
+fn planar(p: &Pose3) -> Pose2 {
+    let (_, _, yaw) = p.orientation.euler_angles();
+    Pose2 {
+        position: nalgebra::Vector2::new(p.position.x, p.position.y),
+        heading: yaw,
+    }
+}
+
+/// A demonstrated pose as a point of `system` (`None` where it cannot be represented).
+fn demo_point(system: &str, dimension: usize, p: &Pose3) -> Option<Vec<f64>> {
+    let sys: System = system.parse().ok()?;
+    if dimension == 2 {
+        sys.encode2(&planar(p)).ok()
+    } else {
+        sys.encode3(p).ok()
+    }
+}
+
 /// Paper Fig. 11: the references over phase in `cartesian`, the most selected cylindrical
-/// system and `spherical` (mean and one standard deviation), the demonstrations behind them,
-/// and a strip with the system selected at each phase.
+/// system and `spherical` (2-D: `cartesian` and `polar`), mean and one standard deviation,
+/// the demonstrations behind them, and a strip with the system selected at each phase.
 fn timelines<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     input: &FigureInput<'_>,
@@ -314,8 +353,15 @@ fn timelines<DB: DrawingBackend>(
                 + usize::from(*c == "cylindrical-z")
         })
         .unwrap_or("cylindrical-z");
-    let systems: Vec<&str> = ["cartesian", cylinder, "spherical"]
-        .into_iter()
+    let dimension = a.dimension;
+    let shown: &[&str] = if dimension == 2 {
+        &["cartesian", "polar"]
+    } else {
+        &["cartesian", cylinder, "spherical"]
+    };
+    let systems: Vec<&str> = shown
+        .iter()
+        .copied()
         .filter(|s| a.references.contains_key(s))
         .collect();
     let cells = grid.split_evenly((3, systems.len().max(1)));
@@ -329,21 +375,42 @@ fn timelines<DB: DrawingBackend>(
                 d.iter()
                     .enumerate()
                     .filter_map(|(i, p)| {
-                        let sys: crate::coords::System = system.parse().ok()?;
-                        let pt = sys.encode3(p).ok()?;
-                        Some((i as f64 / n as f64, plot_coords(system, &pt)))
+                        let pt = demo_point(system, dimension, p)?;
+                        Some((i as f64 / n as f64, plot_coords(system, dimension, &pt)))
                     })
                     .collect()
             })
             .collect();
-        let labels = coord_labels(system);
+        let labels = coord_labels(system, dimension);
         for row in 0..3 {
             let cell = &cells[row * systems.len() + col];
-            let mean: Vec<(f64, f64)> = r
+            let mut mean: Vec<(f64, f64)> = r
                 .phase
                 .iter()
                 .zip(&r.mean)
-                .map(|(t, m)| (*t, plot_coords(system, m)[row]))
+                .map(|(t, m)| (*t, plot_coords(system, dimension, m)[row]))
+                .collect();
+            // Angles are shown within pi of the reference's circular mean, so that a
+            // coordinate near +-pi does not jump across the panel.
+            let centre = is_angle(system, dimension, row).then(|| {
+                let (s, c) = mean
+                    .iter()
+                    .fold((0.0, 0.0), |(s, c), (_, v)| (s + v.sin(), c + v.cos()));
+                s.atan2(c)
+            });
+            let wrap = |v: f64| match centre {
+                Some(c) => {
+                    c + (v - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI
+                }
+                None => v,
+            };
+            for m in &mut mean {
+                m.1 = wrap(m.1);
+            }
+            let demo_row: Vec<Vec<(f64, f64)>> = demo_coords
+                .iter()
+                .map(|d| d.iter().map(|(t, c)| (*t, wrap(c[row]))).collect())
                 .collect();
             let sd: Vec<f64> = r
                 .covariance
@@ -352,18 +419,16 @@ fn timelines<DB: DrawingBackend>(
                     // Tangent coordinate of this position coordinate (spherical: the two S^2
                     // coordinates share the angles; their mean variance is shown).
                     let v = match (*system, row) {
-                        ("spherical", 1 | 2) => 0.5 * (c[1][1] + c[2][2]),
+                        ("spherical", 1 | 2) if dimension == 3 => 0.5 * (c[1][1] + c[2][2]),
                         _ => c[row][row],
                     };
                     v.max(0.0).sqrt()
                 })
                 .collect();
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for d in &demo_coords {
-                for (_, c) in d {
-                    lo = lo.min(c[row]);
-                    hi = hi.max(c[row]);
-                }
+            for (_, v) in demo_row.iter().flatten() {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
             }
             for ((_, m), s) in mean.iter().zip(&sd) {
                 lo = lo.min(m - s);
@@ -392,10 +457,11 @@ fn timelines<DB: DrawingBackend>(
                 .y_desc(labels[row].as_str())
                 .label_style(("sans-serif", 12))
                 .draw()?;
-            for d in &demo_coords {
-                chart.draw_series(d.iter().map(|(t, c)| {
-                    Circle::new((*t, c[row]), 1, RGBColor(170, 170, 170).filled())
-                }))?;
+            for d in &demo_row {
+                chart.draw_series(
+                    d.iter()
+                        .map(|p| Circle::new(*p, 1, RGBColor(170, 170, 170).filled())),
+                )?;
             }
             let colour = system_colour(system);
             let upper: Vec<(f64, f64)> = mean
@@ -564,6 +630,173 @@ fn ellipses<DB: DrawingBackend>(
     root.present()
 }
 
+/// The one-standard-deviation ellipse of a planar Gaussian's position block, drawn in its own
+/// system and mapped back to poses: `Exp_mu(L (cos a, sin a, 0))` decoded for a over the
+/// circle, `Sigma_pos = L L^T` (the heading coordinate at 0).
+fn planar_ellipse(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<Pose2> {
+    let Ok(sys) = system.parse::<System>() else {
+        return Vec::new();
+    };
+    let Ok(m) = sys.manifold(2) else {
+        return Vec::new();
+    };
+    let pos = nalgebra::Matrix2::from_fn(|i, j| cov[i][j]);
+    let Some(chol) = (pos + nalgebra::Matrix2::identity() * 1e-12).cholesky() else {
+        return Vec::new();
+    };
+    let l = chol.l();
+    use crate::manifold::Manifold;
+    (0..=96)
+        .filter_map(|i| {
+            let a = 2.0 * std::f64::consts::PI * i as f64 / 96.0;
+            let c = l * nalgebra::Vector2::new(a.cos(), a.sin());
+            sys.decode2(&m.exp_coords(mean, &[c.x, c.y, 0.0])).ok()
+        })
+        .collect()
+}
+
+/// Paper Fig. 6 and 8 for planar analyses: each stage's Gaussian as a one-standard-deviation
+/// ellipse, in the Cartesian plane (left) and in polar coordinates theta-r (right), over the
+/// demonstrations. Solid: the stage's selected system; dashed-thin: the other candidate,
+/// mapped into the same plane, so that one sees which fits the data's shape.
+fn planar_ellipses<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    input: &FigureInput<'_>,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let a = input.analysis;
+    let titled = root.titled(
+        &format!(
+            "{}: stage Gaussians (1 sd), Cartesian plane and polar coordinates",
+            a.name
+        ),
+        ("sans-serif", 22),
+    )?;
+    // (stage, system, selected, poses of the ellipse)
+    let mut curves: Vec<(usize, &str, bool, Vec<Pose2>)> = Vec::new();
+    for s in &a.stages {
+        for c in s.candidates.iter().filter(|c| !c.excluded) {
+            if let (Some(m), Some(cov)) = (&c.mean, &c.covariance) {
+                curves.push((
+                    s.index,
+                    c.name,
+                    c.name == s.selected,
+                    planar_ellipse(c.name, m, cov),
+                ));
+            }
+        }
+    }
+    let demos: Vec<Vec<Pose2>> = input
+        .demos
+        .iter()
+        .map(|d| d.iter().map(planar).collect())
+        .collect();
+    let polar_xy = |p: &Pose2| -> Option<(f64, f64)> {
+        let r = p.position.norm();
+        (r > crate::coords::MIN_RADIUS).then(|| (p.position.y.atan2(p.position.x), r))
+    };
+    let panels = titled.split_evenly((1, 2));
+    for (k, panel) in panels.iter().enumerate() {
+        let project = |p: &Pose2| -> Option<(f64, f64)> {
+            if k == 0 {
+                Some((p.position.x, p.position.y))
+            } else {
+                polar_xy(p)
+            }
+        };
+        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, y) in demos
+            .iter()
+            .flatten()
+            .chain(curves.iter().flat_map(|c| c.3.iter()))
+            .filter_map(project)
+        {
+            xlo = xlo.min(x);
+            xhi = xhi.max(x);
+            ylo = ylo.min(y);
+            yhi = yhi.max(y);
+        }
+        if !(xlo.is_finite() && ylo.is_finite()) {
+            (xlo, xhi, ylo, yhi) = (-1.0, 1.0, -1.0, 1.0);
+        }
+        let (px, py) = (0.05 * (xhi - xlo).max(1e-3), 0.05 * (yhi - ylo).max(1e-3));
+        let mut chart = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d((xlo - px)..(xhi + px), (ylo - py)..(yhi + py))?;
+        let (xd, yd) = if k == 0 {
+            ("x (m)", "y (m)")
+        } else {
+            ("theta (rad)", "r (m)")
+        };
+        chart
+            .configure_mesh()
+            .x_desc(xd)
+            .y_desc(yd)
+            .label_style(("sans-serif", 14))
+            .draw()?;
+        for (d, poses) in demos.iter().enumerate() {
+            let stages = a
+                .assignments
+                .get(d)
+                .map(|x| x.stage.as_slice())
+                .unwrap_or(&[]);
+            chart.draw_series(poses.iter().zip(stages).filter_map(|(p, s)| {
+                let (x, y) = project(p)?;
+                Some(Circle::new((x, y), 2, stage_colour(*s).mix(0.4).filled()))
+            }))?;
+        }
+        for (stage, system, selected, poses) in &curves {
+            let colour = stage_colour(*stage);
+            // Split where the projection wraps (theta jumps by more than pi).
+            let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+            for xy in poses.iter().filter_map(project) {
+                if let Some(last) = pieces.last().and_then(|p| p.last())
+                    && k == 1
+                    && (xy.0 - last.0).abs() > std::f64::consts::PI
+                {
+                    pieces.push(Vec::new());
+                }
+                if let Some(p) = pieces.last_mut() {
+                    p.push(xy);
+                }
+            }
+            let style = if *selected {
+                colour.stroke_width(3)
+            } else {
+                colour.mix(0.6).stroke_width(1)
+            };
+            for (i, piece) in pieces.into_iter().enumerate() {
+                let series = chart.draw_series(LineSeries::new(piece, style))?;
+                if i == 0 && k == 0 {
+                    series
+                        .label(format!(
+                            "stage {stage}: {system}{}",
+                            if *selected { " (selected)" } else { "" }
+                        ))
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+                }
+            }
+        }
+        if k == 0 {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::LowerLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()?;
+        }
+    }
+    root.present()
+}
+
 /// Draws a figure with `$draw(&root, ...)` into `$dir/$stem.svg` and `.png`.
 macro_rules! render {
     ($files:expr, $dir:expr, $stem:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
@@ -599,9 +832,11 @@ pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>
         (1200, 560),
         demonstrations(input)
     );
+    render!(files, dir, "timelines", (1400, 960), timelines(input));
     if input.analysis.dimension == 3 {
-        render!(files, dir, "timelines", (1400, 960), timelines(input));
         render!(files, dir, "ellipses", (1200, 560), ellipses(input));
+    } else {
+        render!(files, dir, "ellipses", (1300, 600), planar_ellipses(input));
     }
     Ok(files)
 }

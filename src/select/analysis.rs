@@ -3,7 +3,9 @@
 //!
 //! Steps: each take's time is normalised to a phase in [0, 1]; a staging GMM on
 //! `[phase, position]` (Cartesian, time-based initialisation, Sec. 5.4) segments the samples;
-//! each sample goes to its most responsible stage; each stage's samples are fitted in every
+//! each sample goes to its most responsible stage (or, with [`Staging::Phase`], to its slice
+//! of K equal phase intervals, the staging GMM then being the slices' Gaussians: the paper's
+//! manual segmentation of its simulated demonstrations, App. B.1); each stage's samples are fitted in every
 //! candidate system and the configured criterion selects one (eq. 11, both criteria reported);
 //! a Riemannian GMM over `[phase, point]` per candidate gives references by GMR; each stage's
 //! precision is `Q_i = (Sigma_i + lambda I)^-1` of its selected system, and the precision over
@@ -20,7 +22,24 @@ use serde::{Deserialize, Serialize};
 use crate::coords::{Pose2, Pose3, PoseSet, System};
 use crate::error::{Error, Result};
 use crate::select::{Candidate, Criterion, SelectSettings, encode_poses, select};
-use crate::stats::{EmStatus, GmmSettings, MeanSettings, fit_gmm, fit_riemannian_gmm};
+use crate::stats::{
+    EmStatus, GmmSettings, MeanSettings, fit_gmm, fit_gmm_to_labels, fit_riemannian_gmm, time_based,
+};
+
+/// How the samples are segmented into stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Staging {
+    /// A GMM by EM on `[phase, position]`, time-based initialisation; each sample to its most
+    /// responsible component (Sec. 5.4, the real-robot experiments). The default.
+    #[default]
+    Gmm,
+    /// K equal phase intervals (pbdlib's time-based slices), each sample to its own; the
+    /// staging GMM is the Gaussians of the slices, without EM. For demonstrations whose stages
+    /// are known by construction (the paper segments its simulated ones by hand, App. B.1) and
+    /// whose spatial spread would otherwise make EM cluster in space rather than in time.
+    Phase,
+}
 
 /// An analysis, as `analyses/*.toml` describe it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,6 +53,9 @@ pub struct AnalysisSettings {
     /// Number of stages (staging GMM components). Default 4.
     #[serde(default = "default_stages")]
     pub stages: usize,
+    /// How the stages are found. Default `gmm`.
+    #[serde(default)]
+    pub staging: Staging,
     /// Candidate systems; default: all for the poses' dimension.
     #[serde(default)]
     pub candidates: Option<Vec<System>>,
@@ -314,26 +336,41 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         seed: settings.seed,
         ..GmmSettings::default()
     };
-    let staging = fit_gmm(&data, &gmm_settings)?;
-    // Order stages by their time mean.
-    let mut order: Vec<usize> = (0..k).collect();
-    order.sort_by(|a, b| staging.gmm.means[*a][0].total_cmp(&staging.gmm.means[*b][0]));
-    let rank: Vec<usize> = {
-        let mut r = vec![0; k];
-        for (i, &c) in order.iter().enumerate() {
-            r[c] = i;
+    let (staging, stage_of) = match settings.staging {
+        Staging::Gmm => {
+            let staging = fit_gmm(&data, &gmm_settings)?;
+            // Order stages by their time mean.
+            let mut order: Vec<usize> = (0..k).collect();
+            order.sort_by(|a, b| staging.gmm.means[*a][0].total_cmp(&staging.gmm.means[*b][0]));
+            let mut rank = vec![0; k];
+            for (i, &c) in order.iter().enumerate() {
+                rank[c] = i;
+            }
+            let (resp, _) = staging.gmm.responsibilities(&data)?;
+            let stage_of: Vec<usize> = (0..n)
+                .map(|i| {
+                    let best = (0..k)
+                        .max_by(|a, b| resp[(i, *a)].total_cmp(&resp[(i, *b)]))
+                        .unwrap_or(0);
+                    rank[best]
+                })
+                .collect();
+            // The staging GMM in stage order, so that component i is stage i.
+            let mut staging = staging;
+            let gmm = &staging.gmm;
+            staging.gmm = crate::stats::Gmm {
+                weights: order.iter().map(|&c| gmm.weights[c]).collect(),
+                means: order.iter().map(|&c| gmm.means[c].clone()).collect(),
+                covariances: order.iter().map(|&c| gmm.covariances[c].clone()).collect(),
+            };
+            (staging, stage_of)
         }
-        r
+        Staging::Phase => {
+            // Slices of the phase column, which spans [0, 1] exactly: stage i is [i/K, (i+1)/K).
+            let labels = time_based(&data, k);
+            (fit_gmm_to_labels(&data, &labels, &gmm_settings)?, labels)
+        }
     };
-    let (resp, _) = staging.gmm.responsibilities(&data)?;
-    let stage_of: Vec<usize> = (0..n)
-        .map(|i| {
-            let best = (0..k)
-                .max_by(|a, b| resp[(i, *a)].total_cmp(&resp[(i, *b)]))
-                .unwrap_or(0);
-            rank[best]
-        })
-        .collect();
     let to_set = |idx: &[usize]| -> PoseSet {
         if dimension == 2 {
             PoseSet::Planar(
@@ -477,9 +514,9 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         let mut q = DMatrix::zeros(dq, dq);
         let mut best = (0, f64::NEG_INFINITY);
         for c in 0..k {
-            q += &stage_q[rank[c]] * (w[c] / z);
+            q += &stage_q[c] * (w[c] / z);
             if w[c] > best.1 {
-                best = (rank[c], w[c]);
+                best = (c, w[c]);
             }
         }
         precision.selected.push(stage_system[best.0].name());
@@ -497,15 +534,14 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         })
         .collect();
     let gmm = StagingGmm {
-        weights: order.iter().map(|&c| staging.gmm.weights[c]).collect(),
-        means: order
+        weights: staging.gmm.weights.clone(),
+        means: staging
+            .gmm
+            .means
             .iter()
-            .map(|&c| staging.gmm.means[c].iter().copied().collect())
+            .map(|m| m.iter().copied().collect())
             .collect(),
-        covariances: order
-            .iter()
-            .map(|&c| rows(&staging.gmm.covariances[c]))
-            .collect(),
+        covariances: staging.gmm.covariances.iter().map(rows).collect(),
         log_likelihood: staging.log_likelihood,
         iterations: staging.iterations,
         status: staging.status,

@@ -93,6 +93,8 @@ pub enum EmStatus {
     Converged,
     /// The iteration limit came first.
     MaxIterations,
+    /// The components were fitted to given labels ([`fit_gmm_to_labels`]); no EM was run.
+    Labelled,
 }
 
 /// A Gaussian mixture.
@@ -300,7 +302,7 @@ fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
 }
 
 /// pbdlib's time-based initialisation: K equal slices of the first column's range.
-fn time_based(data: &DMatrix<f64>, k: usize) -> Vec<usize> {
+pub fn time_based(data: &DMatrix<f64>, k: usize) -> Vec<usize> {
     let t = data.column(0);
     let (lo, hi) = (t.min(), t.max());
     let span = (hi - lo).max(f64::MIN_POSITIVE);
@@ -409,5 +411,46 @@ pub fn fit_gmm(data: &DMatrix<f64>, settings: &GmmSettings) -> Result<GmmFit> {
         iterations,
         status,
         history,
+    })
+}
+
+/// Fits one component to each label's samples: the M-step of EM with hard responsibilities,
+/// `pi_k = n_k / n`, `mu_k` the mean and `Sigma_k = 1/n_k sum (x - mu_k)(x - mu_k)^T + lambda I`
+/// of the rows labelled `k`. No EM follows: the status is [`EmStatus::Labelled`], with no
+/// iterations and the log-likelihood of the data under the result. Labels must be in
+/// `0..components`, and every component needs at least one sample.
+pub fn fit_gmm_to_labels(
+    data: &DMatrix<f64>,
+    labels: &[usize],
+    settings: &GmmSettings,
+) -> Result<GmmFit> {
+    settings.validate()?;
+    let k = settings.components;
+    if labels.len() != data.nrows() {
+        return Err(Error::Length {
+            what: "labels",
+            expected: data.nrows(),
+            got: labels.len(),
+        });
+    }
+    if data.iter().any(|v| !v.is_finite()) {
+        return Err(Error::NoData("data contain non-finite values".into()));
+    }
+    if let Some(&bad) = labels.iter().find(|&&l| l >= k) {
+        return Err(Error::NoData(format!(
+            "label {bad} for {k} mixture components"
+        )));
+    }
+    if let Some(empty) = (0..k).find(|c| !labels.contains(c)) {
+        return Err(Error::NoData(format!("component {empty} has no samples")));
+    }
+    let gmm = m_step(data, &one_hot(labels, k), settings.regularization, None);
+    let ll = gmm.log_likelihood(data)?;
+    Ok(GmmFit {
+        gmm,
+        log_likelihood: ll,
+        iterations: 0,
+        status: EmStatus::Labelled,
+        history: vec![ll],
     })
 }

@@ -8,5 +8,7 @@ pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
     spectrum, tangent_covariance,
 };
-pub use gmm::{EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm};
+pub use gmm::{
+    EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels, time_based,
+};
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};

@@ -143,3 +143,121 @@ fn box_opening_is_cylindrical_about_the_hinge_while_opening() {
     let v = analyze("planar-box-opening.toml", dir.path());
     assert_eq!(v["stages"][1]["selected"], "polar");
 }
+
+fn selected(v: &serde_json::Value) -> Vec<String> {
+    v["stages"]
+        .as_array()
+        .expect("stages")
+        .iter()
+        .map(|s| s["selected"].as_str().expect("selected").to_string())
+        .collect()
+}
+
+#[test]
+fn planar_grasp_by_phase_is_polar_in_every_stage_with_planar_figures() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let v = analyze("planar-grasp.toml", dir.path());
+    // Paper Table 3: M_2 (polar) in all three stages.
+    assert_eq!(selected(&v), ["polar", "polar", "polar"]);
+    // Phase staging: every sample is in the slice of its phase (samples are evenly timed, so
+    // the phase of sample i of n is i / (n - 1)), and the staging GMM's weights are the
+    // slices' shares.
+    let mut counts = [0usize; 3];
+    let mut total = 0;
+    for a in v["assignments"].as_array().expect("assignments") {
+        let st = a["stage"].as_array().expect("stage");
+        let n = st.len();
+        for (i, s) in st.iter().enumerate() {
+            let phase = i as f64 / (n - 1) as f64;
+            let slice = ((phase * 3.0) as usize).min(2);
+            assert_eq!(s.as_u64(), Some(slice as u64), "sample {i} of {n}");
+            counts[slice] += 1;
+            total += 1;
+        }
+    }
+    assert_eq!(v["gmm"]["status"], "labelled");
+    assert_eq!(v["gmm"]["iterations"], 0);
+    for (k, c) in counts.iter().enumerate() {
+        let w = v["gmm"]["weights"][k].as_f64().expect("weight");
+        assert!((w - *c as f64 / total as f64).abs() < 1e-12);
+    }
+    // The planar figures: timelines in cartesian and polar, ellipses in both planes.
+    let figures = dir.path().join("planar-grasp/figures");
+    let timelines = std::fs::read_to_string(figures.join("timelines.svg")).expect("svg");
+    assert!(timelines.contains("heading - theta (rad)") && timelines.contains("heading (rad)"));
+    let ellipses = std::fs::read_to_string(figures.join("ellipses.svg")).expect("svg");
+    assert!(ellipses.contains("stage 2: polar (selected)") && ellipses.contains("theta (rad)"));
+    assert!(figures.join("ellipses.png").exists() && figures.join("timelines.png").exists());
+}
+
+#[test]
+fn prismatic_objects_are_cartesian_from_the_pre_grasp_on() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for object in ["rubiks_cube", "cracker_box", "pitcher_handle"] {
+        let v = analyze(&format!("grasp-3d-{object}.toml"), dir.path());
+        let s = selected(&v);
+        assert_eq!(s[2..], ["cartesian", "cartesian"], "{object}: {s:?}");
+    }
+}
+
+#[test]
+fn several_analyses_run_in_one_call_and_none_is_overwritten() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "analyze".to_string(),
+            root()
+                .join("analyses/planar-box-opening.toml")
+                .display()
+                .to_string(),
+            root()
+                .join("analyses/planar-grasp.toml")
+                .display()
+                .to_string(),
+            "--out".into(),
+            dir.path().display().to_string(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        Command::new(env!("CARGO_BIN_EXE_geomimic"))
+            .args(&args)
+            .output()
+            .expect("run")
+    };
+    // One report exists already: nothing is written, not even the other one.
+    std::fs::create_dir_all(dir.path().join("planar-grasp")).expect("dir");
+    std::fs::write(dir.path().join("planar-grasp/analysis.json"), "{}").expect("write");
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+    assert!(!dir.path().join("planar-box-opening").exists());
+    let o = run(&["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("planar-box-opening: 1 takes") && out.contains("planar-grasp: 6 takes"));
+    // Quiet off a terminal: no progress line on stderr.
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // The same analysis twice would write one report twice.
+    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args([
+            "analyze",
+            &root()
+                .join("analyses/planar-grasp.toml")
+                .display()
+                .to_string(),
+            &root()
+                .join("analyses/planar-grasp.toml")
+                .display()
+                .to_string(),
+            "--out",
+            &dir.path().display().to_string(),
+            "--force",
+        ])
+        .output()
+        .expect("run");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("named `planar-grasp`"));
+}

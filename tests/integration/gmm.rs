@@ -2,7 +2,7 @@
 //! degenerate components, initialisations, BIC.
 
 use geomimic::rng::Rng;
-use geomimic::stats::{EmStatus, GmmInit, GmmSettings, fit_gmm};
+use geomimic::stats::{EmStatus, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels};
 use nalgebra::{DMatrix, DVector, Matrix2};
 
 /// A component: weight, mean, covariance.
@@ -176,4 +176,46 @@ fn time_based_initialisation_orders_components_in_time() {
     for (m, c) in fit.gmm.means.iter().zip([0.0, 2.0, 5.0]) {
         assert!((m[1] - c).abs() < 0.05);
     }
+}
+
+#[test]
+fn components_fitted_to_labels_are_the_labelled_samples_gaussians() {
+    // 1-D data, two labels: the weights, means, variances and log-likelihood by hand.
+    let x = [0.0, 1.0, 2.0, 10.0, 14.0];
+    let labels = [0, 0, 0, 1, 1];
+    let data = DMatrix::from_column_slice(5, 1, &x);
+    let lambda = 1e-3;
+    let settings = GmmSettings {
+        components: 2,
+        regularization: lambda,
+        ..GmmSettings::default()
+    };
+    let fit = fit_gmm_to_labels(&data, &labels, &settings).expect("fit");
+    assert_eq!(fit.status, EmStatus::Labelled);
+    assert_eq!(fit.iterations, 0);
+    // Label 0: mean 1, variance (1 + 0 + 1) / 3; label 1: mean 12, variance (4 + 4) / 2.
+    let (m, v) = ([1.0, 12.0], [2.0 / 3.0 + lambda, 4.0 + lambda]);
+    let w = [0.6, 0.4];
+    for k in 0..2 {
+        assert!((fit.gmm.weights[k] - w[k]).abs() < 1e-15);
+        assert!((fit.gmm.means[k][0] - m[k]).abs() < 1e-12);
+        assert!((fit.gmm.covariances[k][(0, 0)] - v[k]).abs() < 1e-12);
+    }
+    let ll: f64 = x
+        .iter()
+        .map(|xi| {
+            (0..2)
+                .map(|k| {
+                    w[k] * (-(xi - m[k]).powi(2) / (2.0 * v[k])).exp()
+                        / (2.0 * std::f64::consts::PI * v[k]).sqrt()
+                })
+                .sum::<f64>()
+                .ln()
+        })
+        .sum();
+    assert!((fit.log_likelihood - ll).abs() < 1e-10 * ll.abs());
+    // Bad labels are errors, not panics.
+    assert!(fit_gmm_to_labels(&data, &[0, 0, 0, 0, 0], &settings).is_err());
+    assert!(fit_gmm_to_labels(&data, &[0, 0, 2, 1, 1], &settings).is_err());
+    assert!(fit_gmm_to_labels(&data, &[0, 1], &settings).is_err());
 }
