@@ -61,6 +61,15 @@ fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
     }
 }
 
+/// Clears the figure to white and draws its title; returns the area below the title.
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    root.titled(title, ("sans-serif", 22))
+}
+
 type DrawResult<DB> =
     std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
@@ -219,11 +228,10 @@ fn demonstrations<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     input: &FigureInput<'_>,
 ) -> DrawResult<DB> {
-    root.fill(&WHITE)?;
     let a = input.analysis;
-    let titled = root.titled(
+    let titled = titled(
+        root,
         &format!("{}: demonstrations by stage (object frame)", a.name),
-        ("sans-serif", 22),
     )?;
     let panels = titled.split_evenly((1, 2));
     for (panel, (axis, label)) in panels.iter().zip([(1usize, "y (m)"), (2usize, "z (m)")]) {
@@ -339,12 +347,8 @@ fn timelines<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     input: &FigureInput<'_>,
 ) -> DrawResult<DB> {
-    root.fill(&WHITE)?;
     let a = input.analysis;
-    let titled = root.titled(
-        &format!("{}: references over phase", a.name),
-        ("sans-serif", 22),
-    )?;
+    let titled = titled(root, &format!("{}: references over phase", a.name))?;
     let (grid, strip) = titled.split_vertically(titled.dim_in_pixel().1.saturating_sub(70));
     let cylinder = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
         .into_iter()
@@ -568,14 +572,13 @@ fn ellipses<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     input: &FigureInput<'_>,
 ) -> DrawResult<DB> {
-    root.fill(&WHITE)?;
     let a = input.analysis;
-    let titled = root.titled(
+    let titled = titled(
+        root,
         &format!(
             "{}: stage Gaussians (1 sd) in their systems, in Cartesian space",
             a.name
         ),
-        ("sans-serif", 22),
     )?;
     let shells: Vec<(usize, &str, Vec<nalgebra::Vector3<f64>>)> = a
         .stages
@@ -663,14 +666,13 @@ fn planar_ellipses<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     input: &FigureInput<'_>,
 ) -> DrawResult<DB> {
-    root.fill(&WHITE)?;
     let a = input.analysis;
-    let titled = root.titled(
+    let titled = titled(
+        root,
         &format!(
             "{}: stage Gaussians (1 sd), Cartesian plane and polar coordinates",
             a.name
         ),
-        ("sans-serif", 22),
     )?;
     // (stage, system, selected, poses of the ellipse)
     let mut curves: Vec<(usize, &str, bool, Vec<Pose2>)> = Vec::new();

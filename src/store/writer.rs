@@ -69,21 +69,20 @@ pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &
     buf.extend_from_slice(b"},\"frame_id\":");
     // A &str always serialises; the escaping is serde_json's own.
     let _ = serde_json::to_writer(&mut *buf, frame_id);
-    buf.extend_from_slice(b",\"pose\":{\"position\":{\"x\":");
     let (p, q) = (&pose.position, &pose.orientation);
-    number(buf, p.x);
-    buf.extend_from_slice(b",\"y\":");
-    number(buf, p.y);
-    buf.extend_from_slice(b",\"z\":");
-    number(buf, p.z);
-    buf.extend_from_slice(b"},\"orientation\":{\"x\":");
-    number(buf, q.i);
-    buf.extend_from_slice(b",\"y\":");
-    number(buf, q.j);
-    buf.extend_from_slice(b",\"z\":");
-    number(buf, q.k);
-    buf.extend_from_slice(b",\"w\":");
-    number(buf, q.w);
+    let fields: [(&[u8], f64); 7] = [
+        (b",\"pose\":{\"position\":{\"x\":", p.x),
+        (b",\"y\":", p.y),
+        (b",\"z\":", p.z),
+        (b"},\"orientation\":{\"x\":", q.i),
+        (b",\"y\":", q.j),
+        (b",\"z\":", q.k),
+        (b",\"w\":", q.w),
+    ];
+    for (key, v) in fields {
+        buf.extend_from_slice(key);
+        number(buf, v);
+    }
     buf.extend_from_slice(b"}}}");
 }
 
