@@ -216,7 +216,7 @@ fn face_grasp(normal: Vector3<f64>, grasp: Vector3<f64>, rng: &mut Rng) -> Vec<K
     let d = normal.normalize();
     let q = pointing(&-d, 0.0);
     let along = d.cross(&Vector3::z()).normalize();
-    let habit = along * rng.normal(0.05) + Vector3::z() * rng.normal(0.03);
+    let habit = along * rng.normal(0.10) + Vector3::z() * rng.normal(0.04);
     let start = grasp + d * 0.35 + habit + Vector3::new(0.0, 0.0, 0.1);
     let way = grasp + d * 0.22 + habit * 0.3;
     vec![

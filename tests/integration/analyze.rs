@@ -197,6 +197,10 @@ fn prismatic_objects_are_cartesian_from_the_pre_grasp_on() {
         let v = analyze(&format!("grasp-3d-{object}.toml"), dir.path());
         let s = selected(&v);
         assert_eq!(s[2..], ["cartesian", "cartesian"], "{object}: {s:?}");
+        // The paper's own criterion (eq. 11 as printed) picks M_1 in every stage (Fig. 10).
+        for st in v["stages"].as_array().expect("stages") {
+            assert_eq!(st["winners"]["paper"], "cartesian", "{object}: {st}");
+        }
     }
 }
 
