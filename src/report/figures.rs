@@ -184,12 +184,14 @@ type PlaneChart<'a, DB> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-/// A panel of x against position coordinate `axis` (1: y, 2: z), its range fitted to `points`
-/// with a 5 % margin, its mesh and axis labels drawn.
+/// A panel of coordinate 0 (labelled `x_label`) against coordinate `axis` (1 or 2, labelled
+/// `label`) of `points`, its range fitted to them with a 5 % margin, its mesh and axis labels
+/// drawn.
 fn plane_chart<'a, DB: DrawingBackend>(
     panel: &'a DrawingArea<DB, Shift>,
     points: impl Iterator<Item = nalgebra::Vector3<f64>>,
     axis: usize,
+    x_label: &str,
     label: &str,
 ) -> std::result::Result<PlaneChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let (mut xlo, mut xhi, mut ylo, mut yhi) = (
@@ -215,7 +217,7 @@ fn plane_chart<'a, DB: DrawingBackend>(
         .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
     chart
         .configure_mesh()
-        .x_desc("x (m)")
+        .x_desc(x_label)
         .y_desc(label)
         .label_style(("sans-serif", 14))
         .draw()?;
@@ -234,26 +236,66 @@ fn demonstrations<DB: DrawingBackend>(
         &format!("{}: demonstrations by stage (object frame)", a.name),
     )?;
     let panels = titled.split_evenly((1, 2));
-    for (panel, (axis, label)) in panels.iter().zip([(1usize, "y (m)"), (2usize, "z (m)")]) {
+    // The plotted points of each take: positions; for planar analyses the second panel shows
+    // the heading over phase instead of the (empty) x-z plane.
+    let planar_heading = a.dimension == 2;
+    let points: Vec<Vec<nalgebra::Vector3<f64>>> = input
+        .demos
+        .iter()
+        .map(|d| {
+            d.iter()
+                .map(|p| {
+                    if planar_heading {
+                        // (x, y, heading)
+                        nalgebra::Vector3::new(p.position.x, p.position.y, planar(p).heading)
+                    } else {
+                        p.position
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let layout: [(usize, &str, &str); 2] = if planar_heading {
+        [(1, "x (m)", "y (m)"), (2, "phase", "heading (rad)")]
+    } else {
+        [(1, "x (m)", "y (m)"), (2, "x (m)", "z (m)")]
+    };
+    for (k, (panel, (axis, x_label, label))) in panels.iter().zip(layout).enumerate() {
+        // (first coordinate, second) of sample i of take d in this panel.
+        let at = |d: usize, i: usize, p: &nalgebra::Vector3<f64>| -> (f64, f64) {
+            if planar_heading && k == 1 {
+                let n = points[d].len().max(2) - 1;
+                (i as f64 / n as f64, p.z)
+            } else {
+                (p.x, p[axis])
+            }
+        };
+        let extent = points
+            .iter()
+            .enumerate()
+            .flat_map(|(d, ps)| ps.iter().enumerate().map(move |(i, p)| (d, i, p)));
         let mut chart = plane_chart(
             panel,
-            input.demos.iter().flatten().map(|p| p.position),
+            extent.map(|(d, i, p)| {
+                let (u, v) = at(d, i, p);
+                nalgebra::Vector3::new(u, v, v)
+            }),
             axis,
+            x_label,
             label,
         )?;
-        for (d, poses) in input.demos.iter().enumerate() {
+        for (d, ps) in points.iter().enumerate() {
             let stages = a
                 .assignments
                 .get(d)
                 .map(|x| x.stage.as_slice())
                 .unwrap_or(&[]);
-            chart.draw_series(poses.iter().zip(stages).map(|(p, s)| {
-                Circle::new(
-                    (p.position.x, p.position[axis]),
-                    2,
-                    stage_colour(*s).filled(),
-                )
-            }))?;
+            chart.draw_series(
+                ps.iter()
+                    .enumerate()
+                    .zip(stages)
+                    .map(|((i, p), s)| Circle::new(at(d, i, p), 2, stage_colour(*s).filled())),
+            )?;
         }
         for s in &a.stages {
             let colour = stage_colour(s.index);
@@ -603,7 +645,7 @@ fn ellipses<DB: DrawingBackend>(
             .flatten()
             .map(|p| p.position)
             .chain(shells.iter().flat_map(|s| s.2.iter().copied()));
-        let mut chart = plane_chart(panel, all, axis, label)?;
+        let mut chart = plane_chart(panel, all, axis, "x (m)", label)?;
         for d in input.demos {
             chart.draw_series(d.iter().map(|p| {
                 Circle::new(

@@ -188,6 +188,9 @@ fn planar_grasp_by_phase_is_polar_in_every_stage_with_planar_figures() {
     let ellipses = std::fs::read_to_string(figures.join("ellipses.svg")).expect("svg");
     assert!(ellipses.contains("stage 2: polar (selected)") && ellipses.contains("theta (rad)"));
     assert!(figures.join("ellipses.png").exists() && figures.join("timelines.png").exists());
+    // Demonstrations: the x-y plane and the heading over phase (there is no x-z plane in 2-D).
+    let demos = std::fs::read_to_string(figures.join("demonstrations.svg")).expect("svg");
+    assert!(demos.contains("heading (rad)") && !demos.contains("z (m)"));
 }
 
 #[test]
