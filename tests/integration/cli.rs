@@ -387,4 +387,12 @@ fn inspect_reports_channels_and_damage() {
     let o = run(&["inspect", "/nonexistent.mcap"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/nonexistent.mcap"));
+    // The cause is printed once, not once per layer that carries it.
+    for args in [
+        &["inspect", "/nonexistent.mcap"][..],
+        &["analyze", "/nonexistent.toml"][..],
+    ] {
+        let e = stderr(&run(args));
+        assert_eq!(e.matches("No such file").count(), 1, "{e}");
+    }
 }
