@@ -70,6 +70,23 @@ fn titled<DB: DrawingBackend>(
     root.titled(title, ("sans-serif", 22))
 }
 
+/// Draws the series labels of `chart` in a box at `position`: white at `opacity`, black
+/// border, `font` px text.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    opacity: f64,
+    font: u32,
+) -> DrawResult<DB> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font))
+        .draw()
+}
+
 type DrawResult<DB> =
     std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
@@ -168,13 +185,7 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis)
                 });
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8, 14)?;
     root.present()
 }
 
@@ -304,12 +315,7 @@ fn demonstrations<DB: DrawingBackend>(
                 .label(format!("stage {} ({})", s.index, s.selected))
                 .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 13)?;
     }
     root.present()
 }
@@ -564,13 +570,7 @@ fn timelines<DB: DrawingBackend>(
             .label(s)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.9))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 12))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 0.9, 12)?;
     root.present()
 }
 
@@ -665,12 +665,7 @@ fn ellipses<DB: DrawingBackend>(
                 .label(format!("stage {i} ({system})"))
                 .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 13)?;
     }
     root.present()
 }
@@ -829,13 +824,7 @@ fn planar_ellipses<DB: DrawingBackend>(
             }
         }
         if k == 0 {
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerLeft)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 12))
-                .draw()?;
+            legend(&mut chart, SeriesLabelPosition::LowerLeft, 0.8, 12)?;
         }
     }
     root.present()
