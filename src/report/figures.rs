@@ -574,38 +574,58 @@ fn timelines<DB: DrawingBackend>(
     root.present()
 }
 
-/// Points of the one-standard-deviation shell of a stage's Gaussian, drawn in its own system
-/// and mapped back to Cartesian positions: `Exp_mu(L u)` decoded, for unit `u` over the
-/// position coordinates (orientation coordinates at 0), `Sigma_pos = L L^T`.
-fn shell(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<nalgebra::Vector3<f64>> {
-    let Ok(sys) = system.parse::<crate::coords::System>() else {
-        return Vec::new();
+/// Points `Exp_mu(L u)` of a stage's Gaussian in `system`, for the unit directions `u` over its
+/// `dimension` position coordinates (orientation coordinates at 0), `Sigma_pos = L L^T` the
+/// position block of `cov`: its one-standard-deviation shell, as points of the system's
+/// manifold. Empty when the system or the factor is unavailable.
+fn shell_points(
+    system: &str,
+    dimension: usize,
+    mean: &[f64],
+    cov: &[Vec<f64>],
+    directions: impl Iterator<Item = Vec<f64>>,
+) -> (Option<System>, Vec<Vec<f64>>) {
+    use crate::manifold::Manifold;
+    let Ok(sys) = system.parse::<System>() else {
+        return (None, Vec::new());
     };
-    let Ok(m) = sys.manifold(3) else {
-        return Vec::new();
+    let Ok(m) = sys.manifold(dimension) else {
+        return (None, Vec::new());
     };
-    let pos = nalgebra::Matrix3::from_fn(|i, j| cov[i][j]);
-    let Some(chol) = (pos + nalgebra::Matrix3::identity() * 1e-12).cholesky() else {
-        return Vec::new();
+    let pos = nalgebra::DMatrix::from_fn(dimension, dimension, |i, j| cov[i][j])
+        + nalgebra::DMatrix::identity(dimension, dimension) * 1e-12;
+    let Some(chol) = pos.cholesky() else {
+        return (None, Vec::new());
     };
     let l = chol.l();
-    use crate::manifold::Manifold;
-    let mut out = Vec::new();
-    for i in 0..24 {
-        let polar = std::f64::consts::PI * (i as f64 + 0.5) / 24.0;
-        for j in 0..48 {
-            let az = 2.0 * std::f64::consts::PI * j as f64 / 48.0;
-            let u =
-                nalgebra::Vector3::new(polar.sin() * az.cos(), polar.sin() * az.sin(), polar.cos());
-            let c = l * u;
+    let points = directions
+        .map(|u| {
+            let c = &l * nalgebra::DVector::from_vec(u);
             let mut coords = vec![0.0; m.dim()];
-            coords[..3].copy_from_slice(c.as_slice());
-            if let Ok(p) = sys.decode3(&m.exp_coords(mean, &coords)) {
-                out.push(p.position);
-            }
-        }
-    }
-    out
+            coords[..dimension].copy_from_slice(c.as_slice());
+            m.exp_coords(mean, &coords)
+        })
+        .collect();
+    (Some(sys), points)
+}
+
+/// The one-standard-deviation shell of a 3-D stage's Gaussian in its own system, mapped back
+/// to Cartesian positions ([`shell_points`] over a 24 x 48 grid of directions).
+fn shell(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<nalgebra::Vector3<f64>> {
+    let directions = (0..24).flat_map(|i| {
+        let polar = std::f64::consts::PI * (i as f64 + 0.5) / 24.0;
+        (0..48).map(move |j| {
+            let az = 2.0 * std::f64::consts::PI * j as f64 / 48.0;
+            vec![polar.sin() * az.cos(), polar.sin() * az.sin(), polar.cos()]
+        })
+    });
+    let (Some(sys), points) = shell_points(system, 3, mean, cov, directions) else {
+        return Vec::new();
+    };
+    points
+        .iter()
+        .filter_map(|p| sys.decode3(p).ok().map(|p| p.position))
+        .collect()
 }
 
 /// Paper Fig. 6 and 8: each stage's Gaussian in its selected system, mapped back into the
@@ -670,29 +690,17 @@ fn ellipses<DB: DrawingBackend>(
     root.present()
 }
 
-/// The one-standard-deviation ellipse of a planar Gaussian's position block, drawn in its own
-/// system and mapped back to poses: `Exp_mu(L (cos a, sin a, 0))` decoded for a over the
-/// circle, `Sigma_pos = L L^T` (the heading coordinate at 0).
+/// The one-standard-deviation ellipse of a planar stage's Gaussian in its own system, mapped
+/// back to poses ([`shell_points`] over 97 directions closing the circle).
 fn planar_ellipse(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<Pose2> {
-    let Ok(sys) = system.parse::<System>() else {
+    let directions = (0..=96).map(|i| {
+        let a = std::f64::consts::TAU * i as f64 / 96.0;
+        vec![a.cos(), a.sin()]
+    });
+    let (Some(sys), points) = shell_points(system, 2, mean, cov, directions) else {
         return Vec::new();
     };
-    let Ok(m) = sys.manifold(2) else {
-        return Vec::new();
-    };
-    let pos = nalgebra::Matrix2::from_fn(|i, j| cov[i][j]);
-    let Some(chol) = (pos + nalgebra::Matrix2::identity() * 1e-12).cholesky() else {
-        return Vec::new();
-    };
-    let l = chol.l();
-    use crate::manifold::Manifold;
-    (0..=96)
-        .filter_map(|i| {
-            let a = 2.0 * std::f64::consts::PI * i as f64 / 96.0;
-            let c = l * nalgebra::Vector2::new(a.cos(), a.sin());
-            sys.decode2(&m.exp_coords(mean, &[c.x, c.y, 0.0])).ok()
-        })
-        .collect()
+    points.iter().filter_map(|p| sys.decode2(p).ok()).collect()
 }
 
 /// Paper Fig. 6 and 8 for planar analyses: each stage's Gaussian as a one-standard-deviation
