@@ -150,8 +150,7 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
     }
     let table = Table::read_with_numbers(file, &["x", "y", "z", "qw", "qx", "qy", "qz"])?;
     let times = table.times(EXPECTED)?;
-    let positions = table.positions(["x", "y", "z"], EXPECTED)?;
-    let orientations = table.quaternions(["qw", "qx", "qy", "qz"], EXPECTED)?;
+    let poses = table.pose_columns(["x", "y", "z"], ["qw", "qx", "qy", "qz"], EXPECTED)?;
     if table.height() == 0 {
         return Err(Error::EmptyTable {
             path: file.to_path_buf(),
@@ -210,10 +209,8 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
             w.write_transform("world", "object", times[rows[0]], object)?;
         }
         for &r in rows {
-            let world = Pose3 {
-                position: positions[r] * opts.length_scale,
-                orientation: orientations[r],
-            };
+            let mut world = poses.pose(r);
+            world.position *= opts.length_scale;
             let pose = match &opts.frame {
                 DemoFrame::Object => world,
                 DemoFrame::World(o) => Pose3 {

@@ -15,4 +15,4 @@ pub use export::export;
 pub use markers::{MarkerOptions, MarkerReport, ingest_markers};
 pub use robot::{RobotOptions, ingest_robot};
 pub use synthetic::{DATASETS, Generated, generate};
-pub use table::{Table, TableFormat, format_seconds, read_poses, sha256_hex};
+pub use table::{PoseColumns, Table, TableFormat, format_seconds, read_poses, sha256_hex};

@@ -8,6 +8,7 @@
 //! their decimal text. When polars rejects a numeric cell, the file is parsed again as text, so
 //! that the bad cell is reported with its file, 1-based data row and column.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
@@ -132,11 +133,15 @@ impl Table {
                         .into_reader_with_file_handle(std::io::Cursor::new(bytes))
                         .finish()
                 };
+                // Without any quote in the file, polars' splitter need not track quoting
+                // (about a tenth faster); the cells are the same.
+                let quote = memchr::memchr(b'"', bytes).map(|_| b'"');
                 match numeric_dtypes(bytes, numbers) {
                     Some(dtypes) => CsvReadOptions::default()
                         .with_has_header(true)
                         .with_infer_schema_length(Some(0))
                         .with_dtype_overwrite(Some(Arc::new(dtypes)))
+                        .map_parse_options(|o| o.with_quote_char(quote))
                         .into_reader_with_file_handle(std::io::Cursor::new(bytes))
                         .finish()
                         .or_else(|_| text_read()),
@@ -187,14 +192,18 @@ impl Table {
         &self.names
     }
 
+    fn missing(&self, name: &str, expected: &str) -> Error {
+        Error::MissingColumn {
+            path: self.path.clone(),
+            column: name.to_string(),
+            expected: expected.to_string(),
+            found: self.names.clone(),
+        }
+    }
+
     fn series(&self, name: &str, expected: &str) -> Result<Series> {
         let Some(actual) = self.names.iter().find(|c| c.trim() == name) else {
-            return Err(Error::MissingColumn {
-                path: self.path.clone(),
-                column: name.to_string(),
-                expected: expected.to_string(),
-                found: self.names.clone(),
-            });
+            return Err(self.missing(name, expected));
         };
         Ok(self
             .df
@@ -245,15 +254,30 @@ impl Table {
     /// A column of finite numbers. `expected` describes the expected layout for the error of a
     /// missing column.
     pub fn f64_column(&self, name: &str, expected: &str) -> Result<Vec<f64>> {
-        let series = self.series(name, expected)?;
-        if let Ok(ca) = series.f64()
-            && let Ok(values) = ca.rechunk().cont_slice()
+        self.f64_values(name, expected).map(Cow::into_owned)
+    }
+
+    /// [`Table::f64_column`], borrowed from the table when polars parsed the column into one
+    /// contiguous array without missing cells (the usual case), copied otherwise.
+    pub fn f64_values(&self, name: &str, expected: &str) -> Result<Cow<'_, [f64]>> {
+        let Some(actual) = self.names.iter().find(|c| c.trim() == name) else {
+            return Err(self.missing(name, expected));
+        };
+        let column = self
+            .df
+            .column(actual)
+            .map_err(|e| table_error(&self.path, e))?;
+        if let Ok(ca) = column.as_materialized_series().f64()
+            && let Ok(values) = ca.cont_slice()
         {
-            // Parsed by polars, no missing cells: only finiteness is left to check.
-            if let Some(row) = values.iter().position(|v| !v.is_finite()) {
+            // Parsed by polars, no missing cells: only finiteness is left to check (a fold
+            // without early exit, which vectorises; the position only when one is not).
+            if !values.iter().fold(true, |all, v| all & v.is_finite())
+                && let Some(row) = values.iter().position(|v| !v.is_finite())
+            {
                 return Err(self.bad(row, name, values[row].to_string(), "not finite"));
             }
-            return Ok(values.to_vec());
+            return Ok(Cow::Borrowed(values));
         }
         let mut out = Vec::with_capacity(self.height());
         self.cells(name, expected, |row, cell| {
@@ -270,7 +294,7 @@ impl Table {
             out.push(v);
             Ok(())
         })?;
-        Ok(out)
+        Ok(Cow::Owned(out))
     }
 
     /// A column of times in seconds, as u64 nanoseconds. Decimal text (`12.000000001`) is read
@@ -350,37 +374,108 @@ impl Table {
         names: [&str; 4],
         expected: &str,
     ) -> Result<Vec<UnitQuaternion<f64>>> {
-        let [w, x, y, z] = names.map(|n| self.f64_column(n, expected));
+        let [w, x, y, z] = names.map(|n| self.f64_values(n, expected));
         let (w, x, y, z) = (w?, x?, y?, z?);
         (0..self.height())
             .map(|i| {
                 let q = Quaternion::new(w[i], x[i], y[i], z[i]);
-                let norm = q.norm();
-                if norm.is_nan() || norm < MIN_QUATERNION_NORM {
-                    return Err(Error::ZeroQuaternion {
-                        path: self.path.clone(),
-                        row: i + 1,
-                        norm,
-                    });
-                }
-                // Quaternions that are unit to rounding are kept bit for bit, so that ingest
-                // and export give back the input exactly.
-                if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
-                    Ok(UnitQuaternion::new_unchecked(q))
-                } else {
-                    Ok(UnitQuaternion::from_quaternion(q))
-                }
+                unit_quaternion(q).ok_or_else(|| self.zero_quaternion(i, q))
             })
             .collect()
     }
 
+    fn zero_quaternion(&self, row: usize, q: Quaternion<f64>) -> Error {
+        Error::ZeroQuaternion {
+            path: self.path.clone(),
+            row: row + 1,
+            norm: q.norm(),
+        }
+    }
+
+    /// Poses from three position and four quaternion (`w, x, y, z`) columns, validated as
+    /// [`Table::positions`] and [`Table::quaternions`] do, and borrowed from the table where
+    /// possible (see [`Table::f64_values`]): nothing per row is allocated.
+    pub fn pose_columns(
+        &self,
+        position: [&str; 3],
+        orientation: [&str; 4],
+        expected: &str,
+    ) -> Result<PoseColumns<'_>> {
+        let [x, y, z] = position.map(|n| self.f64_values(n, expected));
+        let [qw, qx, qy, qz] = orientation.map(|n| self.f64_values(n, expected));
+        let columns = PoseColumns {
+            position: [x?, y?, z?],
+            orientation: [qw?, qx?, qy?, qz?],
+        };
+        for row in 0..self.height() {
+            let q = columns.quaternion(row);
+            if unit_quaternion(q).is_none() {
+                return Err(self.zero_quaternion(row, q));
+            }
+        }
+        Ok(columns)
+    }
+
     /// Positions from three columns.
     pub fn positions(&self, names: [&str; 3], expected: &str) -> Result<Vec<Vector3<f64>>> {
-        let [x, y, z] = names.map(|n| self.f64_column(n, expected));
+        let [x, y, z] = names.map(|n| self.f64_values(n, expected));
         let (x, y, z) = (x?, y?, z?);
         Ok((0..self.height())
             .map(|i| Vector3::new(x[i], y[i], z[i]))
             .collect())
+    }
+}
+
+/// `q` as a unit quaternion: kept bit for bit when it is unit to within 4 eps (so that ingest
+/// then export gives back the input exactly), normalised otherwise; `None` when its norm is
+/// NaN or below [`MIN_QUATERNION_NORM`].
+fn unit_quaternion(q: Quaternion<f64>) -> Option<UnitQuaternion<f64>> {
+    let norm = q.norm();
+    if norm.is_nan() || norm < MIN_QUATERNION_NORM {
+        None
+    } else if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
+        Some(UnitQuaternion::new_unchecked(q))
+    } else {
+        Some(UnitQuaternion::from_quaternion(q))
+    }
+}
+
+/// The poses of a table, column by column (from [`Table::pose_columns`]; quaternions checked).
+#[derive(Debug)]
+pub struct PoseColumns<'a> {
+    position: [Cow<'a, [f64]>; 3],
+    /// `w, x, y, z`.
+    orientation: [Cow<'a, [f64]>; 4],
+}
+
+impl PoseColumns<'_> {
+    fn quaternion(&self, row: usize) -> Quaternion<f64> {
+        let [w, x, y, z] = &self.orientation;
+        Quaternion::new(w[row], x[row], y[row], z[row])
+    }
+
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.position[0].len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The pose of 0-based `row`, its quaternion normalised as [`Table::quaternions`] does.
+    ///
+    /// # Panics
+    /// If `row` is not below [`PoseColumns::len`].
+    pub fn pose(&self, row: usize) -> Pose3 {
+        let [x, y, z] = &self.position;
+        let q = self.quaternion(row);
+        Pose3 {
+            position: Vector3::new(x[row], y[row], z[row]),
+            // Checked for every row when the columns were made.
+            orientation: unit_quaternion(q).unwrap_or_else(UnitQuaternion::identity),
+        }
     }
 }
 
@@ -451,23 +546,36 @@ fn numeric_dtypes(bytes: &[u8], numbers: &[&str]) -> Option<Vec<DataType>> {
     dtypes.contains(&DataType::Float64).then_some(dtypes)
 }
 
-/// Exact nanoseconds of a non-negative decimal `digits[.digits]` (rounded half up beyond nine
-/// decimals); `None` for other forms.
+/// Exact nanoseconds of a non-negative decimal `[+]digits[.digits]` (rounded half up beyond
+/// nine decimals); `None` for other forms and for times beyond `u64` nanoseconds. One pass over
+/// the bytes.
 fn decimal_nanos(t: &str) -> Option<u64> {
-    let (int, frac) = t.split_once('.').unwrap_or((t, ""));
-    let int = int.strip_prefix('+').unwrap_or(int);
-    if int.is_empty() && frac.is_empty() {
+    let b = t.as_bytes();
+    let b = b.strip_prefix(b"+").unwrap_or(b);
+    let mut i = 0;
+    let mut sec: u64 = 0;
+    while let Some(d) = b.get(i).filter(|d| d.is_ascii_digit()) {
+        sec = sec.checked_mul(10)?.checked_add(u64::from(d - b'0'))?;
+        i += 1;
+    }
+    let int_digits = i;
+    let (mut ns, mut frac_digits, mut round_up) = (0u64, 0u32, false);
+    if b.get(i) == Some(&b'.') {
+        i += 1;
+        while let Some(d) = b.get(i).filter(|d| d.is_ascii_digit()) {
+            match frac_digits {
+                0..9 => ns = ns * 10 + u64::from(d - b'0'),
+                9 => round_up = *d >= b'5',
+                _ => {}
+            }
+            frac_digits += 1;
+            i += 1;
+        }
+    }
+    if i != b.len() || (int_digits == 0 && frac_digits == 0) {
         return None;
     }
-    if !int.bytes().all(|b| b.is_ascii_digit()) || !frac.bytes().all(|b| b.is_ascii_digit()) {
-        return None;
-    }
-    let sec: u64 = if int.is_empty() { 0 } else { int.parse().ok()? };
-    let mut ns: u64 = 0;
-    for (i, b) in frac.bytes().take(9).enumerate() {
-        ns += u64::from(b - b'0') * 10u64.pow(8 - i as u32);
-    }
-    let round_up = frac.as_bytes().get(9).is_some_and(|b| *b >= b'5');
+    ns *= 10u64.pow(9 - frac_digits.min(9));
     sec.checked_mul(1_000_000_000)?
         .checked_add(ns + u64::from(round_up))
 }

@@ -1,5 +1,6 @@
-//! Writing recordings: one MCAP file per take, zstd chunks (level 1, single-threaded), summary with chunk indexes and
-//! statistics, JSON messages with JSON Schemas. The file is written under a temporary name
+//! Writing recordings: one MCAP file per take, zstd chunks (level 1, single-threaded, 1 MiB),
+//! summary with chunk indexes and statistics, JSON messages with JSON Schemas. The bytes are
+//! those of `mcap::Writer` with these options; [`super::mcap_write`] writes them faster. The file is written under a temporary name
 //! beside the destination and renamed by [`RecordingWriter::finish`]; dropped unfinished, the
 //! temporary file is removed, so no partial recording is ever left behind.
 
@@ -10,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::UnitQuaternion;
 
+use super::mcap_write::{McapEncoder, MessageError};
 use super::meta::RecordingMeta;
 use super::schema::*;
 use crate::coords::Pose3;
@@ -18,23 +20,27 @@ use crate::error::{Error, Result};
 /// Name of the metadata record that holds [`RecordingMeta`].
 pub const METADATA_NAME: &str = "geomimic.recording";
 
+/// zstd level of the chunks: fast, and the same bytes on every machine (one thread).
+const ZSTD_LEVEL: i32 = 1;
+
+/// Uncompressed bytes after which a message starts a new chunk (`mcap::Writer`'s default).
+const CHUNK_SIZE: u64 = 1024 * 1024;
+
 /// Writes one recording.
 pub struct RecordingWriter {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    writer: Option<McapEncoder<BufWriter<File>>>,
     tmp: PathBuf,
     dest: PathBuf,
     force: bool,
     schemas: BTreeMap<&'static str, u16>,
     /// Channel id, last log time and message count per topic.
     channels: BTreeMap<String, (u16, Option<u64>, u32)>,
-    /// Reused serialisation buffer.
-    buf: Vec<u8>,
 }
 
-fn mcap_error(path: &Path, e: mcap::McapError) -> Error {
-    Error::Mcap {
+fn io_error(path: &Path, source: std::io::Error) -> Error {
+    Error::Io {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source,
     }
 }
 
@@ -55,13 +61,6 @@ fn quaternion(q: &UnitQuaternion<f64>) -> Quaternion {
 pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &Pose3) {
     let mut int = itoa::Buffer::new();
     let mut float = zmij::Buffer::new();
-    let mut number = |buf: &mut Vec<u8>, v: f64| {
-        if v.is_finite() {
-            buf.extend_from_slice(float.format_finite(v).as_bytes());
-        } else {
-            buf.extend_from_slice(b"null");
-        }
-    };
     buf.extend_from_slice(b"{\"timestamp\":{\"sec\":");
     buf.extend_from_slice(int.format(time.sec).as_bytes());
     buf.extend_from_slice(b",\"nsec\":");
@@ -70,19 +69,22 @@ pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &
     // A &str always serialises; the escaping is serde_json's own.
     let _ = serde_json::to_writer(&mut *buf, frame_id);
     let (p, q) = (&pose.position, &pose.orientation);
-    let fields: [(&[u8], f64); 7] = [
-        (b",\"pose\":{\"position\":{\"x\":", p.x),
-        (b",\"y\":", p.y),
-        (b",\"z\":", p.z),
-        (b"},\"orientation\":{\"x\":", q.i),
-        (b",\"y\":", q.j),
-        (b",\"z\":", q.k),
-        (b",\"w\":", q.w),
-    ];
-    for (key, v) in fields {
+    // Written out field by field, so that every key is a copy of known length.
+    let mut number = |buf: &mut Vec<u8>, key: &[u8], v: f64| {
         buf.extend_from_slice(key);
-        number(buf, v);
-    }
+        if v.is_finite() {
+            buf.extend_from_slice(float.format_finite(v).as_bytes());
+        } else {
+            buf.extend_from_slice(b"null");
+        }
+    };
+    number(buf, b",\"pose\":{\"position\":{\"x\":", p.x);
+    number(buf, b",\"y\":", p.y);
+    number(buf, b",\"z\":", p.z);
+    number(buf, b"},\"orientation\":{\"x\":", q.i);
+    number(buf, b",\"y\":", q.j);
+    number(buf, b",\"z\":", q.k);
+    number(buf, b",\"w\":", q.w);
     buf.extend_from_slice(b"}}}");
 }
 
@@ -108,15 +110,9 @@ impl RecordingWriter {
             path: tmp.clone(),
             source,
         })?;
-        let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            // Level 1 and one thread: fast, and the same bytes on every machine.
-            .compression_level(1)
-            .compression_threads(0)
-            .profile("")
-            .library(format!("geomimic {}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(file))
-            .map_err(|e| mcap_error(dest, e));
+        let library = format!("geomimic {}", env!("CARGO_PKG_VERSION"));
+        let writer = McapEncoder::new(BufWriter::new(file), "", &library, ZSTD_LEVEL, CHUNK_SIZE)
+            .map_err(|e| io_error(&tmp, e));
         let writer = match writer {
             Ok(w) => w,
             Err(e) => {
@@ -131,11 +127,10 @@ impl RecordingWriter {
             force,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
-            buf: Vec::with_capacity(512),
         })
     }
 
-    fn w(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+    fn w(&mut self) -> Result<&mut McapEncoder<BufWriter<File>>> {
         self.writer.as_mut().ok_or_else(|| Error::Mcap {
             path: self.dest.clone(),
             message: "writer already finished".into(),
@@ -144,49 +139,35 @@ impl RecordingWriter {
 
     /// Writes the provenance record `geomimic.recording`.
     pub fn write_meta(&mut self, meta: &RecordingMeta) -> Result<()> {
-        let dest = self.dest.clone();
-        let record = mcap::records::Metadata {
-            name: METADATA_NAME.to_string(),
-            metadata: meta.to_map(),
-        };
+        let tmp = self.tmp.clone();
         self.w()?
-            .write_metadata(&record)
-            .map_err(|e| mcap_error(&dest, e))
+            .write_metadata(METADATA_NAME, &meta.to_map())
+            .map_err(|e| io_error(&tmp, e))
     }
 
     /// Attaches a file (for example the URDF used for forward kinematics).
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<()> {
-        let dest = self.dest.clone();
-        let a = mcap::Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: name.to_string(),
-            media_type: media_type.to_string(),
-            data: std::borrow::Cow::Borrowed(data),
-        };
-        self.w()?.attach(&a).map_err(|e| mcap_error(&dest, e))
+        let tmp = self.tmp.clone();
+        self.w()?
+            .attach(0, 0, name, media_type, data)
+            .map_err(|e| io_error(&tmp, e))
     }
 
     fn channel(&mut self, topic: &str, schema: &'static str, text: &'static str) -> Result<u16> {
         if let Some((id, _, _)) = self.channels.get(topic) {
             return Ok(*id);
         }
-        let dest = self.dest.clone();
         let schema_id = match self.schemas.get(schema) {
             Some(id) => *id,
             None => {
-                let id = self
-                    .w()?
-                    .add_schema(schema, "jsonschema", text.as_bytes())
-                    .map_err(|e| mcap_error(&dest, e))?;
+                let id = self.w()?.add_schema(schema, "jsonschema", text.as_bytes());
                 self.schemas.insert(schema, id);
                 id
             }
         };
         let id = self
             .w()?
-            .add_channel(schema_id, topic, "json", &BTreeMap::new())
-            .map_err(|e| mcap_error(&dest, e))?;
+            .add_channel(schema_id, topic, "json", &BTreeMap::new());
         self.channels.insert(topic.to_string(), (id, None, 0));
         Ok(id)
     }
@@ -233,24 +214,20 @@ impl RecordingWriter {
                 got: log_time,
             });
         }
-        let header = mcap::records::MessageHeader {
-            channel_id: id,
-            sequence: entry.2,
-            log_time,
-            publish_time: log_time,
-        };
-        entry.1 = Some(log_time);
-        entry.2 += 1;
-        self.buf.clear();
-        encode(&mut self.buf)?;
-        let dest = &self.dest;
+        let sequence = entry.2;
+        let (dest, tmp) = (&self.dest, &self.tmp);
         let writer = self.writer.as_mut().ok_or_else(|| Error::Mcap {
             path: dest.clone(),
             message: "writer already finished".into(),
         })?;
         writer
-            .write_to_known_channel(&header, &self.buf)
-            .map_err(|e| mcap_error(dest, e))?;
+            .write_message(id, sequence, log_time, log_time, encode)
+            .map_err(|e| match e {
+                MessageError::Io(e) => io_error(tmp, e),
+                MessageError::Encode(e) => e,
+            })?;
+        entry.1 = Some(log_time);
+        entry.2 += 1;
         Ok(())
     }
 
@@ -318,17 +295,16 @@ impl RecordingWriter {
     /// that was not there before.
     pub fn finish(mut self) -> Result<PathBuf> {
         let dest = self.dest.clone();
-        let mut writer = self.writer.take().ok_or_else(|| Error::Mcap {
+        let writer = self.writer.take().ok_or_else(|| Error::Mcap {
             path: dest.clone(),
             message: "writer already finished".into(),
         })?;
-        writer.finish().map_err(|e| mcap_error(&dest, e))?;
-        let buf = writer.into_inner();
+        let buf = writer.finish().map_err(|e| io_error(&self.tmp, e))?;
         let file = buf.into_inner().map_err(|e| Error::Io {
             path: self.tmp.clone(),
             source: e.into_error(),
         })?;
-        file.sync_all().map_err(|source| Error::Io {
+        file.sync_data().map_err(|source| Error::Io {
             path: self.tmp.clone(),
             source,
         })?;

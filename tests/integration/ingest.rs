@@ -43,11 +43,72 @@ fn parse_rows(text: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// `geomimic export REC --topic /demo/ee_pose --out OUT`, which must succeed.
+fn export_poses(rec: &Path, out: &Path) {
+    ok(&run(&[
+        "export",
+        &p(rec),
+        "--topic",
+        "/demo/ee_pose",
+        "--out",
+        &p(out),
+    ]));
+}
+
 fn time_texts(text: &str) -> Vec<String> {
     text.lines()
         .skip(1)
         .map(|l| l.split(',').next().expect("t").to_string())
         .collect()
+}
+
+#[test]
+fn time_texts_are_read_to_the_nanosecond() {
+    // Each expected value by hand: beyond nine decimals the tenth rounds half up
+    // (0.0000000004 -> 0 ns, 0.0000000015 -> 2 ns, 0.0000000025 -> 3 ns); an exponent goes
+    // through f64 (3e-3 -> 3 ms); a sign and a missing integer or fraction part are decimals.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("times.csv");
+    let times = [
+        "0.0000000004",
+        "0.0000000015",
+        "0.0000000025",
+        "3e-3",
+        "+.5",
+        "2.",
+        "18446744073.709551615",
+    ];
+    let mut text = String::from("t,x,y,z,qw,qx,qy,qz\n");
+    for t in times {
+        text.push_str(&format!("{t},0,0,0,1,0,0,0\n"));
+    }
+    std::fs::write(&src, &text).expect("write");
+    let out = dir.path().join("rec");
+    ok(&run(&["ingest", "demos", &p(&src), "--out", &p(&out)]));
+    let csv = dir.path().join("back.csv");
+    export_poses(&out.join("times.mcap"), &csv);
+    let back = std::fs::read_to_string(&csv).expect("read");
+    assert_eq!(
+        time_texts(&back),
+        [
+            "0",
+            "0.000000002",
+            "0.000000003",
+            "0.003",
+            "0.5",
+            "2",
+            "18446744073.709551615"
+        ]
+    );
+    // One nanosecond beyond u64 and a second decimal point are errors naming the cell.
+    for (bad, row) in [("18446744073.709551616", 2), ("1.2.3", 2)] {
+        let text = format!("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n{bad},0,0,0,1,0,0,0\n");
+        std::fs::write(&src, text).expect("write");
+        let o = run(&["ingest", "demos", &p(&src), "--out", &p(&out), "--force"]);
+        assert!(!o.status.success());
+        let e = stderr(&o);
+        assert!(e.contains(&format!("row {row}")) && e.contains(bad), "{e}");
+    }
 }
 
 #[test]
@@ -70,14 +131,7 @@ fn ingest_then_export_gives_back_the_input() {
     let rec = out.join("demo.mcap");
     assert_eq!(printed.trim(), p(&rec));
     let csv = dir.path().join("back.csv");
-    ok(&run(&[
-        "export",
-        &p(&rec),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&csv),
-    ]));
+    export_poses(&rec, &csv);
     let back = std::fs::read_to_string(&csv).expect("read");
     assert_eq!(back.lines().next(), Some("t,x,y,z,qw,qx,qy,qz"));
     // Times to the nanosecond (the last one needs 19 digits, beyond an f64).
@@ -90,25 +144,11 @@ fn ingest_then_export_gives_back_the_input() {
 
     // Parquet keeps exact times in t_ns, and re-ingesting it gives the same recording content.
     let pq = dir.path().join("back.parquet");
-    ok(&run(&[
-        "export",
-        &p(&rec),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&pq),
-    ]));
+    export_poses(&rec, &pq);
     let out2 = dir.path().join("rec2");
     ok(&run(&["ingest", "demos", &p(&pq), "--out", &p(&out2)]));
     let csv2 = dir.path().join("back2.csv");
-    ok(&run(&[
-        "export",
-        &p(&out2.join("back.mcap")),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&csv2),
-    ]));
+    export_poses(&out2.join("back.mcap"), &csv2);
     assert_eq!(std::fs::read_to_string(&csv2).expect("read"), back);
 
     // Provenance.
@@ -194,14 +234,7 @@ fn takes_frames_and_units() {
     let files: Vec<PathBuf> = printed.lines().map(PathBuf::from).collect();
     assert_eq!(files, [out.join("two-a.mcap"), out.join("two-b.mcap")]);
     let csv = dir.path().join("a.csv");
-    ok(&run(&[
-        "export",
-        &p(&files[0]),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&csv),
-    ]));
+    export_poses(&files[0], &csv);
     let rows = parse_rows(&std::fs::read_to_string(&csv).expect("read"));
     assert_eq!(rows.len(), 2);
     // World (1.1, 2, 0) is 0.1 m along the object's +y... R_z(90)^T (0.1, 0, 0) = (0, -0.1, 0).
@@ -336,14 +369,7 @@ fn bad_demonstrations_are_rejected_cleanly() {
         &p(dir.path()),
     ]));
     let exported = dir.path().join("spaced-out.csv");
-    ok(&run(&[
-        "export",
-        &p(&dir.path().join("spaced.mcap")),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&exported),
-    ]));
+    export_poses(&dir.path().join("spaced.mcap"), &exported);
     let rows = parse_rows(&std::fs::read_to_string(&exported).expect("export"));
     assert_eq!(rows[0][0], 0.25);
     // Out of order, but sorted on request.
@@ -589,14 +615,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
     );
     let rec = out.join("aruco.mcap");
     let csv = dir.path().join("hand.csv");
-    ok(&run(&[
-        "export",
-        &p(&rec),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(&csv),
-    ]));
+    export_poses(&rec, &csv);
     let (_, rows) = rows_of(&csv);
     let s = std::f64::consts::FRAC_1_SQRT_2;
     let expected = [

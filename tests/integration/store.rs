@@ -121,6 +121,123 @@ fn written_recordings_read_back_exactly() {
     );
 }
 
+/// Rewrites every record of `bytes` up to the data end with foxglove's `mcap::Writer`, with the
+/// options geomimic documents (zstd level 1, one thread, 1 MiB chunks, empty profile, the same
+/// library string), in the same order; returns what it wrote.
+fn rewritten_by_mcap_writer(bytes: &[u8]) -> Vec<u8> {
+    use mcap::records::Record;
+    let mut header = None;
+    let records: Vec<Record<'_>> = mcap::read::ChunkFlattener::new(bytes)
+        .expect("flatten")
+        .map(|r| r.expect("record"))
+        .take_while(|r| !matches!(r, Record::DataEnd(_)))
+        .filter(|r| match r {
+            Record::Header(h) => {
+                header = Some(h.clone());
+                false
+            }
+            _ => true,
+        })
+        .collect();
+    let header = header.expect("header record");
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        .compression_threads(0)
+        .chunk_size(Some(1024 * 1024))
+        .profile(header.profile)
+        .library(header.library)
+        .create(std::io::Cursor::new(Vec::new()))
+        .expect("writer");
+    for r in records {
+        match r {
+            Record::Metadata(m) => w.write_metadata(&m).expect("metadata"),
+            Record::Attachment { header, data, .. } => w
+                .attach(&mcap::Attachment {
+                    log_time: header.log_time,
+                    create_time: header.create_time,
+                    name: header.name,
+                    media_type: header.media_type,
+                    data,
+                })
+                .expect("attachment"),
+            Record::Schema { header, data } => {
+                let id = w
+                    .add_schema(&header.name, &header.encoding, &data)
+                    .expect("schema");
+                assert_eq!(id, header.id);
+            }
+            Record::Channel(c) => {
+                let id = w
+                    .add_channel(c.schema_id, &c.topic, &c.message_encoding, &c.metadata)
+                    .expect("channel");
+                assert_eq!(id, c.id);
+            }
+            Record::Message { header, data } => {
+                w.write_to_known_channel(&header, &data).expect("message")
+            }
+            Record::MessageIndex(_) => {}
+            other => panic!("unexpected record {:?}", other.opcode()),
+        }
+    }
+    w.finish().expect("finish");
+    w.into_inner().into_inner()
+}
+
+#[test]
+fn recordings_are_the_bytes_of_mcap_writer() {
+    // Several chunks (about 2.6 MB of records), three channels that appear one after another,
+    // one of them after the first chunk rolled over, metadata and an attachment.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("long.mcap");
+    let mut w = RecordingWriter::create(&path, false).expect("create");
+    w.write_meta(&sample_meta()).expect("meta");
+    w.attach("robot.urdf", "application/xml", b"<robot name='r'/>")
+        .expect("attach");
+    let n = 8000;
+    for i in 0..n {
+        let t = 1_000_000_000 + i as u64 * 1_000_000;
+        w.write_pose(TOPIC_DEMO_EE_POSE, "object", t, &pose(i))
+            .expect("pose");
+        if i % 3 == 0 {
+            let js = JointState {
+                header: Header {
+                    stamp: RosTime {
+                        sec: 1,
+                        nanosec: i as u32,
+                    },
+                    frame_id: "base".into(),
+                },
+                name: (1..=7).map(|j| format!("panda_joint{j}")).collect(),
+                position: (0..7).map(|j| (i * j) as f64 * 1e-4).collect(),
+                velocity: vec![],
+                effort: vec![],
+            };
+            w.write_joint_state(t, &js).expect("joint state");
+        }
+        if i >= 5000 && i % 100 == 0 {
+            w.write_transform("world", "object", t, &pose(i))
+                .expect("transform");
+        }
+    }
+    w.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("read");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("has summary");
+    assert!(
+        summary.chunk_indexes.len() >= 3,
+        "{} chunks",
+        summary.chunk_indexes.len()
+    );
+    assert_eq!(summary.channels.len(), 3);
+    let reference = rewritten_by_mcap_writer(&bytes);
+    assert_eq!(bytes.len(), reference.len());
+    if let Some(at) = bytes.iter().zip(&reference).position(|(a, b)| a != b) {
+        panic!("first differing byte at offset {at} of {}", bytes.len());
+    }
+}
+
 #[test]
 fn nothing_is_overwritten_or_left_behind() {
     let dir = tempfile::tempdir().expect("tempdir");
