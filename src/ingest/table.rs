@@ -268,16 +268,28 @@ impl Table {
             .column(actual)
             .map_err(|e| table_error(&self.path, e))?;
         if let Ok(ca) = column.as_materialized_series().f64()
-            && let Ok(values) = ca.cont_slice()
+            && ca.null_count() == 0
         {
-            // Parsed by polars, no missing cells: only finiteness is left to check (a fold
-            // without early exit, which vectorises; the position only when one is not).
+            // Parsed by polars, no missing cells: borrowed when polars made one array,
+            // concatenated when it parsed the file in several pieces.
+            let values = match ca.cont_slice() {
+                Ok(values) => Cow::Borrowed(values),
+                Err(_) => {
+                    let mut all = Vec::with_capacity(ca.len());
+                    for array in ca.downcast_iter() {
+                        all.extend_from_slice(array.values());
+                    }
+                    Cow::Owned(all)
+                }
+            };
+            // Only finiteness is left to check (a fold without early exit, which vectorises;
+            // the position only when one is not).
             if !values.iter().fold(true, |all, v| all & v.is_finite())
                 && let Some(row) = values.iter().position(|v| !v.is_finite())
             {
                 return Err(self.bad(row, name, values[row].to_string(), "not finite"));
             }
-            return Ok(Cow::Borrowed(values));
+            return Ok(values);
         }
         let mut out = Vec::with_capacity(self.height());
         self.cells(name, expected, |row, cell| {
