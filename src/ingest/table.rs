@@ -134,7 +134,7 @@ impl Table {
                         .finish()
                 };
                 // Without any quote in the file, polars' splitter need not track quoting
-                // (about a tenth faster); the cells are the same.
+                // (8 % faster at 200k rows); the cells are the same.
                 let quote = memchr::memchr(b'"', bytes).map(|_| b'"');
                 match numeric_dtypes(bytes, numbers) {
                     Some(dtypes) => CsvReadOptions::default()
@@ -258,7 +258,8 @@ impl Table {
     }
 
     /// [`Table::f64_column`], borrowed from the table when polars parsed the column into one
-    /// contiguous array without missing cells (the usual case), copied otherwise.
+    /// array without missing cells (small files); polars parses larger ones in pieces, which
+    /// are then concatenated (one copy). Other columns are read cell by cell.
     pub fn f64_values(&self, name: &str, expected: &str) -> Result<Cow<'_, [f64]>> {
         let Some(actual) = self.names.iter().find(|c| c.trim() == name) else {
             return Err(self.missing(name, expected));
