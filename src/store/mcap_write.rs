@@ -179,7 +179,6 @@ struct OpenChunk {
     indexes: BTreeMap<u16, Vec<(u64, u64)>>,
     /// Earliest and latest message log time.
     bounds: Option<(u64, u64)>,
-    open: bool,
 }
 
 /// Writes one MCAP file to `W` (see the module documentation for the layout).
@@ -243,7 +242,6 @@ impl<W: Write> McapEncoder<W> {
     /// Appends a record to the open chunk (opening one if needed).
     fn chunk_record(&mut self, opcode: u8, body: &[u8]) {
         let r = &mut self.chunk.records;
-        self.chunk.open = true;
         r.push(opcode);
         r.u64(body.len() as u64);
         r.extend_from_slice(body);
@@ -320,7 +318,7 @@ impl<W: Write> McapEncoder<W> {
         publish_time: u64,
         encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
     ) -> Result<(), MessageError<E>> {
-        if self.chunk.open && self.chunk.records.len() as u64 > self.chunk_size {
+        if self.chunk.records.len() as u64 > self.chunk_size {
             self.finish_chunk().map_err(MessageError::Io)?;
         }
         let r = &mut self.chunk.records;
@@ -338,7 +336,6 @@ impl<W: Write> McapEncoder<W> {
         }
         let len = (r.len() - start - 9) as u64;
         r[start + 1..start + 9].copy_from_slice(&len.to_le_bytes());
-        self.chunk.open = true;
         let bound = |b: Option<(u64, u64)>| {
             Some(b.map_or((log_time, log_time), |(lo, hi)| {
                 (lo.min(log_time), hi.max(log_time))
@@ -394,7 +391,8 @@ impl<W: Write> McapEncoder<W> {
 
     /// Writes the open chunk (if any) and its message indexes.
     fn finish_chunk(&mut self) -> io::Result<()> {
-        if !self.chunk.open {
+        // A chunk is open while it has records.
+        if self.chunk.records.is_empty() {
             return Ok(());
         }
         self.compress()?;
@@ -448,7 +446,6 @@ impl<W: Write> McapEncoder<W> {
         // get no message index.
         self.chunk.indexes.values_mut().for_each(Vec::clear);
         self.chunk.bounds = None;
-        self.chunk.open = false;
         Ok(())
     }
 

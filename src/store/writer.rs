@@ -1,8 +1,9 @@
 //! Writing recordings: one MCAP file per take, zstd chunks (level 1, single-threaded, 1 MiB),
 //! summary with chunk indexes and statistics, JSON messages with JSON Schemas. The bytes are
-//! those of `mcap::Writer` with these options; [`super::mcap_write`] writes them faster. The file is written under a temporary name
-//! beside the destination and renamed by [`RecordingWriter::finish`]; dropped unfinished, the
-//! temporary file is removed, so no partial recording is ever left behind.
+//! those of `mcap::Writer` with these options; [`super::mcap_write`] writes them faster. The
+//! file is written under a temporary name beside the destination and renamed by
+//! [`RecordingWriter::finish`]; dropped unfinished, the temporary file is removed, so no partial
+//! recording is ever left behind.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -32,7 +33,6 @@ pub struct RecordingWriter {
     tmp: PathBuf,
     dest: PathBuf,
     force: bool,
-    schemas: BTreeMap<&'static str, u16>,
     /// Channel id, last log time and message count per topic.
     channels: BTreeMap<String, (u16, Option<u64>, u32)>,
 }
@@ -125,7 +125,6 @@ impl RecordingWriter {
             tmp,
             dest: dest.to_path_buf(),
             force,
-            schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
         })
     }
@@ -157,17 +156,10 @@ impl RecordingWriter {
         if let Some((id, _, _)) = self.channels.get(topic) {
             return Ok(*id);
         }
-        let schema_id = match self.schemas.get(schema) {
-            Some(id) => *id,
-            None => {
-                let id = self.w()?.add_schema(schema, "jsonschema", text.as_bytes());
-                self.schemas.insert(schema, id);
-                id
-            }
-        };
-        let id = self
-            .w()?
-            .add_channel(schema_id, topic, "json", &BTreeMap::new());
+        // A schema added again gets its first id.
+        let w = self.w()?;
+        let schema_id = w.add_schema(schema, "jsonschema", text.as_bytes());
+        let id = w.add_channel(schema_id, topic, "json", &BTreeMap::new());
         self.channels.insert(topic.to_string(), (id, None, 0));
         Ok(id)
     }
