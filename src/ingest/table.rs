@@ -380,23 +380,6 @@ impl Table {
         Ok(out)
     }
 
-    /// Unit quaternions from four columns, normalised (those already unit to within 4 eps are
-    /// kept as given); a (near-)zero one is an error naming the row.
-    pub fn quaternions(
-        &self,
-        names: [&str; 4],
-        expected: &str,
-    ) -> Result<Vec<UnitQuaternion<f64>>> {
-        let [w, x, y, z] = names.map(|n| self.f64_values(n, expected));
-        let (w, x, y, z) = (w?, x?, y?, z?);
-        (0..self.height())
-            .map(|i| {
-                let q = Quaternion::new(w[i], x[i], y[i], z[i]);
-                unit_quaternion(q).ok_or_else(|| self.zero_quaternion(i, q))
-            })
-            .collect()
-    }
-
     fn zero_quaternion(&self, row: usize, q: Quaternion<f64>) -> Error {
         Error::ZeroQuaternion {
             path: self.path.clone(),
@@ -405,9 +388,10 @@ impl Table {
         }
     }
 
-    /// Poses from three position and four quaternion (`w, x, y, z`) columns, validated as
-    /// [`Table::positions`] and [`Table::quaternions`] do, and borrowed from the table where
-    /// possible (see [`Table::f64_values`]): nothing per row is allocated.
+    /// Poses from three position and four quaternion (`w, x, y, z`) columns of finite numbers
+    /// (see [`Table::f64_values`]; borrowed from the table where possible, nothing per row is
+    /// allocated). Quaternions are normalised, those already unit to within 4 eps kept as given;
+    /// a (near-)zero one is an error naming the row.
     pub fn pose_columns(
         &self,
         position: [&str; 3],
@@ -477,7 +461,7 @@ impl PoseColumns<'_> {
         self.len() == 0
     }
 
-    /// The pose of 0-based `row`, its quaternion normalised as [`Table::quaternions`] does.
+    /// The pose of 0-based `row`, its quaternion normalised as [`Table::pose_columns`] says.
     ///
     /// # Panics
     /// If `row` is not below [`PoseColumns::len`].
@@ -643,21 +627,13 @@ pub fn read_poses(path: &Path) -> Result<PoseSet> {
             .collect();
         return Ok(PoseSet::Planar(poses));
     }
-    let positions = table.positions(["x", "y", "z"], EXPECTED)?;
-    let orientations = table.quaternions(["qw", "qx", "qy", "qz"], EXPECTED)?;
-    if table.height() == 0 {
+    let columns = table.pose_columns(["x", "y", "z"], ["qw", "qx", "qy", "qz"], EXPECTED)?;
+    if columns.is_empty() {
         return Err(Error::EmptyTable {
             path: path.to_path_buf(),
         });
     }
     Ok(PoseSet::Spatial(
-        positions
-            .into_iter()
-            .zip(orientations)
-            .map(|(position, orientation)| Pose3 {
-                position,
-                orientation,
-            })
-            .collect(),
+        (0..columns.len()).map(|i| columns.pose(i)).collect(),
     ))
 }

@@ -16,6 +16,7 @@
 //! attachment data), maps and arrays prefixed by their length in bytes.
 
 use std::collections::BTreeMap;
+use std::convert::Infallible;
 use std::io::{self, Write};
 
 use zstd::stream::raw::{CParameter, Encoder, Operation};
@@ -46,10 +47,6 @@ mod op {
 /// Free room in the compressed buffer below which it grows (it starts at zstd's bound for the
 /// whole chunk, so this is a guard).
 const OUT_RESERVE: usize = 16 * 1024;
-
-/// Length of a message record's header: opcode (1), record length (8), channel id (2),
-/// sequence (4), log time (8), publish time (8).
-const MESSAGE_PREFIX: usize = 31;
 
 /// Little-endian field writers on a byte buffer.
 trait Put {
@@ -239,12 +236,25 @@ impl<W: Write> McapEncoder<W> {
         })
     }
 
-    /// Appends a record to the open chunk (opening one if needed).
-    fn chunk_record(&mut self, opcode: u8, body: &[u8]) {
+    /// Appends a record whose body `fill` writes in place to the open chunk (opening one if
+    /// needed) and returns the record's offset in the chunk. If `fill` fails, nothing of the
+    /// record stays.
+    fn chunk_record<E>(
+        &mut self,
+        opcode: u8,
+        fill: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
+    ) -> Result<u64, E> {
         let r = &mut self.chunk.records;
+        let start = r.len();
         r.push(opcode);
-        r.u64(body.len() as u64);
-        r.extend_from_slice(body);
+        r.u64(0);
+        if let Err(e) = fill(r) {
+            r.truncate(start);
+            return Err(e);
+        }
+        let len = (r.len() - start - 9) as u64;
+        r[start + 1..start + 9].copy_from_slice(&len.to_le_bytes());
+        Ok(start as u64)
     }
 
     /// Adds a schema and returns its id (1, 2, ...); one with the same name, encoding and data
@@ -258,11 +268,10 @@ impl<W: Write> McapEncoder<W> {
             return *id;
         }
         let id = self.schemas.len() as u16 + 1;
-        let mut body = std::mem::take(&mut self.scratch);
-        body.clear();
-        schema_body(&mut body, id, name, encoding, data);
-        self.chunk_record(op::SCHEMA, &body);
-        self.scratch = body;
+        let Ok(_) = self.chunk_record(op::SCHEMA, |b| {
+            schema_body(b, id, name, encoding, data);
+            Ok::<_, Infallible>(())
+        });
         self.schemas.insert(
             id,
             SchemaRecord {
@@ -298,11 +307,10 @@ impl<W: Write> McapEncoder<W> {
             message_encoding: message_encoding.into(),
             metadata: metadata.clone(),
         };
-        let mut body = std::mem::take(&mut self.scratch);
-        body.clear();
-        channel_body(&mut body, id, &channel);
-        self.chunk_record(op::CHANNEL, &body);
-        self.scratch = body;
+        let Ok(_) = self.chunk_record(op::CHANNEL, |b| {
+            channel_body(b, id, &channel);
+            Ok::<_, Infallible>(())
+        });
         self.channels.insert(id, channel);
         id
     }
@@ -321,21 +329,18 @@ impl<W: Write> McapEncoder<W> {
         if self.chunk.records.len() as u64 > self.chunk_size {
             self.finish_chunk().map_err(MessageError::Io)?;
         }
-        let r = &mut self.chunk.records;
-        let start = r.len();
-        let mut prefix = [0u8; MESSAGE_PREFIX];
-        prefix[0] = op::MESSAGE;
-        prefix[9..11].copy_from_slice(&channel_id.to_le_bytes());
-        prefix[11..15].copy_from_slice(&sequence.to_le_bytes());
-        prefix[15..23].copy_from_slice(&log_time.to_le_bytes());
-        prefix[23..31].copy_from_slice(&publish_time.to_le_bytes());
-        r.extend_from_slice(&prefix);
-        if let Err(e) = encode(r) {
-            r.truncate(start);
-            return Err(MessageError::Encode(e));
-        }
-        let len = (r.len() - start - 9) as u64;
-        r[start + 1..start + 9].copy_from_slice(&len.to_le_bytes());
+        let start = self
+            .chunk_record(op::MESSAGE, |r| {
+                // The header in one copy: this runs once per message.
+                let mut header = [0u8; 22];
+                header[0..2].copy_from_slice(&channel_id.to_le_bytes());
+                header[2..6].copy_from_slice(&sequence.to_le_bytes());
+                header[6..14].copy_from_slice(&log_time.to_le_bytes());
+                header[14..22].copy_from_slice(&publish_time.to_le_bytes());
+                r.extend_from_slice(&header);
+                encode(r)
+            })
+            .map_err(MessageError::Encode)?;
         let bound = |b: Option<(u64, u64)>| {
             Some(b.map_or((log_time, log_time), |(lo, hi)| {
                 (lo.min(log_time), hi.max(log_time))
@@ -348,7 +353,7 @@ impl<W: Write> McapEncoder<W> {
             .indexes
             .entry(channel_id)
             .or_default()
-            .push((log_time, start as u64));
+            .push((log_time, start));
         Ok(())
     }
 
