@@ -3,8 +3,88 @@
 //! # Library layout
 //!
 //! Modules in pipeline order: [`manifold`] (Riemannian maps), [`coords`] (candidate coordinate
-//! systems), [`stats`] (Riemannian Gaussians), [`select`] (coordinate-system selection), [`robot`]
-//! (kinematics), and at the edge [`ingest`] (tables). Errors are [`Error`].
+//! systems), [`stats`] (Riemannian Gaussians, GMM, GMR), [`select`] (coordinate-system selection
+//! and the analysis pipeline), [`robot`] (kinematics), and at the edges [`store`] (MCAP
+//! recordings), [`ingest`] (tables, marker tracks, robot runs) and [`report`] (figures). Errors
+//! are [`Error`]. The dependency direction is manifold <- coords <- stats <- select, with robot
+//! beside coords; no math module imports mcap, plotters, polars or clap.
+//!
+//! # Conventions
+//!
+//! These conventions are part of the contract: the JSON outputs, the figures and the tests
+//! depend on them. Each is stated here once and in full in the module that implements it; equation
+//! numbers are those of *A Geometric Optimal Control Approach for Imitation and Generalization of
+//! Manipulation Skills*.
+//!
+//! **Frames and poses.** A pose is a position `p` in metres and a unit quaternion
+//! `q = (w, x, y, z)`: Hamilton convention, active, so `R(q)` maps end-effector axes into the
+//! parent frame. Demonstrations are expressed in the *object frame*: origin at the centre of the
+//! object's primitive, `z` along its symmetry axis where it has one. `q` and `-q` are the same
+//! rotation everywhere ([`coords::Pose3`], [`manifold::UnitQuaternions`]).
+//!
+//! **Candidate coordinate systems** (paper Table 2, Sec. 4.2; [`coords`]). 3-D: `cartesian`
+//! (M1, R^3 x S^3), `cylindrical-x`, `cylindrical-y`, `cylindrical-z` (M2 about each axis,
+//! R x S^1 x R x S^3), `spherical` (M3, R x S^2 x S^3); 2-D: `cartesian` (R^2 x S^1) and `polar`
+//! (R x S^1 x S^1). They are always compared and reported in this order, and ties go to the first.
+//! - `cylindrical-a` takes the coordinates `(u, v, h)` in cyclic order (about z: `x, y, z`; about
+//!   x: `y, z, x`; about y: `z, x, y`), `r = sqrt(u^2 + v^2)`, `I = (u, v)/r` on S^1. Its local
+//!   base frame is the rotation about `a` by `theta = atan2(v, u)`.
+//! - `spherical` has `r = |p|`, `I = p/r` on S^2; its local base frame is the parallel transport
+//!   of the object frame from the pole `e_z` to `I` along the great circle, the rotation about
+//!   `e_z x I` by `acos(e_z . I)`, undefined at `I = -e_z`.
+//! - `polar` (2-D) has `r`, `I = (x, y)/r` on S^1, and the heading relative to `theta`.
+//! - The orientation is expressed in the local frame, `q_local = q_frame^-1 q`.
+//! - A pose with `r < 1e-9` (on the axis, at the origin) or at the spherical frame's antipode
+//!   cannot be represented: [`Error::Unrepresentable`], never a NaN.
+//!
+//! **Exponential and logarithmic maps** (eqs. 5-7, 17; [`manifold`]). On R^d,
+//! `Log_x(y) = y - x`; on S^d, `Exp_x(e) = x cos|e| + (e/|e|) sin|e|` (eq. 5) and
+//! `Log_x(y) = acos(x^T y) (y - (x^T y) x) / |y - (x^T y) x|` (eq. 6); on a product the factors
+//! stack (eq. 17). Tangent vectors are reported in an orthonormal basis of the tangent space, so a
+//! covariance on S^1 x R^2 is 3x3, on S^2 x R 3x3, on S^3 3x3, and a full 3-D pose covariance is
+//! 6x6, position coordinates first. The orientation residual on S^3 first chooses the
+//! hemisphere `mu . q >= 0`, then applies eq. (6) in the basis `{mu i, mu j, mu k}`: it equals the
+//! vector part of `log(mu^-1 q)`, half the rotation vector (pbdlib's convention; RCFS uses the
+//! full angle).
+//!
+//! **Riemannian Gaussian** (Sec. 3.3, eqs. 8-10; [`stats`]). The mean is the Gauss-Newton
+//! iteration of eq. (10), `e = (1/N) sum_n Log_mu(x_n)`, `mu <- Exp_mu(e)`, started at the
+//! normalised extrinsic mean of each sphere factor (the arithmetic mean for Euclidean factors;
+//! quaternions first aligned to the first sample's hemisphere) and stopped when `|e| < 1e-12` or
+//! after 100 iterations ([`stats::MeanSettings`]); EM uses the weighted version. The covariance
+//! is the maximum-likelihood `Sigma = (1/N) sum_n Log_mu(x_n) Log_mu(x_n)^T`, reported without
+//! regularisation: `Sigma + lambda I` is formed only where a density (eq. 8) or a precision is
+//! computed.
+//!
+//! **Selection** (Sec. 4.1, eq. 11; [`select`]). `n* = argmin_n |Sigma_n|` over the candidates,
+//! ties to the first. Both criteria are always reported:
+//! - `paper`: the determinant in the tangent coordinates above, exactly eq. (11). Its angular
+//!   coordinates are radians and its Cartesian ones metres, so the winner changes with the
+//!   object's size (a ball of radius 8 cm grasped from all sides selects `cartesian`).
+//! - `metric` (the default): each angular *position* coordinate scaled by the mean radius
+//!   `r_bar` (arc length, from `ds^2 = dr^2 + r^2 dtheta^2 + dh^2` and
+//!   `ds^2 = dr^2 + r^2 dOmega^2`), i.e. `|Sigma_n| r_bar^(2k)` for `k` angular coordinates, so
+//!   every position coordinate is a length and the choice does not depend on scale. Orientation
+//!   coordinates are the same in every candidate and are not scaled.
+//!
+//! **Analysis: phase, stages, references, precisions** (Sec. 4.1, 5.4, eq. 20;
+//! [`select::analysis`]). Each take's time becomes the phase `s = (t - t_0)/(t_end - t_0)` in
+//! [0, 1]. A staging GMM on `[s, position]` (time-based initialisation) splits the samples into
+//! stages, each sample to its most responsible component (or K equal phase intervals with
+//! `staging = "phase"`); each stage selects a system; a Riemannian GMM over `[s, point]` per
+//! candidate gives its reference over phase by GMR. The precision of stage `i` is
+//! `Q_i = (Sigma_i + lambda I)^-1` (`lambda` = 1e-6 by default). Eq. (20) as printed weighs the
+//! stages by `w_i = (t - mu_i)^T Sigma_i (t - mu_i)`, which grows with the distance to a stage
+//! and cannot be intended: geomimic weighs them by the staging GMM's responsibilities of the
+//! phase, `h_i(s) = pi_i N(s | mu_s^i, Sigma_s^i) / sum_j pi_j N(s | mu_s^j, Sigma_s^j)`.
+//!
+//! **Random numbers** ([`rng`]). Every random choice takes a seed and uses the crate's own
+//! SplitMix64 generator, so the same inputs give the same bytes on every machine.
+//!
+//! **Recordings** ([`store`]). One MCAP file per take, JSON messages with JSON Schemas, poses as
+//! Foxglove's `foxglove.PoseInFrame` (quaternion fields x, y, z, w), log times in u64 nanoseconds
+//! monotonic per channel, provenance in the metadata record `geomimic.recording`, the URDF as an
+//! attachment; files are written under a temporary name and renamed when complete.
 
 pub mod coords;
 pub mod error;

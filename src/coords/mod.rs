@@ -1,5 +1,5 @@
-//! The candidate coordinate systems of the paper's Table 2, with the conventions pinned in
-//! DESIGN.md.
+//! The candidate coordinate systems of the paper's Table 2 (conventions: the crate
+//! documentation's "Conventions").
 //!
 //! A pose (position + orientation in 3-D, position + heading in 2-D) is mapped to a point of a
 //! product manifold whose position factors come first and whose orientation is expressed in the
@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::manifold::KnownManifold;
 
-/// Radii below this cannot be represented (DESIGN.md).
+/// Radii below this cannot be represented: [`Error::Unrepresentable`], never a NaN.
 pub const MIN_RADIUS: f64 = 1e-9;
 
 /// A 3-D pose: position in metres and orientation (Hamilton, active: it maps end-effector axes
@@ -151,7 +151,7 @@ pub enum System {
     Polar,
 }
 
-/// The 3-D candidates in the order of DESIGN.md.
+/// The 3-D candidates in their reporting order: cartesian, cylindrical about x, y, z, spherical.
 pub const CANDIDATES_3D: [System; 5] = [
     System::Cartesian,
     System::Cylindrical(Axis::X),
@@ -160,13 +160,14 @@ pub const CANDIDATES_3D: [System; 5] = [
     System::Spherical,
 ];
 
-/// The 2-D candidates in the order of DESIGN.md.
+/// The 2-D candidates in their reporting order: cartesian, polar.
 pub const CANDIDATES_2D: [System; 2] = [System::Cartesian, System::Polar];
 
 const KNOWN: &str = "cartesian, cylindrical-x, cylindrical-y, cylindrical-z, spherical, polar";
 
 impl System {
-    /// The candidates for poses of `dimension` (2 or 3), in the order of DESIGN.md.
+    /// The candidates for poses of `dimension` (2 or 3), in their reporting order (ties in the
+    /// selection go to the first).
     pub fn candidates(dimension: usize) -> &'static [System] {
         if dimension == 2 {
             &CANDIDATES_2D

@@ -6,7 +6,7 @@
 //! unit quaternion, the concatenation of the factors for a product. Tangent vectors are ambient
 //! vectors too (orthogonal to the base point on a sphere); [`Manifold::to_coords`] expresses one
 //! in an orthonormal basis of the tangent space, which is how covariances are reported (so a
-//! covariance on S^1 x R^2 is 3x3, DESIGN.md).
+//! covariance on S^1 x R^2 is 3x3).
 //!
 //! The known manifolds are gathered in [`KnownManifold`] for static dispatch. The `*_into`
 //! methods write into a caller-provided buffer and do not allocate; the methods without suffix
@@ -66,7 +66,7 @@ pub trait Manifold {
     /// The weighted extrinsic mean of points stored as rows of `data` with row length `stride`,
     /// this manifold's coordinates starting at column `offset`: the arithmetic mean for
     /// Euclidean spaces, the normalised arithmetic mean for spheres (quaternions first aligned to
-    /// the first point's hemisphere). It initialises the Fréchet mean (DESIGN.md). Where the
+    /// the first point's hemisphere). It initialises the Fréchet mean (eq. 10). Where the
     /// normalised mean is undefined (points cancelling out) the first point is used.
     /// `weights` is `None` for equal weights; the caller guarantees at least one row and a
     /// positive weight sum.

@@ -6,7 +6,7 @@ use super::{Manifold, Sphere, dot};
 /// Every map first brings the argument into the base point's hemisphere (`mu . q >= 0`) and then
 /// uses the sphere maps of eqs. (5) and (6). The tangent basis at `mu` is
 /// `{mu * i, mu * j, mu * k}` (quaternion products), so the coordinates of `Log_mu(q)` are the
-/// vector part of `log(mu^-1 q)`: half the rotation vector of `mu^-1 q` (DESIGN.md; pbdlib's
+/// vector part of `log(mu^-1 q)`: half the rotation vector of `mu^-1 q` (pbdlib's
 /// convention). The distance is `acos(|mu . q|)`, half the rotation angle between the two.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct UnitQuaternions;

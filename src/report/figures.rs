@@ -30,7 +30,7 @@ fn register_font() {
     });
 }
 
-/// One colour per candidate system, in DESIGN order.
+/// One colour per candidate system, in their reporting order ([`System::candidates`](crate::coords::System::candidates)).
 fn system_colour(name: &str) -> RGBColor {
     match name {
         "cartesian" => RGBColor(31, 119, 180),

@@ -10,8 +10,8 @@
 //! a Riemannian GMM over `[phase, point]` per candidate gives references by GMR; each stage's
 //! precision is `Q_i = (Sigma_i + lambda I)^-1` of its selected system, and the precision over
 //! phase is `Q(t) = sum_i h_i(t) Q_i` with `h_i(t)` the staging GMM's responsibilities of the
-//! phase (DESIGN.md: the paper's printed weights grow with the distance to a stage, which
-//! cannot be intended). The `Q_i` of different stages live in the coordinates of their own
+//! phase (the weights printed in eq. (20), `(t - mu_i)^T Sigma_i (t - mu_i)`, grow with the
+//! distance to a stage, which cannot be intended). The `Q_i` of different stages live in the coordinates of their own
 //! systems; the blend is eq. (20) as the paper uses it.
 
 use std::path::{Path, PathBuf};

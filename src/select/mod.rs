@@ -4,9 +4,10 @@
 //! ([`crate::coords`]), a Riemannian Gaussian is fitted ([`crate::stats`]) and the system with
 //! the smallest covariance determinant wins:
 //!
-//! `n* = argmin_n |Sigma_n|` (eq. 11), ties to the first candidate in the order of DESIGN.md.
+//! `n* = argmin_n |Sigma_n|` (eq. 11), ties to the first candidate in the order of
+//! [`System::candidates`] (cartesian, cylindrical about x, y, z, spherical; in 2-D cartesian, polar).
 //!
-//! Two criteria are always computed (DESIGN.md):
+//! Two criteria are always computed and reported:
 //! - [`Criterion::Paper`]: `|Sigma_n|` in the tangent coordinates, exactly eq. (11). Angular
 //!   coordinates are radians while Cartesian ones are metres, so the winner depends on the
 //!   object's size.
@@ -81,7 +82,7 @@ pub struct SelectSettings {
     /// The deciding criterion. Default `metric`.
     pub criterion: Criterion,
     /// The candidates; `None` (the default) means every system for the poses' dimension. They
-    /// are compared (and reported) in the order of DESIGN.md whatever order is given here.
+    /// are compared (and reported) in the order of [`System::candidates`] whatever order is given here.
     pub candidates: Option<Vec<System>>,
     /// The Fréchet-mean iteration.
     pub mean: MeanSettings,
@@ -110,7 +111,7 @@ impl SelectSettings {
         Ok(())
     }
 
-    /// The candidates to compare, in the order of DESIGN.md, without repetitions.
+    /// The candidates to compare, in the order of [`System::candidates`], without repetitions.
     pub fn candidate_list(&self, dimension: usize) -> Vec<System> {
         System::candidates(dimension)
             .iter()
@@ -200,7 +201,7 @@ pub struct Selection {
     pub metric_winner: System,
     /// The winner under `paper`.
     pub paper_winner: System,
-    /// Every candidate, in the order of DESIGN.md.
+    /// Every candidate, in the order of [`System::candidates`].
     pub candidates: Vec<Candidate>,
 }
 

@@ -7,7 +7,7 @@ use crate::coords::System;
 use crate::manifold::KnownManifold;
 
 /// A selection as written to JSON: `{"dimension", "count", "criterion", "selected",
-/// "winners", "candidates": [...]}` with candidates in the order of DESIGN.md.
+/// "winners", "candidates": [...]}` with candidates in the order of [`System::candidates`](crate::coords::System::candidates).
 #[derive(Debug, Clone, Serialize)]
 pub struct SelectionReport {
     /// 2 or 3.

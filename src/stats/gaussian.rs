@@ -11,10 +11,9 @@ use crate::manifold::{KnownManifold, Manifold, Points, weight};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MeanSettings {
-    /// Maximum number of Gauss-Newton steps. Default 100 (DESIGN.md).
+    /// Maximum number of Gauss-Newton steps. Default 100.
     pub max_iterations: usize,
-    /// The iteration stops once the step norm `|e|` falls below this. Default 1e-12
-    /// (DESIGN.md).
+    /// The iteration stops once the step norm `|e|` falls below this. Default 1e-12.
     pub tolerance: f64,
 }
 

@@ -1,4 +1,4 @@
-//! Topics, JSON schemas and message types of geomimic recordings (DESIGN.md, data model).
+//! Topics, JSON schemas and message types of geomimic recordings (the crate documentation's "Recordings").
 //!
 //! Poses use Foxglove's well-known schemas (`foxglove.PoseInFrame`, `foxglove.FrameTransform`,
 //! quaternion fields `x, y, z, w`) so that the files open in Foxglove and Rerun; joint states use

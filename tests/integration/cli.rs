@@ -274,8 +274,8 @@ fn usage_errors_exit_2() {
 
 #[test]
 fn robot_fk_prints_pose_and_jacobian() {
-    // The ready pose: pinocchio's panda_hand in reference/panda/fk_reference.json.
-    let doc = crate::common::read_json(&crate::common::reference("panda/fk_reference.json"));
+    // The ready pose: pinocchio's panda_hand in tests/fixtures/panda/fk_reference.json.
+    let doc = crate::common::read_json(&crate::common::fixture("panda/fk_reference.json"));
     let ready = &doc["configurations"][0];
     let q: Vec<String> = ready["q"]
         .as_array()
@@ -309,7 +309,7 @@ fn robot_fk_prints_pose_and_jacobian() {
     assert!(jac.iter().all(|r| r.as_array().expect("row").len() == 7));
 
     // With the reference URDF file.
-    let urdf = crate::common::reference("panda/panda.urdf")
+    let urdf = crate::common::fixture("panda/panda.urdf")
         .display()
         .to_string();
     let o = run(&[
@@ -359,8 +359,8 @@ fn robot_errors_name_the_joint_or_frame() {
 
 #[test]
 fn inspect_reports_channels_and_damage() {
-    let good = crate::common::reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
-    let bad = crate::common::reference("mcap/malformed_chunk_not_closed.mcap");
+    let good = crate::common::fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
+    let bad = crate::common::fixture("mcap/malformed_chunk_not_closed.mcap");
     let o = run(&["inspect", &good.display().to_string(), "--json"]);
     let v = json(&o);
     let f = &v[0];

@@ -1,4 +1,4 @@
-//! Shared helpers: a seeded generator, synthetic grasp sets, reference files.
+//! Shared helpers: a seeded generator, synthetic grasp sets, fixture files.
 
 #![allow(dead_code)]
 
@@ -115,10 +115,11 @@ pub fn quat(w: f64, x: f64, y: f64, z: f64) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
 }
 
-/// `../shared/reference/...` relative to the crate root.
-pub fn reference(rel: &str) -> PathBuf {
+/// A test fixture, `tests/fixtures/<rel>` in the repository (each folder's README says where the
+/// data come from and under which licence).
+pub fn fixture(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/reference")
+        .join("tests/fixtures")
         .join(rel)
 }
 

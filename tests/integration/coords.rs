@@ -1,4 +1,4 @@
-//! Coordinate systems: the worked examples of `reference/conventions/points.json`, round trips,
+//! Coordinate systems: the worked examples of `tests/fixtures/conventions/points.json`, round trips,
 //! invariances and the cases that cannot be represented.
 
 use geomimic::Error;
@@ -6,7 +6,7 @@ use geomimic::coords::{Axis, Pose2, Pose3, System};
 use nalgebra::{UnitQuaternion, Vector2, Vector3};
 use proptest::prelude::*;
 
-use crate::common::{quat, read_json, reference, transported_frame};
+use crate::common::{fixture, quat, read_json, transported_frame};
 
 fn as_vec(v: &serde_json::Value) -> Vec<f64> {
     v.as_array()
@@ -18,7 +18,7 @@ fn as_vec(v: &serde_json::Value) -> Vec<f64> {
 
 #[test]
 fn points_match_the_worked_examples() {
-    let doc = read_json(&reference("conventions/points.json"));
+    let doc = read_json(&fixture("conventions/points.json"));
     let poses = doc["poses"].as_array().expect("poses");
     assert_eq!(poses.len(), 4);
     let mut checked = 0;

@@ -5,11 +5,11 @@ use geomimic::rng::Rng;
 use geomimic::stats::{GmmSettings, MeanSettings, fit_gmm, fit_riemannian_gmm, gmr};
 use nalgebra::DMatrix;
 
-use crate::common::reference;
+use crate::common::fixture;
 
 /// `(demo, t, x, y)` rows of a LASA shape.
 fn lasa(shape: &str) -> Vec<[f64; 4]> {
-    let text = std::fs::read_to_string(reference(&format!("lasa/{shape}.csv"))).expect("read");
+    let text = std::fs::read_to_string(fixture(&format!("lasa/{shape}.csv"))).expect("read");
     text.lines()
         .skip(1)
         .map(|l| {
@@ -25,7 +25,8 @@ fn gmr_over_time_reproduces_the_mean_lasa_demonstration() {
         let rows = lasa(shape);
         let demos = 7;
         let per = rows.len() / demos;
-        assert_eq!(per, 1000);
+        // The fixture keeps every 9th of the 1000 samples of each demonstration.
+        assert_eq!(per, 112);
         // Phase in [0, 1] per demonstration (sample index over the take, as they are uniform).
         let mut data = Vec::with_capacity(rows.len() * 3);
         for (i, r) in rows.iter().enumerate() {

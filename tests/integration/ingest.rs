@@ -159,20 +159,11 @@ fn ingest_then_export_gives_back_the_input() {
     assert_eq!(meta["metadata"]["kind"], "demonstration");
     assert_eq!(meta["metadata"]["task"], "grasp");
     assert_eq!(meta["metadata"]["source"], "demo.csv");
-    // sha256 of the source, checked against Python's hashlib (an independent implementation).
-    let sha = Command::new("python3")
-        .args([
-            "-c",
-            "import hashlib,sys; print(hashlib.sha256(open(sys.argv[1],'rb').read()).hexdigest())",
-            &p(&src),
-        ])
-        .output();
-    // python3 is required by the test suite anyway (the ROS 2 bags), so this always runs.
-    let o = sha.expect("python3");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // sha256 of the source: the digest of DEMO's bytes as GNU coreutils' `sha256sum` prints it
+    // (an independent implementation).
     assert_eq!(
         meta["metadata"]["source_sha256"],
-        String::from_utf8_lossy(&o.stdout).trim()
+        "14e41f4dad367e74ec98ac62a2b9b75ec864b29c4b3b38fc17497ff9073cf608"
     );
     let object: serde_json::Value =
         serde_json::from_str(meta["metadata"]["object"].as_str().expect("object")).expect("json");
@@ -200,6 +191,24 @@ fn ingest_then_export_gives_back_the_input() {
         &p(&csv),
     ]);
     assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn source_digests_are_fips_180_sha256() {
+    // The test vectors of FIPS 180-2, appendix B (one block, two blocks) and the empty message.
+    use geomimic::ingest::sha256_hex;
+    assert_eq!(
+        sha256_hex(b"abc"),
+        "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    );
+    assert_eq!(
+        sha256_hex(b"abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
+        "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"
+    );
+    assert_eq!(
+        sha256_hex(b""),
+        "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+    );
 }
 
 #[test]
@@ -409,7 +418,7 @@ fn rows_of(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 
 #[test]
 fn robot_run_from_a_table_records_pinocchio_poses() {
-    let doc = crate::common::read_json(&crate::common::reference("panda/fk_reference.json"));
+    let doc = crate::common::read_json(&crate::common::fixture("panda/fk_reference.json"));
     let configs = doc["configurations"].as_array().expect("configurations");
     let dir = tempfile::tempdir().expect("tempdir");
     let src = dir.path().join("run.csv");
@@ -502,29 +511,18 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
     assert!(stderr(&o).contains("missing column `q7`"), "{}", stderr(&o));
 }
 
-/// Writes a ROS 2 bag with the `rosbags` Python library (installed by .ci/run).
-fn ros2_bag(dir: &Path, extra: &[&str]) -> PathBuf {
-    let script =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/integration/data/make_ros2_bag.py");
-    let bag = dir.join("bag");
-    let o = Command::new("python3")
-        .arg(&script)
-        .arg(&bag)
-        .args(extra)
-        .output()
-        .expect("python3");
-    assert!(
-        o.status.success(),
-        "making the bag needs `pip install rosbags==0.11.9` (.ci/run installs it): {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    bag.join("bag.mcap")
+/// A ROS 2 bag written by the `rosbags` Python library, an implementation independent of geomimic
+/// (`tests/fixtures/ros2/`, made by the script there), copied into `dir` under its bag name.
+fn ros2_bag(dir: &Path, fixture: &str) -> PathBuf {
+    let bag = dir.join("bag.mcap");
+    std::fs::copy(crate::common::fixture(&format!("ros2/{fixture}")), &bag).expect("copy bag");
+    bag
 }
 
 #[test]
 fn ros2_bags_are_matched_by_joint_name() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = ros2_bag(dir.path(), &[]);
+    let bag = ros2_bag(dir.path(), "joint_states.mcap");
     let out = dir.path().join("rec");
     ok(&run(&["ingest", "robot", &p(&bag), "--out", &p(&out)]));
     let js = dir.path().join("js.csv");
@@ -553,7 +551,7 @@ fn ros2_bags_are_matched_by_joint_name() {
     }
     // A joint missing from the messages is named.
     let dir2 = tempfile::tempdir().expect("tempdir");
-    let bag = ros2_bag(dir2.path(), &["--drop", "panda_joint3"]);
+    let bag = ros2_bag(dir2.path(), "joint_states_without_panda_joint3.mcap");
     let o = run(&[
         "ingest",
         "robot",
@@ -708,7 +706,7 @@ fn truncated_or_foreign_bags_are_rejected_without_output() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("not an MCAP file"), "{}", stderr(&o));
     // A real bag cut short.
-    let bag = ros2_bag(dir.path(), &[]);
+    let bag = ros2_bag(dir.path(), "joint_states.mcap");
     let bytes = std::fs::read(&bag).expect("read");
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");

@@ -1,12 +1,12 @@
 //! Kinematics: the built-in Panda and the reference URDF against pinocchio's values
-//! (`reference/panda/fk_reference.json`), the Jacobian against central finite differences, and
+//! (`tests/fixtures/panda/fk_reference.json`), the Jacobian against central finite differences, and
 //! the errors.
 
 use geomimic::Error;
 use geomimic::robot::{Chain, Robot};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
-use crate::common::{Rng, read_json, reference};
+use crate::common::{Rng, fixture, read_json};
 
 const FRAMES: [&str; 3] = ["panda_link8", "panda_hand", "panda_hand_tcp"];
 
@@ -23,14 +23,14 @@ fn robots() -> Vec<(&'static str, Robot)> {
         ("built-in", Robot::panda().expect("built-in panda")),
         (
             "reference",
-            Robot::from_urdf_file(&reference("panda/panda.urdf")).expect("reference urdf"),
+            Robot::from_urdf_file(&fixture("panda/panda.urdf")).expect("reference urdf"),
         ),
     ]
 }
 
 #[test]
 fn both_pandas_reproduce_pinocchio() {
-    let doc = read_json(&reference("panda/fk_reference.json"));
+    let doc = read_json(&fixture("panda/fk_reference.json"));
     let configs = doc["configurations"].as_array().expect("configurations");
     assert_eq!(configs.len(), 5);
     for (label, robot) in robots() {
@@ -170,7 +170,7 @@ fn bad_joint_vectors_name_the_joint() {
 
 #[test]
 fn urdf_structure_is_read() {
-    let r = Robot::from_urdf_file(&reference("panda/panda.urdf")).expect("urdf");
+    let r = Robot::from_urdf_file(&fixture("panda/panda.urdf")).expect("urdf");
     assert_eq!(r.root, "panda_link0");
     assert_eq!(r.default_frame(), "panda_hand_tcp");
     // The mimic finger is treated as fixed: the left finger's chain has 8 joints, the right 7.

@@ -1,4 +1,4 @@
-//! Coordinate-system selection: the worked examples of `reference/conventions/`, synthetic
+//! Coordinate-system selection: the worked examples of `tests/fixtures/conventions/`, synthetic
 //! grasps of the paper's primitive shapes, the scale effect, exclusions and ties.
 
 use geomimic::coords::{Axis, Pose3, PoseSet, System};
@@ -7,7 +7,7 @@ use geomimic::select::{Candidate, Criterion, SelectSettings, select};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::common::{
-    ball_grasps, box_grasps, can_grasps, read_json, reference, rel_close, rotated, spatial, z_to_x,
+    ball_grasps, box_grasps, can_grasps, fixture, read_json, rel_close, rotated, spatial, z_to_x,
 };
 
 fn metric() -> SelectSettings {
@@ -17,9 +17,9 @@ fn metric() -> SelectSettings {
 #[test]
 fn worked_examples_match_the_independent_implementation() {
     for name in ["can_side_grasps", "ball_grasps", "planar_grasps"] {
-        let poses = read_poses(&reference(&format!("conventions/{name}.csv"))).expect("poses");
+        let poses = read_poses(&fixture(&format!("conventions/{name}.csv"))).expect("poses");
         for (criterion, suffix) in [(Criterion::Metric, "metric"), (Criterion::Paper, "paper")] {
-            let expected = read_json(&reference(&format!(
+            let expected = read_json(&fixture(&format!(
                 "conventions/{name}.select-{suffix}.json"
             )));
             let settings = SelectSettings {

@@ -12,7 +12,7 @@ use geomimic::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter,
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
-use crate::common::{read_json, reference};
+use crate::common::{fixture, read_json};
 
 fn sample_meta() -> RecordingMeta {
     let mut m = RecordingMeta::new(RecordingKind::Demonstration, "demo.csv", "ab12");
@@ -302,8 +302,8 @@ fn truncated_files_are_read_up_to_the_damage() {
 #[test]
 fn reference_files_from_other_tools() {
     // Real data written by Foxglove's Go library; expected values from mcap-python.
-    let path = reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
-    let expected = read_json(&reference(
+    let path = fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
+    let expected = read_json(&fixture(
         "mcap/foxglove_demo_tf_diagnostics_zstd.inspect.json",
     ));
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
@@ -349,10 +349,7 @@ fn reference_files_from_other_tools() {
 
     // A chunk that was never closed: the header is read, the damage named at its offset
     // (8 bytes of magic + the 31-byte header record).
-    let s = scan(&reference("mcap/malformed_chunk_not_closed.mcap"), |_| {
-        Ok(())
-    })
-    .expect("scan");
+    let s = scan(&fixture("mcap/malformed_chunk_not_closed.mcap"), |_| Ok(())).expect("scan");
     assert_eq!(
         s.header.as_ref().map(|h| h.1.as_str()),
         Some("mcap-rs-0.23.3")
@@ -406,7 +403,7 @@ fn takes_read_typed() {
         .collect();
     assert_eq!(names, ["a.mcap", "take.mcap"]);
     // Another tool's file: nothing decoded, everything counted as skipped.
-    let t = read_take(&reference("mcap/foxglove_demo_tf_diagnostics_zstd.mcap")).expect("take");
+    let t = read_take(&fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap")).expect("take");
     assert_eq!(t.skipped, 826);
     assert!(t.meta.is_none());
 }
