@@ -86,6 +86,7 @@
 //! monotonic per channel, provenance in the metadata record `geomimic.recording`, the URDF as an
 //! attachment; files are written under a temporary name and renamed when complete.
 
+pub mod control;
 pub mod coords;
 pub mod error;
 pub mod ingest;

@@ -6,6 +6,7 @@ mod generate;
 mod ingest;
 mod inspect;
 mod progress;
+mod reach;
 mod robot;
 mod select;
 
@@ -34,6 +35,8 @@ enum Command {
     Inspect(inspect::Args),
     /// Stages, per-stage coordinate systems, references and precisions of demonstrations.
     Analyze(analyze::Args),
+    /// Point-mass reaching on the candidate systems' manifolds (manifold LQR, Fig. 4-5).
+    Reach(reach::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
     Robot(robot::Args),
 }
@@ -48,5 +51,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export(args) => export::run(args),
         Command::Generate(args) => generate::run(args),
         Command::Analyze(args) => analyze::run(args),
+        Command::Reach(args) => reach::run(args),
     }
 }

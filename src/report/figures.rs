@@ -19,7 +19,7 @@ pub struct FigureInput<'a> {
 
 static FONT: Once = Once::new();
 
-fn register_font() {
+pub(super) fn register_font() {
     FONT.call_once(|| {
         // The bytes are a valid TrueType font shipped by the `dejavu` crate.
         let _ = plotters::style::register_font(
@@ -31,7 +31,7 @@ fn register_font() {
 }
 
 /// One colour per candidate system, in their reporting order ([`System::candidates`](crate::coords::System::candidates)).
-fn system_colour(name: &str) -> RGBColor {
+pub(super) fn system_colour(name: &str) -> RGBColor {
     match name {
         "cartesian" => RGBColor(31, 119, 180),
         "cylindrical-x" => RGBColor(255, 127, 14),
@@ -54,7 +54,7 @@ fn stage_colour(i: usize) -> RGBColor {
     ][i % 6]
 }
 
-fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Figure {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -62,7 +62,7 @@ fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// Clears the figure to white and draws its title; returns the area below the title.
-fn titled<DB: DrawingBackend>(
+pub(super) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
 ) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
@@ -72,7 +72,7 @@ fn titled<DB: DrawingBackend>(
 
 /// Draws the series labels of `chart` in a box at `position`: white at `opacity`, black
 /// border, `font` px text.
-fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+pub(super) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, DB, CT>,
     position: SeriesLabelPosition,
     opacity: f64,
@@ -87,7 +87,7 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
         .draw()
 }
 
-type DrawResult<DB> =
+pub(super) type DrawResult<DB> =
     std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// Paper Fig. 10: the determinant of every candidate in every stage, on a log scale, the
@@ -836,19 +836,6 @@ fn planar_ellipses<DB: DrawingBackend>(
         }
     }
     root.present()
-}
-
-/// Draws a figure with `$draw(&root, ...)` into `$dir/$stem.svg` and `.png`.
-macro_rules! render {
-    ($files:expr, $dir:expr, $stem:expr, $size:expr, $draw:ident ( $($arg:expr),* )) => {{
-        let svg = $dir.join(format!("{}.svg", $stem));
-        let png = $dir.join(format!("{}.png", $stem));
-        $draw(&SVGBackend::new(&svg, $size).into_drawing_area(), $($arg),*)
-            .map_err(|e| figure_error(&svg, e))?;
-        $draw(&BitMapBackend::new(&png, $size).into_drawing_area(), $($arg),*)
-            .map_err(|e| figure_error(&png, e))?;
-        $files.extend([svg, png]);
-    }};
 }
 
 /// Writes the figures into `dir` (created if missing); returns the files.

@@ -6,6 +6,7 @@
 mod analyze;
 mod cli;
 mod common;
+mod control;
 mod coords;
 mod generate;
 mod gmm;

@@ -1,0 +1,16 @@
+//! Controllers (paper Sec. 4.2-4.3, 5.4, App. A): linear-quadratic regulators, the point mass on
+//! a coordinate system's manifold (manifold LQR, eqs. 12-16).
+//!
+//! The manifold LQR treats the end-effector as a point mass on the selected system's manifold:
+//! the state is the error `e_t = Log_{mu_t}(x_t)` in tangent coordinates (eq. 12), the dynamics
+//! `e_{t+1} = e_t + u_t dt` (eq. 14, `A = I`, `B = dt I`), the cost
+//! `sum e_t^T Q_t e_t + u_t^T R u_t` (eq. 13), the control `u_t = -K_t e_t` with the gains of the
+//! backward Riccati recursion (eq. 16, [`lqr`]), and the next point
+//! `x_{t+1} = Exp_{mu_{t+1}}(e_{t+1})` (eq. 15). The error is carried to the next reference point,
+//! so the reference's own motion moves the point mass.
+
+pub mod lqr;
+pub mod reach;
+
+pub use lqr::{LqrProblem, LqrSolution, LqrStatus, Rollout};
+pub use reach::{ReachSettings, Reaching, reach};

@@ -1,0 +1,300 @@
+//! Controllers: LQR (batch against recursive, the scalar Riccati recursion by hand) and
+//! point-mass reaching on each system's manifold (the geometry of the paths).
+
+use geomimic::control::{LqrProblem, LqrStatus, ReachSettings, reach};
+use geomimic::coords::{Axis, Pose3, System};
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+use crate::common::{Rng, close};
+
+/// A random symmetric positive semi-definite n x n matrix of rank `rank`, scaled by `scale`.
+fn random_psd(rng: &mut Rng, n: usize, rank: usize, scale: f64) -> DMatrix<f64> {
+    let l = DMatrix::from_fn(n, rank, |_, _| rng.normal(1.0));
+    (&l * l.transpose()) * scale
+}
+
+#[test]
+fn batch_and_recursive_lqr_give_the_same_controls() {
+    let mut rng = Rng::new(7);
+    for case in 0..20 {
+        let n = 1 + case % 4;
+        let m = 1 + case % 3;
+        let steps = 5 + 3 * case;
+        let a = DMatrix::from_fn(n, n, |i, j| {
+            f64::from(u8::from(i == j)) + 0.03 * rng.normal(1.0)
+        });
+        let b = DMatrix::from_fn(n, m, |_, _| 0.5 * rng.normal(1.0));
+        let q = (0..steps)
+            .map(|t| random_psd(&mut rng, n, 1 + t % n, 1.0))
+            .collect();
+        let r = (0..steps - 1)
+            .map(|_| random_psd(&mut rng, m, m, 0.1) + DMatrix::identity(m, m) * 0.01)
+            .collect();
+        let p = LqrProblem { a, b, q, r };
+        let sol = p.solve().expect("solve");
+        assert_eq!(sol.status, LqrStatus::Solved);
+        let x0 = DVector::from_fn(n, |_, _| rng.normal(1.0));
+        let rec = p.rollout(&sol, &x0);
+        let batch = p
+            .solve_batch(&x0)
+            .expect("batch")
+            .expect("positive definite");
+        assert_eq!(batch.len(), rec.controls.len());
+        let scale = rec.controls.iter().map(|u| u.amax()).fold(1.0, f64::max);
+        for (t, (u, v)) in rec.controls.iter().zip(&batch).enumerate() {
+            let diff = (u - v).amax();
+            assert!(
+                diff <= 1e-9 * scale,
+                "case {case}, step {t}: {diff:e} (scale {scale})"
+            );
+        }
+        // The rollout's cost is the cost-to-go x0^T P_0 x0 (a second way to the same number).
+        let v0 = x0.dot(&(&sol.cost_to_go[0] * &x0));
+        assert!(
+            close(rec.cost, v0, 1e-9),
+            "case {case}: {} vs {v0}",
+            rec.cost
+        );
+    }
+}
+
+#[test]
+fn scalar_riccati_recursion_matches_the_hand_solution() {
+    // A = 1, B = dt, Q only at the end (q), R = r. By hand: p_{N-1} = q and
+    // p_t = p_{t+1} r / (r + dt^2 p_{t+1}), i.e. 1/p_t = 1/q + (N-1-t) dt^2 / r, and
+    // k_t = p_{t+1} dt / (r + dt^2 p_{t+1}). The final error is e_0 / (1 + (N-1) dt^2 q / r).
+    let (dt, q, r, states) = (0.01, 3.0, 0.02, 151);
+    let mut qs = vec![DMatrix::zeros(1, 1); states];
+    qs[states - 1] = DMatrix::from_element(1, 1, q);
+    let p = LqrProblem::point_mass(1, dt, qs, r);
+    let sol = p.solve().expect("solve");
+    for t in 0..states - 1 {
+        let p_next = 1.0 / (1.0 / q + (states - 2 - t) as f64 * dt * dt / r);
+        let k = p_next * dt / (r + dt * dt * p_next);
+        assert!(close(sol.gains[t][(0, 0)], k, 1e-12), "step {t}");
+        let p_t = 1.0 / (1.0 / q + (states - 1 - t) as f64 * dt * dt / r);
+        assert!(close(sol.cost_to_go[t][(0, 0)], p_t, 1e-12), "step {t}");
+    }
+    let roll = p.rollout(&sol, &DVector::from_element(1, 1.0));
+    let expected = 1.0 / (1.0 + (states - 1) as f64 * dt * dt * q / r);
+    assert!(close(roll.states[states - 1][0], expected, 1e-12));
+}
+
+#[test]
+fn malformed_lqr_problems_are_errors() {
+    let q = vec![DMatrix::identity(2, 2); 3];
+    let mut p = LqrProblem::point_mass(2, 0.1, q, 0.1);
+    p.r[1] = DMatrix::from_element(2, 2, 1.0); // singular
+    let e = p.solve().expect_err("singular R");
+    assert!(e.to_string().contains("R_1"), "{e}");
+    let mut p = LqrProblem::point_mass(2, 0.1, vec![DMatrix::identity(2, 2); 3], 0.1);
+    p.q[2][(0, 1)] = f64::NAN;
+    assert!(p.solve().expect_err("nan").to_string().contains("Q_2"));
+    p.q.truncate(1);
+    assert!(p.solve().is_err());
+}
+
+fn pose(p: [f64; 3], axis: Vector3<f64>, angle: f64) -> Pose3 {
+    Pose3 {
+        position: Vector3::from(p),
+        orientation: UnitQuaternion::from_scaled_axis(axis * angle),
+    }
+}
+
+#[test]
+fn cartesian_reaching_is_a_straight_line() {
+    let start = pose(
+        [0.4, -0.3, 0.2],
+        Vector3::new(1.0, 2.0, 0.5).normalize(),
+        1.0,
+    );
+    let target = pose([-0.1, 0.25, 0.5], Vector3::z(), 0.3);
+    let s = ReachSettings {
+        q: vec![100.0; 6],
+        ..ReachSettings::default()
+    };
+    let m = reach(System::Cartesian, &start, &target, &s).expect("reach");
+    assert_eq!(m.poses.len(), s.steps() + 1);
+    let dir = (target.position - start.position).normalize();
+    let mut last = f64::INFINITY;
+    for p in &m.poses {
+        let d = p.position - start.position;
+        let off_line = (d - dir * d.dot(&dir)).norm();
+        assert!(off_line < 1e-12, "{off_line:e}");
+        let to_go = (target.position - p.position).norm();
+        assert!(to_go <= last + 1e-15);
+        last = to_go;
+    }
+    // Closed form of the final error, as in the scalar case: e_0 / (1 + N dt^2 q / r).
+    let n = s.steps() as f64;
+    let fraction = 1.0 / (1.0 + n * s.dt * s.dt * 100.0 / s.r);
+    let end = m.poses.last().expect("poses");
+    let expected = (start.position - target.position).norm() * fraction;
+    assert!(close(
+        (end.position - target.position).norm(),
+        expected,
+        1e-9
+    ));
+    // The orientation turns along the geodesic towards the target's.
+    let a0 = start.orientation.angle_to(&target.orientation);
+    let a1 = end.orientation.angle_to(&target.orientation);
+    assert!(close(a1, a0 * fraction, 1e-9), "{a1} vs {}", a0 * fraction);
+}
+
+#[test]
+fn cylindrical_reaching_moves_angle_and_radius_in_step() {
+    let start = pose([0.3, 0.1, 0.05], Vector3::x(), 0.4);
+    let target = pose([-0.05, 0.12, 0.2], Vector3::y(), 0.2);
+    let s = ReachSettings::default();
+    let m = reach(System::Cylindrical(Axis::Z), &start, &target, &s).expect("reach");
+    let polar = |p: &Pose3| {
+        (
+            p.position.x.hypot(p.position.y),
+            p.position.y.atan2(p.position.x),
+        )
+    };
+    let (r0, th0) = polar(&start);
+    let (rt, tht) = polar(&target);
+    for p in &m.poses[1..] {
+        let (r, th) = polar(p);
+        let fr = (r - rt) / (r0 - rt);
+        let fth = (th - tht) / (th0 - tht);
+        let fh = (p.position.z - target.position.z) / (start.position.z - target.position.z);
+        assert!(
+            (fr - fth).abs() < 1e-9 && (fh - fth).abs() < 1e-9,
+            "{fr} {fth} {fh}"
+        );
+    }
+}
+
+#[test]
+fn spherical_reaching_follows_the_great_circle() {
+    let start = pose([0.1, -0.35, 0.3], Vector3::x(), 0.4);
+    let target = pose([0.2, 0.15, 0.1], Vector3::z(), -0.5);
+    let s = ReachSettings::default();
+    let m = reach(System::Spherical, &start, &target, &s).expect("reach");
+    let (d0, dt) = (start.position.normalize(), target.position.normalize());
+    let normal = d0.cross(&dt).normalize();
+    let (mut last_angle, mut last_r) = (f64::INFINITY, f64::INFINITY);
+    for p in &m.poses {
+        let d = p.position.normalize();
+        assert!(d.dot(&normal).abs() < 1e-12, "off the great circle");
+        let angle = d.dot(&dt).clamp(-1.0, 1.0).acos();
+        // Between the two directions, and approaching the target's.
+        assert!(angle <= d0.dot(&dt).acos() + 1e-12 && angle <= last_angle + 1e-15);
+        let r = p.position.norm();
+        assert!(r <= last_r + 1e-15, "radius grew");
+        (last_angle, last_r) = (angle, r);
+    }
+}
+
+#[test]
+fn reaching_a_target_a_system_cannot_represent_is_an_error() {
+    let on_axis = pose([0.0, 0.0, 0.3], Vector3::z(), 0.0);
+    let start = pose([0.2, 0.1, 0.0], Vector3::z(), 0.0);
+    let e = reach(
+        System::Cylindrical(Axis::Z),
+        &start,
+        &on_axis,
+        &ReachSettings::default(),
+    )
+    .expect_err("on the axis");
+    assert!(e.to_string().contains("cylindrical-z"), "{e}");
+    let bad = ReachSettings {
+        q: vec![1.0; 5],
+        ..ReachSettings::default()
+    };
+    assert!(reach(System::Cartesian, &start, &on_axis, &bad).is_err());
+}
+
+fn geomimic(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args(args)
+        .output()
+        .expect("run geomimic")
+}
+
+#[test]
+fn reach_command_prints_trajectories_and_writes_the_figure() {
+    // Negative numbers with and without `=`.
+    for target in [
+        ["--target", "-0.1,0.2,-0.3,0,1,0,0"],
+        ["--target=-0.1,0.2,-0.3,0,1,0,0", "--seed=3"],
+    ] {
+        let mut args = vec!["reach", "--system", "spherical", "--starts", "3", "--json"];
+        args.extend(target);
+        let o = geomimic(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        assert_eq!(v["system"], "spherical");
+        assert_eq!(v["steps"], 200);
+        assert_eq!(v["target"][0], -0.1);
+        let t = v["trajectories"].as_array().expect("trajectories");
+        assert_eq!(t.len(), 3);
+        assert_eq!(t[0].as_array().expect("poses").len(), 201);
+    }
+    // All systems and two weightings: a list, and the figure.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().display().to_string();
+    let args = [
+        "reach",
+        "--target",
+        "0.1,0.2,0.3,0,1,0,0",
+        "--starts",
+        "2",
+        "--q",
+        "1,1,1,1,1,1",
+        "--q",
+        "50,50,50,5,5,5",
+        "--json",
+        "--out",
+        &out,
+    ];
+    let o = geomimic(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v.as_array().expect("list").len(), 10);
+    assert!(dir.path().join("reaching.svg").exists() && dir.path().join("reaching.png").exists());
+    // Not overwritten without --force.
+    let o = geomimic(&args);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+}
+
+#[test]
+fn reach_command_rejects_bad_input_by_name() {
+    for (args, needle) in [
+        (
+            vec!["--system", "conical", "--target", "0.1,0,0,1,0,0,0"],
+            "conical",
+        ),
+        (
+            vec!["--system", "polar", "--target", "0.1,0,0,1,0,0,0"],
+            "3-D",
+        ),
+        (
+            vec!["--system", "cylindrical-z", "--target", "0,0,0.3,1,0,0,0"],
+            "z axis",
+        ),
+        (vec!["--target", "0.1,0,0,1,0,0"], "7 values"),
+        (vec!["--target", "0.1,0.1,0.1,0,0,0,0"], "zero"),
+        (
+            vec!["--target", "0.1,0.1,0.1,1,0,0,0", "--q", "1,1,x,1,1,1"],
+            "`x`",
+        ),
+        (
+            vec!["--target", "0.1,0.1,0.1,1,0,0,0", "--q", "1,1,1"],
+            "6 entries",
+        ),
+        (vec!["--target", "0.1,0.1,0.1,1,0,0,0", "--dt", "-1"], "dt"),
+        (vec!["--target", "0.1,0.1,0.1,1,0,0,0", "--r", "0"], "r"),
+    ] {
+        let mut all = vec!["reach"];
+        all.extend(args.iter().copied());
+        let o = geomimic(&all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{all:?}: {err}");
+        assert!(err.contains(needle), "{all:?}: {err}");
+        assert!(!err.contains("NaN") && !err.contains("panicked"), "{err}");
+    }
+}
