@@ -4,9 +4,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use geomimic::select::analysis::{AnalysisSettings, TakeData, analyze_takes};
+use geomimic::skill::{AnalysisSettings, TakeData, analyze_takes};
 use geomimic::stats::{GmmSettings, fit_gmm};
-use geomimic::store::{expand_recordings, read_take};
+use geomimic::store::expand_recordings;
 use nalgebra::DMatrix;
 
 const OBJECTS: [&str; 6] = [
@@ -21,17 +21,7 @@ const OBJECTS: [&str; 6] = [
 fn takes(object: &str) -> Option<Vec<TakeData>> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("recordings/grasp-3d");
     let files = expand_recordings(&[dir.join(format!("{object}-demo-*.mcap"))]).ok()?;
-    files
-        .iter()
-        .map(|f| {
-            let t = read_take(f).ok()?;
-            Some(TakeData {
-                name: f.file_name()?.to_string_lossy().into_owned(),
-                dimension: 3,
-                samples: t.demo_poses().iter().map(|p| (p.time, p.pose)).collect(),
-            })
-        })
-        .collect()
+    files.iter().map(|f| TakeData::read(f).ok()).collect()
 }
 
 fn bench(c: &mut Criterion) {
@@ -47,17 +37,7 @@ fn bench(c: &mut Criterion) {
     group.bench_function("grasp_3d_six_objects", |b| {
         b.iter(|| {
             for (name, t) in &all {
-                let s = AnalysisSettings {
-                    name: name.clone(),
-                    recordings: vec![PathBuf::from(name)],
-                    staging: Default::default(),
-                    stages: 4,
-                    candidates: None,
-                    criterion: Default::default(),
-                    regularization: 1e-6,
-                    seed: 0,
-                    reference_points: 101,
-                };
+                let s = AnalysisSettings::new(name.clone(), vec![PathBuf::from(name)]);
                 let _ = black_box(analyze_takes(&s, t));
             }
         })
@@ -66,14 +46,8 @@ fn bench(c: &mut Criterion) {
     let t = &all[0].1;
     let mut rows = Vec::new();
     for take in t {
-        let n = take.samples.len();
-        for (i, (_, p)) in take.samples.iter().enumerate() {
-            rows.extend([
-                i as f64 / (n - 1) as f64,
-                p.position.x,
-                p.position.y,
-                p.position.z,
-            ]);
+        for ((_, p), s) in take.samples.iter().zip(take.phases()) {
+            rows.extend([s, p.position.x, p.position.y, p.position.z]);
         }
     }
     let data = DMatrix::from_row_slice(rows.len() / 4, 4, &rows);
@@ -82,7 +56,7 @@ fn bench(c: &mut Criterion) {
             fit_gmm(
                 black_box(&data),
                 &GmmSettings {
-                    regularization: 1e-6,
+                    regularization: geomimic::skill::settings::DEFAULT_REGULARIZATION,
                     ..GmmSettings::default()
                 },
             )

@@ -148,6 +148,53 @@ pub enum Error {
     #[error("{0}")]
     NoData(String),
 
+    /// A recording is damaged (read up to the damage, but an analysis needs it whole).
+    #[error("{}: damaged: {message}", path.display())]
+    Damaged {
+        /// The recording.
+        path: PathBuf,
+        /// What the reader found.
+        message: String,
+    },
+
+    /// A stage of the staging has no samples (too many stages for the data).
+    #[error("stage {stage} has no samples; use fewer stages")]
+    EmptyStage {
+        /// The stage (0-based).
+        stage: usize,
+    },
+
+    /// A take has no demonstrated poses.
+    #[error("{take}: no /demo/ee_pose messages")]
+    EmptyTake {
+        /// The take's file name.
+        take: String,
+    },
+
+    /// Takes of different dimensions (planar and spatial) in one analysis.
+    #[error("{take}: {dimension}-D among {expected}-D takes")]
+    MixedDimensions {
+        /// The take's file name.
+        take: String,
+        /// Its dimension.
+        dimension: usize,
+        /// The first take's.
+        expected: usize,
+    },
+
+    /// An analysis was given no takes.
+    #[error("no takes to analyse")]
+    NoTakes,
+
+    /// A stored Skill (`analysis.json`) is malformed.
+    #[error("malformed analysis: `{field}`: {reason}")]
+    MalformedSkill {
+        /// The field (a path like `stages[2].candidates[0].mean`), or the file.
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// A (regularised) covariance is not positive definite, so no density can be computed.
     #[error(
         "covariance is not positive definite (dimension {dimension}); increase the regulariser"

@@ -3,11 +3,12 @@
 //! # Library layout
 //!
 //! Modules in pipeline order: [`manifold`] (Riemannian maps), [`coords`] (candidate coordinate
-//! systems), [`stats`] (Riemannian Gaussians, GMM, GMR), [`select`] (coordinate-system selection
-//! and the analysis pipeline), [`robot`] (kinematics), and at the edges [`store`] (MCAP
+//! systems), [`stats`] (Riemannian Gaussians, GMM, GMR), [`select`] (coordinate-system selection,
+//! eq. 11), [`skill`] (the analysis pipeline and the Skill), [`control`] (LQR, manifold point
+//! mass), [`robot`] (kinematics), and at the edges [`store`] (MCAP
 //! recordings), [`ingest`] (tables, marker tracks, robot runs) and [`report`] (figures). Errors
-//! are [`Error`]. The dependency direction is manifold <- coords <- stats <- select, with robot
-//! beside coords; no math module imports mcap, plotters, polars or clap.
+//! are [`Error`]. The dependency direction is manifold <- coords <- stats <- select <- skill <- control, with
+//! robot beside coords; no math module imports mcap, plotters, polars or clap.
 //!
 //! # Conventions
 //!
@@ -68,15 +69,27 @@
 //!   coordinates are the same in every candidate and are not scaled.
 //!
 //! **Analysis: phase, stages, references, precisions** (Sec. 4.1, 5.4, eq. 20;
-//! [`select::analysis`]). Each take's time becomes the phase `s = (t - t_0)/(t_end - t_0)` in
+//! [`skill`]). Each take's time becomes the phase `s = (t - t_0)/(t_end - t_0)` in
 //! [0, 1]. A staging GMM on `[s, position]` (time-based initialisation) splits the samples into
 //! stages, each sample to its most responsible component (or K equal phase intervals with
 //! `staging = "phase"`); each stage selects a system; a Riemannian GMM over `[s, point]` per
-//! candidate gives its reference over phase by GMR. The precision of stage `i` is
-//! `Q_i = (Sigma_i + lambda I)^-1` (`lambda` = 1e-6 by default). Eq. (20) as printed weighs the
-//! stages by `w_i = (t - mu_i)^T Sigma_i (t - mu_i)`, which grows with the distance to a stage
-//! and cannot be intended: geomimic weighs them by the staging GMM's responsibilities of the
-//! phase, `h_i(s) = pi_i N(s | mu_s^i, Sigma_s^i) / sum_j pi_j N(s | mu_s^j, Sigma_s^j)`.
+//! candidate gives its reference over phase by GMR. The precision of stage `i` in system `n` is
+//! `Q_{n,i} = (Sigma_{n,i} + lambda I)^-1` (`lambda` = 1e-6 by default), with zero precision
+//! along do-not-matter directions (an angular position direction whose stage variance exceeds
+//! 1 rad^2). Eq. (20) as printed weighs the stages by `w_i = (t - mu_i)^T Sigma_i (t - mu_i)`,
+//! which grows with the distance to a stage and cannot be intended: geomimic weighs them by the
+//! staging GMM's responsibilities of the phase,
+//! `h_i(s) = pi_i N(s | mu_s^i, Sigma_s^i) / sum_j pi_j N(s | mu_s^j, Sigma_s^j)`. And where
+//! eq. (20) sums precisions of different systems (only defined where they agree), geomimic
+//! blends within one system and switches systems between stages: a single-system strategy `n`
+//! uses `Q_n(s) = sum_i h_i(s) Q_{n,i}`; `optimal` uses the system of the most responsible
+//! stage with its blended precision (the [`skill`] module's docs).
+//!
+//! **Controllers** ([`control`]). The manifold LQR treats the end-effector as a point mass on
+//! the system's manifold: `e_t = Log_{mu_t}(x_t)` (eq. 12), `e_{t+1} = e_t + u_t dt` (eq. 14,
+//! `A = I`, `B = dt I`), cost `sum e^T Q_t e + u^T R u` (eq. 13), `u_t = -K_t e_t` from the
+//! backward Riccati recursion (eq. 16), `x_{t+1} = Exp_{mu_{t+1}}(e_{t+1})` (eq. 15). The batch
+//! form (A.1-A.5) gives the same controls and is the recursion's test.
 //!
 //! **Random numbers** ([`rng`]). Every random choice takes a seed and uses the crate's own
 //! SplitMix64 generator, so the same inputs give the same bytes on every machine.
@@ -95,6 +108,7 @@ pub mod report;
 pub mod rng;
 pub mod robot;
 pub mod select;
+pub mod skill;
 pub mod stats;
 pub mod store;
 

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use geomimic::select::Criterion;
-use geomimic::select::analysis::{AnalysisSettings, Staging, TakeData, analyze_takes};
-use geomimic::store::{expand_recordings, read_take};
+use geomimic::skill::{AnalysisSettings, Staging, analyze};
+use geomimic::store::write_file_atomic;
 
 /// Arguments of `geomimic analyze`.
 #[derive(Debug, clap::Args)]
@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long, conflicts_with = "analyses", num_args = 1..)]
     recordings: Vec<PathBuf>,
     /// Number of stages (with --recordings).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = geomimic::skill::settings::DEFAULT_STAGES)]
     stages: usize,
     /// How stages are found (with --recordings): `gmm` (EM on phase and position) or `phase`
     /// (equal phase intervals).
@@ -45,11 +45,7 @@ fn parse_criterion(s: &str) -> Result<Criterion, String> {
 }
 
 fn parse_staging(s: &str) -> Result<Staging, String> {
-    match s {
-        "gmm" => Ok(Staging::Gmm),
-        "phase" => Ok(Staging::Phase),
-        _ => Err(format!("`{s}` is not one of gmm, phase")),
-    }
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
 }
 
 /// The analyses to run: one per file, or one from `--recordings`.
@@ -99,31 +95,13 @@ fn from_recordings(args: &Args) -> anyhow::Result<AnalysisSettings> {
                     .unwrap_or_else(|| "analysis".into())
             });
             AnalysisSettings {
-                name,
-                recordings: args.recordings.clone(),
                 stages: args.stages,
                 staging: args.staging,
-                candidates: None,
-                criterion: Criterion::default(),
-                regularization: 1e-6,
-                seed: 0,
-                reference_points: 101,
+                ..AnalysisSettings::new(name, args.recordings.clone())
             }
         }
     };
     Ok(s)
-}
-
-fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        force || !path.exists(),
-        "{}: already exists (use --force to overwrite)",
-        path.display()
-    );
-    let tmp = path.with_extension(format!("json.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
-    Ok(())
 }
 
 /// Runs `geomimic analyze`: every analysis in turn, a progress line on a terminal.
@@ -152,40 +130,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// One analysis: reads its takes, analyses them, writes the report; returns what to print.
 fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<String> {
     use std::fmt::Write as _;
-    let files = expand_recordings(&s.recordings)?;
-    let mut takes = Vec::with_capacity(files.len());
-    for f in &files {
-        let t = read_take(f)?;
-        if let Some(w) = t.warnings.first() {
-            anyhow::bail!("{}: damaged: {w}", f.display());
-        }
-        takes.push(TakeData {
-            name: f
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            dimension: match t.meta.as_ref().and_then(|m| m.extra.get("dimension")) {
-                Some(d) if d == "2" => 2,
-                _ => 3,
-            },
-            samples: t.demo_poses().iter().map(|p| (p.time, p.pose)).collect(),
-        });
-    }
-    let analysis = analyze_takes(s, &takes).with_context(|| format!("analysis `{}`", s.name))?;
+    let (analysis, takes) = analyze(s).with_context(|| format!("analysis `{}`", s.name))?;
     let dir = out.join(&s.name);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let json = serde_json::to_vec_pretty(&analysis)?;
     let out = dir.join("analysis.json");
-    write_atomic(&out, &json, force)?;
-    let demos: Vec<Vec<geomimic::coords::Pose3>> = takes
-        .iter()
-        .map(|t| t.samples.iter().map(|s| s.1).collect())
-        .collect();
+    write_file_atomic(&out, &analysis.to_json()?, force)?;
     let figures = geomimic::report::write_figures(
         &dir.join("figures"),
         &geomimic::report::FigureInput {
             analysis: &analysis,
-            demos: &demos,
+            demos: &takes,
         },
     )?;
     let mut o = String::new();
@@ -195,7 +149,7 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<Stri
         s.name,
         takes.len(),
         analysis.stages.len(),
-        analysis.criterion
+        analysis.criterion.name()
     )?;
     writeln!(
         o,
@@ -210,9 +164,9 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<Stri
             st.phase_range[0],
             st.phase_range[1],
             st.samples,
-            st.selected,
-            st.winners.metric,
-            st.winners.paper
+            st.selected.name(),
+            st.metric_winner.name(),
+            st.paper_winner.name()
         )?;
     }
     writeln!(o, "{}", out.display())?;

@@ -7,14 +7,15 @@ use plotters::style::FontStyle;
 
 use crate::coords::{Pose2, Pose3, System};
 use crate::error::{Error, Result};
-use crate::select::analysis::Analysis;
+use crate::select::Criterion;
+use crate::skill::{Skill, StageCandidate, TakeData, planar};
 
 /// What the figures draw: the analysis and the demonstrations it was made from.
 pub struct FigureInput<'a> {
     /// The analysis.
-    pub analysis: &'a Analysis,
-    /// Each take's poses, in the order of `analysis.takes`.
-    pub demos: &'a [Vec<Pose3>],
+    pub analysis: &'a Skill,
+    /// The takes it was made from, in the order of `analysis.takes`.
+    pub demos: &'a [TakeData],
 }
 
 static FONT: Once = Once::new();
@@ -92,15 +93,17 @@ pub(super) type DrawResult<DB> =
 
 /// Paper Fig. 10: the determinant of every candidate in every stage, on a log scale, the
 /// selected one outlined.
-fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis) -> DrawResult<DB> {
+fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) -> DrawResult<DB> {
     root.fill(&WHITE)?;
-    let metric = a.criterion == "metric";
-    let value = |c: &crate::select::analysis::StageCandidate| {
-        if metric {
-            c.metric_determinant
-        } else {
-            c.determinant
-        }
+    let metric = a.criterion == Criterion::Metric;
+    let value = |c: &StageCandidate| {
+        c.fit.as_ref().map(|f| {
+            if metric {
+                f.metric_determinant
+            } else {
+                f.determinant
+            }
+        })
     };
     let values: Vec<f64> = a
         .stages
@@ -121,7 +124,8 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis)
         .caption(
             format!(
                 "{}: covariance determinants per stage ({} criterion)",
-                a.name, a.criterion
+                a.name,
+                a.criterion.name()
             ),
             ("sans-serif", 22),
         )
@@ -157,12 +161,12 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis)
             };
             let x0 = s as f64 + (j as f64 + 0.5) / (m as f64 + 1.0);
             let x1 = x0 + 0.9 / (m as f64 + 1.0);
-            let colour = system_colour(c.name);
+            let colour = system_colour(c.system.name());
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(x0, lo), (x1, v)],
                 colour.filled(),
             )))?;
-            if c.name == stage.selected {
+            if c.system == stage.selected {
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(x0, lo), (x1, v)],
                     BLACK.stroke_width(3),
@@ -173,13 +177,13 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Analysis)
     // Legend: one entry per candidate.
     if let Some(first) = a.stages.first() {
         for c in &first.candidates {
-            let colour = system_colour(c.name);
+            let colour = system_colour(c.system.name());
             chart
                 .draw_series(std::iter::once(Rectangle::new(
                     [(0.0, lo), (0.0, lo)],
                     colour.filled(),
                 )))?
-                .label(c.name)
+                .label(c.system.name())
                 .legend(move |(x, y)| {
                     Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled())
                 });
@@ -250,12 +254,14 @@ fn demonstrations<DB: DrawingBackend>(
     // The plotted points of each take: positions; for planar analyses the second panel shows
     // the heading over phase instead of the (empty) x-z plane.
     let planar_heading = a.dimension == 2;
+    let phases: Vec<Vec<f64>> = input.demos.iter().map(TakeData::phases).collect();
     let points: Vec<Vec<nalgebra::Vector3<f64>>> = input
         .demos
         .iter()
         .map(|d| {
-            d.iter()
-                .map(|p| {
+            d.samples
+                .iter()
+                .map(|(_, p)| {
                     if planar_heading {
                         // (x, y, heading)
                         nalgebra::Vector3::new(p.position.x, p.position.y, planar(p).heading)
@@ -275,8 +281,7 @@ fn demonstrations<DB: DrawingBackend>(
         // (first coordinate, second) of sample i of take d in this panel.
         let at = |d: usize, i: usize, p: &nalgebra::Vector3<f64>| -> (f64, f64) {
             if planar_heading && k == 1 {
-                let n = points[d].len().max(2) - 1;
-                (i as f64 / n as f64, p.z)
+                (phases[d][i], p.z)
             } else {
                 (p.x, p[axis])
             }
@@ -312,7 +317,7 @@ fn demonstrations<DB: DrawingBackend>(
             let colour = stage_colour(s.index);
             chart
                 .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-                .label(format!("stage {} ({})", s.index, s.selected))
+                .label(format!("stage {} ({})", s.index, s.selected.name()))
                 .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
         }
         legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 13)?;
@@ -369,15 +374,6 @@ fn coord_labels(system: &str, dimension: usize) -> [String; 3] {
     }
 }
 
-/// A planar pose from a pose in the plane (its yaw), as the analysis makes them.
-fn planar(p: &Pose3) -> Pose2 {
-    let (_, _, yaw) = p.orientation.euler_angles();
-    Pose2 {
-        position: nalgebra::Vector2::new(p.position.x, p.position.y),
-        heading: yaw,
-    }
-}
-
 /// A demonstrated pose as a point of `system` (`None` where it cannot be represented).
 fn demo_point(system: &str, dimension: usize, p: &Pose3) -> Option<Vec<f64>> {
     let sys: System = system.parse().ok()?;
@@ -401,7 +397,12 @@ fn timelines<DB: DrawingBackend>(
     let cylinder = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
         .into_iter()
         .max_by_key(|c| {
-            a.precision.selected.iter().filter(|s| *s == c).count() * 10
+            a.precision
+                .selected
+                .iter()
+                .filter(|s| s.name() == *c)
+                .count()
+                * 10
                 + usize::from(*c == "cylindrical-z")
         })
         .unwrap_or("cylindrical-z");
@@ -414,21 +415,23 @@ fn timelines<DB: DrawingBackend>(
     let systems: Vec<&str> = shown
         .iter()
         .copied()
-        .filter(|s| a.references.contains_key(s))
+        .filter(|s| s.parse().is_ok_and(|sys| a.reference(sys).is_some()))
         .collect();
     let cells = grid.split_evenly((3, systems.len().max(1)));
     for (col, system) in systems.iter().enumerate() {
-        let r = &a.references[system];
+        let Some(r) = system.parse().ok().and_then(|sys| a.reference(sys)) else {
+            continue;
+        };
         let demo_coords: Vec<Vec<(f64, [f64; 3])>> = input
             .demos
             .iter()
             .map(|d| {
-                let n = d.len().max(2) - 1;
-                d.iter()
-                    .enumerate()
-                    .filter_map(|(i, p)| {
+                d.samples
+                    .iter()
+                    .zip(d.phases())
+                    .filter_map(|((_, p), s)| {
                         let pt = demo_point(system, dimension, p)?;
-                        Some((i as f64 / n as f64, plot_coords(system, dimension, &pt)))
+                        Some((s, plot_coords(system, dimension, &pt)))
                     })
                     .collect()
             })
@@ -440,7 +443,7 @@ fn timelines<DB: DrawingBackend>(
                 .phase
                 .iter()
                 .zip(&r.mean)
-                .map(|(t, m)| (*t, plot_coords(system, dimension, m)[row]))
+                .map(|(t, m)| (*t, plot_coords(system, dimension, m.as_slice())[row]))
                 .collect();
             // Angles are shown within pi of the reference's circular mean, so that a
             // coordinate near +-pi does not jump across the panel.
@@ -471,8 +474,8 @@ fn timelines<DB: DrawingBackend>(
                     // Tangent coordinate of this position coordinate (spherical: the two S^2
                     // coordinates share the angles; their mean variance is shown).
                     let v = match (*system, row) {
-                        ("spherical", 1 | 2) if dimension == 3 => 0.5 * (c[1][1] + c[2][2]),
-                        _ => c[row][row],
+                        ("spherical", 1 | 2) if dimension == 3 => 0.5 * (c[(1, 1)] + c[(2, 2)]),
+                        _ => c[(row, row)],
                     };
                     v.max(0.0).sqrt()
                 })
@@ -554,13 +557,13 @@ fn timelines<DB: DrawingBackend>(
         };
         chart.draw_series(std::iter::once(Rectangle::new(
             [(x0, 0.0), (x1, 1.0)],
-            system_colour(s).filled(),
+            system_colour(s.name()).filled(),
         )))?;
     }
     let mut seen: Vec<&str> = Vec::new();
     for s in &a.precision.selected {
-        if !seen.contains(s) {
-            seen.push(s);
+        if !seen.contains(&s.name()) {
+            seen.push(s.name());
         }
     }
     for s in seen {
@@ -582,7 +585,7 @@ fn shell_points(
     system: &str,
     dimension: usize,
     mean: &[f64],
-    cov: &[Vec<f64>],
+    cov: &nalgebra::DMatrix<f64>,
     directions: impl Iterator<Item = Vec<f64>>,
 ) -> (Option<System>, Vec<Vec<f64>>) {
     use crate::manifold::Manifold;
@@ -592,7 +595,7 @@ fn shell_points(
     let Ok(m) = sys.manifold(dimension) else {
         return (None, Vec::new());
     };
-    let pos = nalgebra::DMatrix::from_fn(dimension, dimension, |i, j| cov[i][j])
+    let pos = cov.view((0, 0), (dimension, dimension)).into_owned()
         + nalgebra::DMatrix::identity(dimension, dimension) * 1e-12;
     let Some(chol) = pos.cholesky() else {
         return (None, Vec::new());
@@ -611,7 +614,7 @@ fn shell_points(
 
 /// The one-standard-deviation shell of a 3-D stage's Gaussian in its own system, mapped back
 /// to Cartesian positions ([`shell_points`] over a 24 x 48 grid of directions).
-fn shell(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<nalgebra::Vector3<f64>> {
+fn shell(system: &str, mean: &[f64], cov: &nalgebra::DMatrix<f64>) -> Vec<nalgebra::Vector3<f64>> {
     let directions = (0..24).flat_map(|i| {
         let polar = std::f64::consts::PI * (i as f64 + 0.5) / 24.0;
         (0..48).map(move |j| {
@@ -646,11 +649,11 @@ fn ellipses<DB: DrawingBackend>(
         .stages
         .iter()
         .filter_map(|s| {
-            let c = s.candidates.iter().find(|c| c.name == s.selected)?;
+            let f = s.fit(s.selected)?;
             Some((
                 s.index,
-                s.selected,
-                shell(s.selected, c.mean.as_ref()?, c.covariance.as_ref()?),
+                s.selected.name(),
+                shell(s.selected.name(), f.mean.as_slice(), &f.covariance),
             ))
         })
         .collect();
@@ -662,12 +665,12 @@ fn ellipses<DB: DrawingBackend>(
         let all = input
             .demos
             .iter()
-            .flatten()
-            .map(|p| p.position)
+            .flat_map(|d| d.samples.iter())
+            .map(|(_, p)| p.position)
             .chain(shells.iter().flat_map(|s| s.2.iter().copied()));
         let mut chart = plane_chart(panel, all, axis, "x (m)", label)?;
         for d in input.demos {
-            chart.draw_series(d.iter().map(|p| {
+            chart.draw_series(d.samples.iter().map(|(_, p)| {
                 Circle::new(
                     (p.position.x, p.position[axis]),
                     1,
@@ -692,7 +695,7 @@ fn ellipses<DB: DrawingBackend>(
 
 /// The one-standard-deviation ellipse of a planar stage's Gaussian in its own system, mapped
 /// back to poses ([`shell_points`] over 97 directions closing the circle).
-fn planar_ellipse(system: &str, mean: &[f64], cov: &[Vec<f64>]) -> Vec<Pose2> {
+fn planar_ellipse(system: &str, mean: &[f64], cov: &nalgebra::DMatrix<f64>) -> Vec<Pose2> {
     let directions = (0..=96).map(|i| {
         let a = std::f64::consts::TAU * i as f64 / 96.0;
         vec![a.cos(), a.sin()]
@@ -722,13 +725,13 @@ fn planar_ellipses<DB: DrawingBackend>(
     // (stage, system, selected, poses of the ellipse)
     let mut curves: Vec<(usize, &str, bool, Vec<Pose2>)> = Vec::new();
     for s in &a.stages {
-        for c in s.candidates.iter().filter(|c| !c.excluded) {
-            if let (Some(m), Some(cov)) = (&c.mean, &c.covariance) {
+        for c in &s.candidates {
+            if let Some(f) = &c.fit {
                 curves.push((
                     s.index,
-                    c.name,
-                    c.name == s.selected,
-                    planar_ellipse(c.name, m, cov),
+                    c.system.name(),
+                    c.system == s.selected,
+                    planar_ellipse(c.system.name(), f.mean.as_slice(), &f.covariance),
                 ));
             }
         }
@@ -736,7 +739,7 @@ fn planar_ellipses<DB: DrawingBackend>(
     let demos: Vec<Vec<Pose2>> = input
         .demos
         .iter()
-        .map(|d| d.iter().map(planar).collect())
+        .map(|d| d.samples.iter().map(|(_, p)| planar(p)).collect())
         .collect();
     let polar_xy = |p: &Pose2| -> Option<(f64, f64)> {
         let r = p.position.norm();

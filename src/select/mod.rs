@@ -20,7 +20,6 @@
 //! Determinants are compared through their logarithms, so that products of small variances do
 //! not underflow; a singular covariance has determinant 0 and counts as the smallest.
 
-pub mod analysis;
 pub mod report;
 
 use std::fmt;

@@ -158,7 +158,9 @@ fn log_normal(x: &[f64], mu: &DVector<f64>, l: &DMatrix<f64>, log_det: f64) -> f
 }
 
 /// `ln sum_k exp(a_k)`, stable.
-pub(super) fn log_sum_exp(a: &[f64]) -> f64 {
+/// `ln sum_i exp(a_i)`, computed as `m + ln sum_i exp(a_i - m)` with `m = max_i a_i` so that
+/// it neither overflows nor underflows; `m` itself when that is not finite (all `-inf`).
+pub fn log_sum_exp(a: &[f64]) -> f64 {
     let m = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if !m.is_finite() {
         return m;

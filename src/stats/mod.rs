@@ -9,6 +9,7 @@ pub use gaussian::{
     spectrum, tangent_covariance,
 };
 pub use gmm::{
-    EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels, time_based,
+    EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels, log_sum_exp,
+    time_based,
 };
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};

@@ -151,6 +151,15 @@ impl RecordingMeta {
         }
     }
 
+    /// The dimension of the demonstrated poses: 2 where the extra key `dimension` says `2`
+    /// (planar demonstrations, written by the generator), else 3.
+    pub fn dimension(&self) -> usize {
+        match self.extra.get("dimension").map(String::as_str) {
+            Some("2") => 2,
+            _ => 3,
+        }
+    }
+
     /// The MCAP metadata map: string values, the object as JSON.
     pub fn to_map(&self) -> BTreeMap<String, String> {
         let mut m = self.extra.clone();

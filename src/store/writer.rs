@@ -88,6 +88,49 @@ pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &
     buf.extend_from_slice(b"}}}");
 }
 
+/// The temporary name a file bound for `dest` is written under: `.NAME.PID.tmp` beside it.
+fn temporary(dest: &Path) -> PathBuf {
+    let dir = dest
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = dest
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "file".into());
+    dir.join(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Writes `bytes` to `dest` under a temporary name, flushed to disk, then renamed: a reader
+/// never sees a partial file. Errors if `dest` exists and `force` is not set.
+pub fn write_file_atomic(dest: &Path, bytes: &[u8], force: bool) -> Result<()> {
+    if dest.exists() && !force {
+        return Err(Error::Exists {
+            path: dest.to_path_buf(),
+        });
+    }
+    let tmp = temporary(dest);
+    let io = |source| Error::Io {
+        path: tmp.clone(),
+        source,
+    };
+    let written = File::create(&tmp).and_then(|mut f| {
+        std::io::Write::write_all(&mut f, bytes)?;
+        f.sync_data()
+    });
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    std::fs::rename(&tmp, dest).map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::Io {
+            path: dest.to_path_buf(),
+            source,
+        }
+    })
+}
+
 impl RecordingWriter {
     /// Starts a recording at `dest`. Errors if `dest` exists and `force` is not set (it is then
     /// replaced only when [`RecordingWriter::finish`] succeeds).
@@ -97,15 +140,7 @@ impl RecordingWriter {
                 path: dest.to_path_buf(),
             });
         }
-        let dir = dest
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        let name = dest
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "recording.mcap".into());
-        let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+        let tmp = temporary(dest);
         let file = File::create(&tmp).map_err(|source| Error::Io {
             path: tmp.clone(),
             source,

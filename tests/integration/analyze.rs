@@ -89,11 +89,20 @@ fn analysis_json_has_the_documented_shape() {
     let p = &v["precision"];
     assert_eq!(p["matrices"].as_array().expect("matrices").len(), 101);
     assert_eq!(p["selected"][0], "cylindrical-z");
-    // Precision matrices are symmetric positive definite (checked by Cholesky).
+    // Precision matrices are symmetric; the can is grasped from every side, so the angle about
+    // its axis (tangent coordinate 1 of cylindrical-z) is a do-not-matter direction with zero
+    // precision, and the other five coordinates are positive definite (checked by Cholesky).
     for m in p["matrices"].as_array().expect("matrices") {
         let q = nalgebra::DMatrix::from_fn(6, 6, |i, j| m[i][j].as_f64().expect("q"));
         assert!((q.clone() - q.transpose()).abs().max() < 1e-6 * q.abs().max());
-        assert!(q.cholesky().is_some());
+        assert!(
+            q.row(1).amax() <= 1e-9 * q.amax(),
+            "angle precision {}",
+            q.row(1).amax()
+        );
+        let rest = [0, 2, 3, 4, 5];
+        let sub = nalgebra::DMatrix::from_fn(5, 5, |i, j| q[(rest[i], rest[j])]);
+        assert!(sub.cholesky().is_some());
     }
     // Figures, each as SVG and PNG: a real PNG of the stated size and an SVG with its labels.
     let figures = dir.path().join("grasp-3d-chips_can/figures");

@@ -15,5 +15,6 @@ mod ingest;
 mod manifold;
 mod robot;
 mod select;
+mod skill;
 mod stats;
 mod store;

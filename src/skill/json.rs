@@ -1,0 +1,375 @@
+//! `analysis.json`: the Skill written as JSON and read back. Matrices are rows of numbers here
+//! and only here; writing what was read gives the same bytes.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use super::model::{
+    Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm,
+};
+use crate::coords::System;
+use crate::error::{Error, Result};
+use crate::select::Criterion;
+use crate::stats::{EmStatus, Gmm};
+
+type Rows = Vec<Vec<f64>>;
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CandidateJson {
+    name: System,
+    excluded: bool,
+    determinant: Option<f64>,
+    metric_determinant: Option<f64>,
+    mean: Option<Vec<f64>>,
+    covariance: Option<Rows>,
+    precision: Option<Rows>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WinnersJson {
+    metric: System,
+    paper: System,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StageJson {
+    index: usize,
+    phase_range: [f64; 2],
+    samples: usize,
+    selected: System,
+    winners: WinnersJson,
+    candidates: Vec<CandidateJson>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AssignmentJson {
+    take: String,
+    stage: Vec<usize>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GmmJson {
+    weights: Vec<f64>,
+    means: Rows,
+    covariances: Vec<Rows>,
+    log_likelihood: f64,
+    iterations: usize,
+    status: EmStatus,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReferenceJson {
+    phase: Vec<f64>,
+    mean: Rows,
+    covariance: Vec<Rows>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PrecisionJson {
+    phase: Vec<f64>,
+    responsibilities: Rows,
+    selected: Vec<System>,
+    matrices: Vec<Rows>,
+    stages: Vec<Rows>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SkillJson {
+    name: String,
+    criterion: Criterion,
+    dimension: usize,
+    regularization: f64,
+    takes: Vec<String>,
+    stages: Vec<StageJson>,
+    assignments: Vec<AssignmentJson>,
+    gmm: GmmJson,
+    /// Sorted by the system's name.
+    references: BTreeMap<String, ReferenceJson>,
+    precision: PrecisionJson,
+}
+
+fn rows(m: &DMatrix<f64>) -> Rows {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+fn matrix(field: &str, r: &Rows) -> Result<DMatrix<f64>> {
+    let n = r.len();
+    let m = r.first().map_or(0, Vec::len);
+    if let Some(bad) = r.iter().position(|row| row.len() != m) {
+        return Err(malformed(
+            field,
+            format!("row {bad} has {} entries, row 0 has {m}", r[bad].len()),
+        ));
+    }
+    if r.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(malformed(field, "a non-finite entry".into()));
+    }
+    Ok(DMatrix::from_fn(n, m, |i, j| r[i][j]))
+}
+
+fn vector(field: &str, v: &[f64]) -> Result<DVector<f64>> {
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(malformed(field, "a non-finite entry".into()));
+    }
+    Ok(DVector::from_column_slice(v))
+}
+
+fn malformed(field: &str, reason: String) -> Error {
+    Error::MalformedSkill {
+        field: field.to_string(),
+        reason,
+    }
+}
+
+impl Skill {
+    /// `analysis.json`'s text: pretty-printed JSON.
+    pub fn to_json(&self) -> Result<Vec<u8>> {
+        let json = SkillJson {
+            name: self.name.clone(),
+            criterion: self.criterion,
+            dimension: self.dimension,
+            regularization: self.regularization,
+            takes: self.takes.clone(),
+            stages: self
+                .stages
+                .iter()
+                .map(|s| StageJson {
+                    index: s.index,
+                    phase_range: s.phase_range,
+                    samples: s.samples,
+                    selected: s.selected,
+                    winners: WinnersJson {
+                        metric: s.metric_winner,
+                        paper: s.paper_winner,
+                    },
+                    candidates: s
+                        .candidates
+                        .iter()
+                        .map(|c| CandidateJson {
+                            name: c.system,
+                            excluded: c.fit.is_none(),
+                            determinant: c.fit.as_ref().map(|f| f.determinant),
+                            metric_determinant: c.fit.as_ref().map(|f| f.metric_determinant),
+                            mean: c.fit.as_ref().map(|f| f.mean.iter().copied().collect()),
+                            covariance: c.fit.as_ref().map(|f| rows(&f.covariance)),
+                            precision: c.fit.as_ref().map(|f| rows(&f.precision)),
+                        })
+                        .collect(),
+                })
+                .collect(),
+            assignments: self
+                .assignments
+                .iter()
+                .map(|a| AssignmentJson {
+                    take: a.take.clone(),
+                    stage: a.stage.clone(),
+                })
+                .collect(),
+            gmm: GmmJson {
+                weights: self.staging.gmm.weights.clone(),
+                means: self
+                    .staging
+                    .gmm
+                    .means
+                    .iter()
+                    .map(|m| m.iter().copied().collect())
+                    .collect(),
+                covariances: self.staging.gmm.covariances.iter().map(rows).collect(),
+                log_likelihood: self.staging.log_likelihood,
+                iterations: self.staging.iterations,
+                status: self.staging.status,
+            },
+            references: self
+                .references
+                .iter()
+                .map(|r| {
+                    (
+                        r.system.name().to_string(),
+                        ReferenceJson {
+                            phase: r.phase.clone(),
+                            mean: r.mean.iter().map(|m| m.iter().copied().collect()).collect(),
+                            covariance: r.covariance.iter().map(rows).collect(),
+                        },
+                    )
+                })
+                .collect(),
+            precision: PrecisionJson {
+                phase: self.precision.phase.clone(),
+                responsibilities: self.precision.responsibilities.clone(),
+                selected: self.precision.selected.clone(),
+                matrices: self.precision.matrices.iter().map(rows).collect(),
+                stages: self.precision.stages.iter().map(rows).collect(),
+            },
+        };
+        serde_json::to_vec_pretty(&json).map_err(|e| malformed("analysis", e.to_string()))
+    }
+
+    /// Reads a Skill from `analysis.json`'s text; `source` names it in errors.
+    pub fn from_json(text: &[u8], source: &Path) -> Result<Self> {
+        let j: SkillJson = serde_json::from_slice(text).map_err(|e| Error::MalformedSkill {
+            field: source.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        if j.dimension != 2 && j.dimension != 3 {
+            return Err(malformed(
+                "dimension",
+                format!("must be 2 or 3, got {}", j.dimension),
+            ));
+        }
+        let mut stages = Vec::with_capacity(j.stages.len());
+        for (i, s) in j.stages.into_iter().enumerate() {
+            let mut candidates = Vec::with_capacity(s.candidates.len());
+            for (k, c) in s.candidates.into_iter().enumerate() {
+                let field = format!("stages[{i}].candidates[{k}]");
+                let fit = match (c.excluded, c.determinant, c.metric_determinant, c.mean, c.covariance, c.precision) {
+                    (true, ..) => None,
+                    (false, Some(d), Some(md), Some(mean), Some(cov), Some(q)) => Some(StageFit {
+                        determinant: d,
+                        metric_determinant: md,
+                        mean: vector(&format!("{field}.mean"), &mean)?,
+                        covariance: matrix(&format!("{field}.covariance"), &cov)?,
+                        precision: matrix(&format!("{field}.precision"), &q)?,
+                    }),
+                    _ => return Err(malformed(&field, "a fitted candidate needs determinant, metric_determinant, mean, covariance and precision".into())),
+                };
+                candidates.push(StageCandidate {
+                    system: c.name,
+                    fit,
+                });
+            }
+            stages.push(Stage {
+                index: s.index,
+                phase_range: s.phase_range,
+                samples: s.samples,
+                selected: s.selected,
+                metric_winner: s.winners.metric,
+                paper_winner: s.winners.paper,
+                candidates,
+            });
+        }
+        let g = j.gmm;
+        let gmm = Gmm {
+            weights: g.weights,
+            means: g
+                .means
+                .iter()
+                .enumerate()
+                .map(|(i, m)| vector(&format!("gmm.means[{i}]"), m))
+                .collect::<Result<_>>()?,
+            covariances: g
+                .covariances
+                .iter()
+                .enumerate()
+                .map(|(i, c)| matrix(&format!("gmm.covariances[{i}]"), c))
+                .collect::<Result<_>>()?,
+        };
+        if gmm.means.len() != stages.len()
+            || gmm.covariances.len() != stages.len()
+            || gmm.weights.len() != stages.len()
+        {
+            return Err(malformed(
+                "gmm",
+                format!("{} stages but {} components", stages.len(), gmm.means.len()),
+            ));
+        }
+        let mut references = Vec::with_capacity(j.references.len());
+        for (name, r) in j.references {
+            let system: System = name.parse()?;
+            if r.phase.len() < 2
+                || r.mean.len() != r.phase.len()
+                || r.covariance.len() != r.phase.len()
+            {
+                return Err(malformed(
+                    &format!("references.{name}"),
+                    "phase, mean and covariance need the same length, at least 2".into(),
+                ));
+            }
+            references.push(Reference {
+                system,
+                mean: r
+                    .mean
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| vector(&format!("references.{name}.mean[{i}]"), m))
+                    .collect::<Result<_>>()?,
+                covariance: r
+                    .covariance
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| matrix(&format!("references.{name}.covariance[{i}]"), c))
+                    .collect::<Result<_>>()?,
+                phase: r.phase,
+            });
+        }
+        // In reporting order, as the analysis made them.
+        let order = System::candidates(j.dimension);
+        references.sort_by_key(|r| {
+            order
+                .iter()
+                .position(|s| *s == r.system)
+                .unwrap_or(usize::MAX)
+        });
+        let p = j.precision;
+        let precision = Precision {
+            matrices: p
+                .matrices
+                .iter()
+                .enumerate()
+                .map(|(i, m)| matrix(&format!("precision.matrices[{i}]"), m))
+                .collect::<Result<_>>()?,
+            stages: p
+                .stages
+                .iter()
+                .enumerate()
+                .map(|(i, m)| matrix(&format!("precision.stages[{i}]"), m))
+                .collect::<Result<_>>()?,
+            phase: p.phase,
+            responsibilities: p.responsibilities,
+            selected: p.selected,
+        };
+        Ok(Skill {
+            name: j.name,
+            criterion: j.criterion,
+            dimension: j.dimension,
+            regularization: j.regularization,
+            takes: j.takes,
+            stages,
+            assignments: j
+                .assignments
+                .into_iter()
+                .map(|a| Assignment {
+                    take: a.take,
+                    stage: a.stage,
+                })
+                .collect(),
+            staging: StagingGmm {
+                gmm,
+                log_likelihood: g.log_likelihood,
+                iterations: g.iterations,
+                status: g.status,
+            },
+            references,
+            precision,
+        })
+    }
+
+    /// Reads `analysis.json`.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_json(&bytes, path)
+    }
+}

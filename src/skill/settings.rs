@@ -1,0 +1,159 @@
+//! The settings of an analysis, as `analyses/*.toml` hold them, with their defaults in one place.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::coords::System;
+use crate::error::{Error, Result};
+use crate::select::Criterion;
+
+/// How the samples are segmented into stages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Staging {
+    /// A GMM by EM on `[phase, position]`, time-based initialisation; each sample to its most
+    /// responsible component (Sec. 5.4, the real-robot experiments). The default.
+    #[default]
+    Gmm,
+    /// K equal phase intervals (pbdlib's time-based slices), each sample to its own; the
+    /// staging GMM is the Gaussians of the slices, without EM. For demonstrations whose stages
+    /// are known by construction (the paper segments its simulated ones by hand, App. B.1) and
+    /// whose spatial spread would otherwise make EM cluster in space rather than in time.
+    Phase,
+}
+
+impl std::str::FromStr for Staging {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "gmm" => Ok(Self::Gmm),
+            "phase" => Ok(Self::Phase),
+            _ => Err(Error::InvalidSetting {
+                field: "staging",
+                reason: format!("`{s}` is not one of gmm, phase"),
+            }),
+        }
+    }
+}
+
+/// Default number of stages.
+pub const DEFAULT_STAGES: usize = 4;
+/// Default `lambda` of `Sigma + lambda I`.
+pub const DEFAULT_REGULARIZATION: f64 = 1e-6;
+/// Default number of phases on the reference grid.
+pub const DEFAULT_REFERENCE_POINTS: usize = 101;
+
+fn default_stages() -> usize {
+    DEFAULT_STAGES
+}
+fn default_regularization() -> f64 {
+    DEFAULT_REGULARIZATION
+}
+fn default_points() -> usize {
+    DEFAULT_REFERENCE_POINTS
+}
+
+/// An analysis, as `analyses/*.toml` describe it. `name` and `recordings` are required; the
+/// other fields have the defaults of [`AnalysisSettings::new`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSettings {
+    /// Name; the report goes to `reports/<name>/`.
+    pub name: String,
+    /// Recordings: files, folders (their `*.mcap`), or `folder/prefix*suffix` patterns.
+    /// Relative paths are relative to the analysis file's folder.
+    pub recordings: Vec<PathBuf>,
+    /// Number of stages (staging GMM components). Default 4.
+    #[serde(default = "default_stages")]
+    pub stages: usize,
+    /// How the stages are found. Default `gmm`.
+    #[serde(default)]
+    pub staging: Staging,
+    /// Candidate systems; default: all for the poses' dimension.
+    #[serde(default)]
+    pub candidates: Option<Vec<System>>,
+    /// The deciding criterion. Default `metric`.
+    #[serde(default)]
+    pub criterion: Criterion,
+    /// `lambda`, added to covariances for densities and precisions. Default 1e-6.
+    #[serde(default = "default_regularization")]
+    pub regularization: f64,
+    /// Seed (for anything random). Default 0.
+    #[serde(default)]
+    pub seed: u64,
+    /// Number of phases at which references and precisions are evaluated. Default 101.
+    #[serde(default = "default_points")]
+    pub reference_points: usize,
+}
+
+impl AnalysisSettings {
+    /// An analysis of `recordings` named `name`, every other setting at its default.
+    pub fn new(name: impl Into<String>, recordings: Vec<PathBuf>) -> Self {
+        Self {
+            name: name.into(),
+            recordings,
+            stages: DEFAULT_STAGES,
+            staging: Staging::default(),
+            candidates: None,
+            criterion: Criterion::default(),
+            regularization: DEFAULT_REGULARIZATION,
+            seed: 0,
+            reference_points: DEFAULT_REFERENCE_POINTS,
+        }
+    }
+
+    /// Reads and validates an analysis file; recording paths are resolved against its folder.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut s: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
+            field: "analysis",
+            reason: format!("{}: {e}", path.display()),
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        s.recordings = s
+            .recordings
+            .iter()
+            .map(|r| {
+                if r.is_absolute() {
+                    r.clone()
+                } else {
+                    base.join(r)
+                }
+            })
+            .collect();
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad =
+            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
+            return bad(
+                "name",
+                format!("`{}` is not a usable folder name", self.name),
+            );
+        }
+        if self.recordings.is_empty() {
+            return bad("recordings", "no recordings listed".into());
+        }
+        if self.stages == 0 {
+            return bad("stages", "must be at least 1".into());
+        }
+        if !(self.regularization.is_finite() && self.regularization > 0.0) {
+            return bad(
+                "regularization",
+                format!("must be positive, got {}", self.regularization),
+            );
+        }
+        if self.reference_points < 2 {
+            return bad("reference_points", "must be at least 2".into());
+        }
+        Ok(())
+    }
+}

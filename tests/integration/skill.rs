@@ -1,0 +1,174 @@
+//! The Skill: precisions with do-not-matter directions by hand, phases of uneven sampling, the
+//! analysis.json round trip, strategies and references between grid points.
+
+use std::path::PathBuf;
+
+use geomimic::coords::{Axis, System};
+use geomimic::manifold::Manifold;
+use geomimic::skill::{AnalysisSettings, Skill, Strategy, analyze, phases, stage_precision};
+use nalgebra::DMatrix;
+
+use crate::common::close;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn precision_frees_wide_angular_directions_only() {
+    let lambda = 1e-6;
+    // Cylindrical: coordinates (r, angle, h, 3 x orientation). Angle variance 3 rad^2 (all
+    // round): zero precision there; the others are 1 / (sigma^2 + lambda).
+    let var = [4e-4, 3.0, 1e-2, 1e-3, 2e-3, 5e-3];
+    let sigma = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&var));
+    let q = stage_precision(System::Cylindrical(Axis::Z), &sigma, lambda).expect("q");
+    for i in 0..6 {
+        let expected = if i == 1 { 0.0 } else { 1.0 / (var[i] + lambda) };
+        assert!(
+            close(q[(i, i)], expected, 1e-9),
+            "{i}: {} vs {expected}",
+            q[(i, i)]
+        );
+    }
+    // With the angle at 0.5 rad^2 it matters: the plain inverse.
+    let mut narrow = sigma.clone();
+    narrow[(1, 1)] = 0.5;
+    let q = stage_precision(System::Cylindrical(Axis::Z), &narrow, lambda).expect("q");
+    assert!(close(q[(1, 1)], 1.0 / (0.5 + lambda), 1e-9));
+    // Correlated radius and angle: the remaining radius keeps its *marginal* precision
+    // 1 / (Sigma_rr + lambda), not the conditional one (hand calculation).
+    let mut corr = sigma.clone();
+    corr[(0, 1)] = 0.02;
+    corr[(1, 0)] = 0.02;
+    let q = stage_precision(System::Cylindrical(Axis::Z), &corr, lambda).expect("q");
+    assert!(
+        close(q[(0, 0)], 1.0 / (4e-4 + lambda), 1e-9),
+        "{}",
+        q[(0, 0)]
+    );
+    assert!(q.row(1).amax() < 1e-9 * q.amax());
+    // Spherical: the S^2 block (coordinates 1, 2) has eigenvalues 2.5 and 0.1 along
+    // (1, 1)/sqrt 2 and (1, -1)/sqrt 2. Only the first is freed: Q restricted to the second is
+    // 1 / (0.1 + lambda), i.e. Q_[1..3, 1..3] = v v^T / (0.1 + lambda), v = (1, -1)/sqrt 2.
+    let mut s = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[
+        1e-4, 1.3, 1.3, 1e-3, 1e-3, 1e-3,
+    ]));
+    s[(1, 2)] = 1.2;
+    s[(2, 1)] = 1.2;
+    let q = stage_precision(System::Spherical, &s, lambda).expect("q");
+    let k = 1.0 / (0.1 + lambda);
+    assert!(close(q[(1, 1)], 0.5 * k, 1e-9) && close(q[(1, 2)], -0.5 * k, 1e-9));
+    assert!(close(q[(0, 0)], 1.0 / (1e-4 + lambda), 1e-9));
+    // Cartesian has no angular position coordinate: always the inverse.
+    let q = stage_precision(System::Cartesian, &sigma, lambda).expect("q");
+    assert!(close(q[(1, 1)], 1.0 / (3.0 + lambda), 1e-9));
+}
+
+#[test]
+fn phase_follows_log_time_not_sample_index() {
+    // Uneven sampling: times 0, 1, 3, 10 s give phases 0, 0.1, 0.3, 1.
+    let ns = |s: f64| (s * 1e9) as u64;
+    let p = phases(&[ns(5.0), ns(6.0), ns(8.0), ns(15.0)]);
+    for (a, b) in p.iter().zip([0.0, 0.1, 0.3, 1.0]) {
+        assert!(close(*a, b, 1e-15), "{p:?}");
+    }
+    assert_eq!(phases(&[7]), vec![0.0]);
+    assert!(phases(&[]).is_empty());
+}
+
+fn chips_can() -> Skill {
+    let s = AnalysisSettings::from_file(&root().join("analyses/grasp-3d-chips_can.toml"))
+        .expect("settings");
+    analyze(&s).expect("analysis").0
+}
+
+#[test]
+fn analysis_json_round_trips_to_the_same_bytes() {
+    let skill = chips_can();
+    let bytes = skill.to_json().expect("json");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("analysis.json");
+    std::fs::write(&path, &bytes).expect("write");
+    let back = Skill::read(&path).expect("read");
+    assert_eq!(back, skill);
+    assert_eq!(back.to_json().expect("json"), bytes);
+    // The command writes the same bytes.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args([
+            "analyze",
+            &root()
+                .join("analyses/grasp-3d-chips_can.toml")
+                .display()
+                .to_string(),
+        ])
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .expect("run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let written = std::fs::read(dir.path().join("grasp-3d-chips_can/analysis.json")).expect("read");
+    assert_eq!(written, bytes);
+}
+
+#[test]
+fn malformed_analysis_json_names_the_field() {
+    let skill = chips_can();
+    let text = String::from_utf8(skill.to_json().expect("json")).expect("utf8");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["stages"][1]["candidates"][0]["mean"] = serde_json::json!(null);
+    let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
+        .expect_err("malformed");
+    assert!(e.to_string().contains("stages[1].candidates[0]"), "{e}");
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["stages"][0]["selected"] = serde_json::json!("conical");
+    let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
+        .expect_err("unknown system");
+    assert!(e.to_string().contains("conical"), "{e}");
+    let e = Skill::from_json(b"{\"name\": 1}", std::path::Path::new("a.json")).expect_err("bad");
+    assert!(e.to_string().contains("a.json"), "{e}");
+}
+
+#[test]
+fn strategies_ask_the_skill_for_reference_and_precision() {
+    let skill = chips_can();
+    let cz = System::Cylindrical(Axis::Z);
+    let r = skill.reference(cz).expect("reference");
+    let m = cz.manifold(3).expect("manifold");
+    // On grid points the reference is the grid's; half way it is the geodesic midpoint.
+    for j in [0, 37, 99] {
+        let a = skill.reference_point(cz, r.phase[j]).expect("point");
+        assert!((a - &r.mean[j]).amax() < 1e-12);
+        let mid = skill
+            .reference_point(cz, 0.5 * (r.phase[j] + r.phase[j + 1]))
+            .expect("mid");
+        let (pa, pb) = (r.mean[j].as_slice(), r.mean[j + 1].as_slice());
+        let d = m.dist(pa, pb);
+        assert!(close(m.dist(pa, mid.as_slice()), 0.5 * d, 1e-9));
+        assert!(close(m.dist(mid.as_slice(), pb), 0.5 * d, 1e-9));
+    }
+    // Every stage selects cylindrical-z here, so `optimal` is that system, and its precision
+    // on the grid is the stored blend.
+    for (j, &s) in skill.precision.phase.iter().enumerate() {
+        let t = skill.target(Strategy::Optimal, s).expect("target");
+        assert_eq!(t.system, cz);
+        let diff = (&t.precision - &skill.precision.matrices[j]).amax();
+        assert!(diff <= 1e-12 * t.precision.amax(), "{diff:e}");
+        let h = skill.responsibilities(s);
+        assert!(close(h.iter().sum::<f64>(), 1.0, 1e-12));
+    }
+    // A single-system strategy blends that system's own stage precisions.
+    let t = skill
+        .target(Strategy::System(System::Cartesian), 0.5)
+        .expect("target");
+    let h = skill.responsibilities(0.5);
+    let mut expected = DMatrix::zeros(6, 6);
+    for (st, w) in skill.stages.iter().zip(&h) {
+        expected += &st.fit(System::Cartesian).expect("fit").precision * *w;
+    }
+    assert!((&t.precision - &expected).amax() <= 1e-12 * expected.amax());
+    assert_eq!(
+        "optimal".parse::<Strategy>().expect("parse"),
+        Strategy::Optimal
+    );
+    assert!("conical".parse::<Strategy>().is_err());
+}
