@@ -1,5 +1,5 @@
 //! Controllers (paper Sec. 4.2-4.3, 5.4, App. A): linear-quadratic regulators, the point mass on
-//! a coordinate system's manifold (manifold LQR, eqs. 12-16).
+//! a coordinate system's manifold (manifold LQR, eqs. 12-16), phase estimation (eqs. 18-19).
 //!
 //! The manifold LQR treats the end-effector as a point mass on the selected system's manifold:
 //! the state is the error `e_t = Log_{mu_t}(x_t)` in tangent coordinates (eq. 12), the dynamics
@@ -10,7 +10,9 @@
 //! so the reference's own motion moves the point mass.
 
 pub mod lqr;
+pub mod phase;
 pub mod reach;
 
 pub use lqr::{LqrProblem, LqrSolution, LqrStatus, Rollout};
+pub use phase::{Knot, PhaseEstimate, PhaseSettings, Track, estimate_phase};
 pub use reach::{ReachSettings, Reaching, reach};

@@ -298,3 +298,121 @@ fn reach_command_rejects_bad_input_by_name() {
         assert!(!err.contains("NaN") && !err.contains("panicked"), "{err}");
     }
 }
+
+mod phase {
+    use geomimic::control::{Knot, PhaseSettings, Track, estimate_phase};
+    use geomimic::coords::{Axis, Pose3, System};
+    use geomimic::skill::{AnalysisSettings, Strategy, analyze};
+    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+    /// A Cartesian track through `path(s)` on 101 knots, identity orientation, precision
+    /// 1e4 I (1 cm standard deviation).
+    fn track(path: impl Fn(f64) -> Vector3<f64>) -> Track {
+        let knots = (0..=100)
+            .map(|j| {
+                let s = j as f64 / 100.0;
+                let p = path(s);
+                Knot {
+                    phase: s,
+                    system: System::Cartesian,
+                    point: DVector::from_vec(vec![p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0]),
+                    precision: DMatrix::identity(6, 6) * 1e4,
+                }
+            })
+            .collect();
+        Track::new(3, knots).expect("track")
+    }
+
+    fn at(p: Vector3<f64>) -> Pose3 {
+        Pose3 {
+            position: p,
+            orientation: UnitQuaternion::identity(),
+        }
+    }
+
+    #[test]
+    fn points_of_the_reference_give_their_phase_back() {
+        let path = |s: f64| Vector3::new(0.5 * s, 0.2 + 0.1 * s * s, 0.1);
+        let t = track(path);
+        let eq18 = PhaseSettings {
+            lambda: 0.0,
+            ..PhaseSettings::default()
+        };
+        for s in [0.0, 0.123, 0.5, 0.777, 1.0] {
+            let e = estimate_phase(&t, &at(path(s)), None, &eq18).expect("phase");
+            assert!((e.phase - s).abs() < 1e-3, "{s}: {}", e.phase);
+        }
+    }
+
+    #[test]
+    fn the_regulariser_keeps_the_branch_of_a_loop() {
+        // A figure-eight: x = sin(2 pi s) / 5, y = sin(4 pi s) / 10, crossing itself at the
+        // origin at s = 0, 0.5 and 1. The robot just past the crossing on the branch of s near 0
+        // (slightly off towards it) while its phase was 0.49 before: eq. (18) jumps to the
+        // first branch, eq. (19) stays near 0.5.
+        let tau = std::f64::consts::TAU;
+        let path =
+            move |s: f64| Vector3::new((tau * s).sin() / 5.0, (2.0 * tau * s).sin() / 10.0, 0.0);
+        let t = track(path);
+        let pose = at(path(0.01) + Vector3::new(0.0, 0.002, 0.0));
+        let eq18 = estimate_phase(
+            &t,
+            &pose,
+            None,
+            &PhaseSettings {
+                lambda: 0.0,
+                ..PhaseSettings::default()
+            },
+        )
+        .expect("eq. 18");
+        assert!(
+            eq18.phase < 0.1,
+            "eq. (18) stays at the first branch: {}",
+            eq18.phase
+        );
+        let eq19 = estimate_phase(&t, &pose, Some(0.49 + 0.01), &PhaseSettings::default())
+            .expect("eq. 19");
+        assert!(
+            (eq19.phase - 0.5).abs() < 0.03,
+            "eq. (19) keeps the branch: {}",
+            eq19.phase
+        );
+    }
+
+    #[test]
+    fn a_push_round_the_can_keeps_the_phase() {
+        let s = AnalysisSettings::from_file(
+            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("analyses/grasp-3d-chips_can.toml"),
+        )
+        .expect("settings");
+        let skill = analyze(&s).expect("analysis").0;
+        let cz = System::Cylindrical(Axis::Z);
+        let t = Track::from_skill(&skill, Strategy::System(cz)).expect("track");
+        let eq18 = PhaseSettings {
+            lambda: 0.0,
+            ..PhaseSettings::default()
+        };
+        // Where the approach moves (radius falling), the reference's own poses give their phase.
+        for s in [0.15, 0.3, 0.45, 0.6] {
+            let p = cz
+                .decode3(skill.reference_point(cz, s).expect("point").as_slice())
+                .expect("pose");
+            let e = estimate_phase(&t, &p, None, &eq18).expect("phase");
+            assert!((e.phase - s).abs() < 1e-3, "{s}: {}", e.phase);
+            // Turned round the can's axis by 1 rad (a do-not-matter direction): same phase.
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.0);
+            let pushed = Pose3 {
+                position: turn * p.position,
+                orientation: turn * p.orientation,
+            };
+            let e2 = estimate_phase(&t, &pushed, None, &eq18).expect("phase");
+            assert!(
+                (e2.phase - e.phase).abs() < 1e-3,
+                "{s}: {} vs {}",
+                e2.phase,
+                e.phase
+            );
+        }
+    }
+}
