@@ -22,8 +22,28 @@ use crate::error::{Error, Result};
 /// The built-in Panda's URDF (kinematics only), embedded in the binary.
 pub const PANDA_URDF: &str = include_str!("panda.urdf");
 
+/// The built-in 3-DoF planar arm for the planar datasets: revolute joints about z with links of
+/// 0.4, 0.3 and 0.15 m (shoulder to elbow, elbow to wrist, wrist to the tool frame `planar_tcp`),
+/// limits +-2.9 rad.
+pub const PLANAR_ARM_URDF: &str = include_str!("planar_arm.urdf");
+
+/// The Panda's home configuration `(0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4)`, the null-space
+/// attractor of the impedance controller and the trials' start.
+pub const PANDA_HOME: [f64; 7] = [
+    0.0,
+    -std::f64::consts::FRAC_PI_4,
+    0.0,
+    -3.0 * std::f64::consts::FRAC_PI_4,
+    0.0,
+    std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_4,
+];
+
 /// The built-in Panda's default frame: the fingertip centre.
 pub const PANDA_TCP: &str = "panda_hand_tcp";
+
+/// The built-in planar arm's tool frame.
+pub const PLANAR_TCP: &str = "planar_tcp";
 
 /// The kind of a joint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -90,6 +110,11 @@ impl Robot {
     /// The built-in Panda.
     pub fn panda() -> Result<Self> {
         Self::from_urdf_str(PANDA_URDF, "built-in panda.urdf")
+    }
+
+    /// The built-in 3-DoF planar arm ([`PLANAR_ARM_URDF`]).
+    pub fn planar_arm() -> Result<Self> {
+        Self::from_urdf_str(PLANAR_ARM_URDF, "built-in planar_arm.urdf")
     }
 
     /// Reads a URDF file.
@@ -196,8 +221,10 @@ impl Robot {
     /// The frame used when none is named: `panda_hand_tcp` where it exists, otherwise the link
     /// with the most movable joints on its path from the root (ties to the first in the file).
     pub fn default_frame(&self) -> &str {
-        if self.links.iter().any(|l| l == PANDA_TCP) {
-            return PANDA_TCP;
+        for tcp in [PANDA_TCP, PLANAR_TCP] {
+            if self.links.iter().any(|l| l == tcp) {
+                return tcp;
+            }
         }
         let mut best = (0, self.root.as_str());
         for l in &self.links {

@@ -416,3 +416,162 @@ mod phase {
         }
     }
 }
+
+mod impedance {
+    use geomimic::control::{
+        Damping, EndEffector, ImpedanceSettings, dls_step, dls_velocities, frame_pose,
+        impedance_step, pose_error,
+    };
+    use geomimic::coords::Pose3;
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use nalgebra::{DMatrix, UnitQuaternion, Vector3, Vector6};
+
+    use crate::common::close;
+
+    fn rest(pose: Pose3) -> EndEffector {
+        EndEffector {
+            pose,
+            twist: Vector6::zeros(),
+        }
+    }
+
+    #[test]
+    fn one_axis_step_response_is_the_discrete_damped_oscillator() {
+        for damping in [Damping::Paper, Damping::Libfranka] {
+            let s = ImpedanceSettings {
+                damping,
+                inertia: [2.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+                ..ImpedanceSettings::default()
+            };
+            let (kp, kv, m, dt) = (s.stiffness[0], s.damping_gains()[0], s.inertia[0], s.dt);
+            // Semi-implicit Euler on y = x - x_c: (y, v) <- M (y, v) with
+            // M = [[1 - dt^2 kp/m, dt (1 - dt kv/m)], [-dt kp/m, 1 - dt kv/m]]; det M = 1 - dt kv/m,
+            // tr M = 2 - dt^2 kp/m - dt kv/m. For complex eigenvalues r e^(+-i th):
+            // y_k = r^k (A cos k th + B sin k th), A = y_0, B from y_1 = (1 - dt^2 kp/m) y_0.
+            let det = 1.0 - dt * kv / m;
+            let tr = 2.0 - dt * dt * kp / m - dt * kv / m;
+            let r = det.sqrt();
+            let cos_th = tr / (2.0 * r);
+            assert!(cos_th.abs() < 1.0, "underdamped in discrete time");
+            let th = cos_th.acos();
+            let y0 = -0.05;
+            let y1 = (1.0 - dt * dt * kp / m) * y0;
+            let (a, b) = (y0, (y1 / r - y0 * th.cos()) / th.sin());
+            let command = Pose3 {
+                position: Vector3::new(0.3, 0.0, 0.5),
+                orientation: UnitQuaternion::identity(),
+            };
+            let mut ee = rest(Pose3 {
+                position: command.position + Vector3::new(y0, 0.0, 0.0),
+                ..command
+            });
+            for k in 1..=800 {
+                ee = impedance_step(&ee, &command, &Vector6::zeros(), &s);
+                let kf = k as f64;
+                let expected = r.powf(kf) * (a * (kf * th).cos() + b * (kf * th).sin());
+                let y = ee.pose.position.x - command.position.x;
+                assert!(
+                    (y - expected).abs() <= 1e-12,
+                    "{damping:?} step {k}: {y} vs {expected}"
+                );
+                assert_eq!(ee.pose.position.y, 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_wrench_displaces_by_the_compliance() {
+        let s = ImpedanceSettings {
+            damping: Damping::Libfranka,
+            ..ImpedanceSettings::default()
+        };
+        let command = Pose3 {
+            position: Vector3::new(0.4, -0.1, 0.3),
+            orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.2, -0.3)),
+        };
+        let f = Vector6::new(3.0, -5.0, 7.0, 0.2, -0.1, 0.3);
+        let mut ee = rest(command);
+        for _ in 0..20_000 {
+            ee = impedance_step(&ee, &command, &f, &s);
+        }
+        // At rest: Kp e + f = 0, e = [p_c - p; rotvec(R_c R^T)].
+        let e = pose_error(&command, &ee.pose);
+        for i in 0..6 {
+            assert!(
+                close(e[i], -f[i] / s.stiffness[i], 1e-9),
+                "{i}: {} vs {}",
+                e[i],
+                -f[i] / s.stiffness[i]
+            );
+        }
+        assert!(ee.twist.amax() < 1e-9);
+    }
+
+    #[test]
+    fn damped_least_squares_reaches_a_reachable_pose_within_limits() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let q_target = [0.4, -0.2, -0.3, -2.0, 0.2, 1.9, 0.5];
+        let target = frame_pose(&chain, &q_target);
+        let s = ImpedanceSettings::default();
+        // Without and with the null-space attractor (which must not disturb the task).
+        for home in [None, Some(&PANDA_HOME[..])] {
+            let mut q = PANDA_HOME.to_vec();
+            for _ in 0..4000 {
+                let twist = pose_error(&target, &frame_pose(&chain, &q)) * 10.0;
+                q = dls_step(&chain, &q, &twist, home, &s);
+                chain.check(&q).expect("within limits");
+            }
+            let e = pose_error(&target, &frame_pose(&chain, &q));
+            let (dp, dr) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+            assert!(dp < 1e-6 && dr < 1e-6, "{home:?}: {dp:e} m, {dr:e} rad");
+        }
+    }
+
+    #[test]
+    fn a_singular_arm_gets_finite_joint_velocities() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        // Stretched out: joint 4 at its upper limit, everything else at 0.
+        let q = [0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0];
+        let state = chain.forward(&q, true).expect("fk");
+        let j = state.jacobian.expect("jacobian");
+        let jac = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+        let qdot = dls_velocities(
+            &jac,
+            &Vector6::new(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+            &q,
+            Some(&PANDA_HOME),
+            &ImpedanceSettings::default(),
+        );
+        assert!(qdot.iter().all(|v| v.is_finite()));
+        // A zero Jacobian (no joint moves the frame): zero task velocities, no NaN.
+        let qdot = dls_velocities(
+            &DMatrix::zeros(6, 3),
+            &Vector6::repeat(1.0),
+            &[0.0; 3],
+            None,
+            &ImpedanceSettings::default(),
+        );
+        assert!(qdot.iter().all(|v| *v == 0.0));
+    }
+
+    #[test]
+    fn the_planar_arm_has_its_documented_links() {
+        let robot = Robot::planar_arm().expect("planar arm");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        assert_eq!(chain.dof(), 3);
+        let q = [0.3, -0.5, 0.2];
+        let p = frame_pose(&chain, &q);
+        // x = sum l_i cos(q_1 + ... + q_i), likewise y (links 0.4, 0.3, 0.15 m).
+        let (mut x, mut y, mut a) = (0.0, 0.0, 0.0);
+        for (l, qi) in [0.4, 0.3, 0.15].iter().zip(q) {
+            a += qi;
+            x += l * f64::cos(a);
+            y += l * f64::sin(a);
+        }
+        assert!(close(p.position.x, x, 1e-12) && close(p.position.y, y, 1e-12));
+        assert!(p.position.z.abs() < 1e-15);
+        assert!(close(p.orientation.euler_angles().2, a, 1e-12));
+    }
+}

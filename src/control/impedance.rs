@@ -1,0 +1,235 @@
+//! Cartesian impedance on a kinematic robot (paper Sec. 5.4), and damped least squares to the
+//! joints.
+//!
+//! **The end-effector as a mass-spring-damper.** With the pose error
+//! `e = [p_c - p; rotvec(R_c R^T)]` (position, then the rotation vector of the commanded
+//! orientation relative to the current one, world axes), the twist `v = [v_lin; omega]` and an
+//! external wrench `f_ext`,
+//!
+//! `Lambda a = Kp e - Kv v + f_ext`,
+//!
+//! integrated by semi-implicit Euler at `dt` (1 kHz by default): `v <- v + dt a`, then the pose
+//! moves by `dt v` (the orientation by `Exp(dt omega) R`). Defaults as the paper prints them:
+//! `Kp = diag(1200, 1200, 1200, 100, 100, 100)` and `Kv = sqrt(2 Kp) / 2` (element-wise; a
+//! damping ratio of about 0.35 with a unit inertia); libfranka's examples use
+//! `Kv = 2 sqrt(Kp)` (critical damping with a unit inertia), available as
+//! [`Damping::Libfranka`]. The inertia `Lambda` is a parameter, identity by default (kg for the
+//! translation, kg m^2 for the rotation).
+//!
+//! At rest under a constant wrench the displacement is `Kp^-1 f_ext`; a push along a direction
+//! whose commanded pose follows the robot (a do-not-matter direction of the manifold LQR above)
+//! is therefore kept, one along a precise direction is rejected.
+//!
+//! **Damped least squares.** The joints follow the twist by
+//!
+//! `qdot = J^T (J J^T + mu^2 I)^-1 v + (I - J^T (J J^T + eps I)^-1 J) k_null (q_home - q)`,
+//!
+//! `J` the 6 x n geometric Jacobian, then `q <- q + dt qdot` clamped to the joint limits. The
+//! damping `mu` keeps `qdot` finite at a singularity (never a NaN); the null-space term pulls a
+//! redundant arm towards its home configuration through a projector built with a tiny `eps`
+//! ([`NULL_SPACE_EPS`]): its eigenvalues `eps / (sigma^2 + eps)` lie in (0, 1] whatever the
+//! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
+//! exact null-space projector (the damped one would leak the null-space motion into the task).
+
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::robot::Chain;
+
+/// The damping gains' rule.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Damping {
+    /// `Kv = sqrt(2 Kp) / 2`, as the paper prints (Sec. 5.4). The default.
+    #[default]
+    Paper,
+    /// `Kv = 2 sqrt(Kp)`, as libfranka's Cartesian impedance example.
+    Libfranka,
+}
+
+/// Settings of the impedance model and of the damped least squares.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImpedanceSettings {
+    /// Stiffness diagonal `Kp` (N/m for the translation, N m/rad for the rotation). Default
+    /// `(1200, 1200, 1200, 100, 100, 100)`.
+    pub stiffness: [f64; 6],
+    /// How `Kv` follows from `Kp`. Default [`Damping::Paper`].
+    pub damping: Damping,
+    /// Inertia diagonal `Lambda`. Default all ones.
+    pub inertia: [f64; 6],
+    /// Integration step (s). Default 0.001 (1 kHz).
+    pub dt: f64,
+    /// DLS damping `mu`. Default 0.05.
+    pub dls_damping: f64,
+    /// Null-space gain `k_null` (1/s) towards the home configuration. Default 1.
+    pub null_space_gain: f64,
+}
+
+impl Default for ImpedanceSettings {
+    fn default() -> Self {
+        Self {
+            stiffness: [1200.0, 1200.0, 1200.0, 100.0, 100.0, 100.0],
+            damping: Damping::Paper,
+            inertia: [1.0; 6],
+            dt: 0.001,
+            dls_damping: 0.05,
+            null_space_gain: 1.0,
+        }
+    }
+}
+
+impl ImpedanceSettings {
+    /// `Kv`, element-wise from `Kp` by the damping rule.
+    pub fn damping_gains(&self) -> [f64; 6] {
+        self.stiffness.map(|k| match self.damping {
+            Damping::Paper => (2.0 * k).sqrt() / 2.0,
+            Damping::Libfranka => 2.0 * k.sqrt(),
+        })
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad =
+            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        if self.stiffness.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
+            return bad(
+                "impedance.stiffness",
+                format!("must be finite and non-negative, got {:?}", self.stiffness),
+            );
+        }
+        if self.inertia.iter().any(|m| !(m.is_finite() && *m > 0.0)) {
+            return bad(
+                "impedance.inertia",
+                format!("must be positive, got {:?}", self.inertia),
+            );
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return bad("impedance.dt", format!("must be positive, got {}", self.dt));
+        }
+        if !(self.dls_damping.is_finite() && self.dls_damping > 0.0) {
+            return bad(
+                "impedance.dls_damping",
+                format!("must be positive, got {}", self.dls_damping),
+            );
+        }
+        if !(self.null_space_gain.is_finite() && self.null_space_gain >= 0.0) {
+            return bad(
+                "impedance.null_space_gain",
+                format!("must be non-negative, got {}", self.null_space_gain),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The simulated end-effector: pose and twist (world axes).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EndEffector {
+    /// Pose in the robot's root frame.
+    pub pose: Pose3,
+    /// `[v_lin; omega]`.
+    pub twist: Vector6<f64>,
+}
+
+/// `[p_c - p; rotvec(R_c R^T)]`: the error from `pose` to `command`, world axes.
+pub fn pose_error(command: &Pose3, pose: &Pose3) -> Vector6<f64> {
+    let dp = command.position - pose.position;
+    let dr = (command.orientation * pose.orientation.inverse()).scaled_axis();
+    Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+}
+
+/// One step of the mass-spring-damper towards `command` under `wrench` (module docs):
+/// semi-implicit Euler.
+pub fn impedance_step(
+    ee: &EndEffector,
+    command: &Pose3,
+    wrench: &Vector6<f64>,
+    settings: &ImpedanceSettings,
+) -> EndEffector {
+    let e = pose_error(command, &ee.pose);
+    let kv = settings.damping_gains();
+    let mut twist = ee.twist;
+    for i in 0..6 {
+        let a =
+            (settings.stiffness[i] * e[i] - kv[i] * ee.twist[i] + wrench[i]) / settings.inertia[i];
+        twist[i] += settings.dt * a;
+    }
+    let lin = Vector3::new(twist[0], twist[1], twist[2]);
+    let ang = Vector3::new(twist[3], twist[4], twist[5]);
+    EndEffector {
+        pose: Pose3 {
+            position: ee.pose.position + lin * settings.dt,
+            orientation: UnitQuaternion::from_scaled_axis(ang * settings.dt) * ee.pose.orientation,
+        },
+        twist,
+    }
+}
+
+/// `eps` of the null-space projector (module docs).
+pub const NULL_SPACE_EPS: f64 = 1e-10;
+
+/// The joint velocities of damped least squares for the twist `v` (module docs). `q_home`
+/// (one value per joint) is the null-space attractor; `None` for no null-space motion.
+pub fn dls_velocities(
+    jacobian: &DMatrix<f64>,
+    twist: &Vector6<f64>,
+    q: &[f64],
+    q_home: Option<&[f64]>,
+    settings: &ImpedanceSettings,
+) -> DVector<f64> {
+    let n = jacobian.ncols();
+    let mu2 = settings.dls_damping * settings.dls_damping;
+    let jjt = jacobian * jacobian.transpose() + DMatrix::identity(6, 6) * mu2;
+    // J J^T + mu^2 I is symmetric positive definite for mu > 0.
+    let Some(chol) = jjt.cholesky() else {
+        return DVector::zeros(n);
+    };
+    let v = DVector::from_column_slice(twist.as_slice());
+    let mut qdot = jacobian.transpose() * chol.solve(&v);
+    if let Some(home) = q_home {
+        let z = DVector::from_fn(n, |i, _| settings.null_space_gain * (home[i] - q[i]));
+        let near = jacobian * jacobian.transpose() + DMatrix::identity(6, 6) * NULL_SPACE_EPS;
+        if let Some(near) = near.cholesky() {
+            // (I - J^T (J J^T + eps I)^-1 J) z.
+            let jz = jacobian * &z;
+            qdot += &z - jacobian.transpose() * near.solve(&jz);
+        }
+    }
+    qdot
+}
+
+/// One DLS step of the chain: `q <- clamp(q + dt qdot)` for the twist `v`; returns the new
+/// joint values. Joints that would pass a limit stop at it.
+pub fn dls_step(
+    chain: &Chain,
+    q: &[f64],
+    twist: &Vector6<f64>,
+    q_home: Option<&[f64]>,
+    settings: &ImpedanceSettings,
+) -> Vec<f64> {
+    let state = chain.forward_unchecked(q, true);
+    let jac = state
+        .jacobian
+        .map(|j| DMatrix::from_fn(6, j.ncols(), |r, c| j[(r, c)]))
+        .unwrap_or_else(|| DMatrix::zeros(6, q.len()));
+    let qdot = dls_velocities(&jac, twist, q, q_home, settings);
+    chain
+        .joints
+        .iter()
+        .zip(q)
+        .zip(qdot.iter())
+        .map(|((j, &qi), &v)| (qi + settings.dt * v).clamp(j.lower, j.upper))
+        .collect()
+}
+
+/// The pose of a chain's frame as a [`Pose3`].
+pub fn frame_pose(chain: &Chain, q: &[f64]) -> Pose3 {
+    let s = chain.forward_unchecked(q, false);
+    Pose3 {
+        position: s.position,
+        orientation: s.orientation(),
+    }
+}
