@@ -1,6 +1,7 @@
 //! Controllers (paper Sec. 4.2-4.3, 5.4, App. A): linear-quadratic regulators, the point mass on
 //! a coordinate system's manifold (manifold LQR, eqs. 12-16), phase estimation (eqs. 18-19),
-//! Cartesian impedance and damped least squares on a kinematic robot (Sec. 5.4).
+//! Cartesian impedance and damped least squares on a kinematic robot (Sec. 5.4), kinematic
+//! iLQR (App. A.6-A.7).
 //!
 //! The manifold LQR treats the end-effector as a point mass on the selected system's manifold:
 //! the state is the error `e_t = Log_{mu_t}(x_t)` in tangent coordinates (eq. 12), the dynamics
@@ -10,11 +11,13 @@
 //! `x_{t+1} = Exp_{mu_{t+1}}(e_{t+1})` (eq. 15). The error is carried to the next reference point,
 //! so the reference's own motion moves the point mass.
 
+pub mod ilqr;
 pub mod impedance;
 pub mod lqr;
 pub mod phase;
 pub mod reach;
 
+pub use ilqr::{BackwardPass, Cost, IlqrProblem, IlqrResult, IlqrSettings, IlqrStatus, solve_ilqr};
 pub use impedance::{
     Damping, EndEffector, ImpedanceSettings, NULL_SPACE_EPS, dls_step, dls_velocities, frame_pose,
     impedance_step, pose_error,

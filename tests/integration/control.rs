@@ -575,3 +575,164 @@ mod impedance {
         assert!(close(p.orientation.euler_angles().2, a, 1e-12));
     }
 }
+
+mod ilqr {
+    use geomimic::control::{
+        BackwardPass, IlqrProblem, IlqrSettings, IlqrStatus, Knot, Track, frame_pose, solve_ilqr,
+    };
+    use geomimic::coords::{Pose3, System};
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+    use crate::common::Rng;
+
+    /// A Cartesian track to `target` over `knots` knots: weight `w_run` on every knot but the
+    /// last, `w_end` on the last (positions; orientations a hundredth of it).
+    fn track(target: &Pose3, knots: usize, w_run: f64, w_end: f64) -> Track {
+        let point = DVector::from_vec(System::Cartesian.encode3(target).expect("encode"));
+        let q = |w: f64| {
+            DMatrix::from_diagonal(&DVector::from_column_slice(&[
+                w,
+                w,
+                w,
+                w / 100.0,
+                w / 100.0,
+                w / 100.0,
+            ]))
+        };
+        let k = (0..knots)
+            .map(|t| Knot {
+                phase: t as f64 / (knots - 1) as f64,
+                system: System::Cartesian,
+                point: point.clone(),
+                precision: if t + 1 == knots { q(w_end) } else { q(w_run) },
+            })
+            .collect();
+        Track::new(3, k).expect("track")
+    }
+
+    fn setup() -> (Robot, Pose3) {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let target = frame_pose(&chain, &[0.3, -0.5, 0.2, -2.2, 0.1, 1.8, 0.9]);
+        (robot, target)
+    }
+
+    fn identity() -> Pose3 {
+        Pose3 {
+            position: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+        }
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        let (robot, target) = setup();
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let t = track(&target, 8, 50.0, 500.0);
+        let p = IlqrProblem {
+            chain: &chain,
+            track: &t,
+            world_t_object: identity(),
+            dt: 0.05,
+            r: vec![0.1; 7],
+            q0: PANDA_HOME.to_vec(),
+        };
+        let s = IlqrSettings::default();
+        let mut rng = Rng::new(5);
+        let u: Vec<DVector<f64>> = (0..7)
+            .map(|_| DVector::from_fn(7, |_, _| rng.normal(0.3)))
+            .collect();
+        let roll = |u: &[DVector<f64>]| {
+            let mut q = vec![DVector::from_column_slice(&PANDA_HOME)];
+            for ut in u {
+                let next = &q[q.len() - 1] + ut * 0.05;
+                q.push(next);
+            }
+            q
+        };
+        let g = p.gradient(&roll(&u), &u, &s).expect("gradient");
+        let scale = g.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        let h = 1e-5;
+        for step in [0, 3, 6] {
+            for j in 0..7 {
+                let mut up = u.clone();
+                up[step][j] += h;
+                let mut dn = u.clone();
+                dn[step][j] -= h;
+                let cp = p.cost(&roll(&up), &up, &s).expect("cost").total();
+                let cm = p.cost(&roll(&dn), &dn, &s).expect("cost").total();
+                let fd = (cp - cm) / (2.0 * h);
+                assert!(
+                    (fd - g[step][j]).abs() <= 1e-5 * scale,
+                    "u[{step}][{j}]: {fd} vs {}",
+                    g[step][j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn batch_and_recursive_steps_agree() {
+        let (robot, target) = setup();
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let t = track(&target, 12, 10.0, 1000.0);
+        let p = IlqrProblem {
+            chain: &chain,
+            track: &t,
+            world_t_object: identity(),
+            dt: 0.05,
+            r: vec![0.05; 7],
+            q0: PANDA_HOME.to_vec(),
+        };
+        let s = IlqrSettings::default();
+        let a = p
+            .first_step(&s, BackwardPass::Recursive)
+            .expect("recursive");
+        let b = p.first_step(&s, BackwardPass::Batch).expect("batch");
+        let scale = a.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).amax() <= 1e-8 * scale, "{:e}", (x - y).amax());
+        }
+    }
+
+    #[test]
+    fn a_reachable_target_is_reached_within_limits_and_the_cost_never_rises() {
+        let (robot, target) = setup();
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let t = track(&target, 40, 0.0, 1e8);
+        let p = IlqrProblem {
+            chain: &chain,
+            track: &t,
+            world_t_object: identity(),
+            dt: 0.05,
+            r: vec![1e-2; 7],
+            q0: PANDA_HOME.to_vec(),
+        };
+        for backward in [BackwardPass::Recursive, BackwardPass::Batch] {
+            let s = IlqrSettings {
+                backward,
+                ..IlqrSettings::default()
+            };
+            let res = solve_ilqr(&p, &s).expect("solve");
+            assert_eq!(
+                res.status,
+                IlqrStatus::Converged,
+                "{backward:?}: {:?}",
+                res.history
+            );
+            assert!(
+                res.history.windows(2).all(|w| w[1] <= w[0]),
+                "{:?}",
+                res.history
+            );
+            for q in &res.q {
+                chain.check(q.as_slice()).expect("within limits");
+            }
+            let end = frame_pose(&chain, res.q.last().expect("q").as_slice());
+            let dp = (end.position - target.position).norm();
+            assert!(dp < 1e-4, "{backward:?}: {dp:e} m");
+            assert!(end.orientation.angle_to(&target.orientation) < 1e-2);
+        }
+    }
+}

@@ -1,0 +1,536 @@
+//! Kinematic iLQR (paper App. A, A.6-A.7): joint trajectories that track a skill's references
+//! in their coordinate systems.
+//!
+//! State `q_t` (joint angles), control `u_t = qdot_t`, dynamics `q_{t+1} = q_t + u_t dt`, cost
+//!
+//! `c = sum_t |r_t(q_t)|^2_{Q_t} + sum_t u_t^T R u_t + sum_t b(q_t)`,
+//!
+//! with the residual `r_t(q) = Log_{mu_t}(phi_{n_t}(T_wo^-1 FK(q)))` of knot `t` in its system
+//! `n_t` (tangent coordinates at the reference `mu_t`, the pose in the object frame) and the
+//! joint-limit barrier `b(q) = w sum_j (max(0, lo_j + m - q_j)^2 + max(0, q_j - hi_j + m)^2)`
+//! (margin `m`, weight `w`).
+//!
+//! **Gauss-Newton.** Around the current trajectory, `r_t(q + dq) ~ r_t + J_t dq` with the
+//! residual Jacobian by the chain rule, `J_t = D_t Ad J_geo(q_t)`: the geometric Jacobian (world
+//! twist per joint), rotated into the object frame, times `D_t = d r / d twist`, the derivative
+//! of the coordinate map and of `Log` with respect to a twist of the pose (central differences
+//! of that cheap map, step 1e-6). The quadratic model
+//! `sum (r_t + J_t dq_t)^T Q_t (r_t + J_t dq_t) + (u_t + du_t)^T R (u_t + du_t)` plus the
+//! barrier's Gauss-Newton model is minimised over `du` subject to `dq_{t+1} = dq_t + dt du_t`,
+//! `dq_0 = 0`:
+//! - **recursive** (the backward Riccati pass with affine terms): `k_t`, `K_t` and the step
+//!   `du_t = alpha k_t + K_t dq_t`;
+//! - **batch** (A.7): `du = -(S^T H S + R)^-1 (S^T g + R u)` with `dq = S du`, `H` and `g` the
+//!   stacked Hessians `J^T Q J` and gradients `J^T Q r` (faer's Cholesky). Both give the same
+//!   step; the batch form is the recursive one's test.
+//!
+//! **Line search.** Armijo's rule on the nonlinear rollout
+//! `u_t' = u_t + alpha k_t + K_t (q_t' - q_t)`: `alpha` halves from 1 until
+//! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
+//! increases. The result carries a status and the cost history.
+
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::control::phase::Track;
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::robot::Chain;
+
+/// Which backward pass computes the Gauss-Newton step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BackwardPass {
+    /// The Riccati recursion (the default; linear in the horizon).
+    #[default]
+    Recursive,
+    /// The batch normal equations (A.7; cubic in the horizon).
+    Batch,
+}
+
+/// Settings of the iLQR.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IlqrSettings {
+    /// Gauss-Newton iterations at most. Default 100.
+    pub max_iterations: usize,
+    /// Converged when the relative decrease of the cost falls below this. Default 1e-9.
+    pub tolerance: f64,
+    /// Armijo's constant. Default 1e-4.
+    pub armijo: f64,
+    /// Halvings of the step before the line search fails. Default 20.
+    pub max_halvings: usize,
+    /// Barrier weight `w`. Default 1e4.
+    pub barrier_weight: f64,
+    /// Barrier margin `m` inside each limit (rad or m). Default 0.05.
+    pub barrier_margin: f64,
+    /// The backward pass. Default recursive.
+    pub backward: BackwardPass,
+}
+
+impl Default for IlqrSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            tolerance: 1e-9,
+            armijo: 1e-4,
+            max_halvings: 20,
+            barrier_weight: 1e4,
+            barrier_margin: 0.05,
+            backward: BackwardPass::Recursive,
+        }
+    }
+}
+
+/// How the iLQR ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IlqrStatus {
+    /// The relative decrease fell below the tolerance.
+    Converged,
+    /// The iteration limit came first.
+    MaxIterations,
+    /// No step length satisfied Armijo's rule (the last accepted trajectory is returned).
+    LineSearchFailed,
+}
+
+/// A kinematic tracking problem.
+#[derive(Debug, Clone)]
+pub struct IlqrProblem<'a> {
+    /// The robot's chain to the tracked frame.
+    pub chain: &'a Chain,
+    /// The references, one knot per state.
+    pub track: &'a Track,
+    /// The object's pose in the robot's root frame.
+    pub world_t_object: Pose3,
+    /// Time step between knots (s).
+    pub dt: f64,
+    /// Diagonal of `R`, one value per joint.
+    pub r: Vec<f64>,
+    /// The start configuration `q_0`.
+    pub q0: Vec<f64>,
+}
+
+/// The result of [`solve_ilqr`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct IlqrResult {
+    /// `q_0, ..., q_{N-1}`.
+    pub q: Vec<DVector<f64>>,
+    /// `u_0, ..., u_{N-2}`.
+    pub u: Vec<DVector<f64>>,
+    /// `sum |r_t|^2_{Q_t}`.
+    pub tracking_cost: f64,
+    /// `sum u^T R u`.
+    pub effort_cost: f64,
+    /// `sum b(q_t)`.
+    pub barrier_cost: f64,
+    /// The total.
+    pub cost: f64,
+    /// The cost after the initialisation and after every accepted iteration.
+    pub history: Vec<f64>,
+    /// Iterations run.
+    pub iterations: usize,
+    /// How it ended.
+    pub status: IlqrStatus,
+}
+
+/// The three parts of the cost.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cost {
+    /// Tracking.
+    pub tracking: f64,
+    /// Effort.
+    pub effort: f64,
+    /// Barrier.
+    pub barrier: f64,
+}
+
+impl Cost {
+    /// The total.
+    pub fn total(&self) -> f64 {
+        self.tracking + self.effort + self.barrier
+    }
+}
+
+/// A Gauss-Newton step: feed-forward terms `k_t`, feedback gains `K_t`, and the model's
+/// predicted change of the cost for the full step.
+struct Step {
+    k: Vec<DVector<f64>>,
+    gains: Vec<DMatrix<f64>>,
+    predicted: f64,
+}
+
+/// The linearisation of one knot: residual, Jacobian, barrier gradient and Hessian diagonal.
+struct Linearised {
+    r: DVector<f64>,
+    j: DMatrix<f64>,
+    bg: DVector<f64>,
+    bh: DVector<f64>,
+}
+
+impl<'a> IlqrProblem<'a> {
+    /// Checks shapes and the start.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.chain.dof();
+        self.chain.check(&self.q0)?;
+        if self.r.len() != n || self.r.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(Error::InvalidSetting {
+                field: "r",
+                reason: format!(
+                    "needs {n} positive values (one per joint), got {:?}",
+                    self.r
+                ),
+            });
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return Err(Error::InvalidSetting {
+                field: "dt",
+                reason: format!("must be positive, got {}", self.dt),
+            });
+        }
+        Ok(())
+    }
+
+    /// The tracked frame's pose in the object frame.
+    pub fn object_pose(&self, q: &[f64]) -> Pose3 {
+        let s = self.chain.forward_unchecked(q, false);
+        let inv = self.world_t_object.orientation.inverse();
+        Pose3 {
+            position: inv * (s.position - self.world_t_object.position),
+            orientation: inv * s.orientation(),
+        }
+    }
+
+    fn residual(&self, t: usize, pose: &Pose3) -> Result<DVector<f64>> {
+        let knot = &self.track.knots[t];
+        self.track
+            .residual(knot, pose)
+            .ok_or_else(|| Error::Unrepresentable {
+                system: knot.system.name(),
+                reason: format!("the planned pose at knot {t} (phase {:.3})", knot.phase),
+            })
+    }
+
+    fn barrier(&self, q: &[f64], settings: &IlqrSettings) -> (f64, DVector<f64>, DVector<f64>) {
+        let n = q.len();
+        let (mut b, mut g, mut h) = (0.0, DVector::zeros(n), DVector::zeros(n));
+        let (w, m) = (settings.barrier_weight, settings.barrier_margin);
+        for (i, (joint, &qi)) in self.chain.joints.iter().zip(q).enumerate() {
+            let lo = joint.lower + m - qi;
+            let hi = qi - (joint.upper - m);
+            if lo > 0.0 {
+                b += w * lo * lo;
+                g[i] -= 2.0 * w * lo;
+                h[i] += 2.0 * w;
+            }
+            if hi > 0.0 {
+                b += w * hi * hi;
+                g[i] += 2.0 * w * hi;
+                h[i] += 2.0 * w;
+            }
+        }
+        (b, g, h)
+    }
+
+    /// The cost of a trajectory.
+    pub fn cost(
+        &self,
+        q: &[DVector<f64>],
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+    ) -> Result<Cost> {
+        let mut c = Cost {
+            tracking: 0.0,
+            effort: 0.0,
+            barrier: 0.0,
+        };
+        for (t, qt) in q.iter().enumerate() {
+            let e = self.residual(t, &self.object_pose(qt.as_slice()))?;
+            c.tracking += e.dot(&(&self.track.knots[t].precision * &e));
+            c.barrier += self.barrier(qt.as_slice(), settings).0;
+        }
+        for ut in u {
+            c.effort += ut.iter().zip(&self.r).map(|(v, r)| r * v * v).sum::<f64>();
+        }
+        Ok(c)
+    }
+
+    /// `r_t` and `J_t = D_t Ad J_geo` at `q` (module docs).
+    fn linearise(&self, t: usize, q: &[f64], settings: &IlqrSettings) -> Result<Linearised> {
+        let n = q.len();
+        let state = self.chain.forward_unchecked(q, true);
+        let inv = self.world_t_object.orientation.inverse();
+        let pose = Pose3 {
+            position: inv * (state.position - self.world_t_object.position),
+            orientation: inv * state.orientation(),
+        };
+        let r = self.residual(t, &pose)?;
+        let d = r.len();
+        // D_t: derivative of the residual with respect to an object-frame twist of the pose.
+        let h = 1e-6;
+        let mut dmat = DMatrix::zeros(d, 6);
+        for k in 0..6 {
+            let shifted = |sign: f64| -> Result<DVector<f64>> {
+                let mut v = Vector3::zeros();
+                v[k % 3] = sign * h;
+                let p = if k < 3 {
+                    Pose3 {
+                        position: pose.position + v,
+                        orientation: pose.orientation,
+                    }
+                } else {
+                    Pose3 {
+                        position: pose.position,
+                        orientation: UnitQuaternion::from_scaled_axis(v) * pose.orientation,
+                    }
+                };
+                self.residual(t, &p)
+            };
+            let col = (shifted(1.0)? - shifted(-1.0)?) / (2.0 * h);
+            dmat.set_column(k, &col);
+        }
+        let jg = state
+            .jacobian
+            .unwrap_or_else(|| nalgebra::Matrix6xX::zeros(n));
+        let rot = inv.to_rotation_matrix();
+        let mut jo = DMatrix::zeros(6, n);
+        for c in 0..n {
+            let lin = rot * Vector3::new(jg[(0, c)], jg[(1, c)], jg[(2, c)]);
+            let ang = rot * Vector3::new(jg[(3, c)], jg[(4, c)], jg[(5, c)]);
+            for i in 0..3 {
+                jo[(i, c)] = lin[i];
+                jo[(3 + i, c)] = ang[i];
+            }
+        }
+        let (_, bg, bh) = self.barrier(q, settings);
+        Ok(Linearised {
+            r,
+            j: dmat * jo,
+            bg,
+            bh,
+        })
+    }
+
+    /// The gradient of the cost with respect to the controls `u` (for tests and diagnostics):
+    /// `dc/du_s = 2 R u_s + dt sum_{t > s} (2 J_t^T Q_t r_t + grad b(q_t))`.
+    pub fn gradient(
+        &self,
+        q: &[DVector<f64>],
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+    ) -> Result<Vec<DVector<f64>>> {
+        let n = self.chain.dof();
+        let mut g_q: Vec<DVector<f64>> = Vec::with_capacity(q.len());
+        for (t, qt) in q.iter().enumerate() {
+            let l = self.linearise(t, qt.as_slice(), settings)?;
+            let qm = &self.track.knots[t].precision;
+            g_q.push(l.j.transpose() * (qm * &l.r) * 2.0 + l.bg);
+        }
+        let mut out = vec![DVector::zeros(n); u.len()];
+        let mut acc = DVector::zeros(n);
+        for s in (0..u.len()).rev() {
+            acc += &g_q[s + 1];
+            out[s] = DVector::from_fn(n, |i, _| 2.0 * self.r[i] * u[s][i]) + &acc * self.dt;
+        }
+        Ok(out)
+    }
+
+    fn rollout(&self, u: &[DVector<f64>]) -> Vec<DVector<f64>> {
+        let mut q = vec![DVector::from_column_slice(&self.q0)];
+        for ut in u {
+            let next = &q[q.len() - 1] + ut * self.dt;
+            q.push(next);
+        }
+        q
+    }
+
+    /// The Gauss-Newton step `(k_t, K_t)` and the model's predicted change, by the chosen
+    /// backward pass. Batch steps have `K_t = 0` and `k_t` the whole open-loop step.
+    fn step(
+        &self,
+        q: &[DVector<f64>],
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+        backward: BackwardPass,
+    ) -> Result<Step> {
+        let n = self.chain.dof();
+        let steps = q.len();
+        let mut hs = Vec::with_capacity(steps);
+        let mut gs = Vec::with_capacity(steps);
+        for (t, qt) in q.iter().enumerate() {
+            let l = self.linearise(t, qt.as_slice(), settings)?;
+            let qm = &self.track.knots[t].precision;
+            let jtq = l.j.transpose() * qm;
+            let mut h = &jtq * &l.j * 2.0;
+            for i in 0..n {
+                h[(i, i)] += l.bh[i];
+            }
+            hs.push(h);
+            gs.push(jtq * &l.r * 2.0 + l.bg);
+        }
+        let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(&self.r)) * 2.0;
+        let dt = self.dt;
+        match backward {
+            BackwardPass::Recursive => {
+                let mut s_mat = hs[steps - 1].clone();
+                let mut s_vec = gs[steps - 1].clone();
+                let mut ks = vec![DVector::zeros(n); steps - 1];
+                let mut kk = vec![DMatrix::zeros(n, n); steps - 1];
+                let mut predicted = 0.0;
+                for t in (0..steps - 1).rev() {
+                    let quu = &rdiag + &s_mat * (dt * dt);
+                    let qux = &s_mat * dt;
+                    let qu = &rdiag * &u[t] + &s_vec * dt;
+                    let chol = quu
+                        .cholesky()
+                        .ok_or(Error::NotPositiveDefinite { dimension: n })?;
+                    let k = -chol.solve(&qu);
+                    let big_k = -chol.solve(&qux);
+                    predicted += 0.5 * qu.dot(&k);
+                    s_vec = &gs[t] + &s_vec - qux.transpose() * chol.solve(&qu);
+                    s_mat = &hs[t] + &s_mat - qux.transpose() * chol.solve(&qux);
+                    s_mat = (&s_mat + s_mat.transpose()) * 0.5;
+                    ks[t] = k;
+                    kk[t] = big_k;
+                }
+                Ok(Step {
+                    k: ks,
+                    gains: kk,
+                    predicted,
+                })
+            }
+            BackwardPass::Batch => {
+                use faer::Mat;
+                use faer::linalg::solvers::Solve;
+                let nu = (steps - 1) * n;
+                // dq_t = dt sum_{s < t} du_s: the Hessian of the model in du is
+                // sum_t S_t^T H_t S_t + R, S_t the selector of du_0..du_{t-1} times dt.
+                let mut a = Mat::<f64>::zeros(nu, nu);
+                let mut b = Mat::<f64>::zeros(nu, 1);
+                // Suffix sums of H and g: H_>s = sum_{t > max(s, s')} H_t.
+                let mut suffix_h = vec![DMatrix::zeros(n, n); steps + 1];
+                let mut suffix_g = vec![DVector::zeros(n); steps + 1];
+                for t in (0..steps).rev() {
+                    suffix_h[t] = &suffix_h[t + 1] + &hs[t];
+                    suffix_g[t] = &suffix_g[t + 1] + &gs[t];
+                }
+                for s1 in 0..steps - 1 {
+                    for s2 in 0..steps - 1 {
+                        let blk = &suffix_h[s1.max(s2) + 1] * (dt * dt);
+                        for i in 0..n {
+                            for j in 0..n {
+                                a[(s1 * n + i, s2 * n + j)] =
+                                    blk[(i, j)] + if s1 == s2 { rdiag[(i, j)] } else { 0.0 };
+                            }
+                        }
+                    }
+                    let g = &suffix_g[s1 + 1] * dt + &rdiag * &u[s1];
+                    for i in 0..n {
+                        b[(s1 * n + i, 0)] = g[i];
+                    }
+                }
+                let llt = a
+                    .llt(faer::Side::Lower)
+                    .map_err(|_| Error::NotPositiveDefinite { dimension: nu })?;
+                let du = llt.solve(&b);
+                let ks: Vec<DVector<f64>> = (0..steps - 1)
+                    .map(|t| DVector::from_fn(n, |i, _| -du[(t * n + i, 0)]))
+                    .collect();
+                let predicted = -0.5 * (0..nu).map(|i| b[(i, 0)] * du[(i, 0)]).sum::<f64>();
+                Ok(Step {
+                    k: ks,
+                    gains: vec![DMatrix::zeros(n, n); steps - 1],
+                    predicted,
+                })
+            }
+        }
+    }
+
+    /// The first Gauss-Newton step's open-loop control change `du` from the zero-control start,
+    /// by the given backward pass (for the test that both passes agree).
+    pub fn first_step(
+        &self,
+        settings: &IlqrSettings,
+        backward: BackwardPass,
+    ) -> Result<Vec<DVector<f64>>> {
+        self.validate()?;
+        let u = vec![DVector::zeros(self.chain.dof()); self.track.knots.len() - 1];
+        let q = self.rollout(&u);
+        let Step {
+            k, gains: big_k, ..
+        } = self.step(&q, &u, settings, backward)?;
+        // Linear rollout of du_t = k_t + K_t dq_t.
+        let mut dq = DVector::zeros(self.chain.dof());
+        let mut out = Vec::with_capacity(k.len());
+        for (kt, kkt) in k.iter().zip(&big_k) {
+            let du = kt + kkt * &dq;
+            dq += &du * self.dt;
+            out.push(du);
+        }
+        Ok(out)
+    }
+}
+
+/// Solves the problem from zero controls (the robot held at `q_0`).
+pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<IlqrResult> {
+    problem.validate()?;
+    let n = problem.chain.dof();
+    let steps = problem.track.knots.len();
+    let mut u = vec![DVector::zeros(n); steps - 1];
+    let mut q = problem.rollout(&u);
+    let mut cost = problem.cost(&q, &u, settings)?;
+    let mut history = vec![cost.total()];
+    let mut status = IlqrStatus::MaxIterations;
+    let mut iterations = 0;
+    for _ in 0..settings.max_iterations {
+        iterations += 1;
+        let Step {
+            k,
+            gains: big_k,
+            predicted,
+        } = problem.step(&q, &u, settings, settings.backward)?;
+        let mut alpha = 1.0;
+        let mut accepted = None;
+        for _ in 0..=settings.max_halvings {
+            let mut q_new = vec![q[0].clone()];
+            let mut u_new = Vec::with_capacity(u.len());
+            for t in 0..u.len() {
+                let ut = &u[t] + &k[t] * alpha + &big_k[t] * (&q_new[t] - &q[t]);
+                let next = &q_new[t] + &ut * problem.dt;
+                u_new.push(ut);
+                q_new.push(next);
+            }
+            if let Ok(c) = problem.cost(&q_new, &u_new, settings)
+                && c.total() <= cost.total() + settings.armijo * alpha * predicted.min(0.0)
+            {
+                accepted = Some((q_new, u_new, c));
+                break;
+            }
+            alpha *= 0.5;
+        }
+        let Some((q_new, u_new, c)) = accepted else {
+            status = IlqrStatus::LineSearchFailed;
+            break;
+        };
+        let decrease = cost.total() - c.total();
+        q = q_new;
+        u = u_new;
+        cost = c;
+        history.push(cost.total());
+        if decrease <= settings.tolerance * cost.total().max(1e-300) {
+            status = IlqrStatus::Converged;
+            break;
+        }
+    }
+    Ok(IlqrResult {
+        q,
+        u,
+        tracking_cost: cost.tracking,
+        effort_cost: cost.effort,
+        barrier_cost: cost.barrier,
+        cost: cost.total(),
+        history,
+        iterations,
+        status,
+    })
+}
