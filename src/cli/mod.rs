@@ -5,6 +5,7 @@ mod export;
 mod generate;
 mod ingest;
 mod inspect;
+mod plan;
 mod progress;
 mod reach;
 mod robot;
@@ -37,6 +38,8 @@ enum Command {
     Analyze(analyze::Args),
     /// Point-mass reaching on the candidate systems' manifolds (manifold LQR, Fig. 4-5).
     Reach(reach::Args),
+    /// The open-loop kinematic iLQR plan of a skill on the robot (App. A.6-A.7).
+    Plan(plan::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
     Robot(robot::Args),
 }
@@ -52,5 +55,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(args) => generate::run(args),
         Command::Analyze(args) => analyze::run(args),
         Command::Reach(args) => reach::run(args),
+        Command::Plan(args) => plan::run(args),
     }
 }

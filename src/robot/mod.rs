@@ -27,6 +27,14 @@ pub const PANDA_URDF: &str = include_str!("panda.urdf");
 /// limits +-2.9 rad.
 pub const PLANAR_ARM_URDF: &str = include_str!("planar_arm.urdf");
 
+/// The planar arm's home configuration `(0, pi/2, -pi/2)` (rad): an L-shaped arm with the tool at
+/// (0.15, 0.4) m pointing along x: its null-space attractor and start.
+pub const PLANAR_HOME: [f64; 3] = [
+    0.0,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+];
+
 /// The Panda's home configuration `(0, -pi/4, 0, -3 pi/4, 0, pi/2, pi/4)`, the null-space
 /// attractor of the impedance controller and the trials' start.
 pub const PANDA_HOME: [f64; 7] = [

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm,
 };
-use crate::coords::System;
+use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::select::Criterion;
 use crate::stats::{EmStatus, Gmm};
@@ -90,6 +90,9 @@ struct SkillJson {
     criterion: Criterion,
     dimension: usize,
     regularization: f64,
+    /// x, y, z, qw, qx, qy, qz.
+    start_pose: [f64; 7],
+    duration_s: f64,
     takes: Vec<String>,
     stages: Vec<StageJson>,
     assignments: Vec<AssignmentJson>,
@@ -125,6 +128,28 @@ fn vector(field: &str, v: &[f64]) -> Result<DVector<f64>> {
     Ok(DVector::from_column_slice(v))
 }
 
+/// `[x, y, z, qw, qx, qy, qz]`.
+pub fn pose_seven(p: &Pose3) -> [f64; 7] {
+    let (t, q) = (p.position, p.orientation);
+    [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
+}
+
+fn seven_pose(field: &str, v: &[f64; 7]) -> Result<Pose3> {
+    let q = nalgebra::Quaternion::new(v[3], v[4], v[5], v[6]);
+    if v.iter().any(|x| !x.is_finite()) || q.norm() < 1e-9 {
+        return Err(malformed(field, format!("not a pose: {v:?}")));
+    }
+    Ok(Pose3 {
+        position: nalgebra::Vector3::new(v[0], v[1], v[2]),
+        // Written unit, read back bit for bit (normalising again could change the last bit).
+        orientation: if (q.norm() - 1.0).abs() < 1e-12 {
+            nalgebra::UnitQuaternion::new_unchecked(q)
+        } else {
+            nalgebra::UnitQuaternion::from_quaternion(q)
+        },
+    })
+}
+
 fn malformed(field: &str, reason: String) -> Error {
     Error::MalformedSkill {
         field: field.to_string(),
@@ -140,6 +165,8 @@ impl Skill {
             criterion: self.criterion,
             dimension: self.dimension,
             regularization: self.regularization,
+            start_pose: pose_seven(&self.start_pose),
+            duration_s: self.duration,
             takes: self.takes.clone(),
             stages: self
                 .stages
@@ -338,11 +365,19 @@ impl Skill {
             responsibilities: p.responsibilities,
             selected: p.selected,
         };
+        if !(j.duration_s.is_finite() && j.duration_s > 0.0) {
+            return Err(malformed(
+                "duration_s",
+                format!("must be positive, got {}", j.duration_s),
+            ));
+        }
         Ok(Skill {
             name: j.name,
             criterion: j.criterion,
             dimension: j.dimension,
             regularization: j.regularization,
+            start_pose: seven_pose("start_pose", &j.start_pose)?,
+            duration: j.duration_s,
             takes: j.takes,
             stages,
             assignments: j

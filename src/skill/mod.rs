@@ -48,7 +48,7 @@
 //! The [`Skill`] round-trips through `analysis.json` ([`Skill::to_json`], [`Skill::read`]):
 //! written, read and written again, the bytes are the same.
 
-mod json;
+pub mod json;
 mod model;
 mod pipeline;
 pub mod settings;

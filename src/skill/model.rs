@@ -125,6 +125,12 @@ pub struct Skill {
     pub dimension: usize,
     /// `lambda` of `Sigma + lambda I`.
     pub regularization: f64,
+    /// The mean of the takes' first poses (object frame): the arithmetic mean of the positions
+    /// and the normalised mean of the quaternions, aligned to the first take's hemisphere. Trials
+    /// and plans start there.
+    pub start_pose: crate::coords::Pose3,
+    /// The mean duration `T` of the takes (s): phase advances by `dt / T` per step.
+    pub duration: f64,
     /// The takes, in order.
     pub takes: Vec<String>,
     /// Stages in time order.

@@ -318,6 +318,32 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
     Ok(p)
 }
 
+/// The mean of the takes' first poses: arithmetic mean of the positions, normalised mean of the
+/// quaternions aligned to the first take's hemisphere (the extrinsic mean that starts the
+/// Fréchet iteration).
+fn start_pose(takes: &[TakeData]) -> Pose3 {
+    let firsts: Vec<Pose3> = takes
+        .iter()
+        .filter_map(|t| t.samples.first().map(|s| s.1))
+        .collect();
+    let n = firsts.len().max(1) as f64;
+    let position = firsts
+        .iter()
+        .map(|p| p.position)
+        .sum::<nalgebra::Vector3<f64>>()
+        / n;
+    let reference = firsts[0].orientation.into_inner();
+    let mut q = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    for p in &firsts {
+        let o = p.orientation.into_inner();
+        q += if o.dot(&reference) < 0.0 { -o } else { o };
+    }
+    Pose3 {
+        position,
+        orientation: nalgebra::UnitQuaternion::from_quaternion(q),
+    }
+}
+
 /// Runs an analysis on takes already read: the five steps above, in order.
 pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<Skill> {
     settings.validate()?;
@@ -357,6 +383,15 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         criterion: settings.criterion,
         dimension: s.dimension,
         regularization: settings.regularization,
+        start_pose: start_pose(takes),
+        duration: takes
+            .iter()
+            .map(|t| {
+                let (a, b) = (t.samples[0].0, t.samples[t.samples.len() - 1].0);
+                (b - a) as f64 * 1e-9
+            })
+            .sum::<f64>()
+            / takes.len() as f64,
         takes: s.names,
         stages,
         assignments,

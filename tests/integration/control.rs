@@ -736,3 +736,92 @@ mod ilqr {
         }
     }
 }
+
+#[test]
+fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = dir.path().join("rep");
+    let o = geomimic(&[
+        "analyze",
+        &root
+            .join("analyses/planar-grasp.toml")
+            .display()
+            .to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let analysis = out.join("planar-grasp/analysis.json").display().to_string();
+    let plan = dir.path().join("plan.json");
+    let o = geomimic(&[
+        "plan",
+        &analysis,
+        "--strategy",
+        "polar",
+        "--knots",
+        "30",
+        "--json",
+        "--out",
+        &plan.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(
+        std::fs::read(&plan).expect("plan"),
+        o.stdout[..o.stdout.len() - 1]
+    );
+    assert_eq!(v["strategy"], "polar");
+    assert_eq!(v["frame"], "planar_tcp");
+    let knots = v["knots"].as_array().expect("knots");
+    assert_eq!(knots.len(), 30);
+    for f in [
+        "t",
+        "phase",
+        "q",
+        "u",
+        "system",
+        "reference_pose",
+        "precision",
+    ] {
+        assert!(!knots[0][f].is_null(), "{f}");
+    }
+    assert_eq!(knots[0]["q"].as_array().expect("q").len(), 3);
+    assert_eq!(
+        knots[0]["reference_pose"].as_array().expect("pose").len(),
+        7
+    );
+    assert_eq!(
+        knots[0]["precision"].as_array().expect("precision").len(),
+        3
+    );
+    let history: Vec<f64> = v["history"]
+        .as_array()
+        .expect("history")
+        .iter()
+        .map(|x| x.as_f64().expect("cost"))
+        .collect();
+    assert!(history.windows(2).all(|w| w[1] <= w[0]));
+    let parts = ["tracking_cost", "effort_cost", "barrier_cost"]
+        .iter()
+        .map(|f| v[f].as_f64().expect("cost"))
+        .sum::<f64>();
+    assert!((parts - v["cost"].as_f64().expect("cost")).abs() <= 1e-9 * parts.max(1.0));
+    // Not overwritten without --force.
+    let o = geomimic(&["plan", &analysis, "--out", &plan.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    // Bad input, named.
+    let broken = dir.path().join("broken.json");
+    std::fs::write(&broken, "{\"name\": \"x\"}").expect("write");
+    for (args, needle) in [
+        (vec!["plan", &analysis, "--strategy", "conical"], "conical"),
+        (vec!["plan", &analysis, "--q0", "0,0,9"], "planar_joint3"),
+        (vec!["plan", &analysis, "--q0=-0.1,0.2"], "3"),
+        (vec!["plan", &broken.display().to_string()], "broken.json"),
+    ] {
+        let o = geomimic(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
