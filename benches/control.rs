@@ -1,10 +1,16 @@
-//! Controllers: the Riccati recursion over 4,000 steps of a 6-D point mass (time-varying Q).
+//! Controllers: the Riccati recursion over 4,000 steps of a 6-D point mass (time-varying Q), one
+//! kinematic iLQR iteration of the Panda with 100 knots, and one impedance + DLS + FK step.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use geomimic::control::LqrProblem;
-use nalgebra::DMatrix;
+use geomimic::control::{
+    BackwardPass, EndEffector, IlqrProblem, IlqrSettings, ImpedanceSettings, Knot, LqrProblem,
+    Track, dls_step, frame_pose, impedance_step, pose_error,
+};
+use geomimic::coords::{Pose3, System};
+use geomimic::robot::{PANDA_HOME, Robot};
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
 
 fn bench(c: &mut Criterion) {
     let steps = 4000;
@@ -18,6 +24,67 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("control");
     group.bench_function("riccati_6d_4000_steps", |b| {
         b.iter(|| black_box(problem.solve().expect("solve")))
+    });
+
+    // One Gauss-Newton iteration (linearisation of every knot and the backward pass) of the
+    // Panda tracking a moving Cartesian reference over 100 knots.
+    let robot = Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let start = frame_pose(&chain, &PANDA_HOME);
+    let knots = (0..100)
+        .map(|k| {
+            let s = k as f64 / 99.0;
+            let pose = Pose3 {
+                position: start.position + Vector3::new(0.1 * s, -0.2 * s, 0.05 * s),
+                orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 0.5 * s))
+                    * start.orientation,
+            };
+            Knot {
+                phase: s,
+                system: System::Cartesian,
+                point: DVector::from_vec(System::Cartesian.encode3(&pose).expect("encode")),
+                precision: DMatrix::identity(6, 6) * 1e3,
+            }
+        })
+        .collect();
+    let track = Track::new(3, knots).expect("track");
+    let ilqr = IlqrProblem {
+        chain: &chain,
+        track: &track,
+        world_t_object: Pose3 {
+            position: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+        },
+        dt: 0.04,
+        r: vec![1e-3; 7],
+        q0: PANDA_HOME.to_vec(),
+    };
+    let settings = IlqrSettings::default();
+    group.bench_function("ilqr_iteration_panda_100_knots", |b| {
+        b.iter(|| {
+            black_box(
+                ilqr.first_step(&settings, BackwardPass::Recursive)
+                    .expect("step"),
+            )
+        })
+    });
+
+    // One 1 kHz step of the impedance model, DLS to the joints and FK of the result.
+    let s = ImpedanceSettings::default();
+    let command = Pose3 {
+        position: start.position + Vector3::new(0.01, 0.0, 0.0),
+        ..start
+    };
+    let ee = EndEffector {
+        pose: start,
+        twist: Vector6::zeros(),
+    };
+    group.bench_function("impedance_dls_fk_step", |b| {
+        b.iter(|| {
+            let next = impedance_step(&ee, &command, &Vector6::zeros(), &s);
+            let q = dls_step(&chain, &PANDA_HOME, &next.twist, Some(&PANDA_HOME), &s);
+            black_box(pose_error(&next.pose, &frame_pose(&chain, &q)))
+        })
     });
     group.finish();
 }

@@ -58,6 +58,7 @@ struct PlanReport {
     strategy: &'static str,
     frame: String,
     dt: f64,
+    #[serde(rename = "world_T_object")]
     world_t_object: [f64; 7],
     r: Vec<f64>,
     knots: Vec<KnotReport>,

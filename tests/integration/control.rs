@@ -773,6 +773,7 @@ fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
     );
     assert_eq!(v["strategy"], "polar");
     assert_eq!(v["frame"], "planar_tcp");
+    assert_eq!(v["world_T_object"].as_array().expect("pose").len(), 7);
     let knots = v["knots"].as_array().expect("knots");
     assert_eq!(knots.len(), 30);
     for f in [
