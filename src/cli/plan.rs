@@ -5,7 +5,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use geomimic::control::{IlqrProblem, IlqrSettings, Knot, Track, frame_pose, solve_ilqr};
+use geomimic::control::{IlqrProblem, IlqrSettings, Track, frame_pose, solve_ilqr};
 use geomimic::coords::Pose3;
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
 use geomimic::skill::json::pose_seven;
@@ -134,19 +134,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The object placed so that the start configuration holds the demonstrations' mean start.
     let world_t_object = compose(&frame_pose(&chain, &q0), &inverse(&skill.start_pose));
     let dt = skill.duration / (args.knots - 1) as f64;
-    let knots = (0..args.knots)
-        .map(|k| {
-            let s = k as f64 / (args.knots - 1) as f64;
-            let t = skill.target(strategy, s)?;
-            Ok(Knot {
-                phase: s,
-                system: t.system,
-                point: t.point,
-                precision: t.precision,
-            })
-        })
-        .collect::<geomimic::Result<Vec<_>>>()?;
-    let track = Track::new(skill.dimension, knots)?;
+    let phases: Vec<f64> = (0..args.knots)
+        .map(|k| k as f64 / (args.knots - 1) as f64)
+        .collect();
+    let track = Track::from_skill_at(&skill, strategy, &phases)?;
     let problem = IlqrProblem {
         chain: &chain,
         track: &track,

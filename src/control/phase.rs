@@ -107,9 +107,12 @@ impl Track {
 
     /// The track of `strategy` on the skill's reference grid ([`Skill::target`] at each phase).
     pub fn from_skill(skill: &Skill, strategy: Strategy) -> Result<Self> {
-        let knots = skill
-            .precision
-            .phase
+        Self::from_skill_at(skill, strategy, &skill.precision.phase)
+    }
+
+    /// The track of `strategy` at the given phases (increasing).
+    pub fn from_skill_at(skill: &Skill, strategy: Strategy, phases: &[f64]) -> Result<Self> {
+        let knots = phases
             .iter()
             .map(|&s| {
                 let t = skill.target(strategy, s)?;
