@@ -144,9 +144,62 @@ pub enum Error {
         got: usize,
     },
 
-    /// Statistics were asked of no data, or of weights that do not sum to a positive number.
-    #[error("{0}")]
-    NoData(String),
+    /// Something was asked of an empty set.
+    #[error("no {what}")]
+    Empty {
+        /// What is missing (`points to average`, `recordings`, ...).
+        what: &'static str,
+    },
+
+    /// A weight is negative or not finite.
+    #[error("weights must be finite and non-negative, got {value}")]
+    BadWeight {
+        /// The offending weight.
+        value: f64,
+    },
+
+    /// Weights that sum to zero.
+    #[error("weights sum to zero")]
+    ZeroWeights,
+
+    /// Fewer samples than mixture components.
+    #[error("{samples} samples for {components} mixture components")]
+    TooFewSamples {
+        /// Samples given.
+        samples: usize,
+        /// Components asked for.
+        components: usize,
+    },
+
+    /// Data with a NaN or an infinity.
+    #[error("{what} contain non-finite values")]
+    NonFinite {
+        /// What was given (`data`, ...).
+        what: &'static str,
+    },
+
+    /// A label outside `0..components`.
+    #[error("label {label} for {components} mixture components")]
+    BadLabel {
+        /// The label.
+        label: usize,
+        /// Components.
+        components: usize,
+    },
+
+    /// A mixture component with no sample.
+    #[error("component {component} has no samples")]
+    EmptyComponent {
+        /// The component.
+        component: usize,
+    },
+
+    /// A recordings pattern that matches no file.
+    #[error("no recordings match {}", pattern.display())]
+    NoRecordingsMatch {
+        /// The pattern.
+        pattern: PathBuf,
+    },
 
     /// A recording is damaged (read up to the damage, but an analysis needs it whole).
     #[error("{}: damaged: {message}", path.display())]

@@ -307,9 +307,9 @@ pub fn select(poses: &PoseSet, settings: &SelectSettings) -> Result<Selection> {
     let dimension = poses.dimension();
     settings.validate(dimension)?;
     if poses.is_empty() {
-        return Err(Error::NoData(
-            "no poses to select a coordinate system for".into(),
-        ));
+        return Err(Error::Empty {
+            what: "poses to select a coordinate system for",
+        });
     }
     // Candidates are independent: fit them in parallel, collected in the listed order, so the
     // result does not depend on the number of threads.

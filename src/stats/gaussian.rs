@@ -79,7 +79,9 @@ fn check_data<M: Manifold>(m: &M, points: &Points, weights: Option<&[f64]>) -> R
         });
     }
     if points.is_empty() {
-        return Err(Error::NoData("no points to average".into()));
+        return Err(Error::Empty {
+            what: "points to average",
+        });
     }
     match weights {
         None => Ok(points.len() as f64),
@@ -92,15 +94,13 @@ fn check_data<M: Manifold>(m: &M, points: &Points, weights: Option<&[f64]>) -> R
                 });
             }
             if let Some(bad) = w.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
-                return Err(Error::NoData(format!(
-                    "weights must be finite and non-negative, got {bad}"
-                )));
+                return Err(Error::BadWeight { value: *bad });
             }
             let total: f64 = w.iter().sum();
             if total > 0.0 {
                 Ok(total)
             } else {
-                Err(Error::NoData("weights sum to zero".into()))
+                Err(Error::ZeroWeights)
             }
         }
     }

@@ -377,12 +377,13 @@ pub fn fit_gmm(data: &DMatrix<f64>, settings: &GmmSettings) -> Result<GmmFit> {
     settings.validate()?;
     let (n, k) = (data.nrows(), settings.components);
     if n < k {
-        return Err(Error::NoData(format!(
-            "{n} samples for {k} mixture components"
-        )));
+        return Err(Error::TooFewSamples {
+            samples: n,
+            components: k,
+        });
     }
     if data.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NoData("data contain non-finite values".into()));
+        return Err(Error::NonFinite { what: "data" });
     }
     let labels = match settings.init {
         GmmInit::TimeBased => time_based(data, k),
@@ -436,15 +437,16 @@ pub fn fit_gmm_to_labels(
         });
     }
     if data.iter().any(|v| !v.is_finite()) {
-        return Err(Error::NoData("data contain non-finite values".into()));
+        return Err(Error::NonFinite { what: "data" });
     }
     if let Some(&bad) = labels.iter().find(|&&l| l >= k) {
-        return Err(Error::NoData(format!(
-            "label {bad} for {k} mixture components"
-        )));
+        return Err(Error::BadLabel {
+            label: bad,
+            components: k,
+        });
     }
     if let Some(empty) = (0..k).find(|c| !labels.contains(c)) {
-        return Err(Error::NoData(format!("component {empty} has no samples")));
+        return Err(Error::EmptyComponent { component: empty });
     }
     let gmm = m_step(data, &one_hot(labels, k), settings.regularization, None);
     let ll = gmm.log_likelihood(data)?;

@@ -250,9 +250,10 @@ pub fn fit_riemannian_gmm(
         });
     }
     if n < k {
-        return Err(Error::NoData(format!(
-            "{n} samples for {k} mixture components"
-        )));
+        return Err(Error::TooFewSamples {
+            samples: n,
+            components: k,
+        });
     }
     if settings.init != GmmInit::TimeBased {
         return Err(Error::InvalidSetting {
@@ -335,7 +336,10 @@ pub fn fit_riemannian_gmm(
             break;
         }
     }
-    let gmm = gmm.ok_or_else(|| Error::NoData("no EM iteration ran".into()))?;
+    let gmm = gmm.ok_or(Error::InvalidSetting {
+        field: "max_iterations",
+        reason: "must be at least 1".into(),
+    })?;
     Ok(RiemannianGmmFit {
         gmm,
         log_likelihood: ll,

@@ -164,10 +164,7 @@ pub fn expand_recordings(entries: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .collect();
             v.sort();
             if v.is_empty() {
-                return Err(Error::NoData(format!(
-                    "no recordings match {}",
-                    e.display()
-                )));
+                return Err(Error::NoRecordingsMatch { pattern: e.clone() });
             }
             out.extend(v);
         } else {
@@ -175,7 +172,7 @@ pub fn expand_recordings(entries: &[PathBuf]) -> Result<Vec<PathBuf>> {
         }
     }
     if out.is_empty() {
-        return Err(Error::NoData("no recordings".into()));
+        return Err(Error::Empty { what: "recordings" });
     }
     Ok(out)
 }

@@ -232,11 +232,17 @@ fn bad_statistics_inputs_are_errors() {
     let empty = Points::new(3);
     assert!(matches!(
         frechet_mean(&m, &empty, None, &MeanSettings::default()),
-        Err(Error::NoData(_))
+        Err(Error::Empty { .. })
     ));
     let p = points(3, &[vec![1.0, 0.0, 0.0]]);
-    assert!(frechet_mean(&m, &p, Some(&[0.0]), &MeanSettings::default()).is_err());
-    assert!(frechet_mean(&m, &p, Some(&[-1.0]), &MeanSettings::default()).is_err());
+    assert!(matches!(
+        frechet_mean(&m, &p, Some(&[0.0]), &MeanSettings::default()),
+        Err(Error::ZeroWeights)
+    ));
+    assert!(matches!(
+        frechet_mean(&m, &p, Some(&[-1.0]), &MeanSettings::default()),
+        Err(Error::BadWeight { value }) if value == -1.0
+    ));
     assert!(frechet_mean(&m, &p, Some(&[1.0, 2.0]), &MeanSettings::default()).is_err());
     let wrong = points(2, &[vec![1.0, 0.0]]);
     assert!(frechet_mean(&m, &wrong, None, &MeanSettings::default()).is_err());
