@@ -44,6 +44,18 @@ pub struct Pose3 {
     pub orientation: UnitQuaternion<f64>,
 }
 
+impl Pose3 {
+    /// The planar pose of a pose in the x-y plane: its position's x and y, and as heading the
+    /// yaw of its orientation (the rotation about z of the z-y-x Euler angles).
+    pub fn to_planar(&self) -> Pose2 {
+        let (_, _, yaw) = self.orientation.euler_angles();
+        Pose2 {
+            position: Vector2::new(self.position.x, self.position.y),
+            heading: yaw,
+        }
+    }
+}
+
 /// A 2-D pose: position in metres and heading in radians.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose2 {

@@ -451,7 +451,7 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
                     .map(|mut p| {
                         p.position.z = 0.0;
                         // Keep the heading a pure rotation about z.
-                        let (_, _, yaw) = p.orientation.euler_angles();
+                        let yaw = p.to_planar().heading;
                         p.orientation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
                         p
                     })

@@ -55,7 +55,7 @@ pub mod settings;
 
 pub use model::{
     Assignment, DO_NOT_MATTER_VARIANCE, Precision, Reference, Skill, Stage, StageCandidate,
-    StageFit, StagingGmm, Strategy, Target, invert_spd, regularised, stage_precision,
+    StageFit, StagingGmm, Strategy, Target, stage_precision,
 };
 pub use pipeline::{TakeData, analyze, analyze_takes, phases, planar};
 pub use settings::{AnalysisSettings, Staging};

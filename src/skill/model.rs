@@ -6,6 +6,7 @@ use crate::coords::System;
 use crate::error::{Error, Result};
 use crate::manifold::Manifold;
 use crate::select::Criterion;
+use crate::stats::linalg::{invert_spd, regularised};
 use crate::stats::{EmStatus, Gmm};
 
 /// One candidate system's Gaussian in one stage (`None` fields: the system cannot represent
@@ -240,27 +241,6 @@ pub fn stage_precision(
     let inner = invert_spd(&(b.transpose() * &regularised * &b))?;
     let q = &b * inner * b.transpose();
     Ok(symmetrised(q))
-}
-
-/// `Sigma + lambda I`.
-pub fn regularised(covariance: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
-    let mut m = covariance.clone();
-    for i in 0..m.nrows() {
-        m[(i, i)] += lambda;
-    }
-    m
-}
-
-/// The inverse of a symmetric positive definite matrix, by Cholesky.
-pub fn invert_spd(m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-    let inverse = m
-        .clone()
-        .cholesky()
-        .ok_or(Error::NotPositiveDefinite {
-            dimension: m.nrows(),
-        })?
-        .inverse();
-    Ok(symmetrised(inverse))
 }
 
 fn symmetrised(m: DMatrix<f64>) -> DMatrix<f64> {

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use nalgebra::{DMatrix, Vector2};
+use nalgebra::DMatrix;
 
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm, argmax,
@@ -76,13 +76,9 @@ pub fn phases(times: &[u64]) -> Vec<f64> {
         .collect()
 }
 
-/// The heading of a planar pose: the yaw of its orientation (rotation about z).
+/// The planar pose of a demonstrated pose ([`Pose3::to_planar`]): the analysis's projection.
 pub fn planar(p: &Pose3) -> Pose2 {
-    let (_, _, yaw) = p.orientation.euler_angles();
-    Pose2 {
-        position: Vector2::new(p.position.x, p.position.y),
-        heading: yaw,
-    }
+    p.to_planar()
 }
 
 /// All samples of an analysis: phase, owning take, pose.

@@ -348,16 +348,12 @@ impl RiemannianGaussian {
     /// Errors if `Sigma + lambda I` is not positive definite.
     pub fn log_densities(&self, points: &Points, regularization: f64) -> Result<Vec<f64>> {
         let d = self.manifold.dim();
-        let mut cov = self.covariance.clone();
-        for i in 0..d {
-            cov[(i, i)] += regularization;
-        }
-        let chol = cov
-            .cholesky()
-            .ok_or(Error::NotPositiveDefinite { dimension: d })?;
+        let (chol, log_det) = super::linalg::cholesky_log_det(&super::linalg::regularised(
+            &self.covariance,
+            regularization,
+        ))?;
         let l = chol.l();
-        let log_det: f64 = 2.0 * (0..d).map(|i| l[(i, i)].ln()).sum::<f64>();
-        let constant = -0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det);
+        let constant = -0.5 * (d as f64 * super::gmm::LN_2PI + log_det);
         let mut log = vec![0.0; self.manifold.ambient_dim()];
         let mut c = DVector::<f64>::zeros(d);
         points

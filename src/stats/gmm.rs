@@ -130,12 +130,8 @@ pub(super) const LN_2PI: f64 = 1.837_877_066_409_345_5;
 pub(super) fn factors(covs: &[DMatrix<f64>]) -> Result<Vec<(DMatrix<f64>, f64)>> {
     covs.iter()
         .map(|c| {
-            let chol = c.clone().cholesky().ok_or(Error::NotPositiveDefinite {
-                dimension: c.nrows(),
-            })?;
-            let l = chol.l();
-            let log_det = 2.0 * l.diagonal().iter().map(|v| v.ln()).sum::<f64>();
-            Ok((l, log_det))
+            let (chol, log_det) = super::linalg::cholesky_log_det(c)?;
+            Ok((chol.l(), log_det))
         })
         .collect()
 }
@@ -285,8 +281,8 @@ fn m_step(data: &DMatrix<f64>, r: &DMatrix<f64>, lambda: f64, previous: Option<&
                 cov[(a, b)] = v;
                 cov[(b, a)] = v;
             }
-            cov[(a, a)] += lambda;
         }
+        super::linalg::add_to_diagonal(&mut cov, lambda);
         gmm.weights.push(nk / n as f64);
         gmm.means.push(mu);
         gmm.covariances.push(cov);

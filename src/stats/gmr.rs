@@ -51,12 +51,8 @@ pub fn gmr(
         let sii = cov.view((0, 0), (n_in, n_in)).into_owned();
         let soi = cov.view((n_in, 0), (n_out, n_in)).into_owned();
         let soo = cov.view((n_in, n_in), (n_out, n_out)).into_owned();
-        let chol = sii
-            .clone()
-            .cholesky()
-            .ok_or(Error::NotPositiveDefinite { dimension: n_in })?;
+        let (chol, log_det) = super::linalg::cholesky_log_det(&sii)?;
         let inv = chol.inverse();
-        let log_det = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
         let a = &soi * &inv;
         let cond = &soo - &a * soi.transpose();
         parts.push((
@@ -317,9 +313,7 @@ pub fn fit_riemannian_gmm(
                 cov += &res * res.transpose() * w[i];
             }
             cov /= nk;
-            for a in 0..=d {
-                cov[(a, a)] += settings.regularization;
-            }
+            super::linalg::add_to_diagonal(&mut cov, settings.regularization);
             next.covariances[c] = cov;
         }
         let (r2, ll2) = next.responsibilities(times, points)?;

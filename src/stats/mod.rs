@@ -3,6 +3,7 @@
 mod gaussian;
 mod gmm;
 mod gmr;
+pub mod linalg;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
