@@ -16,6 +16,7 @@ pub mod impedance;
 pub mod lqr;
 pub mod phase;
 pub mod reach;
+pub mod tracking;
 
 pub use ilqr::{BackwardPass, Cost, IlqrProblem, IlqrResult, IlqrSettings, IlqrStatus, solve_ilqr};
 pub use impedance::{
@@ -25,3 +26,4 @@ pub use impedance::{
 pub use lqr::{LqrProblem, LqrSolution, LqrStatus, Rollout};
 pub use phase::{Knot, PhaseEstimate, PhaseSettings, Track, estimate_phase};
 pub use reach::{ReachSettings, Reaching, reach};
+pub use tracking::{Command, ManifoldLqr, TrackingSettings};

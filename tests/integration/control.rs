@@ -826,3 +826,97 @@ fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+mod tracking {
+    use geomimic::control::{Knot, ManifoldLqr, Track, TrackingSettings};
+    use geomimic::coords::{Axis, Pose3, System};
+    use geomimic::skill::{AnalysisSettings, Strategy, analyze};
+    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+    #[test]
+    fn the_point_mass_follows_a_moving_reference_within_the_rate_limit() {
+        // A Cartesian reference moving 0.3 m along x over T = 2 s, precision 1e3 throughout.
+        let path = |s: f64| Vector3::new(0.3 * s, 0.1, 0.2);
+        let knots = (0..=50)
+            .map(|j| {
+                let s = j as f64 / 50.0;
+                let p = path(s);
+                Knot {
+                    phase: s,
+                    system: System::Cartesian,
+                    point: DVector::from_vec(vec![p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0]),
+                    precision: DMatrix::identity(6, 6) * 1e3,
+                }
+            })
+            .collect();
+        let settings = TrackingSettings::default();
+        let c = ManifoldLqr::new(Track::new(3, knots).expect("track"), 2.0, settings).expect("lqr");
+        let mut x = Pose3 {
+            position: Vector3::new(-0.2, 0.3, 0.1),
+            orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.3, 0.0, 0.0)),
+        };
+        let mut limited = 0;
+        let steps = 200;
+        for k in 0..steps {
+            let s = k as f64 / steps as f64;
+            let cmd = c.command(&x, s).expect("command");
+            let dp = (cmd.pose.position - x.position).norm();
+            assert!(
+                dp <= settings.max_linear_speed * settings.dt * (1.0 + 1e-12),
+                "{dp}"
+            );
+            let dr = cmd.pose.orientation.angle_to(&x.orientation);
+            assert!(
+                dr <= settings.max_angular_speed * settings.dt * (1.0 + 1e-9),
+                "{dr}"
+            );
+            limited += usize::from(cmd.limited);
+            x = cmd.pose;
+        }
+        // The start is 0.3 m off: the first commands are limited, the end is on the reference.
+        assert!(limited > 0);
+        let err = (x.position - path(1.0)).norm();
+        assert!(err < 5e-3, "{err}");
+        assert!(x.orientation.angle() < 1e-2);
+    }
+
+    #[test]
+    fn a_push_round_the_can_is_kept_and_a_push_off_the_radius_is_rejected() {
+        let s = AnalysisSettings::from_file(
+            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("analyses/grasp-3d-chips_can.toml"),
+        )
+        .expect("settings");
+        let skill = analyze(&s).expect("analysis").0;
+        let cz = System::Cylindrical(Axis::Z);
+        let track = Track::from_skill(&skill, Strategy::System(cz)).expect("track");
+        let c = ManifoldLqr::new(track, skill.duration, TrackingSettings::default()).expect("lqr");
+        let phase = 0.3;
+        let on = cz
+            .decode3(skill.reference_point(cz, phase).expect("point").as_slice())
+            .expect("pose");
+        let angle = |p: &Pose3| p.position.y.atan2(p.position.x);
+        let radius = |p: &Pose3| p.position.x.hypot(p.position.y);
+        // Turned 1 rad round the can: the command keeps the new angle.
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.0);
+        let pushed = Pose3 {
+            position: turn * on.position,
+            orientation: turn * on.orientation,
+        };
+        let cmd = c.command(&pushed, phase).expect("command");
+        assert!(
+            (angle(&cmd.pose) - angle(&pushed)).abs() < 1e-3,
+            "angle pulled back"
+        );
+        // Pushed 3 cm out from the axis: the command pulls the radius back.
+        let out = Pose3 {
+            position: on.position * (1.0 + 0.03 / radius(&on)),
+            ..on
+        };
+        let cmd = c.command(&out, phase).expect("command");
+        assert!(
+            radius(&cmd.pose) < radius(&out) - 1e-3,
+            "radius not restored"
+        );
+    }
+}

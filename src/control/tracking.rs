@@ -1,0 +1,171 @@
+//! The manifold LQR as a phase-driven tracking controller (paper Sec. 4.2, eqs. 12-16): the
+//! command the impedance controller follows.
+//!
+//! The gains come from one backward Riccati recursion over the skill's horizon: `N = round(T /
+//! dt)` steps of the point mass `e_{t+1} = e_t + u_t dt` (eq. 14) with `Q_t` the track's
+//! precision at phase `t / N` and `R = r I`. Every system's tangent space of a 3-D pose has six
+//! coordinates (three of position, three of orientation), so one recursion serves a track that
+//! switches systems. At run time, with the measured pose `x` at phase `s` (step `k = round(s N)`):
+//!
+//! `e = Log_{mu(s)}(phi_n(x))` (eq. 12), `u = -K_k e` (eq. 16), and the command
+//! `x_c = phi_n^-1(Exp_{mu(s + dt/T)}(e + u dt))` (eq. 15),
+//!
+//! the error carried to the next reference point so that the reference's own motion moves the
+//! point mass, and the system `n` the one of the track at `s` (the state is re-expressed in the
+//! new system at a switch, so the command does not jump). The command is rate-limited: its
+//! displacement from `x` is scaled down to at most `max_linear_speed dt` and
+//! `max_angular_speed dt`. A direction of zero precision (a do-not-matter direction) has zero
+//! gain: a push along it is kept.
+
+use nalgebra::{DMatrix, DVector, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+
+use crate::control::lqr::{LqrProblem, LqrStatus};
+use crate::control::phase::Track;
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::manifold::Manifold;
+
+/// Settings of the tracking controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackingSettings {
+    /// Control period (s). Default 0.01 (100 Hz, the logging rate).
+    pub dt: f64,
+    /// Control weight: `R = r I`. Default 0.01.
+    pub r: f64,
+    /// Command rate limit (m/s). Default 1.7, the Panda's Cartesian translation limit.
+    pub max_linear_speed: f64,
+    /// Command rate limit (rad/s). Default 2.5, the Panda's Cartesian rotation limit.
+    pub max_angular_speed: f64,
+}
+
+impl Default for TrackingSettings {
+    fn default() -> Self {
+        Self {
+            dt: 0.01,
+            r: 0.01,
+            max_linear_speed: 1.7,
+            max_angular_speed: 2.5,
+        }
+    }
+}
+
+/// The controller: the track and its gains.
+#[derive(Debug, Clone)]
+pub struct ManifoldLqr {
+    track: Track,
+    gains: Vec<DMatrix<f64>>,
+    duration: f64,
+    settings: TrackingSettings,
+    /// How the Riccati recursion ended.
+    pub status: LqrStatus,
+}
+
+/// One command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// The commanded pose (object frame).
+    pub pose: Pose3,
+    /// The LQR's stage cost `e^T Q e` at the measured pose.
+    pub cost: f64,
+    /// Whether the rate limit scaled the command down.
+    pub limited: bool,
+}
+
+impl ManifoldLqr {
+    /// The controller of `track` (3-D) over a skill of duration `duration` seconds.
+    pub fn new(track: Track, duration: f64, settings: TrackingSettings) -> Result<Self> {
+        let bad =
+            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        if !(settings.dt.is_finite() && settings.dt > 0.0) {
+            return bad(
+                "tracking.dt",
+                format!("must be positive, got {}", settings.dt),
+            );
+        }
+        if !(duration.is_finite() && duration >= settings.dt) {
+            return bad("duration", format!("must be at least dt, got {duration}"));
+        }
+        if !(settings.max_linear_speed > 0.0 && settings.max_angular_speed > 0.0) {
+            return bad("tracking.max_speed", "rate limits must be positive".into());
+        }
+        let steps = (duration / settings.dt).round() as usize;
+        let d = track.knots[0].precision.nrows();
+        let q = (0..=steps)
+            .map(|t| track.at(t as f64 / steps as f64).precision)
+            .collect();
+        let problem = LqrProblem::point_mass(d, settings.dt, q, settings.r);
+        let solution = problem.solve()?;
+        Ok(Self {
+            track,
+            gains: solution.gains,
+            duration,
+            settings,
+            status: solution.status,
+        })
+    }
+
+    /// The track.
+    pub fn track(&self) -> &Track {
+        &self.track
+    }
+
+    /// The command for the measured pose `x` at phase `s` (module docs).
+    pub fn command(&self, x: &Pose3, s: f64) -> Result<Command> {
+        let knot = self.track.at(s);
+        let next = self.track.at(s + self.settings.dt / self.duration);
+        let e = self
+            .track
+            .residual(&knot, x)
+            .ok_or_else(|| Error::Unrepresentable {
+                system: knot.system.name(),
+                reason: format!("the measured pose at phase {s:.3}"),
+            })?;
+        let cost = e.dot(&(&knot.precision * &e));
+        let k = ((s.clamp(0.0, 1.0) * self.gains.len() as f64).round() as usize)
+            .min(self.gains.len() - 1);
+        let u = -(&self.gains[k] * &e);
+        let e_next: DVector<f64> = &e + u * self.settings.dt;
+        // Carried to the next reference point, in its system (the knot's system at s + dt/T).
+        let m = next.system.manifold(self.track.dimension)?;
+        let point = m.exp_coords(next.point.as_slice(), e_next.as_slice());
+        let target = if self.track.dimension == 2 {
+            let p = next.system.decode2(&point)?;
+            Pose3 {
+                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
+                orientation: UnitQuaternion::from_axis_angle(
+                    &nalgebra::Vector3::z_axis(),
+                    p.heading,
+                ),
+            }
+        } else {
+            next.system.decode3(&point)?
+        };
+        // Rate limit.
+        let dp = target.position - x.position;
+        let dr = (target.orientation * x.orientation.inverse()).scaled_axis();
+        let scale = 1f64
+            .min(
+                self.settings.max_linear_speed * self.settings.dt
+                    / dp.norm().max(f64::MIN_POSITIVE),
+            )
+            .min(
+                self.settings.max_angular_speed * self.settings.dt
+                    / dr.norm().max(f64::MIN_POSITIVE),
+            );
+        let pose = if scale < 1.0 {
+            Pose3 {
+                position: x.position + dp * scale,
+                orientation: UnitQuaternion::from_scaled_axis(dr * scale) * x.orientation,
+            }
+        } else {
+            target
+        };
+        Ok(Command {
+            pose,
+            cost,
+            limited: scale < 1.0,
+        })
+    }
+}
