@@ -1,15 +1,18 @@
 //! Controllers: the Riccati recursion over 4,000 steps of a 6-D point mass (time-varying Q), one
-//! kinematic iLQR iteration of the Panda with 100 knots, and one impedance + DLS + FK step.
+//! kinematic iLQR iteration of the Panda with 100 knots, one impedance + DLS + FK step, and one
+//! closed-loop step (phase, manifold LQR command, impedance, DLS, FK).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use geomimic::control::{
     BackwardPass, EndEffector, IlqrProblem, IlqrSettings, ImpedanceSettings, Knot, LqrProblem,
-    Track, dls_step, frame_pose, impedance_step, pose_error,
+    ManifoldLqr, PhaseSettings, Track, TrackingSettings, dls_step, estimate_phase, frame_pose,
+    impedance_step, pose_error,
 };
-use geomimic::coords::{Pose3, System};
+use geomimic::coords::{Axis, Pose3, System};
 use geomimic::robot::{PANDA_HOME, Robot};
+use geomimic::skill::{AnalysisSettings, Strategy, analyze};
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
 
 fn bench(c: &mut Criterion) {
@@ -71,6 +74,7 @@ fn bench(c: &mut Criterion) {
 
     // One 1 kHz step of the impedance model, DLS to the joints and FK of the result.
     let s = ImpedanceSettings::default();
+    let s_imp = s.clone();
     let command = Pose3 {
         position: start.position + Vector3::new(0.01, 0.0, 0.0),
         ..start
@@ -86,6 +90,33 @@ fn bench(c: &mut Criterion) {
             black_box(pose_error(&next.pose, &frame_pose(&chain, &q)))
         })
     });
+    // One closed-loop step on the chips can's skill (cylindrical-z): phase estimate, manifold
+    // LQR command, impedance step, DLS, FK (the world and object frames coincide here).
+    let analysis = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("analyses/grasp-3d-chips_can.toml");
+    if let Ok((skill, _)) = AnalysisSettings::from_file(&analysis).and_then(|a| analyze(&a)) {
+        let cz = System::Cylindrical(Axis::Z);
+        let track = Track::from_skill(&skill, Strategy::System(cz)).expect("track");
+        let lqr = ManifoldLqr::new(track.clone(), skill.duration, TrackingSettings::default())
+            .expect("lqr");
+        let phase = PhaseSettings::default();
+        let x = cz
+            .decode3(skill.reference_point(cz, 0.3).expect("point").as_slice())
+            .expect("pose");
+        let ee = EndEffector {
+            pose: x,
+            twist: Vector6::zeros(),
+        };
+        group.bench_function("closed_loop_step_chips_can", |b| {
+            b.iter(|| {
+                let s = estimate_phase(&track, &ee.pose, Some(0.3), &phase).expect("phase");
+                let cmd = lqr.command(&ee.pose, s.phase).expect("command");
+                let next = impedance_step(&ee, &cmd.pose, &Vector6::zeros(), &s_imp);
+                let q = dls_step(&chain, &PANDA_HOME, &next.twist, Some(&PANDA_HOME), &s_imp);
+                black_box(frame_pose(&chain, &q))
+            })
+        });
+    }
     group.finish();
 }
 
