@@ -123,6 +123,18 @@ pub fn fixture(rel: &str) -> PathBuf {
         .join(rel)
 }
 
+/// The bundled chips can's Skill (`analyses/grasp-3d-chips_can.toml`), analysed once per test
+/// run and shared.
+pub fn chips_can_skill() -> &'static geomimic::skill::Skill {
+    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
+    SKILL.get_or_init(|| {
+        let path =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("analyses/grasp-3d-chips_can.toml");
+        let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
+        geomimic::skill::analyze(&settings).expect("analysis").0
+    })
+}
+
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));

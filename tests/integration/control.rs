@@ -302,7 +302,7 @@ fn reach_command_rejects_bad_input_by_name() {
 mod phase {
     use geomimic::control::{Knot, PhaseSettings, Track, estimate_phase};
     use geomimic::coords::{Axis, Pose3, System};
-    use geomimic::skill::{AnalysisSettings, Strategy, analyze};
+    use geomimic::skill::Strategy;
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
     /// A Cartesian track through `path(s)` on 101 knots, identity orientation, precision
@@ -381,14 +381,9 @@ mod phase {
 
     #[test]
     fn a_push_round_the_can_keeps_the_phase() {
-        let s = AnalysisSettings::from_file(
-            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("analyses/grasp-3d-chips_can.toml"),
-        )
-        .expect("settings");
-        let skill = analyze(&s).expect("analysis").0;
+        let skill = crate::common::chips_can_skill();
         let cz = System::Cylindrical(Axis::Z);
-        let t = Track::from_skill(&skill, Strategy::System(cz)).expect("track");
+        let t = Track::from_skill(skill, Strategy::System(cz)).expect("track");
         let eq18 = PhaseSettings {
             lambda: 0.0,
             ..PhaseSettings::default()
@@ -581,7 +576,7 @@ mod ilqr {
         BackwardPass, IlqrProblem, IlqrSettings, IlqrStatus, Knot, Track, frame_pose, solve_ilqr,
     };
     use geomimic::coords::{Pose3, System};
-    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::robot::{Chain, PANDA_HOME, Robot};
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
     use crate::common::Rng;
@@ -618,10 +613,18 @@ mod ilqr {
         (robot, target)
     }
 
-    fn identity() -> Pose3 {
-        Pose3 {
-            position: Vector3::zeros(),
-            orientation: UnitQuaternion::identity(),
+    /// The Panda from home tracking `track` (object frame = world frame), `dt` 0.05 s, `R = r I`.
+    fn problem<'a>(chain: &'a Chain, track: &'a Track, r: f64) -> IlqrProblem<'a> {
+        IlqrProblem {
+            chain,
+            track,
+            world_t_object: Pose3 {
+                position: Vector3::zeros(),
+                orientation: UnitQuaternion::identity(),
+            },
+            dt: 0.05,
+            r: vec![r; 7],
+            q0: PANDA_HOME.to_vec(),
         }
     }
 
@@ -630,14 +633,7 @@ mod ilqr {
         let (robot, target) = setup();
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let t = track(&target, 8, 50.0, 500.0);
-        let p = IlqrProblem {
-            chain: &chain,
-            track: &t,
-            world_t_object: identity(),
-            dt: 0.05,
-            r: vec![0.1; 7],
-            q0: PANDA_HOME.to_vec(),
-        };
+        let p = problem(&chain, &t, 0.1);
         let s = IlqrSettings::default();
         let mut rng = Rng::new(5);
         let u: Vec<DVector<f64>> = (0..7)
@@ -677,14 +673,7 @@ mod ilqr {
         let (robot, target) = setup();
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let t = track(&target, 12, 10.0, 1000.0);
-        let p = IlqrProblem {
-            chain: &chain,
-            track: &t,
-            world_t_object: identity(),
-            dt: 0.05,
-            r: vec![0.05; 7],
-            q0: PANDA_HOME.to_vec(),
-        };
+        let p = problem(&chain, &t, 0.05);
         let s = IlqrSettings::default();
         let a = p
             .first_step(&s, BackwardPass::Recursive)
@@ -701,14 +690,7 @@ mod ilqr {
         let (robot, target) = setup();
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let t = track(&target, 40, 0.0, 1e8);
-        let p = IlqrProblem {
-            chain: &chain,
-            track: &t,
-            world_t_object: identity(),
-            dt: 0.05,
-            r: vec![1e-2; 7],
-            q0: PANDA_HOME.to_vec(),
-        };
+        let p = problem(&chain, &t, 1e-2);
         for backward in [BackwardPass::Recursive, BackwardPass::Batch] {
             let s = IlqrSettings {
                 backward,
@@ -830,7 +812,7 @@ fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
 mod tracking {
     use geomimic::control::{Knot, ManifoldLqr, Track, TrackingSettings};
     use geomimic::coords::{Axis, Pose3, System};
-    use geomimic::skill::{AnalysisSettings, Strategy, analyze};
+    use geomimic::skill::Strategy;
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
     #[test]
@@ -882,14 +864,9 @@ mod tracking {
 
     #[test]
     fn a_push_round_the_can_is_kept_and_a_push_off_the_radius_is_rejected() {
-        let s = AnalysisSettings::from_file(
-            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("analyses/grasp-3d-chips_can.toml"),
-        )
-        .expect("settings");
-        let skill = analyze(&s).expect("analysis").0;
+        let skill = crate::common::chips_can_skill();
         let cz = System::Cylindrical(Axis::Z);
-        let track = Track::from_skill(&skill, Strategy::System(cz)).expect("track");
+        let track = Track::from_skill(skill, Strategy::System(cz)).expect("track");
         let c = ManifoldLqr::new(track, skill.duration, TrackingSettings::default()).expect("lqr");
         let phase = 0.3;
         let on = cz

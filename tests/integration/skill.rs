@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use geomimic::coords::{Axis, System};
 use geomimic::manifold::Manifold;
-use geomimic::skill::{AnalysisSettings, Skill, Strategy, analyze, phases, stage_precision};
+use geomimic::skill::{Skill, Strategy, phases, stage_precision};
 use nalgebra::DMatrix;
 
 use crate::common::close;
@@ -77,9 +77,7 @@ fn phase_follows_log_time_not_sample_index() {
 }
 
 fn chips_can() -> Skill {
-    let s = AnalysisSettings::from_file(&root().join("analyses/grasp-3d-chips_can.toml"))
-        .expect("settings");
-    analyze(&s).expect("analysis").0
+    crate::common::chips_can_skill().clone()
 }
 
 #[test]
