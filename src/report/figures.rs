@@ -418,6 +418,7 @@ fn timelines<DB: DrawingBackend>(
         .filter(|s| s.parse().is_ok_and(|sys| a.reference(sys).is_some()))
         .collect();
     let cells = grid.split_evenly((3, systems.len().max(1)));
+    let phases: Vec<Vec<f64>> = input.demos.iter().map(TakeData::phases).collect();
     for (col, system) in systems.iter().enumerate() {
         let Some(r) = system.parse().ok().and_then(|sys| a.reference(sys)) else {
             continue;
@@ -425,10 +426,11 @@ fn timelines<DB: DrawingBackend>(
         let demo_coords: Vec<Vec<(f64, [f64; 3])>> = input
             .demos
             .iter()
-            .map(|d| {
+            .zip(&phases)
+            .map(|(d, ph)| {
                 d.samples
                     .iter()
-                    .zip(d.phases())
+                    .zip(ph.iter().copied())
                     .filter_map(|((_, p), s)| {
                         let pt = demo_point(system, dimension, p)?;
                         Some((s, plot_coords(system, dimension, &pt)))

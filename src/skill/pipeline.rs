@@ -298,8 +298,9 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
     }
     for &t in grid {
         let h = responsibilities(gmm, t);
-        let system = stages[argmax(&h)].selected;
-        let d = p.stages[argmax(&h)].nrows();
+        let best = argmax(&h);
+        let system = stages[best].selected;
+        let d = p.stages[best].nrows();
         let (mut q, mut total) = (DMatrix::zeros(d, d), 0.0);
         for (st, w) in stages.iter().zip(&h) {
             if let Some(fit) = st.fit(system) {

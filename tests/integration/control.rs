@@ -7,6 +7,35 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
 use crate::common::{Rng, close};
 
+/// A Cartesian track of `intervals + 1` knots at phases `j / intervals`: the pose `pose(s)` with
+/// the precision `precision(s)`.
+fn cartesian_track(
+    intervals: usize,
+    pose: impl Fn(f64) -> Pose3,
+    precision: impl Fn(f64) -> DMatrix<f64>,
+) -> geomimic::control::Track {
+    let knots = (0..=intervals)
+        .map(|j| {
+            let s = j as f64 / intervals as f64;
+            geomimic::control::Knot {
+                phase: s,
+                system: System::Cartesian,
+                point: DVector::from_vec(System::Cartesian.encode3(&pose(s)).expect("encode")),
+                precision: precision(s),
+            }
+        })
+        .collect();
+    geomimic::control::Track::new(3, knots).expect("track")
+}
+
+/// The pose at `p` with the identity orientation.
+fn at_position(p: Vector3<f64>) -> Pose3 {
+    Pose3 {
+        position: p,
+        orientation: UnitQuaternion::identity(),
+    }
+}
+
 /// A random symmetric positive semi-definite n x n matrix of rank `rank`, scaled by `scale`.
 fn random_psd(rng: &mut Rng, n: usize, rank: usize, scale: f64) -> DMatrix<f64> {
     let l = DMatrix::from_fn(n, rank, |_, _| rng.normal(1.0));
@@ -300,34 +329,19 @@ fn reach_command_rejects_bad_input_by_name() {
 }
 
 mod phase {
-    use geomimic::control::{Knot, PhaseSettings, Track, estimate_phase};
+    use geomimic::control::{PhaseSettings, Track, estimate_phase};
     use geomimic::coords::{Axis, Pose3, System};
     use geomimic::skill::Strategy;
-    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+    use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
     /// A Cartesian track through `path(s)` on 101 knots, identity orientation, precision
     /// 1e4 I (1 cm standard deviation).
     fn track(path: impl Fn(f64) -> Vector3<f64>) -> Track {
-        let knots = (0..=100)
-            .map(|j| {
-                let s = j as f64 / 100.0;
-                let p = path(s);
-                Knot {
-                    phase: s,
-                    system: System::Cartesian,
-                    point: DVector::from_vec(vec![p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0]),
-                    precision: DMatrix::identity(6, 6) * 1e4,
-                }
-            })
-            .collect();
-        Track::new(3, knots).expect("track")
+        super::cartesian_track(100, |s| at(path(s)), |_| DMatrix::identity(6, 6) * 1e4)
     }
 
     fn at(p: Vector3<f64>) -> Pose3 {
-        Pose3 {
-            position: p,
-            orientation: UnitQuaternion::identity(),
-        }
+        super::at_position(p)
     }
 
     #[test]
@@ -573,9 +587,9 @@ mod impedance {
 
 mod ilqr {
     use geomimic::control::{
-        BackwardPass, IlqrProblem, IlqrSettings, IlqrStatus, Knot, Track, frame_pose, solve_ilqr,
+        BackwardPass, IlqrProblem, IlqrSettings, IlqrStatus, Track, frame_pose, solve_ilqr,
     };
-    use geomimic::coords::{Pose3, System};
+    use geomimic::coords::Pose3;
     use geomimic::robot::{Chain, PANDA_HOME, Robot};
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
@@ -584,7 +598,6 @@ mod ilqr {
     /// A Cartesian track to `target` over `knots` knots: weight `w_run` on every knot but the
     /// last, `w_end` on the last (positions; orientations a hundredth of it).
     fn track(target: &Pose3, knots: usize, w_run: f64, w_end: f64) -> Track {
-        let point = DVector::from_vec(System::Cartesian.encode3(target).expect("encode"));
         let q = |w: f64| {
             DMatrix::from_diagonal(&DVector::from_column_slice(&[
                 w,
@@ -595,15 +608,11 @@ mod ilqr {
                 w / 100.0,
             ]))
         };
-        let k = (0..knots)
-            .map(|t| Knot {
-                phase: t as f64 / (knots - 1) as f64,
-                system: System::Cartesian,
-                point: point.clone(),
-                precision: if t + 1 == knots { q(w_end) } else { q(w_run) },
-            })
-            .collect();
-        Track::new(3, k).expect("track")
+        super::cartesian_track(
+            knots - 1,
+            |_| *target,
+            |s| q(if s == 1.0 { w_end } else { w_run }),
+        )
     }
 
     fn setup() -> (Robot, Pose3) {
@@ -810,29 +819,22 @@ fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
 }
 
 mod tracking {
-    use geomimic::control::{Knot, ManifoldLqr, Track, TrackingSettings};
+    use geomimic::control::{ManifoldLqr, Track, TrackingSettings};
     use geomimic::coords::{Axis, Pose3, System};
     use geomimic::skill::Strategy;
-    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+    use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
     #[test]
     fn the_point_mass_follows_a_moving_reference_within_the_rate_limit() {
         // A Cartesian reference moving 0.3 m along x over T = 2 s, precision 1e3 throughout.
         let path = |s: f64| Vector3::new(0.3 * s, 0.1, 0.2);
-        let knots = (0..=50)
-            .map(|j| {
-                let s = j as f64 / 50.0;
-                let p = path(s);
-                Knot {
-                    phase: s,
-                    system: System::Cartesian,
-                    point: DVector::from_vec(vec![p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0]),
-                    precision: DMatrix::identity(6, 6) * 1e3,
-                }
-            })
-            .collect();
+        let track = super::cartesian_track(
+            50,
+            |s| super::at_position(path(s)),
+            |_| DMatrix::identity(6, 6) * 1e3,
+        );
         let settings = TrackingSettings::default();
-        let c = ManifoldLqr::new(Track::new(3, knots).expect("track"), 2.0, settings).expect("lqr");
+        let c = ManifoldLqr::new(track, 2.0, settings).expect("lqr");
         let mut x = Pose3 {
             position: Vector3::new(-0.2, 0.3, 0.1),
             orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.3, 0.0, 0.0)),
