@@ -298,22 +298,8 @@ impl Skill {
     /// every matrix in `n`'s tangent coordinates. Stages where `n` is excluded do not count (the
     /// others' weights are renormalised); an error if it is excluded everywhere.
     pub fn blended_precision(&self, system: System, s: f64) -> Result<DMatrix<f64>> {
-        let h = self.responsibilities(s);
-        let mut q: Option<DMatrix<f64>> = None;
-        let mut total = 0.0;
-        for (stage, w) in self.stages.iter().zip(&h) {
-            if let Some(fit) = stage.fit(system) {
-                total += w;
-                match &mut q {
-                    Some(q) => *q += &fit.precision * *w,
-                    None => q = Some(&fit.precision * *w),
-                }
-            }
-        }
-        match q {
-            Some(q) if total > 0.0 => Ok(q / total),
-            _ => Err(not_a_candidate(system)),
-        }
+        blend(&self.stages, &self.responsibilities(s), system)
+            .ok_or_else(|| not_a_candidate(system))
     }
 
     /// What a controller following `strategy` tracks at phase `s` (pbdlib's `get_Q_z`): the
@@ -326,6 +312,23 @@ impl Skill {
             precision: self.blended_precision(system, s)?,
         })
     }
+}
+
+/// `sum_i h_i Q_{n,i} / sum_i h_i` over the stages where `system` has a fit; `None` where it
+/// has none (or their weights sum to zero).
+pub(crate) fn blend(stages: &[Stage], h: &[f64], system: System) -> Option<DMatrix<f64>> {
+    let mut q: Option<DMatrix<f64>> = None;
+    let mut total = 0.0;
+    for (stage, w) in stages.iter().zip(h) {
+        if let Some(fit) = stage.fit(system) {
+            total += w;
+            match &mut q {
+                Some(q) => *q += &fit.precision * *w,
+                None => q = Some(&fit.precision * *w),
+            }
+        }
+    }
+    q.filter(|_| total > 0.0).map(|q| q / total)
 }
 
 fn not_a_candidate(system: System) -> Error {

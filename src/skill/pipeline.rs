@@ -7,7 +7,7 @@ use nalgebra::DMatrix;
 
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm, argmax,
-    responsibilities, stage_precision,
+    blend, responsibilities, stage_precision,
 };
 use super::settings::{AnalysisSettings, Staging};
 use crate::coords::{Pose2, Pose3, PoseSet, System};
@@ -300,15 +300,9 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
         let h = responsibilities(gmm, t);
         let best = argmax(&h);
         let system = stages[best].selected;
-        let d = p.stages[best].nrows();
-        let (mut q, mut total) = (DMatrix::zeros(d, d), 0.0);
-        for (st, w) in stages.iter().zip(&h) {
-            if let Some(fit) = st.fit(system) {
-                q += &fit.precision * *w;
-                total += w;
-            }
-        }
-        p.matrices.push(q / total);
+        // The most responsible stage has a fit in its own system and a weight of at least 1/K.
+        let q = blend(stages, &h, system).unwrap_or_else(|| p.stages[best].clone());
+        p.matrices.push(q);
         p.selected.push(system);
         p.responsibilities.push(h);
     }
