@@ -30,13 +30,13 @@ pub enum Error {
         path: PathBuf,
     },
 
-    /// The table reader (polars) could not parse the file.
-    #[error("{}: cannot read table: {message}", path.display())]
+    /// The table library (polars) could not read or write the file.
+    #[error("{}: cannot read table: {source}", path.display())]
     Table {
         /// The file.
         path: PathBuf,
-        /// What the reader said.
-        message: String,
+        /// polars' error.
+        source: polars::error::PolarsError,
     },
 
     /// A CSV row has more or fewer fields than the header.
@@ -266,13 +266,23 @@ pub enum Error {
         reason: String,
     },
 
-    /// A URDF could not be parsed or describes an unsupported robot.
-    #[error("{file}: invalid URDF: {message}")]
+    /// A URDF could not be parsed.
+    #[error("{file}: invalid URDF: {source}")]
     Urdf {
         /// The file (or "built-in ...").
         file: String,
-        /// What is wrong.
-        message: String,
+        /// urdf-rs's error.
+        source: urdf_rs::UrdfError,
+    },
+
+    /// A URDF parses but describes a robot geomimic cannot use (a zero axis, a joint naming an
+    /// unknown link, no root, several roots).
+    #[error("{file}: unsupported robot: {reason}")]
+    UnsupportedRobot {
+        /// The file (or "built-in ...").
+        file: String,
+        /// What is wrong, naming the joint or link.
+        reason: String,
     },
 
     /// A frame (link) that the robot does not have.
@@ -308,13 +318,121 @@ pub enum Error {
         hi: f64,
     },
 
-    /// The MCAP library reported an error while writing or reading.
-    #[error("{}: MCAP: {message}", path.display())]
-    Mcap {
-        /// The file.
+    /// An error in one message of a recording.
+    #[error("{}: topic `{topic}`, message {message} (log time {log_time} ns): {source}", path.display())]
+    AtMessage {
+        /// The recording.
         path: PathBuf,
-        /// What the library said.
-        message: String,
+        /// The message's topic.
+        topic: String,
+        /// 1-based index of the message on its topic.
+        message: usize,
+        /// Its log time, ns.
+        log_time: u64,
+        /// What is wrong with it.
+        source: Box<Error>,
+    },
+
+    /// A JSON message (or document) that does not parse or does not have the expected fields.
+    #[error("invalid JSON: {source}")]
+    Json {
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+
+    /// A CDR-encoded (ROS 2) message that cannot be decoded.
+    #[error("invalid CDR: {reason}")]
+    Cdr {
+        /// What is wrong (the field that could not be read).
+        reason: String,
+    },
+
+    /// A message encoding the reader does not decode.
+    #[error("message encoding `{encoding}` is not {expected}")]
+    UnsupportedEncoding {
+        /// The channel's encoding.
+        encoding: String,
+        /// What is read (`cdr or json`, ...).
+        expected: &'static str,
+    },
+
+    /// A JointState message with a joint name but no position for it.
+    #[error("no position for joint `{joint}`")]
+    MissingPosition {
+        /// The joint.
+        joint: String,
+    },
+
+    /// Log times that do not increase within a topic being read.
+    #[error("log time does not increase (previous {previous} ns)")]
+    LogTimeOrder {
+        /// The previous message's log time, ns.
+        previous: u64,
+    },
+
+    /// A topic with no messages in the recording (or not of the kind wanted).
+    #[error("{}: no messages on topic `{topic}` ({kind} topics: {})", path.display(), if found.is_empty() { "none".to_string() } else { found.join(", ") })]
+    NoSuchTopic {
+        /// The recording.
+        path: PathBuf,
+        /// The topic asked for.
+        topic: String,
+        /// Which topics `found` lists (`sensor_msgs/msg/JointState`, `the file's`).
+        kind: String,
+        /// The topics of that kind present, sorted.
+        found: Vec<String>,
+    },
+
+    /// A recording with no topic of a schema that is needed.
+    #[error("{}: no {schema} messages", path.display())]
+    NoTopicOfSchema {
+        /// The recording.
+        path: PathBuf,
+        /// The schema.
+        schema: &'static str,
+    },
+
+    /// Several topics of the schema, and none chosen.
+    #[error("{}: several {schema} topics ({}); choose one with --topic", path.display(), topics.join(", "))]
+    AmbiguousTopic {
+        /// The recording.
+        path: PathBuf,
+        /// The schema.
+        schema: &'static str,
+        /// The topics of that schema.
+        topics: Vec<String>,
+    },
+
+    /// A topic whose schema a command does not read.
+    #[error("{}: topic `{topic}` has schema `{schema}`, which {command} does not read", path.display())]
+    UnsupportedSchema {
+        /// The recording.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// Its schema.
+        schema: String,
+        /// The command (`export`, ...).
+        command: &'static str,
+    },
+
+    /// A message that could not be encoded for writing.
+    #[error("{}: cannot encode a message on `{topic}`: {source}", path.display())]
+    Encode {
+        /// The recording being written.
+        path: PathBuf,
+        /// The topic.
+        topic: String,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+
+    /// A recording writer used after [`crate::store::RecordingWriter::finish`] (a broken
+    /// invariant of the caller).
+    #[error("{}: the recording writer is already finished", path.display())]
+    WriterFinished {
+        /// The recording.
+        path: PathBuf,
     },
 
     /// A file is not MCAP.
@@ -397,11 +515,11 @@ pub enum Error {
     },
 
     /// A figure could not be drawn or written.
-    #[error("{}: cannot draw figure: {message}", path.display())]
+    #[error("{}: cannot draw figure: {source}", path.display())]
     Figure {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        message: String,
+        /// plotters' error.
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use geomimic::ingest::{DATASETS, generate};
+use geomimic::ingest::{Dataset, generate};
 
 /// Arguments of `geomimic generate`.
 #[derive(Debug, clap::Args)]
@@ -25,13 +25,16 @@ pub struct Args {
 
 /// Runs `geomimic generate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let names: Vec<String> = match (&args.dataset, args.all) {
-        (Some(d), false) => vec![d.clone()],
-        (None, true) => DATASETS.iter().map(|s| s.to_string()).collect(),
-        _ => anyhow::bail!("name a dataset ({}) or pass --all", DATASETS.join(", ")),
+    let datasets: Vec<Dataset> = match (&args.dataset, args.all) {
+        (Some(d), false) => vec![d.parse()?],
+        (None, true) => Dataset::ALL.to_vec(),
+        _ => anyhow::bail!(
+            "name a dataset ({}) or pass --all",
+            Dataset::ALL.map(Dataset::name).join(", ")
+        ),
     };
-    for n in names {
-        let g = generate(&n, args.seed, &args.out, args.force)?;
+    for d in datasets {
+        let g = generate(d, args.seed, &args.out, args.force)?;
         for f in g.files {
             println!("{}", f.display());
         }

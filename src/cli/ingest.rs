@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use geomimic::coords::Pose3;
 use geomimic::ingest::{
-    DemoFrame, DemoOptions, MarkerOptions, RobotOptions, ingest_demos, ingest_markers,
-    ingest_robot, length_scale,
+    DemoFrame, DemoOptions, LengthUnit, MarkerOptions, RobotOptions, ingest_demos, ingest_markers,
+    ingest_robot,
 };
 use geomimic::store::ObjectSpec;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -149,7 +149,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 object: a.object.parse::<ObjectSpec>()?,
                 demo_column: a.demo_column.clone(),
                 frame,
-                length_scale: length_scale(&a.length_unit)?,
+                length_unit: a.length_unit.parse::<LengthUnit>()?,
                 sort: a.sort,
                 force: a.force,
             };

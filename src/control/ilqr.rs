@@ -32,7 +32,7 @@
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::control::phase::Track;
+use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::robot::Chain;
@@ -201,10 +201,12 @@ impl<'a> IlqrProblem<'a> {
         }
     }
 
-    fn residual(&self, t: usize, pose: &Pose3) -> Result<DVector<f64>> {
+    /// The residual of knot `t` on the stack (its first `d` values), or the error naming the
+    /// knot where its system cannot represent the pose.
+    fn residual(&self, t: usize, pose: &Pose3) -> Result<[f64; 6]> {
         let knot = &self.track.knots[t];
         self.track
-            .residual(knot, pose)
+            .residual_fixed(knot, pose)
             .ok_or_else(|| Error::Unrepresentable {
                 system: knot.system.name(),
                 reason: format!("the planned pose at knot {t} (phase {:.3})", knot.phase),
@@ -246,7 +248,7 @@ impl<'a> IlqrProblem<'a> {
         };
         for (t, qt) in q.iter().enumerate() {
             let e = self.residual(t, &self.object_pose(qt.as_slice()))?;
-            c.tracking += e.dot(&(&self.track.knots[t].precision * &e));
+            c.tracking += quadratic_form(&self.track.knots[t].precision, &e);
             c.barrier += self.barrier(qt.as_slice(), settings).0;
         }
         for ut in u {
@@ -264,13 +266,13 @@ impl<'a> IlqrProblem<'a> {
             position: inv * (state.position - self.world_t_object.position),
             orientation: inv * state.orientation(),
         };
-        let r = self.residual(t, &pose)?;
-        let d = r.len();
+        let d = self.track.knots[t].precision.nrows();
+        let r = DVector::from_column_slice(&self.residual(t, &pose)?[..d]);
         // D_t: derivative of the residual with respect to an object-frame twist of the pose.
         let h = 1e-6;
         let mut dmat = DMatrix::zeros(d, 6);
         for k in 0..6 {
-            let shifted = |sign: f64| -> Result<DVector<f64>> {
+            let shifted = |sign: f64| -> Result<[f64; 6]> {
                 let mut v = Vector3::zeros();
                 v[k % 3] = sign * h;
                 let p = if k < 3 {
@@ -286,8 +288,10 @@ impl<'a> IlqrProblem<'a> {
                 };
                 self.residual(t, &p)
             };
-            let col = (shifted(1.0)? - shifted(-1.0)?) / (2.0 * h);
-            dmat.set_column(k, &col);
+            let (plus, minus) = (shifted(1.0)?, shifted(-1.0)?);
+            for i in 0..d {
+                dmat[(i, k)] = (plus[i] - minus[i]) / (2.0 * h);
+            }
         }
         let jg = state
             .jacobian

@@ -31,7 +31,7 @@
 //! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
 
-use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{DVector, Matrix6, Matrix6xX, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::coords::Pose3;
@@ -174,7 +174,7 @@ pub const NULL_SPACE_EPS: f64 = 1e-10;
 /// The joint velocities of damped least squares for the twist `v` (module docs). `q_home`
 /// (one value per joint) is the null-space attractor; `None` for no null-space motion.
 pub fn dls_velocities(
-    jacobian: &DMatrix<f64>,
+    jacobian: &Matrix6xX<f64>,
     twist: &Vector6<f64>,
     q: &[f64],
     q_home: Option<&[f64]>,
@@ -182,20 +182,22 @@ pub fn dls_velocities(
 ) -> DVector<f64> {
     let n = jacobian.ncols();
     let mu2 = settings.dls_damping * settings.dls_damping;
-    let jjt = jacobian * jacobian.transpose() + DMatrix::identity(6, 6) * mu2;
+    // J J^T as a sum of the columns' outer products: a fixed-size 6 x 6 without allocation.
+    let mut jjt = Matrix6::zeros();
+    for c in jacobian.column_iter() {
+        jjt.ger(1.0, &c, &c, 1.0);
+    }
     // J J^T + mu^2 I is symmetric positive definite for mu > 0.
-    let Some(chol) = jjt.cholesky() else {
+    let Some(chol) = (jjt + Matrix6::identity() * mu2).cholesky() else {
         return DVector::zeros(n);
     };
-    let v = DVector::from_column_slice(twist.as_slice());
-    let mut qdot = jacobian.transpose() * chol.solve(&v);
+    let mut qdot = jacobian.tr_mul(&chol.solve(twist));
     if let Some(home) = q_home {
         let z = DVector::from_fn(n, |i, _| settings.null_space_gain * (home[i] - q[i]));
-        let near = jacobian * jacobian.transpose() + DMatrix::identity(6, 6) * NULL_SPACE_EPS;
-        if let Some(near) = near.cholesky() {
+        if let Some(near) = (jjt + Matrix6::identity() * NULL_SPACE_EPS).cholesky() {
             // (I - J^T (J J^T + eps I)^-1 J) z.
-            let jz = jacobian * &z;
-            qdot += &z - jacobian.transpose() * near.solve(&jz);
+            let jz: Vector6<f64> = jacobian * &z;
+            qdot += &z - jacobian.tr_mul(&near.solve(&jz));
         }
     }
     qdot
@@ -211,10 +213,7 @@ pub fn dls_step(
     settings: &ImpedanceSettings,
 ) -> Vec<f64> {
     let state = chain.forward_unchecked(q, true);
-    let jac = state
-        .jacobian
-        .map(|j| DMatrix::from_fn(6, j.ncols(), |r, c| j[(r, c)]))
-        .unwrap_or_else(|| DMatrix::zeros(6, q.len()));
+    let jac = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(q.len()));
     let qdot = dls_velocities(&jac, twist, q, q_home, settings);
     chain
         .joints

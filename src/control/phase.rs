@@ -2,9 +2,20 @@
 //!
 //! `s* = argmin_s |Log_{x_d(s)}(phi_n(x_r))|^2_{Q_n(s)} + lambda (s - s_pred)^2`
 //!
-//! over the reference grid, then refined between grid points by a golden-section search on the
-//! interval around the best grid phase (the reference interpolated along the geodesic, the
-//! precision linearly). Two choices depart from eqs. (18)-(19) as printed, on purpose:
+//! over the reference grid, then refined between grid points. The grid scan visits the knots
+//! outwards from `s_pred` and stops in each direction once the regulariser alone exceeds the best
+//! objective found (the tracking cost is non-negative, so no knot further out can win): near the
+//! reference a step reads a handful of knots, not the whole grid. The refinement works on the
+//! two intervals next to the best knot `a`, with its neighbour `b` (either side): along the
+//! geodesic `x_d(tau) = Exp_a(tau v)`, `v = Log_a(b)` (precomputed per knot and side), the
+//! residual is to first order `e(tau) = Log_a(x) - tau v` (exact for a pose on the reference),
+//! the precision `(1 - tau) Q_a + tau Q_b`, so the objective is the cubic
+//!
+//! `f(tau) = (1 - tau) |e(tau)|^2_{Q_a} + tau |e(tau)|^2_{Q_b} + lambda (s_a + tau (s_b - s_a) - s_pred)^2`,
+//!
+//! minimised on `[0, 1]` by golden-section search on its coefficients (six quadratic forms per
+//! side, no further manifold maps). `f(0)` is the knot's exact objective, so the refinement never
+//! ends worse than the grid. Two choices depart from eqs. (18)-(19) as printed, on purpose:
 //! - The residual is weighted by the precision `Q_n(s)`, so that do-not-matter directions (the
 //!   angle about a can) do not pull the phase: a robot pushed round the can keeps its phase.
 //!   Eq. (18) uses the plain residual norm.
@@ -32,7 +43,8 @@ pub struct PhaseSettings {
     /// deviation.
     pub lambda: f64,
     /// Golden-section iterations of the refinement between grid points. Default 40 (the
-    /// bracket shrinks by 0.618^40, about 4e-9, of a grid interval).
+    /// bracket shrinks by 0.618^40, about 4e-9, of a grid interval; each iteration evaluates a
+    /// cubic, a few flops).
     pub refinement_iterations: usize,
 }
 
@@ -80,6 +92,49 @@ pub struct Track {
     /// The knots, by increasing phase.
     pub knots: Vec<Knot>,
     manifolds: Vec<(System, KnownManifold)>,
+    /// `Log_{k_j}(k_{j+1})` in tangent coordinates at knot `j` (`None` across a change of
+    /// system or at the last knot).
+    forward: Vec<Option<Tangent>>,
+    /// `Log_{k_j}(k_{j-1})` (`None` across a change of system or at the first knot).
+    backward: Vec<Option<Tangent>>,
+}
+
+/// The largest ambient dimension of a system's manifold (3-D cylindrical and spherical).
+const MAX_AMBIENT: usize = 8;
+/// The largest tangent dimension (3-D poses).
+const MAX_TANGENT: usize = 6;
+
+/// A point of a system's manifold on the stack (the first `ambient_dim` values are used).
+type Ambient = [f64; MAX_AMBIENT];
+/// Tangent coordinates on the stack (the first `dim` values are used).
+type Tangent = [f64; MAX_TANGENT];
+
+/// `e^T Q e` for the first `Q.nrows()` values of `e`, without allocation.
+pub(crate) fn quadratic_form(q: &DMatrix<f64>, e: &[f64]) -> f64 {
+    let d = q.nrows();
+    let mut sum = 0.0;
+    for j in 0..d {
+        let mut col = 0.0;
+        for i in 0..d {
+            col += q[(i, j)] * e[i];
+        }
+        sum += col * e[j];
+    }
+    sum
+}
+
+/// `u^T Q v`, as [`quadratic_form`].
+fn bilinear_form(q: &DMatrix<f64>, u: &[f64], v: &[f64]) -> f64 {
+    let d = q.nrows();
+    let mut sum = 0.0;
+    for j in 0..d {
+        let mut col = 0.0;
+        for i in 0..d {
+            col += q[(i, j)] * u[i];
+        }
+        sum += col * v[j];
+    }
+    sum
 }
 
 impl Track {
@@ -98,11 +153,31 @@ impl Track {
                 manifolds.push((k.system, k.system.manifold(dimension)?));
             }
         }
-        Ok(Self {
+        let mut track = Self {
             dimension,
             knots,
             manifolds,
-        })
+            forward: Vec::new(),
+            backward: Vec::new(),
+        };
+        let n = track.knots.len();
+        let chord = |a: usize, b: usize| -> Option<Tangent> {
+            let (ka, kb) = (&track.knots[a], &track.knots[b]);
+            (ka.system == kb.system).then(|| {
+                let mut x = [0.0; MAX_AMBIENT];
+                x[..kb.point.len()].copy_from_slice(kb.point.as_slice());
+                track.log_coords(ka, &x)
+            })
+        };
+        let forward = (0..n)
+            .map(|j| if j + 1 < n { chord(j, j + 1) } else { None })
+            .collect();
+        let backward = (0..n)
+            .map(|j| if j > 0 { chord(j, j - 1) } else { None })
+            .collect();
+        track.forward = forward;
+        track.backward = backward;
+        Ok(track)
     }
 
     /// The track of `strategy` on the skill's reference grid ([`Skill::target`] at each phase).
@@ -127,7 +202,7 @@ impl Track {
         Self::new(skill.dimension, knots)
     }
 
-    fn manifold(&self, system: System) -> &KnownManifold {
+    pub(crate) fn manifold(&self, system: System) -> &KnownManifold {
         // Every knot's system was added in `new`.
         &self
             .manifolds
@@ -151,44 +226,67 @@ impl Track {
             .clamp(1, self.knots.len() - 1);
         let (a, b) = (&self.knots[j - 1], &self.knots[j]);
         let tau = (s - a.phase) / (b.phase - a.phase);
-        if a.system != b.system {
+        let Some(chord) = &self.forward[j - 1] else {
             let mut k = if tau < 0.5 { a.clone() } else { b.clone() };
             k.phase = s;
             return k;
-        }
+        };
         let m = self.manifold(a.system);
-        let v: Vec<f64> = m
-            .log(a.point.as_slice(), b.point.as_slice())
-            .iter()
-            .map(|x| x * tau)
-            .collect();
+        let (n, d) = (m.ambient_dim(), m.dim());
+        let c: Tangent = std::array::from_fn(|i| chord[i] * tau);
+        let mut v = [0.0; MAX_AMBIENT];
+        m.vector_from_coords_into(a.point.as_slice(), &c[..d], &mut v[..n]);
+        let mut point = DVector::zeros(n);
+        m.exp_into(a.point.as_slice(), &v[..n], point.as_mut_slice());
         Knot {
             phase: s,
             system: a.system,
-            point: DVector::from_vec(m.exp(a.point.as_slice(), &v)),
+            point,
             precision: &a.precision * (1.0 - tau) + &b.precision * tau,
         }
+    }
+
+    /// `phi_n(x)` for the track's dimension, on the stack; `None` where `system` cannot
+    /// represent the pose.
+    fn encode(&self, system: System, pose: &Pose3) -> Option<Ambient> {
+        let mut out = [0.0; MAX_AMBIENT];
+        let n = system.ambient_dim(self.dimension);
+        if self.dimension == 2 {
+            system.encode2_into(&planar(pose), &mut out[..n]).ok()?;
+        } else {
+            system.encode3_into(pose, &mut out[..n]).ok()?;
+        }
+        Some(out)
+    }
+
+    /// `Log_{knot}(x)` in tangent coordinates at the knot, `x` a point of its system.
+    fn log_coords(&self, knot: &Knot, x: &Ambient) -> Tangent {
+        let m = self.manifold(knot.system);
+        let (n, d) = (m.ambient_dim(), m.dim());
+        let mut v = [0.0; MAX_AMBIENT];
+        m.log_into(knot.point.as_slice(), &x[..n], &mut v[..n]);
+        let mut c = [0.0; MAX_TANGENT];
+        m.to_coords_into(knot.point.as_slice(), &v[..n], &mut c[..d]);
+        c
+    }
+
+    /// [`Track::residual`] on the stack: the first `knot.precision.nrows()` values are used.
+    pub(crate) fn residual_fixed(&self, knot: &Knot, pose: &Pose3) -> Option<Tangent> {
+        Some(self.log_coords(knot, &self.encode(knot.system, pose)?))
     }
 
     /// `Log_{x_d}(phi_n(x))` in tangent coordinates at the knot, `None` where the knot's system
     /// cannot represent the pose.
     pub fn residual(&self, knot: &Knot, pose: &Pose3) -> Option<DVector<f64>> {
-        let point = if self.dimension == 2 {
-            knot.system.encode2(&planar(pose)).ok()?
-        } else {
-            knot.system.encode3(pose).ok()?
-        };
-        let m = self.manifold(knot.system);
-        Some(DVector::from_vec(
-            m.log_coords(knot.point.as_slice(), &point),
-        ))
+        let e = self.residual_fixed(knot, pose)?;
+        Some(DVector::from_column_slice(&e[..knot.precision.nrows()]))
     }
 
     /// The precision-weighted squared residual `|Log_{x_d(s)}(phi_n(x))|^2_{Q(s)}` at a knot
     /// (infinite where the system cannot represent the pose).
     pub fn tracking_cost(&self, knot: &Knot, pose: &Pose3) -> f64 {
-        match self.residual(knot, pose) {
-            Some(e) => e.dot(&(&knot.precision * &e)),
+        match self.residual_fixed(knot, pose) {
+            Some(e) => quadratic_form(&knot.precision, &e),
             None => f64::INFINITY,
         }
     }
@@ -199,9 +297,10 @@ impl Track {
 pub struct PhaseEstimate {
     /// `s*`.
     pub phase: f64,
-    /// The objective at `s*` (tracking cost plus regulariser).
+    /// The objective at `s*` (tracking cost plus regulariser); between knots the refinement's
+    /// first-order model of it (module docs), exact at a knot and for a pose on the reference.
     pub cost: f64,
-    /// The tracking cost alone at `s*`.
+    /// The tracking cost alone at `s*` (likewise).
     pub tracking_cost: f64,
 }
 
@@ -215,65 +314,127 @@ pub fn estimate_phase(
     settings: &PhaseSettings,
 ) -> Result<PhaseEstimate> {
     settings.validate()?;
-    let objective = |knot: &Knot| -> (f64, f64) {
-        let c = track.tracking_cost(knot, pose);
-        let reg = predicted.map_or(0.0, |p| settings.lambda * (knot.phase - p).powi(2));
-        (c + reg, c)
+    let lambda = settings.lambda;
+    let regulariser = |s: f64| predicted.map_or(0.0, |p| lambda * (s - p).powi(2));
+    // The pose in each of the track's systems, once.
+    let encoded: Vec<(System, Option<Ambient>)> = track
+        .manifolds
+        .iter()
+        .map(|(s, _)| (*s, track.encode(*s, pose)))
+        .collect();
+    let residual = |j: usize| -> Option<Tangent> {
+        let knot = &track.knots[j];
+        let x = encoded
+            .iter()
+            .find(|(s, _)| *s == knot.system)?
+            .1
+            .as_ref()?;
+        Some(track.log_coords(knot, x))
     };
-    let mut best = (0, f64::INFINITY);
-    for (j, k) in track.knots.iter().enumerate() {
-        let (v, _) = objective(k);
-        if v < best.1 {
-            best = (j, v);
+    // (index, objective, tracking cost, residual) of the best knot so far; ties keep the
+    // lower index, as a scan from the first knot would.
+    let mut best: Option<(usize, f64, f64, Tangent)> = None;
+    let visit = |j: usize, best: &mut Option<(usize, f64, f64, Tangent)>| {
+        let Some(e) = residual(j) else { return };
+        let knot = &track.knots[j];
+        let c = quadratic_form(&knot.precision, &e);
+        let v = c + regulariser(knot.phase);
+        let better = match best {
+            None => v.is_finite(),
+            Some((bj, bv, ..)) => v < *bv || (v == *bv && j < *bj),
+        };
+        if better {
+            *best = Some((j, v, c, e));
         }
+    };
+    let n = track.knots.len();
+    let bound = |best: &Option<(usize, f64, f64, Tangent)>| best.map_or(f64::INFINITY, |b| b.1);
+    match predicted {
+        Some(p) if lambda > 0.0 => {
+            // Outwards from the prediction; the regulariser grows monotonically each way.
+            let split = track.knots.partition_point(|k| k.phase <= p);
+            for j in split..n {
+                if regulariser(track.knots[j].phase) > bound(&best) {
+                    break;
+                }
+                visit(j, &mut best);
+            }
+            for j in (0..split).rev() {
+                if regulariser(track.knots[j].phase) > bound(&best) {
+                    break;
+                }
+                visit(j, &mut best);
+            }
+        }
+        _ => (0..n).for_each(|j| visit(j, &mut best)),
     }
-    if !best.1.is_finite() {
+    let Some((j, value, tracking, e)) = best else {
         return Err(Error::Unrepresentable {
             system: track.knots[0].system.name(),
             reason: "the pose cannot be expressed in any system of the track".into(),
         });
-    }
-    // Golden-section search on the bracket around the best knot.
-    let n = track.knots.len();
-    let lo = track.knots[best.0.saturating_sub(1)].phase;
-    let hi = track.knots[(best.0 + 1).min(n - 1)].phase;
-    let f = |s: f64| objective(&track.at(s)).0;
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut a, mut b) = (lo, hi);
-    let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-    let (mut fc, mut fd) = (f(c), f(d));
-    for _ in 0..settings.refinement_iterations {
-        if fc <= fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = f(c);
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = f(d);
+    };
+    let a = &track.knots[j];
+    let mut out = PhaseEstimate {
+        phase: a.phase,
+        cost: value,
+        tracking_cost: tracking,
+    };
+    // Refinement on the interval either side (module docs).
+    let sides = [
+        (j + 1, &track.forward[j]),
+        (j.wrapping_sub(1), &track.backward[j]),
+    ];
+    for (nb, chord) in sides {
+        let Some(v) = chord else { continue };
+        let b = &track.knots[nb];
+        let (qa, qb) = (&a.precision, &b.precision);
+        let (aa, ba, ca) = (
+            quadratic_form(qa, &e),
+            bilinear_form(qa, v, &e),
+            quadratic_form(qa, v),
+        );
+        let (ab, bb, cb) = (
+            quadratic_form(qb, &e),
+            bilinear_form(qb, v, &e),
+            quadratic_form(qb, v),
+        );
+        let h = b.phase - a.phase;
+        let model = |tau: f64| -> (f64, f64) {
+            let qa_t = aa - 2.0 * tau * ba + tau * tau * ca;
+            let qb_t = ab - 2.0 * tau * bb + tau * tau * cb;
+            // Clamped at zero: the interpolated precision is positive semi-definite.
+            let c = ((1.0 - tau) * qa_t + tau * qb_t).max(0.0);
+            (c + regulariser(a.phase + tau * h), c)
+        };
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let (mut lo, mut hi) = (0.0, 1.0);
+        let (mut c, mut d) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut fc, mut fd) = (model(c).0, model(d).0);
+        for _ in 0..settings.refinement_iterations {
+            if fc <= fd {
+                hi = d;
+                d = c;
+                fd = fc;
+                c = hi - g * (hi - lo);
+                fc = model(c).0;
+            } else {
+                lo = c;
+                c = d;
+                fc = fd;
+                d = lo + g * (hi - lo);
+                fd = model(d).0;
+            }
+        }
+        let tau = 0.5 * (lo + hi);
+        let (v, c) = model(tau);
+        if v < out.cost {
+            out = PhaseEstimate {
+                phase: a.phase + tau * h,
+                cost: v,
+                tracking_cost: c,
+            };
         }
     }
-    let s = 0.5 * (a + b);
-    let knot = track.at(s);
-    let (v, tracking) = objective(&knot);
-    // The refinement never ends worse than the best knot.
-    let k = &track.knots[best.0];
-    if v <= best.1 {
-        Ok(PhaseEstimate {
-            phase: s,
-            cost: v,
-            tracking_cost: tracking,
-        })
-    } else {
-        let (v, tracking) = objective(k);
-        Ok(PhaseEstimate {
-            phase: k.phase,
-            cost: v,
-            tracking_cost: tracking,
-        })
-    }
+    Ok(out)
 }

@@ -17,11 +17,11 @@
 //! `max_angular_speed dt`. A direction of zero precision (a do-not-matter direction) has zero
 //! gain: a push along it is kept.
 
-use nalgebra::{DMatrix, DVector, UnitQuaternion};
+use nalgebra::{DMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use crate::control::lqr::{LqrProblem, LqrStatus};
-use crate::control::phase::Track;
+use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::manifold::Manifold;
@@ -117,21 +117,34 @@ impl ManifoldLqr {
         let next = self.track.at(s + self.settings.dt / self.duration);
         let e = self
             .track
-            .residual(&knot, x)
+            .residual_fixed(&knot, x)
             .ok_or_else(|| Error::Unrepresentable {
                 system: knot.system.name(),
                 reason: format!("the measured pose at phase {s:.3}"),
             })?;
-        let cost = e.dot(&(&knot.precision * &e));
+        let cost = quadratic_form(&knot.precision, &e);
         let k = ((s.clamp(0.0, 1.0) * self.gains.len() as f64).round() as usize)
             .min(self.gains.len() - 1);
-        let u = -(&self.gains[k] * &e);
-        let e_next: DVector<f64> = &e + u * self.settings.dt;
+        // e + u dt with u = -K e (eq. 16), on the stack.
+        let gain = &self.gains[k];
+        let d = gain.nrows();
+        let e_next: [f64; 6] = std::array::from_fn(|i| {
+            if i < d {
+                e[i] - self.settings.dt * (0..d).map(|j| gain[(i, j)] * e[j]).sum::<f64>()
+            } else {
+                0.0
+            }
+        });
         // Carried to the next reference point, in its system (the knot's system at s + dt/T).
-        let m = next.system.manifold(self.track.dimension)?;
-        let point = m.exp_coords(next.point.as_slice(), e_next.as_slice());
+        let m = self.track.manifold(next.system);
+        let n = m.ambient_dim();
+        let mut v = [0.0; 8];
+        m.vector_from_coords_into(next.point.as_slice(), &e_next[..d], &mut v[..n]);
+        let mut point = [0.0; 8];
+        m.exp_into(next.point.as_slice(), &v[..n], &mut point[..n]);
+        let point = &point[..n];
         let target = if self.track.dimension == 2 {
-            let p = next.system.decode2(&point)?;
+            let p = next.system.decode2(point)?;
             Pose3 {
                 position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
                 orientation: UnitQuaternion::from_axis_angle(
@@ -140,7 +153,7 @@ impl ManifoldLqr {
                 ),
             }
         } else {
-            next.system.decode3(&point)?
+            next.system.decode3(point)?
         };
         // Rate limit.
         let dp = target.position - x.position;

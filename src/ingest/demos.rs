@@ -35,8 +35,8 @@ pub struct DemoOptions {
     pub demo_column: Option<String>,
     /// The frame of the poses.
     pub frame: DemoFrame,
-    /// Metres per unit of the position columns (1 for m, 0.001 for mm).
-    pub length_scale: f64,
+    /// The unit of the position columns.
+    pub length_unit: LengthUnit,
     /// Sort each take by time instead of rejecting times that go backwards.
     pub sort: bool,
     /// Overwrite existing recordings.
@@ -47,30 +47,51 @@ impl Default for DemoOptions {
     fn default() -> Self {
         Self {
             task: String::new(),
-            object: ObjectSpec {
-                name: String::new(),
-                primitive: "none".into(),
-                dimensions: BTreeMap::new(),
-            },
+            object: ObjectSpec::default(),
             demo_column: None,
             frame: DemoFrame::Object,
-            length_scale: 1.0,
+            length_unit: LengthUnit::M,
             sort: false,
             force: false,
         }
     }
 }
 
-/// Metres per unit for `m`, `cm` or `mm`.
-pub fn length_scale(unit: &str) -> Result<f64> {
-    match unit {
-        "m" => Ok(1.0),
-        "cm" => Ok(0.01),
-        "mm" => Ok(0.001),
-        _ => Err(Error::InvalidSetting {
-            field: "length-unit",
-            reason: format!("`{unit}` is not one of m, cm, mm"),
-        }),
+/// The unit of a table's position columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LengthUnit {
+    /// Metres.
+    #[default]
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres.
+    Mm,
+}
+
+impl LengthUnit {
+    /// Metres per unit: 1, 0.01, 0.001.
+    pub fn metres(self) -> f64 {
+        match self {
+            Self::M => 1.0,
+            Self::Cm => 0.01,
+            Self::Mm => 0.001,
+        }
+    }
+}
+
+impl std::str::FromStr for LengthUnit {
+    type Err = Error;
+    fn from_str(unit: &str) -> Result<Self> {
+        match unit {
+            "m" => Ok(Self::M),
+            "cm" => Ok(Self::Cm),
+            "mm" => Ok(Self::Mm),
+            _ => Err(Error::InvalidSetting {
+                field: "length-unit",
+                reason: format!("`{unit}` is not one of m, cm, mm"),
+            }),
+        }
     }
 }
 
@@ -142,12 +163,6 @@ pub(crate) fn order_rows(path: &Path, rows: &mut [usize], times: &[u64], sort: b
 /// files written. Everything is validated before the first file is written, and no existing
 /// file is overwritten without `force`.
 pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<Vec<PathBuf>> {
-    if !(opts.length_scale.is_finite() && opts.length_scale > 0.0) {
-        return Err(Error::InvalidSetting {
-            field: "length-unit",
-            reason: format!("scale must be positive, got {}", opts.length_scale),
-        });
-    }
     let table = Table::read_with_numbers(file, &["x", "y", "z", "qw", "qx", "qy", "qz"])?;
     let times = table.times(EXPECTED)?;
     let poses = table.pose_columns(["x", "y", "z"], ["qw", "qx", "qy", "qz"], EXPECTED)?;
@@ -210,7 +225,7 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
         }
         for &r in rows {
             let mut world = poses.pose(r);
-            world.position *= opts.length_scale;
+            world.position *= opts.length_unit.metres();
             let pose = match &opts.frame {
                 DemoFrame::Object => world,
                 DemoFrame::World(o) => Pose3 {

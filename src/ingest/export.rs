@@ -15,16 +15,32 @@ use crate::store::schema::{
     FRAME_TRANSFORM, FrameTransform, JOINT_STATE, JointState, POSE_IN_FRAME, PoseInFrame,
 };
 
+/// `source` at message `n` (1-based) of `topic`.
+pub(crate) fn at_message(
+    file: &Path,
+    topic: &str,
+    n: usize,
+    log_time: u64,
+    source: Error,
+) -> Error {
+    Error::AtMessage {
+        path: file.to_path_buf(),
+        topic: topic.to_string(),
+        message: n,
+        log_time,
+        source: Box::new(source),
+    }
+}
+
 fn decode<T: serde::de::DeserializeOwned>(
     file: &Path,
     topic: &str,
     n: usize,
+    log_time: u64,
     data: &[u8],
 ) -> Result<T> {
-    serde_json::from_slice(data).map_err(|e| Error::Mcap {
-        path: file.to_path_buf(),
-        message: format!("topic `{topic}`, message {n}: {e}"),
-    })
+    serde_json::from_slice(data)
+        .map_err(|source| at_message(file, topic, n, log_time, Error::Json { source }))
 }
 
 /// Writes the messages of `topic` in `file` to the table `out` (CSV or Parquet by extension);
@@ -50,27 +66,30 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
         let name = m.schema.map(|s| s.name.as_str()).unwrap_or("");
         schema_name.get_or_insert_with(|| name.to_string());
         if m.channel.message_encoding != "json" {
-            return Err(Error::Mcap {
-                path: file.to_path_buf(),
-                message: format!(
-                    "topic `{topic}` is `{}`-encoded; export reads geomimic's JSON topics",
-                    m.channel.message_encoding
-                ),
-            });
+            return Err(at_message(
+                file,
+                topic,
+                n,
+                m.log_time,
+                Error::UnsupportedEncoding {
+                    encoding: m.channel.message_encoding.clone(),
+                    expected: "json (export reads geomimic's JSON topics)",
+                },
+            ));
         }
         let row = match name {
             POSE_IN_FRAME => {
-                let p: PoseInFrame = decode(file, topic, n, m.data)?;
+                let p: PoseInFrame = decode(file, topic, n, m.log_time, m.data)?;
                 let (a, b) = (p.pose.position, p.pose.orientation);
                 vec![a.x, a.y, a.z, b.w, b.x, b.y, b.z]
             }
             FRAME_TRANSFORM => {
-                let p: FrameTransform = decode(file, topic, n, m.data)?;
+                let p: FrameTransform = decode(file, topic, n, m.log_time, m.data)?;
                 let (a, b) = (p.translation, p.rotation);
                 vec![a.x, a.y, a.z, b.w, b.x, b.y, b.z]
             }
             JOINT_STATE => {
-                let j: JointState = decode(file, topic, n, m.data)?;
+                let j: JointState = decode(file, topic, n, m.log_time, m.data)?;
                 if header.is_empty() {
                     header = j.name.clone();
                 }
@@ -78,24 +97,31 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                 let mut row = Vec::with_capacity(header.len());
                 for h in &header {
                     let Some(i) = j.name.iter().position(|x| x == h) else {
-                        return Err(Error::Mcap {
+                        return Err(Error::JointMissing {
                             path: file.to_path_buf(),
-                            message: format!("topic `{topic}`, message {n}: no joint `{h}`"),
+                            message: n,
+                            joint: h.clone(),
+                            present: j.name.join(", "),
                         });
                     };
-                    row.push(j.position.get(i).copied().ok_or_else(|| Error::Mcap {
-                        path: file.to_path_buf(),
-                        message: format!("topic `{topic}`, message {n}: no position for `{h}`"),
+                    row.push(j.position.get(i).copied().ok_or_else(|| {
+                        at_message(
+                            file,
+                            topic,
+                            n,
+                            m.log_time,
+                            Error::MissingPosition { joint: h.clone() },
+                        )
                     })?);
                 }
                 row
             }
             other => {
-                return Err(Error::Mcap {
+                return Err(Error::UnsupportedSchema {
                     path: file.to_path_buf(),
-                    message: format!(
-                        "topic `{topic}` has schema `{other}`, which export does not read"
-                    ),
+                    topic: topic.to_string(),
+                    schema: other.to_string(),
+                    command: "export",
                 });
             }
         };
@@ -104,19 +130,20 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
         Ok(())
     })?;
     if let Some(w) = s.warnings.first() {
-        return Err(Error::Mcap {
+        return Err(Error::Damaged {
             path: file.to_path_buf(),
-            message: format!("damaged: {w}"),
+            message: w.clone(),
         });
     }
     if n == 0 {
-        let topics: Vec<&str> = s.channels.values().map(|c| c.topic.as_str()).collect();
-        return Err(Error::Mcap {
+        let mut found: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
+        found.sort();
+        found.dedup();
+        return Err(Error::NoSuchTopic {
             path: file.to_path_buf(),
-            message: format!(
-                "no messages on topic `{topic}` (topics: {})",
-                topics.join(", ")
-            ),
+            topic: topic.to_string(),
+            kind: "the file's".into(),
+            found,
         });
     }
     if schema_name.as_deref() != Some(JOINT_STATE) {
@@ -174,16 +201,16 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                     rows.iter().map(|r| r[i]).collect::<Vec<f64>>(),
                 ));
             }
-            let mut df = DataFrame::new(times.len(), columns).map_err(|e| Error::Table {
+            let mut df = DataFrame::new(times.len(), columns).map_err(|source| Error::Table {
                 path: out.to_path_buf(),
-                message: e.to_string(),
+                source,
             })?;
             let f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
             ParquetWriter::new(f)
                 .finish(&mut df)
-                .map_err(|e| Error::Table {
+                .map_err(|source| Error::Table {
                     path: out.to_path_buf(),
-                    message: e.to_string(),
+                    source,
                 })?;
             Ok(())
         })(),

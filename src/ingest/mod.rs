@@ -10,9 +10,9 @@ mod synthetic;
 mod table;
 
 pub use cdr::decode_joint_state;
-pub use demos::{DemoFrame, DemoOptions, ingest_demos, length_scale, sha256_file};
+pub use demos::{DemoFrame, DemoOptions, LengthUnit, ingest_demos, sha256_file};
 pub use export::export;
 pub use markers::{MarkerOptions, MarkerReport, ingest_markers};
 pub use robot::{RobotOptions, ingest_robot};
-pub use synthetic::{DATASETS, Generated, generate};
+pub use synthetic::{Dataset, Generated, generate};
 pub use table::{PoseColumns, Table, TableFormat, format_seconds, read_poses, sha256_hex};

@@ -9,6 +9,7 @@ use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::cdr::decode_joint_state;
 use crate::ingest::demos::{order_rows, provenance, sha256_file};
+use crate::ingest::export::at_message;
 use crate::ingest::{Table, TableFormat};
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{Header, JOINT_STATE, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
@@ -94,9 +95,9 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
     // First pass over the channels: which JointState topics are there?
     let probe = scan(file, |_| Ok(()))?;
     if let Some(w) = probe.warnings.first() {
-        return Err(Error::Mcap {
+        return Err(Error::Damaged {
             path: file.to_path_buf(),
-            message: format!("damaged: {w}"),
+            message: w.clone(),
         });
     }
     let topics: Vec<&str> = probe
@@ -113,28 +114,29 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
     let chosen = match (topic, topics.as_slice()) {
         (Some(t), _) if topics.contains(&t) => t.to_string(),
         (Some(t), _) => {
-            return Err(Error::Mcap {
+            let mut found: Vec<String> = topics.iter().map(|t| t.to_string()).collect();
+            found.sort();
+            return Err(Error::NoSuchTopic {
                 path: file.to_path_buf(),
-                message: format!(
-                    "no {JOINT_STATE} topic `{t}` (found: {})",
-                    topics.join(", ")
-                ),
+                topic: t.to_string(),
+                kind: JOINT_STATE.to_string(),
+                found,
             });
         }
         (None, [one]) => one.to_string(),
         (None, []) => {
-            return Err(Error::Mcap {
+            return Err(Error::NoTopicOfSchema {
                 path: file.to_path_buf(),
-                message: format!("no {JOINT_STATE} messages"),
+                schema: JOINT_STATE,
             });
         }
         (None, many) => {
-            return Err(Error::Mcap {
+            let mut topics: Vec<String> = many.iter().map(|t| t.to_string()).collect();
+            topics.sort();
+            return Err(Error::AmbiguousTopic {
                 path: file.to_path_buf(),
-                message: format!(
-                    "several {JOINT_STATE} topics ({}); choose one with --topic",
-                    many.join(", ")
-                ),
+                schema: JOINT_STATE,
+                topics,
             });
         }
     };
@@ -149,20 +151,17 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
             return Ok(());
         }
         index += 1;
-        let bad = |message: String| Error::Mcap {
-            path: file.to_path_buf(),
-            message: format!(
-                "topic `{chosen}`, message {index} (log time {} ns): {message}",
-                m.log_time
-            ),
-        };
+        let bad = |source: Error| at_message(file, &chosen, index, m.log_time, source);
         let js: JointState = match m.channel.message_encoding.as_str() {
-            "cdr" => decode_joint_state(m.data).map_err(bad)?,
-            "json" => serde_json::from_slice(m.data).map_err(|e| bad(e.to_string()))?,
+            "cdr" => decode_joint_state(m.data).map_err(|reason| bad(Error::Cdr { reason }))?,
+            "json" => {
+                serde_json::from_slice(m.data).map_err(|source| bad(Error::Json { source }))?
+            }
             other => {
-                return Err(bad(format!(
-                    "message encoding `{other}` is not cdr or json"
-                )));
+                return Err(bad(Error::UnsupportedEncoding {
+                    encoding: other.to_string(),
+                    expected: "cdr or json",
+                }));
             }
         };
         let mut q = Vec::with_capacity(names.len());
@@ -180,19 +179,17 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
             q.push(
                 *js.position
                     .get(i)
-                    .ok_or_else(|| bad(format!("no position for `{n}`")))?,
+                    .ok_or_else(|| bad(Error::MissingPosition { joint: n.clone() }))?,
             );
             if with_velocity {
                 dq.push(js.velocity[i]);
             }
         }
-        chain.check(&q).map_err(|e| bad(e.to_string()))?;
+        chain.check(&q).map_err(bad)?;
         if let Some(&prev) = s.times.last()
             && m.log_time <= prev
         {
-            return Err(bad(format!(
-                "log time does not increase (previous {prev} ns)"
-            )));
+            return Err(bad(Error::LogTimeOrder { previous: prev }));
         }
         s.times.push(m.log_time);
         s.q.push(q);
@@ -200,9 +197,9 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         Ok(())
     })?;
     if let Some(w) = result.warnings.first() {
-        return Err(Error::Mcap {
+        return Err(Error::Damaged {
             path: file.to_path_buf(),
-            message: format!("damaged: {w}"),
+            message: w.clone(),
         });
     }
     if s.times.is_empty() {

@@ -18,13 +18,68 @@ use crate::rng::Rng;
 use crate::store::schema::TOPIC_DEMO_EE_POSE;
 use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
 
-/// The bundled datasets.
-pub const DATASETS: [&str; 4] = [
-    "planar-grasp",
-    "planar-box-opening",
-    "grasp-3d",
-    "box-opening-3d",
-];
+/// The bundled synthetic datasets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Dataset {
+    /// `planar-grasp`: six planar grasps of the chips can (paper Sec. 5.1).
+    PlanarGrasp,
+    /// `planar-box-opening`: one planar opening of a box lid about its hinge.
+    PlanarBoxOpening,
+    /// `grasp-3d`: grasps of a cylinder, a sphere and a box in 3-D.
+    Grasp3d,
+    /// `box-opening-3d`: 3-D openings of a box lid about its hinge.
+    BoxOpening3d,
+}
+
+impl Dataset {
+    /// Every dataset, in the order `generate --all` writes them.
+    pub const ALL: [Dataset; 4] = [
+        Self::PlanarGrasp,
+        Self::PlanarBoxOpening,
+        Self::Grasp3d,
+        Self::BoxOpening3d,
+    ];
+
+    /// The name on the command line, in metadata and of the output folder.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::PlanarGrasp => "planar-grasp",
+            Self::PlanarBoxOpening => "planar-box-opening",
+            Self::Grasp3d => "grasp-3d",
+            Self::BoxOpening3d => "box-opening-3d",
+        }
+    }
+
+    /// The dimension of its poses (2 or 3).
+    pub fn dimension(self) -> usize {
+        match self {
+            Self::PlanarGrasp | Self::PlanarBoxOpening => 2,
+            Self::Grasp3d | Self::BoxOpening3d => 3,
+        }
+    }
+}
+
+impl std::fmt::Display for Dataset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Dataset {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|d| d.name() == s)
+            .ok_or_else(|| Error::InvalidSetting {
+                field: "dataset",
+                reason: format!(
+                    "unknown dataset `{s}` (known: {})",
+                    Self::ALL.map(Dataset::name).join(", ")
+                ),
+            })
+    }
+}
 
 /// Sampling period, ns (50 Hz).
 const DT_NS: u64 = 20_000_000;
@@ -402,19 +457,12 @@ fn write_demo(
 }
 
 /// Writes `dataset` into `out/<dataset>/` with `seed`; returns the files written.
-pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Generated> {
-    let index =
-        DATASETS
-            .iter()
-            .position(|d| *d == dataset)
-            .ok_or_else(|| Error::InvalidSetting {
-                field: "dataset",
-                reason: format!(
-                    "unknown dataset `{dataset}` (known: {})",
-                    DATASETS.join(", ")
-                ),
-            })?;
-    let dir = out.join(dataset);
+pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<Generated> {
+    let index = Dataset::ALL
+        .iter()
+        .position(|d| *d == dataset)
+        .unwrap_or_default();
+    let dir = out.join(dataset.name());
     std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
         path: dir.clone(),
         source,
@@ -428,7 +476,8 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
         m.task = task.to_string();
         m.object = spec.parse::<ObjectSpec>()?;
         m.seed = Some(seed);
-        m.extra.insert("dataset".into(), dataset.to_string());
+        m.extra.insert("dataset".into(), dataset.name().to_string());
+        m.dimension = dataset.dimension();
         Ok(m)
     };
     let rng_for = |k: u64| {
@@ -439,10 +488,10 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
     };
     let mut files = Vec::new();
     match dataset {
-        "planar-grasp" => {
+        Dataset::PlanarGrasp => {
             let mut m = base("grasp", "cylinder:radius=0.0375,height=0.23")?;
             m.object.name = "chips_can".into();
-            m.extra.insert("dimension".into(), "2".into());
+
             for k in 0..6 {
                 let mut rng = rng_for(k);
                 let poses = sample(&planar_grasp(&mut rng), &mut rng);
@@ -465,10 +514,10 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
                 )?);
             }
         }
-        "planar-box-opening" => {
+        Dataset::PlanarBoxOpening => {
             let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
             m.object.name = "box_lid".into();
-            m.extra.insert("dimension".into(), "2".into());
+
             let mut rng = rng_for(0);
             files.push(write_demo(
                 &dir,
@@ -478,7 +527,7 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
                 force,
             )?);
         }
-        "grasp-3d" => {
+        Dataset::Grasp3d => {
             for (oi, o) in OBJECTS.iter().enumerate() {
                 let mut m = base("grasp", o.spec)?;
                 m.object.name = o.name.into();
@@ -496,7 +545,7 @@ pub fn generate(dataset: &str, seed: u64, out: &Path, force: bool) -> Result<Gen
                 }
             }
         }
-        _ => {
+        Dataset::BoxOpening3d => {
             let mut m = base("box-opening", "box:x=0.3,y=0.25,z=0.15")?;
             m.object.name = "box_lid".into();
             for k in 0..6 {

@@ -55,7 +55,7 @@ impl TableFormat {
 fn table_error(path: &Path, e: PolarsError) -> Error {
     Error::Table {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source: e,
     }
 }
 

@@ -55,10 +55,13 @@ fn stage_colour(i: usize) -> RGBColor {
     ][i % 6]
 }
 
-pub(super) fn figure_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn figure_error(
+    path: &Path,
+    e: impl std::error::Error + Send + Sync + 'static,
+) -> Error {
     Error::Figure {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source: Box::new(e),
     }
 }
 

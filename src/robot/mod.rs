@@ -136,11 +136,14 @@ impl Robot {
 
     /// Parses URDF text; `source` names it in errors.
     pub fn from_urdf_str(text: &str, source: &str) -> Result<Self> {
-        let bad = |message: String| Error::Urdf {
+        let bad = |reason: String| Error::UnsupportedRobot {
             file: source.to_string(),
-            message,
+            reason,
         };
-        let urdf = urdf_rs::read_from_string(text).map_err(|e| bad(e.to_string()))?;
+        let urdf = urdf_rs::read_from_string(text).map_err(|e| Error::Urdf {
+            file: source.to_string(),
+            source: e,
+        })?;
         let links: Vec<String> = urdf.links.iter().map(|l| l.name.clone()).collect();
         let mut joints = Vec::with_capacity(urdf.joints.len());
         let mut parent_joint = BTreeMap::new();
@@ -335,9 +338,13 @@ pub struct FrameState {
 }
 
 impl FrameState {
-    /// The rotation as a unit quaternion with `w >= 0`.
+    /// The rotation as a unit quaternion with `w >= 0` (Shepperd's direct conversion; the
+    /// product of the chain's exact rotations is orthonormal to rounding, so no iterative
+    /// re-orthonormalisation is needed).
     pub fn orientation(&self) -> UnitQuaternion<f64> {
-        let q = UnitQuaternion::from_matrix(&self.rotation);
+        let q = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(
+            self.rotation,
+        ));
         if q.w < 0.0 {
             UnitQuaternion::new_unchecked(-q.into_inner())
         } else {

@@ -46,14 +46,67 @@ impl FromStr for RecordingKind {
     }
 }
 
+/// The shape of the manipulated object, which fixes its frame (`z` along the symmetry axis of a
+/// cylinder; a sphere's centre; a box's centre and faces).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Primitive {
+    /// A cylinder (`radius`, `height`).
+    Cylinder,
+    /// A sphere (`radius`).
+    Sphere,
+    /// A box (`x`, `y`, `z` edge lengths).
+    Box,
+    /// No primitive given.
+    #[default]
+    None,
+}
+
+impl Primitive {
+    /// Every primitive, in the order of the docs.
+    pub const ALL: [Primitive; 4] = [Self::Cylinder, Self::Sphere, Self::Box, Self::None];
+
+    /// The name in metadata and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cylinder => "cylinder",
+            Self::Sphere => "sphere",
+            Self::Box => "box",
+            Self::None => "none",
+        }
+    }
+}
+
+impl fmt::Display for Primitive {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Primitive {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        let s = s.trim().to_ascii_lowercase();
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| Error::InvalidSetting {
+                field: "object",
+                reason: format!("primitive `{s}` is not one of cylinder, sphere, box, none"),
+            })
+    }
+}
+
 /// The manipulated object: a geometric primitive and its dimensions in metres.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ObjectSpec {
     /// Object name (free text, e.g. `chips_can`).
     #[serde(default)]
     pub name: String,
-    /// `cylinder`, `sphere`, `box` or `none`.
-    pub primitive: String,
+    /// Its shape.
+    pub primitive: Primitive,
     /// Dimensions by name (`radius`, `height`, `x`, `y`, `z`, ...), metres.
     #[serde(default)]
     pub dimensions: BTreeMap<String, f64>,
@@ -61,7 +114,7 @@ pub struct ObjectSpec {
 
 impl fmt::Display for ObjectSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.primitive)?;
+        f.write_str(self.primitive.name())?;
         let dims: Vec<String> = self
             .dimensions
             .iter()
@@ -83,12 +136,7 @@ impl FromStr for ObjectSpec {
             reason,
         };
         let (primitive, rest) = s.split_once(':').unwrap_or((s, ""));
-        let primitive = primitive.trim().to_ascii_lowercase();
-        if !["cylinder", "sphere", "box", "none"].contains(&primitive.as_str()) {
-            return Err(bad(format!(
-                "primitive `{primitive}` is not one of cylinder, sphere, box, none"
-            )));
-        }
+        let primitive: Primitive = primitive.parse()?;
         let mut dimensions = BTreeMap::new();
         for part in rest.split(',').filter(|p| !p.trim().is_empty()) {
             let (k, v) = part
@@ -128,6 +176,9 @@ pub struct RecordingMeta {
     pub geomimic_version: String,
     /// Generator seed, for generated data.
     pub seed: Option<u64>,
+    /// The dimension of the demonstrated poses: 2 (planar) or 3. Stored as the key
+    /// `dimension`; a recording without it is 3-D.
+    pub dimension: usize,
     /// Further key-value pairs (sorted).
     pub extra: BTreeMap<String, String>,
 }
@@ -138,26 +189,19 @@ impl RecordingMeta {
         Self {
             kind,
             task: String::new(),
-            object: ObjectSpec {
-                name: String::new(),
-                primitive: "none".into(),
-                dimensions: BTreeMap::new(),
-            },
+            object: ObjectSpec::default(),
             source: source.to_string(),
             source_sha256: source_sha256.to_string(),
             geomimic_version: env!("CARGO_PKG_VERSION").to_string(),
             seed: None,
+            dimension: 3,
             extra: BTreeMap::new(),
         }
     }
 
-    /// The dimension of the demonstrated poses: 2 where the extra key `dimension` says `2`
-    /// (planar demonstrations, written by the generator), else 3.
+    /// The dimension of the demonstrated poses (2 or 3).
     pub fn dimension(&self) -> usize {
-        match self.extra.get("dimension").map(String::as_str) {
-            Some("2") => 2,
-            _ => 3,
-        }
+        self.dimension
     }
 
     /// The MCAP metadata map: string values, the object as JSON.
@@ -174,6 +218,9 @@ impl RecordingMeta {
         m.insert("geomimic_version".into(), self.geomimic_version.clone());
         if let Some(seed) = self.seed {
             m.insert("seed".into(), seed.to_string());
+        }
+        if self.dimension != 3 {
+            m.insert("dimension".into(), self.dimension.to_string());
         }
         m
     }
@@ -198,7 +245,18 @@ impl RecordingMeta {
             })?),
             None => None,
         };
+        let dimension = match map.get("dimension").map(String::as_str) {
+            None | Some("3") => 3,
+            Some("2") => 2,
+            Some(other) => {
+                return Err(Error::InvalidSetting {
+                    field: "dimension",
+                    reason: format!("`{other}` is neither 2 nor 3"),
+                });
+            }
+        };
         let known = [
+            "dimension",
             "kind",
             "task",
             "object",
@@ -215,6 +273,7 @@ impl RecordingMeta {
             source_sha256: get("source_sha256")?,
             geomimic_version: get("geomimic_version")?,
             seed,
+            dimension,
             extra: map
                 .iter()
                 .filter(|(k, _)| !known.contains(&k.as_str()))

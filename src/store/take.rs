@@ -77,9 +77,12 @@ pub fn read_take(path: &Path) -> Result<Take> {
             take.skipped += 1;
             return Ok(());
         }
-        let bad = |e: serde_json::Error| Error::Mcap {
+        let bad = |source: serde_json::Error| Error::AtMessage {
             path: path.to_path_buf(),
-            message: format!("topic `{}`, message {n}: {e}", m.channel.topic),
+            topic: m.channel.topic.clone(),
+            message: *n,
+            log_time: m.log_time,
+            source: Box::new(Error::Json { source }),
         };
         match schema {
             POSE_IN_FRAME => {

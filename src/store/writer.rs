@@ -165,9 +165,8 @@ impl RecordingWriter {
     }
 
     fn w(&mut self) -> Result<&mut McapEncoder<BufWriter<File>>> {
-        self.writer.as_mut().ok_or_else(|| Error::Mcap {
+        self.writer.as_mut().ok_or_else(|| Error::WriterFinished {
             path: self.dest.clone(),
-            message: "writer already finished".into(),
         })
     }
 
@@ -209,9 +208,10 @@ impl RecordingWriter {
     ) -> Result<()> {
         let dest = self.dest.clone();
         self.write_encoded(topic, schema, text, log_time, |buf| {
-            serde_json::to_writer(buf, message).map_err(|e| Error::Mcap {
+            serde_json::to_writer(buf, message).map_err(|source| Error::Encode {
                 path: dest,
-                message: e.to_string(),
+                topic: topic.to_string(),
+                source,
             })
         })
     }
@@ -227,9 +227,9 @@ impl RecordingWriter {
     ) -> Result<()> {
         let id = self.channel(topic, schema, text)?;
         let Some(entry) = self.channels.get_mut(topic) else {
-            return Err(Error::Mcap {
+            // `channel` has just registered it.
+            return Err(Error::WriterFinished {
                 path: self.dest.clone(),
-                message: format!("channel `{topic}` vanished"),
             });
         };
         if let Some(prev) = entry.1
@@ -243,10 +243,10 @@ impl RecordingWriter {
         }
         let sequence = entry.2;
         let (dest, tmp) = (&self.dest, &self.tmp);
-        let writer = self.writer.as_mut().ok_or_else(|| Error::Mcap {
-            path: dest.clone(),
-            message: "writer already finished".into(),
-        })?;
+        let writer = self
+            .writer
+            .as_mut()
+            .ok_or_else(|| Error::WriterFinished { path: dest.clone() })?;
         writer
             .write_message(id, sequence, log_time, log_time, encode)
             .map_err(|e| match e {
@@ -322,10 +322,10 @@ impl RecordingWriter {
     /// that was not there before.
     pub fn finish(mut self) -> Result<PathBuf> {
         let dest = self.dest.clone();
-        let writer = self.writer.take().ok_or_else(|| Error::Mcap {
-            path: dest.clone(),
-            message: "writer already finished".into(),
-        })?;
+        let writer = self
+            .writer
+            .take()
+            .ok_or_else(|| Error::WriterFinished { path: dest.clone() })?;
         let buf = writer.finish().map_err(|e| io_error(&self.tmp, e))?;
         let file = buf.into_inner().map_err(|e| Error::Io {
             path: self.tmp.clone(),

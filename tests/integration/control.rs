@@ -433,7 +433,7 @@ mod impedance {
     };
     use geomimic::coords::Pose3;
     use geomimic::robot::{PANDA_HOME, Robot};
-    use nalgebra::{DMatrix, UnitQuaternion, Vector3, Vector6};
+    use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
     use crate::common::close;
 
@@ -544,8 +544,7 @@ mod impedance {
         // Stretched out: joint 4 at its upper limit, everything else at 0.
         let q = [0.0, 0.0, 0.0, -0.0698, 0.0, 0.0, 0.0];
         let state = chain.forward(&q, true).expect("fk");
-        let j = state.jacobian.expect("jacobian");
-        let jac = DMatrix::from_fn(6, 7, |r, c| j[(r, c)]);
+        let jac = state.jacobian.expect("jacobian");
         let qdot = dls_velocities(
             &jac,
             &Vector6::new(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
@@ -556,7 +555,7 @@ mod impedance {
         assert!(qdot.iter().all(|v| v.is_finite()));
         // A zero Jacobian (no joint moves the frame): zero task velocities, no NaN.
         let qdot = dls_velocities(
-            &DMatrix::zeros(6, 3),
+            &nalgebra::Matrix6xX::zeros(3),
             &Vector6::repeat(1.0),
             &[0.0; 3],
             None,

@@ -365,7 +365,7 @@ fn reference_files_from_other_tools() {
 #[test]
 fn object_specs_parse_and_reject() {
     let o: ObjectSpec = "sphere:radius=0.037".parse().expect("sphere");
-    assert_eq!(o.primitive, "sphere");
+    assert_eq!(o.primitive, geomimic::store::Primitive::Sphere);
     assert_eq!(o.to_string(), "sphere:radius=0.037");
     assert!("cone:radius=1".parse::<ObjectSpec>().is_err());
     assert!("box:x=-1".parse::<ObjectSpec>().is_err());
