@@ -83,6 +83,9 @@ fn bench(c: &mut Criterion) {
         pose: start,
         twist: Vector6::zeros(),
     };
+    group.bench_function("fk_with_jacobian_panda", |b| {
+        b.iter(|| black_box(chain.forward_unchecked(black_box(&PANDA_HOME), true)))
+    });
     group.bench_function("impedance_dls_fk_step", |b| {
         b.iter(|| {
             let next = impedance_step(&ee, &command, &Vector6::zeros(), &s);
@@ -107,6 +110,12 @@ fn bench(c: &mut Criterion) {
             pose: x,
             twist: Vector6::zeros(),
         };
+        group.bench_function("phase_estimate_chips_can", |b| {
+            b.iter(|| black_box(estimate_phase(&track, &ee.pose, Some(0.3), &phase)))
+        });
+        group.bench_function("lqr_command_chips_can", |b| {
+            b.iter(|| black_box(lqr.command(&ee.pose, 0.3)))
+        });
         group.bench_function("closed_loop_step_chips_can", |b| {
             b.iter(|| {
                 let s = estimate_phase(&track, &ee.pose, Some(0.3), &phase).expect("phase");

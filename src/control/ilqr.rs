@@ -376,26 +376,55 @@ impl<'a> IlqrProblem<'a> {
         let dt = self.dt;
         match backward {
             BackwardPass::Recursive => {
+                // With A = I and B = dt I: Q_uu = R + dt^2 S, Q_ux = dt S, Q_u = R u + dt s;
+                // k = -Q_uu^-1 Q_u, K = -dt Q_uu^-1 S, and
+                // s <- g + s + dt S k, S <- H + S - dt^2 S Q_uu^-1 S.
                 let mut s_mat = hs[steps - 1].clone();
                 let mut s_vec = gs[steps - 1].clone();
                 let mut ks = vec![DVector::zeros(n); steps - 1];
                 let mut kk = vec![DMatrix::zeros(n, n); steps - 1];
+                let mut quu = DMatrix::zeros(n, n);
+                let mut qu = DVector::zeros(n);
+                let mut sk = DVector::zeros(n);
+                let mut s_g = DMatrix::zeros(n, n);
                 let mut predicted = 0.0;
                 for t in (0..steps - 1).rev() {
-                    let quu = &rdiag + &s_mat * (dt * dt);
-                    let qux = &s_mat * dt;
-                    let qu = &rdiag * &u[t] + &s_vec * dt;
+                    quu.copy_from(&s_mat);
+                    quu *= dt * dt;
+                    qu.copy_from(&s_vec);
+                    qu *= dt;
+                    for i in 0..n {
+                        quu[(i, i)] += rdiag[(i, i)];
+                        qu[i] += rdiag[(i, i)] * u[t][i];
+                    }
                     let chol = quu
+                        .clone()
                         .cholesky()
                         .ok_or(Error::NotPositiveDefinite { dimension: n })?;
-                    let k = -chol.solve(&qu);
-                    let big_k = -chol.solve(&qux);
-                    predicted += 0.5 * qu.dot(&k);
-                    s_vec = &gs[t] + &s_vec - qux.transpose() * chol.solve(&qu);
-                    s_mat = &hs[t] + &s_mat - qux.transpose() * chol.solve(&qux);
-                    s_mat = (&s_mat + s_mat.transpose()) * 0.5;
-                    ks[t] = k;
-                    kk[t] = big_k;
+                    let k = &mut ks[t];
+                    k.copy_from(&qu);
+                    chol.solve_mut(k);
+                    k.neg_mut();
+                    let big_k = &mut kk[t];
+                    big_k.copy_from(&s_mat);
+                    chol.solve_mut(big_k);
+                    // big_k holds G = Q_uu^-1 S here.
+                    s_g.gemm(1.0, &s_mat, big_k, 0.0);
+                    *big_k *= -dt;
+                    predicted += 0.5 * qu.dot(k);
+                    sk.gemv(1.0, &s_mat, k, 0.0);
+                    s_vec += &gs[t];
+                    s_vec.axpy(dt, &sk, 1.0);
+                    s_mat += &hs[t];
+                    s_mat.zip_apply(&s_g, |a, b| *a -= dt * dt * b);
+                    // Symmetrise against rounding.
+                    for i in 0..n {
+                        for j in 0..i {
+                            let m = 0.5 * (s_mat[(i, j)] + s_mat[(j, i)]);
+                            s_mat[(i, j)] = m;
+                            s_mat[(j, i)] = m;
+                        }
+                    }
                 }
                 Ok(Step {
                     k: ks,

@@ -99,6 +99,23 @@ pub struct Track {
     backward: Vec<Option<Tangent>>,
 }
 
+/// A point of the reference between knots (see [`Track::reference`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Reference {
+    /// The phase (clamped to the track).
+    pub phase: f64,
+    /// The system of the residual.
+    pub system: System,
+    /// The point (first `ambient_dim` values).
+    pub point: Ambient,
+    /// The knots whose precisions are blended, `(1 - weight) Q_lo + weight Q_hi`.
+    pub lo: usize,
+    /// See `lo`.
+    pub hi: usize,
+    /// See `lo`.
+    pub weight: f64,
+}
+
 /// The largest ambient dimension of a system's manifold (3-D cylindrical and spherical).
 const MAX_AMBIENT: usize = 8;
 /// The largest tangent dimension (3-D poses).
@@ -217,6 +234,23 @@ impl Track {
     /// (transported by the identity of tangent coordinates, a first-order approximation between
     /// close grid points); across a change of system, the nearer knot.
     pub fn at(&self, s: f64) -> Knot {
+        let r = self.reference(s);
+        let (a, b) = (&self.knots[r.lo], &self.knots[r.hi]);
+        Knot {
+            phase: r.phase,
+            system: r.system,
+            point: DVector::from_column_slice(&r.point[..a.point.len()]),
+            precision: if r.hi == r.lo {
+                a.precision.clone()
+            } else {
+                &a.precision * (1.0 - r.weight) + &b.precision * r.weight
+            },
+        }
+    }
+
+    /// [`Track::at`] without allocation: the point on the stack, the precision as two knots
+    /// and a weight.
+    pub(crate) fn reference(&self, s: f64) -> Reference {
         let first = &self.knots[0];
         let last = &self.knots[self.knots.len() - 1];
         let s = s.clamp(first.phase, last.phase);
@@ -226,24 +260,50 @@ impl Track {
             .clamp(1, self.knots.len() - 1);
         let (a, b) = (&self.knots[j - 1], &self.knots[j]);
         let tau = (s - a.phase) / (b.phase - a.phase);
+        let mut point = [0.0; MAX_AMBIENT];
         let Some(chord) = &self.forward[j - 1] else {
-            let mut k = if tau < 0.5 { a.clone() } else { b.clone() };
-            k.phase = s;
-            return k;
+            let near = if tau < 0.5 { j - 1 } else { j };
+            let k = &self.knots[near];
+            point[..k.point.len()].copy_from_slice(k.point.as_slice());
+            return Reference {
+                phase: s,
+                system: k.system,
+                point,
+                lo: near,
+                hi: near,
+                weight: 0.0,
+            };
         };
         let m = self.manifold(a.system);
         let (n, d) = (m.ambient_dim(), m.dim());
         let c: Tangent = std::array::from_fn(|i| chord[i] * tau);
         let mut v = [0.0; MAX_AMBIENT];
         m.vector_from_coords_into(a.point.as_slice(), &c[..d], &mut v[..n]);
-        let mut point = DVector::zeros(n);
-        m.exp_into(a.point.as_slice(), &v[..n], point.as_mut_slice());
-        Knot {
+        m.exp_into(a.point.as_slice(), &v[..n], &mut point[..n]);
+        Reference {
             phase: s,
             system: a.system,
             point,
-            precision: &a.precision * (1.0 - tau) + &b.precision * tau,
+            lo: j - 1,
+            hi: j,
+            weight: tau,
         }
+    }
+
+    /// `|e|^2_{Q(s)}` at a [`Reference`]: `(1 - w) e^T Q_lo e + w e^T Q_hi e`.
+    pub(crate) fn weighted(&self, r: &Reference, e: &[f64]) -> f64 {
+        let a = quadratic_form(&self.knots[r.lo].precision, e);
+        if r.hi == r.lo || r.weight == 0.0 {
+            a
+        } else {
+            (1.0 - r.weight) * a + r.weight * quadratic_form(&self.knots[r.hi].precision, e)
+        }
+    }
+
+    /// `Log_{r}(phi_n(x))` in tangent coordinates at the reference, on the stack.
+    pub(crate) fn reference_residual(&self, r: &Reference, pose: &Pose3) -> Option<Tangent> {
+        let x = self.encode(r.system, pose)?;
+        Some(self.log_coords_at(r.system, &r.point, &x))
     }
 
     /// `phi_n(x)` for the track's dimension, on the stack; `None` where `system` cannot
@@ -267,6 +327,17 @@ impl Track {
         m.log_into(knot.point.as_slice(), &x[..n], &mut v[..n]);
         let mut c = [0.0; MAX_TANGENT];
         m.to_coords_into(knot.point.as_slice(), &v[..n], &mut c[..d]);
+        c
+    }
+
+    /// `Log_{base}(x)` in tangent coordinates, both points of `system` on the stack.
+    fn log_coords_at(&self, system: System, base: &Ambient, x: &Ambient) -> Tangent {
+        let m = self.manifold(system);
+        let (n, d) = (m.ambient_dim(), m.dim());
+        let mut v = [0.0; MAX_AMBIENT];
+        m.log_into(&base[..n], &x[..n], &mut v[..n]);
+        let mut c = [0.0; MAX_TANGENT];
+        m.to_coords_into(&base[..n], &v[..n], &mut c[..d]);
         c
     }
 
@@ -317,16 +388,17 @@ pub fn estimate_phase(
     let lambda = settings.lambda;
     let regulariser = |s: f64| predicted.map_or(0.0, |p| lambda * (s - p).powi(2));
     // The pose in each of the track's systems, once.
-    let encoded: Vec<(System, Option<Ambient>)> = track
-        .manifolds
-        .iter()
-        .map(|(s, _)| (*s, track.encode(*s, pose)))
-        .collect();
+    // The pose in each of the track's systems, once, on the stack (a track has at most one
+    // knot system per candidate, six in all).
+    let mut encoded: [(Option<System>, Option<Ambient>); 6] = [(None, None); 6];
+    for (slot, (system, _)) in encoded.iter_mut().zip(&track.manifolds) {
+        *slot = (Some(*system), track.encode(*system, pose));
+    }
     let residual = |j: usize| -> Option<Tangent> {
         let knot = &track.knots[j];
         let x = encoded
             .iter()
-            .find(|(s, _)| *s == knot.system)?
+            .find(|(s, _)| *s == Some(knot.system))?
             .1
             .as_ref()?;
         Some(track.log_coords(knot, x))
@@ -351,19 +423,32 @@ pub fn estimate_phase(
     let bound = |best: &Option<(usize, f64, f64, Tangent)>| best.map_or(f64::INFINITY, |b| b.1);
     match predicted {
         Some(p) if lambda > 0.0 => {
-            // Outwards from the prediction; the regulariser grows monotonically each way.
+            // Outwards from the prediction, nearest knot first (the regulariser grows
+            // monotonically each way), until the regulariser alone exceeds the best objective.
             let split = track.knots.partition_point(|k| k.phase <= p);
-            for j in split..n {
-                if regulariser(track.knots[j].phase) > bound(&best) {
+            let (mut up, mut down) = (split, split);
+            loop {
+                let next_up = (up < n).then(|| regulariser(track.knots[up].phase));
+                let next_down = (down > 0).then(|| regulariser(track.knots[down - 1].phase));
+                let j = match (next_up, next_down) {
+                    (Some(a), Some(b)) if a <= b => {
+                        up += 1;
+                        (a, up - 1)
+                    }
+                    (Some(a), None) => {
+                        up += 1;
+                        (a, up - 1)
+                    }
+                    (_, Some(b)) => {
+                        down -= 1;
+                        (b, down)
+                    }
+                    (None, None) => break,
+                };
+                if j.0 > bound(&best) {
                     break;
                 }
-                visit(j, &mut best);
-            }
-            for j in (0..split).rev() {
-                if regulariser(track.knots[j].phase) > bound(&best) {
-                    break;
-                }
-                visit(j, &mut best);
+                visit(j.1, &mut best);
             }
         }
         _ => (0..n).for_each(|j| visit(j, &mut best)),

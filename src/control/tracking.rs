@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use crate::control::lqr::{LqrProblem, LqrStatus};
-use crate::control::phase::{Track, quadratic_form};
+use crate::control::phase::Track;
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::manifold::Manifold;
@@ -113,16 +113,16 @@ impl ManifoldLqr {
 
     /// The command for the measured pose `x` at phase `s` (module docs).
     pub fn command(&self, x: &Pose3, s: f64) -> Result<Command> {
-        let knot = self.track.at(s);
-        let next = self.track.at(s + self.settings.dt / self.duration);
+        let knot = self.track.reference(s);
+        let next = self.track.reference(s + self.settings.dt / self.duration);
         let e = self
             .track
-            .residual_fixed(&knot, x)
+            .reference_residual(&knot, x)
             .ok_or_else(|| Error::Unrepresentable {
                 system: knot.system.name(),
                 reason: format!("the measured pose at phase {s:.3}"),
             })?;
-        let cost = quadratic_form(&knot.precision, &e);
+        let cost = self.track.weighted(&knot, &e);
         let k = ((s.clamp(0.0, 1.0) * self.gains.len() as f64).round() as usize)
             .min(self.gains.len() - 1);
         // e + u dt with u = -K e (eq. 16), on the stack.
@@ -139,9 +139,9 @@ impl ManifoldLqr {
         let m = self.track.manifold(next.system);
         let n = m.ambient_dim();
         let mut v = [0.0; 8];
-        m.vector_from_coords_into(next.point.as_slice(), &e_next[..d], &mut v[..n]);
+        m.vector_from_coords_into(&next.point[..n], &e_next[..d], &mut v[..n]);
         let mut point = [0.0; 8];
-        m.exp_into(next.point.as_slice(), &v[..n], &mut point[..n]);
+        m.exp_into(&next.point[..n], &v[..n], &mut point[..n]);
         let point = &point[..n];
         let target = if self.track.dimension == 2 {
             let p = next.system.decode2(point)?;

@@ -285,10 +285,19 @@ impl Robot {
             trans += rot * joint.origin_translation;
             rot *= joint.origin_rotation;
             if joint.kind != JointKind::Fixed {
+                let z = Vector3::z();
                 steps.push(Step {
                     rotation: rot,
+                    identity: rot == Matrix3::identity(),
                     translation: trans,
                     axis: joint.axis,
+                    z_sign: if joint.axis == z {
+                        Some(1.0)
+                    } else if joint.axis == -z {
+                        Some(-1.0)
+                    } else {
+                        None
+                    },
                     prismatic: joint.kind == JointKind::Prismatic,
                 });
                 joints.push(joint.clone());
@@ -309,8 +318,13 @@ impl Robot {
 #[derive(Debug, Clone, PartialEq)]
 struct Step {
     rotation: Matrix3<f64>,
+    /// `rotation` is the identity (the product is skipped).
+    identity: bool,
     translation: Vector3<f64>,
     axis: Vector3<f64>,
+    /// `Some(1)` or `Some(-1)` for an axis `+z` or `-z` (the common case: the Panda's and the
+    /// planar arm's joints), whose rotation touches two columns only.
+    z_sign: Option<f64>,
     prismatic: bool,
 }
 
@@ -409,7 +423,9 @@ impl Chain {
         let mut jac = jacobian.then(|| Matrix6xX::zeros(self.dof()));
         for (i, (step, &qi)) in self.steps.iter().zip(q).enumerate() {
             pos += rot * step.translation;
-            rot *= step.rotation;
+            if !step.identity {
+                rot *= step.rotation;
+            }
             if let Some(jac) = jac.as_mut() {
                 jac.fixed_view_mut::<3, 1>(0, i).copy_from(&pos);
                 jac.fixed_view_mut::<3, 1>(3, i)
@@ -417,6 +433,12 @@ impl Chain {
             }
             if step.prismatic {
                 pos += rot * step.axis * qi;
+            } else if let Some(sign) = step.z_sign {
+                // R Rz(a): column 0 becomes c R_0 + s R_1, column 1 becomes c R_1 - s R_0.
+                let (s, c) = (sign * qi).sin_cos();
+                let (c0, c1) = (rot.column(0).into_owned(), rot.column(1).into_owned());
+                rot.set_column(0, &(c0 * c + c1 * s));
+                rot.set_column(1, &(c1 * c - c0 * s));
             } else {
                 rot *= axis_rotation(&step.axis, qi);
             }

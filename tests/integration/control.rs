@@ -393,6 +393,71 @@ mod phase {
         );
     }
 
+    /// The pruned scan and the first-order refinement against a brute-force search: the exact
+    /// objective `|Log_{x_d(s)}(x)|^2_Q(s) + lambda (s - s_pred)^2` (geodesic reference,
+    /// interpolated precision) on a grid 200 times finer than the knots, for poses off the
+    /// chips can's reference and predictions anywhere.
+    #[test]
+    fn the_estimate_is_the_brute_force_minimum() {
+        let skill = crate::common::chips_can_skill();
+        let cz = System::Cylindrical(Axis::Z);
+        let t = Track::from_skill(skill, Strategy::System(cz)).expect("track");
+        let settings = PhaseSettings::default();
+        let mut rng = crate::common::Rng::new(11);
+        for _ in 0..20 {
+            let s0 = rng.uniform(0.05, 0.95);
+            let p = cz
+                .decode3(skill.reference_point(cz, s0).expect("point").as_slice())
+                .expect("pose");
+            let off = Vector3::new(
+                rng.uniform(-0.01, 0.01),
+                rng.uniform(-0.01, 0.01),
+                rng.uniform(-0.01, 0.01),
+            );
+            let pose = Pose3 {
+                position: p.position + off,
+                orientation: UnitQuaternion::from_scaled_axis(Vector3::new(
+                    rng.uniform(-0.05, 0.05),
+                    rng.uniform(-0.05, 0.05),
+                    0.0,
+                )) * p.orientation,
+            };
+            let predicted = (s0 + rng.uniform(-0.1, 0.1)).clamp(0.0, 1.0);
+            let objective = |s: f64| {
+                t.tracking_cost(&t.at(s), &pose) + settings.lambda * (s - predicted).powi(2)
+            };
+            let n = (t.knots.len() - 1) * 200;
+            let (best_s, best) = (0..=n)
+                .map(|i| i as f64 / n as f64)
+                .map(|s| (s, objective(s)))
+                .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+            let e = estimate_phase(&t, &pose, Some(predicted), &settings).expect("phase");
+            let got = objective(e.phase);
+            assert!(
+                got <= best * (1.0 + 1e-3) + 1e-9,
+                "s0 {s0:.3}, predicted {predicted:.3}: estimate {:.5} costs {got}, brute force {best_s:.5} costs {best}",
+                e.phase
+            );
+            // Without the prediction (eq. 18, the whole grid).
+            let e18 = estimate_phase(
+                &t,
+                &pose,
+                None,
+                &PhaseSettings {
+                    lambda: 0.0,
+                    ..settings
+                },
+            )
+            .expect("phase");
+            let (_, best18) = (0..=n)
+                .map(|i| i as f64 / n as f64)
+                .map(|s| t.tracking_cost(&t.at(s), &pose))
+                .fold((0, f64::INFINITY), |a, b| if b < a.1 { (0, b) } else { a });
+            let got18 = t.tracking_cost(&t.at(e18.phase), &pose);
+            assert!(got18 <= best18 * (1.0 + 1e-3) + 1e-9, "{got18} vs {best18}");
+        }
+    }
+
     #[test]
     fn a_push_round_the_can_keeps_the_phase() {
         let skill = crate::common::chips_can_skill();

@@ -180,3 +180,67 @@ fn urdf_structure_is_read() {
     assert!(Robot::from_urdf_str("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>", "test").is_err());
     assert!(Robot::from_urdf_str("not xml", "test").is_err());
 }
+
+/// A chain whose joints turn about x, y and -z (the general Rodrigues path and the `-z` fast
+/// path of the forward kinematics), against the product of hand-written rotation matrices,
+/// and its Jacobian against central differences.
+#[test]
+fn joints_about_any_axis_follow_the_closed_form() {
+    let urdf = r#"<robot name="axes">
+  <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="tip"/>
+  <joint name="jx" type="revolute"><parent link="base"/><child link="a"/>
+    <origin xyz="0 0 0.2"/><axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="jy" type="revolute"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0 0.5"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="jz" type="revolute"><parent link="b"/><child link="c"/>
+    <origin xyz="0.1 0 0"/><axis xyz="0 0 -1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="fixed_tip" type="fixed"><parent link="c"/><child link="tip"/>
+    <origin xyz="0.3 0.05 0"/></joint>
+</robot>"#;
+    let robot = Robot::from_urdf_str(urdf, "axes.urdf").expect("urdf");
+    let chain = robot.chain("tip").expect("chain");
+    let rx = |a: f64| Matrix3::new(1.0, 0.0, 0.0, 0.0, a.cos(), -a.sin(), 0.0, a.sin(), a.cos());
+    let ry = |a: f64| Matrix3::new(a.cos(), 0.0, a.sin(), 0.0, 1.0, 0.0, -a.sin(), 0.0, a.cos());
+    let rz = |a: f64| Matrix3::new(a.cos(), -a.sin(), 0.0, a.sin(), a.cos(), 0.0, 0.0, 0.0, 1.0);
+    let v = nalgebra::Vector3::new;
+    let mut rng = Rng::new(7);
+    for _ in 0..10 {
+        let q = [
+            rng.uniform(-3.0, 3.0),
+            rng.uniform(-3.0, 3.0),
+            rng.uniform(-3.0, 3.0),
+        ];
+        let (r1, r2, r3) = (
+            rx(q[0]),
+            rx(q[0]) * ry(q[1]),
+            rx(q[0]) * ry(q[1]) * rz(-q[2]),
+        );
+        let p = v(0.0, 0.0, 0.2)
+            + r1 * v(0.0, 0.0, 0.5)
+            + r2 * v(0.1, 0.0, 0.0)
+            + r3 * v(0.3, 0.05, 0.0);
+        let s = chain.forward(&q, true).expect("fk");
+        assert!(
+            (s.position - p).norm() < 1e-12,
+            "{q:?}: {} vs {p}",
+            s.position
+        );
+        assert!((s.rotation - r3).abs().max() < 1e-12);
+        let fd = finite_difference_jacobian(&chain, &q, 1e-6);
+        let err = (s.jacobian.expect("jacobian") - fd).abs().max();
+        assert!(err < 1e-8, "max |J - J_fd| = {err}");
+    }
+}
+
+/// Errors of other libraries keep them as their source.
+#[test]
+fn a_malformed_urdf_keeps_the_parser_error_as_source() {
+    let e = Robot::from_urdf_str("<robot name=\"x\"><link></robot>", "bad.urdf").unwrap_err();
+    assert!(matches!(e, Error::Urdf { .. }), "{e}");
+    let source = std::error::Error::source(&e).expect("source");
+    assert!(
+        source.downcast_ref::<urdf_rs::UrdfError>().is_some(),
+        "{source}"
+    );
+    assert!(e.to_string().starts_with("bad.urdf: invalid URDF"), "{e}");
+}

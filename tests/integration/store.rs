@@ -445,3 +445,80 @@ proptest! {
         prop_assert_eq!(String::from_utf8_lossy(&mine), String::from_utf8_lossy(&serde));
     }
 }
+
+#[test]
+fn names_of_primitives_datasets_and_units_round_trip() {
+    use geomimic::ingest::{Dataset, LengthUnit};
+    use geomimic::store::Primitive;
+    for p in Primitive::ALL {
+        assert_eq!(p.name().parse::<Primitive>().expect("primitive"), p);
+        // The JSON form (in the metadata's `object`) is the same name.
+        assert_eq!(
+            serde_json::to_string(&p).expect("json"),
+            format!("\"{}\"", p.name())
+        );
+    }
+    assert!("cone".parse::<Primitive>().is_err());
+    for d in Dataset::ALL {
+        assert_eq!(d.name().parse::<Dataset>().expect("dataset"), d);
+        assert_eq!(
+            d.dimension(),
+            if d.name().starts_with("planar") { 2 } else { 3 }
+        );
+    }
+    let e = "conical".parse::<Dataset>().unwrap_err().to_string();
+    assert!(
+        e.contains("unknown dataset `conical`") && e.contains("box-opening-3d"),
+        "{e}"
+    );
+    for (name, metres) in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)] {
+        assert_eq!(name.parse::<LengthUnit>().expect("unit").metres(), metres);
+    }
+    assert!("inch".parse::<LengthUnit>().is_err());
+}
+
+#[test]
+fn the_dimension_is_typed_metadata() {
+    let mut meta = sample_meta();
+    assert_eq!(meta.dimension(), 3);
+    // 3-D recordings carry no `dimension` key (as before it was recorded); planar ones say 2.
+    assert!(!meta.to_map().contains_key("dimension"));
+    meta.dimension = 2;
+    let map = meta.to_map();
+    assert_eq!(map.get("dimension").map(String::as_str), Some("2"));
+    let back = RecordingMeta::from_map(&map).expect("read back");
+    assert_eq!(back, meta);
+    assert!(!back.extra.contains_key("dimension"));
+    let mut bad = map.clone();
+    bad.insert("dimension".into(), "4".into());
+    let e = RecordingMeta::from_map(&bad).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::InvalidSetting {
+                field: "dimension",
+                ..
+            }
+        ),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_damaged_table_keeps_the_polars_error_as_source() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("broken.parquet");
+    std::fs::write(&path, b"PAR1 this is not a parquet file PAR1").expect("write");
+    let Err(e) = geomimic::ingest::Table::read(&path) else {
+        panic!("a broken parquet file was read");
+    };
+    assert!(matches!(e, Error::Table { .. }), "{e}");
+    let source = std::error::Error::source(&e).expect("source");
+    assert!(
+        source
+            .downcast_ref::<polars::error::PolarsError>()
+            .is_some(),
+        "{source}"
+    );
+    assert!(e.to_string().contains("broken.parquet"), "{e}");
+}
