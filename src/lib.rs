@@ -104,6 +104,7 @@ pub mod coords;
 pub mod error;
 pub mod ingest;
 pub mod manifold;
+pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod robot;

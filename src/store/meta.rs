@@ -110,6 +110,53 @@ pub struct ObjectSpec {
     /// Dimensions by name (`radius`, `height`, `x`, `y`, `z`, ...), metres.
     #[serde(default)]
     pub dimensions: BTreeMap<String, f64>,
+    /// The hinge of an articulated object (a lid), in the object frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hinge: Option<Hinge>,
+}
+
+/// The hinge of an articulated object, in the object frame:
+/// `{"axis": [ax, ay, az], "point": [px, py, pz], "radius": r, "opening_deg": d}`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hinge {
+    /// Direction of the hinge axis (normalised where used).
+    pub axis: [f64; 3],
+    /// A point on the axis, metres.
+    pub point: [f64; 3],
+    /// Distance of the grasped handle from the axis, metres.
+    pub radius: f64,
+    /// The demonstrated opening angle, degrees.
+    pub opening_deg: f64,
+}
+
+impl Hinge {
+    /// Checks that the axis is not zero and the numbers are finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |reason: String| {
+            Err(Error::InvalidSetting {
+                field: "object.hinge",
+                reason,
+            })
+        };
+        let n = self.axis.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(n.is_finite() && n > 1e-9) {
+            return bad(format!("axis {:?} is zero or not finite", self.axis));
+        }
+        if !self.point.iter().all(|v| v.is_finite()) {
+            return bad(format!("point {:?} is not finite", self.point));
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return bad(format!("radius must be positive, got {}", self.radius));
+        }
+        if !(self.opening_deg.is_finite() && self.opening_deg > 0.0 && self.opening_deg <= 360.0) {
+            return bad(format!(
+                "opening_deg must be in (0, 360], got {}",
+                self.opening_deg
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl fmt::Display for ObjectSpec {
@@ -155,6 +202,7 @@ impl FromStr for ObjectSpec {
             name: String::new(),
             primitive,
             dimensions,
+            hinge: None,
         })
     }
 }

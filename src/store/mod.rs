@@ -11,7 +11,7 @@ pub mod schema;
 pub mod take;
 pub mod writer;
 
-pub use meta::{ObjectSpec, Primitive, RecordingKind, RecordingMeta};
+pub use meta::{Hinge, ObjectSpec, Primitive, RecordingKind, RecordingMeta};
 pub use reader::{Scan, scan};
 pub use take::{StampedPose, Take, expand_recordings, read_take, recording_files};
 pub use writer::{METADATA_NAME, RecordingWriter, write_file_atomic};

@@ -13,6 +13,7 @@ mod gmm;
 mod gmr;
 mod ingest;
 mod manifold;
+mod replay;
 mod robot;
 mod select;
 mod skill;

@@ -1,0 +1,562 @@
+//! Success of a trial (paper Sec. 5, Table 4), judged on the tool centre point's poses in the
+//! object frame at the logged samples.
+//!
+//! 1. **Final pose.** The final pose `f` matches some demonstrated final pose `g_k` up to the
+//!    object's symmetry within [`POSITION_TOLERANCE`] and [`ORIENTATION_TOLERANCE_DEG`] (the
+//!    rotation angle between the orientations); one `k` and one symmetry element must meet
+//!    both. A parallel gripper turned by pi about its approach axis `z` is the same grasp, so
+//!    each `g_k` is also tried as `g_k Rz(pi)`. The symmetries ([`Symmetry`]):
+//!    - cylinder: rotations about the object's `z` axis, `Rz(theta) g_k`, `theta` searched on a
+//!      0.5 degree grid and refined by golden section on the score
+//!      `max(|dp| / 1.5 cm, angle / 15 deg)`;
+//!    - sphere: rotations about the centre, which leave the centre's position in the gripper
+//!      frame `c = R^T (0 - p)` unchanged: compared are the distances `| |c_f| - |c_g| |` and the
+//!      angle between the directions `c_f / |c_f|` and `c_g / |c_g|`;
+//!    - box: translations within the plane of the grasped face (the face whose plane is nearest
+//!      the mean demonstrated final position), staying on the face: `g_k`'s in-plane coordinates
+//!      become `f`'s, clamped to the face;
+//!    - articulated object (a hinge in the object spec): translations along the hinge axis
+//!      within the object's extent along it;
+//!    - planar grasp: rotations about the origin (the planar poses lie in `z = 0`; no flip, which
+//!      would reverse the heading).
+//! 2. **Opening** (articulated objects): while the angle about the hinge goes from its start to
+//!    [`OPENING_FRACTION`] of the demonstrated opening, the distance to the hinge axis stays
+//!    within [`HINGE_RADIUS_TOLERANCE`] of the hinge radius. Never reaching that angle fails.
+//! 3. **No penetration**: the signed distance of the tool centre point to the primitive
+//!    (centred on the object origin, box dimensions full edge lengths) never falls below
+//!    `-`[`PENETRATION_TOLERANCE`].
+//! 4. **Tracking**: the final Cartesian error between the command and the arm is below
+//!    [`TRACKING_POSITION_TOLERANCE`] and [`TRACKING_ORIENTATION_TOLERANCE_DEG`], and the joints
+//!    stayed within their limits.
+//!
+//! A failed trial reports the lowest-numbered criterion that fails and by how much.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::store::{Hinge, ObjectSpec, Primitive};
+
+/// Criterion 1: position tolerance, metres.
+pub const POSITION_TOLERANCE: f64 = 0.015;
+/// Criterion 1: orientation tolerance, degrees.
+pub const ORIENTATION_TOLERANCE_DEG: f64 = 15.0;
+/// Criterion 2: allowed deviation of the distance to the hinge axis from the radius, metres.
+pub const HINGE_RADIUS_TOLERANCE: f64 = 0.015;
+/// Criterion 2: the fraction of the demonstrated opening that must be reached.
+pub const OPENING_FRACTION: f64 = 0.9;
+/// Criterion 3: allowed penetration of the primitive, metres.
+pub const PENETRATION_TOLERANCE: f64 = 0.01;
+/// Criterion 4: final tracking error in position, metres.
+pub const TRACKING_POSITION_TOLERANCE: f64 = 0.02;
+/// Criterion 4: final tracking error in orientation, degrees.
+pub const TRACKING_ORIENTATION_TOLERANCE_DEG: f64 = 10.0;
+
+/// The primitive's geometry, from an [`ObjectSpec`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A cylinder about `z`, centred on the origin.
+    Cylinder {
+        /// Radius, metres.
+        radius: f64,
+        /// Full height, metres.
+        height: f64,
+    },
+    /// A sphere about the origin.
+    Sphere {
+        /// Radius, metres.
+        radius: f64,
+    },
+    /// A box centred on the origin, axis-aligned.
+    Box {
+        /// Half the edge lengths `x/2, y/2, z/2`, metres.
+        half: Vector3<f64>,
+    },
+    /// No primitive: nothing to penetrate.
+    None,
+}
+
+impl Shape {
+    /// The shape of `spec`: `radius` and `height` for a cylinder, `radius` for a sphere, `x`,
+    /// `y`, `z` for a box. A missing or non-positive dimension is an error naming it.
+    pub fn from_spec(spec: &ObjectSpec) -> Result<Self> {
+        let get = |name: &'static str| -> Result<f64> {
+            match spec.dimensions.get(name) {
+                Some(&v) if v.is_finite() && v > 0.0 => Ok(v),
+                Some(&v) => Err(Error::InvalidSetting {
+                    field: "object.dimensions",
+                    reason: format!(
+                        "`{name}` of the {} must be positive, got {v}",
+                        spec.primitive
+                    ),
+                }),
+                None => Err(Error::InvalidSetting {
+                    field: "object.dimensions",
+                    reason: format!("the {} needs `{name}`", spec.primitive),
+                }),
+            }
+        };
+        Ok(match spec.primitive {
+            Primitive::Cylinder => Self::Cylinder {
+                radius: get("radius")?,
+                height: get("height")?,
+            },
+            Primitive::Sphere => Self::Sphere {
+                radius: get("radius")?,
+            },
+            Primitive::Box => Self::Box {
+                half: Vector3::new(get("x")?, get("y")?, get("z")?) * 0.5,
+            },
+            Primitive::None => Self::None,
+        })
+    }
+
+    /// The signed distance of `p` (object frame) to the shape's surface: positive outside,
+    /// negative inside; `None` without a primitive.
+    ///
+    /// Sphere `|p| - R`; box `|max(q, 0)| + min(max_i q_i, 0)` with `q = |p| - h`; cylinder the
+    /// same in `(sqrt(x^2 + y^2) - R, |z| - H/2)`.
+    pub fn signed_distance(&self, p: &Vector3<f64>) -> Option<f64> {
+        let boxed = |q: &[f64]| -> f64 {
+            let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
+            let inside = q.iter().fold(f64::NEG_INFINITY, |a, &v| a.max(v)).min(0.0);
+            outside + inside
+        };
+        match *self {
+            Self::Sphere { radius } => Some(p.norm() - radius),
+            Self::Box { half } => Some(boxed(&[
+                p.x.abs() - half.x,
+                p.y.abs() - half.y,
+                p.z.abs() - half.z,
+            ])),
+            Self::Cylinder { radius, height } => {
+                Some(boxed(&[p.x.hypot(p.y) - radius, p.z.abs() - 0.5 * height]))
+            }
+            Self::None => None,
+        }
+    }
+
+    /// Half the extent of the shape along the unit direction `a` (its support function);
+    /// infinite without a primitive.
+    pub fn half_extent(&self, a: &Vector3<f64>) -> f64 {
+        match *self {
+            Self::Sphere { radius } => radius,
+            Self::Box { half } => a.x.abs() * half.x + a.y.abs() * half.y + a.z.abs() * half.z,
+            Self::Cylinder { radius, height } => {
+                a.z.abs() * 0.5 * height + radius * (1.0 - a.z * a.z).max(0.0).sqrt()
+            }
+            Self::None => f64::INFINITY,
+        }
+    }
+}
+
+/// The symmetry under which final poses are compared (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Symmetry {
+    /// None: the poses are compared as they are.
+    None,
+    /// Rotations about the object's `z` axis (a cylinder).
+    AboutZ,
+    /// Rotations about the centre (a sphere).
+    AboutCentre,
+    /// Translations within a face of a box, staying on it.
+    BoxFace {
+        /// The face's normal axis (0, 1, 2).
+        axis: usize,
+        /// Half the box's edge lengths.
+        half: Vector3<f64>,
+    },
+    /// Translations along a hinge axis within the object.
+    Hinge {
+        /// The unit axis.
+        axis: Vector3<f64>,
+        /// Half the object's extent along it.
+        half_extent: f64,
+    },
+    /// Rotations about the origin of a planar task.
+    Planar,
+}
+
+impl Symmetry {
+    /// The symmetry of an object: its hinge if it has one, else its primitive's; planar tasks
+    /// (`dimension` 2) rotate about the origin. `goals` (the demonstrated final poses) choose
+    /// the grasped face of a box.
+    pub fn of(spec: &ObjectSpec, dimension: usize, goals: &[Pose3]) -> Result<Self> {
+        if dimension == 2 {
+            return Ok(Self::Planar);
+        }
+        let shape = Shape::from_spec(spec)?;
+        if let Some(h) = &spec.hinge {
+            h.validate()?;
+            let axis = Vector3::from(h.axis).normalize();
+            return Ok(Self::Hinge {
+                axis,
+                half_extent: shape.half_extent(&axis),
+            });
+        }
+        Ok(match shape {
+            Shape::Cylinder { .. } => Self::AboutZ,
+            Shape::Sphere { .. } => Self::AboutCentre,
+            Shape::Box { half } => {
+                if goals.is_empty() {
+                    return Err(Error::Empty {
+                        what: "demonstrated final poses",
+                    });
+                }
+                let mean =
+                    goals.iter().map(|g| g.position).sum::<Vector3<f64>>() / goals.len() as f64;
+                // The face whose plane is nearest the mean final position.
+                let axis = (0..3)
+                    .min_by(|&a, &b| {
+                        let d = |i: usize| (mean[i].abs() - half[i]).abs();
+                        d(a).total_cmp(&d(b))
+                    })
+                    .unwrap_or(0);
+                Self::BoxFace { axis, half }
+            }
+            Shape::None => Self::None,
+        })
+    }
+}
+
+/// The best match of a final pose among the demonstrated ones (criterion 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseMatch {
+    /// The demonstrated final pose matched (0-based).
+    pub goal: usize,
+    /// Whether it is matched turned by pi about the approach axis.
+    pub flipped: bool,
+    /// Position error after the symmetry, metres.
+    pub position_error_m: f64,
+    /// Orientation error after the symmetry, degrees.
+    pub orientation_error_deg: f64,
+}
+
+impl PoseMatch {
+    /// `max(position error / tolerance, orientation error / tolerance)`: at most 1 when both
+    /// are met.
+    pub fn score(&self) -> f64 {
+        (self.position_error_m / POSITION_TOLERANCE)
+            .max(self.orientation_error_deg / ORIENTATION_TOLERANCE_DEG)
+    }
+
+    /// Both tolerances met.
+    pub fn meets(&self) -> bool {
+        self.position_error_m <= POSITION_TOLERANCE
+            && self.orientation_error_deg <= ORIENTATION_TOLERANCE_DEG
+    }
+}
+
+fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    a.angle_to(b).to_degrees()
+}
+
+/// The best `(position error, orientation error in degrees)` of `f` against `g` under the
+/// symmetry.
+fn compare(symmetry: &Symmetry, f: &Pose3, g: &Pose3) -> (f64, f64) {
+    match *symmetry {
+        Symmetry::None => (
+            (f.position - g.position).norm(),
+            angle_deg(&f.orientation, &g.orientation),
+        ),
+        Symmetry::AboutZ | Symmetry::Planar => {
+            let err = |theta: f64| {
+                let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), theta);
+                (
+                    (f.position - r * g.position).norm(),
+                    angle_deg(&f.orientation, &(r * g.orientation)),
+                )
+            };
+            let score = |theta: f64| {
+                let (p, a) = err(theta);
+                (p / POSITION_TOLERANCE).max(a / ORIENTATION_TOLERANCE_DEG)
+            };
+            let step = 0.5f64.to_radians();
+            let n = (std::f64::consts::TAU / step).round() as usize;
+            let best = (0..n)
+                .map(|i| i as f64 * step)
+                .min_by(|a, b| score(*a).total_cmp(&score(*b)))
+                .unwrap_or(0.0);
+            // Golden section on the bracket around the best grid angle.
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut a, mut b) = (best - step, best + step);
+            let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+            let (mut fc, mut fd) = (score(c), score(d));
+            for _ in 0..40 {
+                if fc <= fd {
+                    b = d;
+                    d = c;
+                    fd = fc;
+                    c = b - g * (b - a);
+                    fc = score(c);
+                } else {
+                    a = c;
+                    c = d;
+                    fc = fd;
+                    d = a + g * (b - a);
+                    fd = score(d);
+                }
+            }
+            let theta = if score(0.5 * (a + b)) <= score(best) {
+                0.5 * (a + b)
+            } else {
+                best
+            };
+            err(theta)
+        }
+        Symmetry::AboutCentre => {
+            let c_f = f.orientation.inverse() * (-f.position);
+            let c_g = g.orientation.inverse() * (-g.position);
+            let (nf, ng) = (c_f.norm(), c_g.norm());
+            let angle = if nf > 0.0 && ng > 0.0 {
+                (c_f / nf)
+                    .dot(&(c_g / ng))
+                    .clamp(-1.0, 1.0)
+                    .acos()
+                    .to_degrees()
+            } else {
+                0.0
+            };
+            ((nf - ng).abs(), angle)
+        }
+        Symmetry::BoxFace { axis, half } => {
+            let mut moved = g.position;
+            for i in (0..3).filter(|&i| i != axis) {
+                moved[i] = f.position[i].clamp(-half[i], half[i]);
+            }
+            (
+                (f.position - moved).norm(),
+                angle_deg(&f.orientation, &g.orientation),
+            )
+        }
+        Symmetry::Hinge { axis, half_extent } => {
+            let along = axis.dot(&g.position);
+            let target = axis.dot(&f.position);
+            let t = if half_extent.is_finite() {
+                target.clamp(-half_extent, half_extent) - along
+            } else {
+                target - along
+            };
+            (
+                (f.position - (g.position + axis * t)).norm(),
+                angle_deg(&f.orientation, &g.orientation),
+            )
+        }
+    }
+}
+
+/// The best match of the final pose `f` among `goals` under `symmetry` (criterion 1): the
+/// lowest [`PoseMatch::score`] over goals and the pi flip (not for planar tasks). Errors on no
+/// goals.
+pub fn match_final_pose(symmetry: &Symmetry, f: &Pose3, goals: &[Pose3]) -> Result<PoseMatch> {
+    let flip = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    let flips: &[bool] = if *symmetry == Symmetry::Planar {
+        &[false]
+    } else {
+        &[false, true]
+    };
+    let mut best: Option<PoseMatch> = None;
+    for (k, g) in goals.iter().enumerate() {
+        for &flipped in flips {
+            let g = if flipped {
+                Pose3 {
+                    position: g.position,
+                    orientation: g.orientation * flip,
+                }
+            } else {
+                *g
+            };
+            let (p, a) = compare(symmetry, f, &g);
+            let m = PoseMatch {
+                goal: k,
+                flipped,
+                position_error_m: p,
+                orientation_error_deg: a,
+            };
+            if best.is_none_or(|b| m.score() < b.score()) {
+                best = Some(m);
+            }
+        }
+    }
+    best.ok_or(Error::Empty {
+        what: "demonstrated final poses",
+    })
+}
+
+/// The opening check of criterion 2 on the tool centre point's positions (object frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Opening {
+    /// The largest angle about the hinge reached from the start, degrees.
+    pub reached_deg: f64,
+    /// The largest deviation of the distance to the axis from the radius while opening to
+    /// [`OPENING_FRACTION`] of the demonstrated opening (or over the whole trial if never
+    /// reached), metres.
+    pub radius_deviation_m: f64,
+    /// Whether the angle reached [`OPENING_FRACTION`] of the demonstrated opening.
+    pub opened: bool,
+}
+
+/// Criterion 2: the angle about the hinge (unwrapped, from the first position) and the distance
+/// to the hinge axis along `positions`.
+pub fn check_opening(hinge: &Hinge, positions: &[Vector3<f64>]) -> Result<Opening> {
+    hinge.validate()?;
+    let a = Vector3::from(hinge.axis).normalize();
+    let o = Vector3::from(hinge.point);
+    let radial = |p: &Vector3<f64>| {
+        let v = p - o;
+        v - a * a.dot(&v)
+    };
+    let Some(first) = positions.first() else {
+        return Err(Error::Empty {
+            what: "positions to check the opening on",
+        });
+    };
+    let r0 = radial(first);
+    let goal = OPENING_FRACTION * hinge.opening_deg;
+    let (mut angle, mut prev, mut reached, mut deviation) = (0.0f64, r0, 0.0f64, 0.0f64);
+    let mut opened = false;
+    for p in positions {
+        let r = radial(p);
+        // Signed increment of the angle about `a` from the previous radial vector.
+        angle += a.dot(&prev.cross(&r)).atan2(prev.dot(&r));
+        prev = r;
+        deviation = deviation.max((r.norm() - hinge.radius).abs());
+        reached = reached.max(angle.abs().to_degrees());
+        if reached >= goal {
+            opened = true;
+            break;
+        }
+    }
+    Ok(Opening {
+        reached_deg: reached,
+        radius_deviation_m: deviation,
+        opened,
+    })
+}
+
+/// What a trial did, in the object frame, for [`judge`].
+#[derive(Debug, Clone)]
+pub struct TrialPath<'a> {
+    /// The tool centre point's poses at the logged samples (from the joint states by FK).
+    pub poses: &'a [Pose3],
+    /// The last command.
+    pub final_command: Pose3,
+    /// The first joint outside its limits, if any: `(joint, q, lo, hi)`.
+    pub limit_violation: Option<(String, f64, f64, f64)>,
+}
+
+/// The verdict on one trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// All four criteria met.
+    pub success: bool,
+    /// The lowest-numbered criterion that failed (1-4).
+    pub failed_criterion: Option<u8>,
+    /// By how much it failed, in words with the numbers.
+    pub reason: String,
+    /// Criterion 1's match.
+    pub pose: PoseMatch,
+    /// The lowest signed distance to the primitive over the trial (`None` without one), metres.
+    pub min_signed_distance_m: Option<f64>,
+    /// Criterion 2's check, for articulated objects.
+    pub opening: Option<Opening>,
+}
+
+/// Judges a trial against the four criteria (module docs).
+pub fn judge(
+    spec: &ObjectSpec,
+    dimension: usize,
+    goals: &[Pose3],
+    path: &TrialPath<'_>,
+) -> Result<Verdict> {
+    let symmetry = Symmetry::of(spec, dimension, goals)?;
+    let shape = Shape::from_spec(spec)?;
+    let Some(last) = path.poses.last() else {
+        return Err(Error::Empty {
+            what: "poses of the trial",
+        });
+    };
+    let pose = match_final_pose(&symmetry, last, goals)?;
+    let opening = match &spec.hinge {
+        Some(h) if dimension == 3 => {
+            let positions: Vec<Vector3<f64>> = path.poses.iter().map(|p| p.position).collect();
+            Some(check_opening(h, &positions)?)
+        }
+        _ => None,
+    };
+    let min_signed_distance_m = path
+        .poses
+        .iter()
+        .filter_map(|p| shape.signed_distance(&p.position))
+        .reduce(f64::min);
+    let tracking_p = (path.final_command.position - last.position).norm();
+    let tracking_a = angle_deg(&path.final_command.orientation, &last.orientation);
+    let failure: Option<(u8, String)> = if !pose.meets() {
+        Some((
+            1,
+            format!(
+                "final pose {:.1} mm and {:.1} deg from demonstration {} (tolerances {:.0} mm, {:.0} deg)",
+                pose.position_error_m * 1e3,
+                pose.orientation_error_deg,
+                pose.goal,
+                POSITION_TOLERANCE * 1e3,
+                ORIENTATION_TOLERANCE_DEG
+            ),
+        ))
+    } else if let Some(o) =
+        opening.filter(|o| !o.opened || o.radius_deviation_m > HINGE_RADIUS_TOLERANCE)
+    {
+        let goal = spec.hinge.map_or(0.0, |h| OPENING_FRACTION * h.opening_deg);
+        Some((
+            2,
+            if o.opened {
+                format!(
+                    "left the hinge circle by {:.1} mm while opening (tolerance {:.0} mm)",
+                    o.radius_deviation_m * 1e3,
+                    HINGE_RADIUS_TOLERANCE * 1e3
+                )
+            } else {
+                format!("opened {:.1} deg of the {goal:.1} needed", o.reached_deg)
+            },
+        ))
+    } else if let Some(d) = min_signed_distance_m.filter(|d| *d < -PENETRATION_TOLERANCE) {
+        Some((
+            3,
+            format!(
+                "entered the {} by {:.1} mm (tolerance {:.0} mm)",
+                spec.primitive,
+                -d * 1e3,
+                PENETRATION_TOLERANCE * 1e3
+            ),
+        ))
+    } else if let Some((joint, q, lo, hi)) = &path.limit_violation {
+        Some((
+            4,
+            format!("joint `{joint}` at {q} outside its limits [{lo}, {hi}]"),
+        ))
+    } else if tracking_p >= TRACKING_POSITION_TOLERANCE
+        || tracking_a >= TRACKING_ORIENTATION_TOLERANCE_DEG
+    {
+        Some((
+            4,
+            format!(
+                "final tracking error {:.1} mm and {:.1} deg (tolerances {:.0} mm, {:.0} deg)",
+                tracking_p * 1e3,
+                tracking_a,
+                TRACKING_POSITION_TOLERANCE * 1e3,
+                TRACKING_ORIENTATION_TOLERANCE_DEG
+            ),
+        ))
+    } else {
+        None
+    };
+    Ok(Verdict {
+        success: failure.is_none(),
+        failed_criterion: failure.as_ref().map(|f| f.0),
+        reason: failure.map(|f| f.1).unwrap_or_default(),
+        pose,
+        min_signed_distance_m,
+        opening,
+    })
+}

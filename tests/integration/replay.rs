@@ -1,0 +1,311 @@
+//! Success criteria of the replay trials: the symmetries, the signed distances, the opening of a
+//! hinge and the order of the criteria, against hand calculations.
+
+use geomimic::coords::Pose3;
+use geomimic::replay::{Shape, Symmetry, TrialPath, check_opening, judge, match_final_pose};
+use geomimic::store::{Hinge, ObjectSpec};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn pose(p: [f64; 3], q: UnitQuaternion<f64>) -> Pose3 {
+    Pose3 {
+        position: Vector3::from(p),
+        orientation: q,
+    }
+}
+
+fn rz(a: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
+}
+
+fn rx(a: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), a)
+}
+
+/// A grasp from the side: the gripper's approach axis z towards -x.
+fn side_grasp() -> UnitQuaternion<f64> {
+    UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2)
+}
+
+#[test]
+fn signed_distances_follow_the_closed_forms() {
+    let can: ObjectSpec = "cylinder:radius=0.04,height=0.2".parse().expect("spec");
+    let s = Shape::from_spec(&can).expect("shape");
+    let d = |p: [f64; 3]| s.signed_distance(&Vector3::from(p)).expect("distance");
+    // Beside the wall, above the cap, past the rim (3-4-5), inside.
+    assert!((d([0.1, 0.0, 0.0]) - 0.06).abs() < 1e-12);
+    assert!((d([0.0, 0.0, 0.15]) - 0.05).abs() < 1e-12);
+    assert!((d([0.07, 0.0, 0.14]) - 0.05).abs() < 1e-12);
+    assert!((d([0.0, 0.03, 0.0]) + 0.01).abs() < 1e-12);
+    let b: ObjectSpec = "box:x=0.3,y=0.2,z=0.1".parse().expect("spec");
+    let s = Shape::from_spec(&b).expect("shape");
+    let d = |p: [f64; 3]| s.signed_distance(&Vector3::from(p)).expect("distance");
+    assert!((d([0.25, 0.0, 0.0]) - 0.1).abs() < 1e-12);
+    assert!((d([0.18, 0.14, 0.0]) - 0.05).abs() < 1e-12);
+    assert!((d([0.0, 0.0, 0.0]) + 0.05).abs() < 1e-12);
+    let ball: ObjectSpec = "sphere:radius=0.05".parse().expect("spec");
+    let s = Shape::from_spec(&ball).expect("shape");
+    assert!(
+        (s.signed_distance(&Vector3::new(0.0, 0.06, 0.08))
+            .expect("d")
+            - 0.05)
+            .abs()
+            < 1e-12
+    );
+    // A missing dimension names itself.
+    let bad: ObjectSpec = "cylinder:radius=0.04".parse().expect("spec");
+    let e = Shape::from_spec(&bad).unwrap_err().to_string();
+    assert!(e.contains("height"), "{e}");
+}
+
+#[test]
+fn a_cylinder_grasp_matches_from_any_side_and_flipped() {
+    let can: ObjectSpec = "cylinder:radius=0.04,height=0.2".parse().expect("spec");
+    let goal = pose([0.06, 0.0, 0.02], side_grasp());
+    let goals = [goal];
+    let sym = Symmetry::of(&can, 3, &goals).expect("symmetry");
+    assert_eq!(sym, Symmetry::AboutZ);
+    // Turned 2 rad about the can's axis: the same grasp.
+    let r = rz(2.0);
+    let f = pose((r * goal.position).into(), r * goal.orientation);
+    let m = match_final_pose(&sym, &f, &goals).expect("match");
+    assert!(
+        m.position_error_m < 1e-6 && m.orientation_error_deg < 1e-3,
+        "{m:?}"
+    );
+    // Turned by pi about its own approach axis: the same grasp of a parallel gripper.
+    let f2 = pose(f.position.into(), f.orientation * rz(std::f64::consts::PI));
+    let m = match_final_pose(&sym, &f2, &goals).expect("match");
+    assert!(m.meets() && m.flipped, "{m:?}");
+    // Tilted by 20 degrees about the gripper's y (its x is the can's axis here, a symmetry):
+    // `Rx(theta)^-1 Ry(20 deg)` turns by at least 20 degrees, at theta = 0.
+    let ry = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 20f64.to_radians());
+    let f3 = pose(f.position.into(), f.orientation * ry);
+    let m = match_final_pose(&sym, &f3, &goals).expect("match");
+    assert!((m.orientation_error_deg - 20.0).abs() < 1e-3, "{m:?}");
+    assert!(!m.meets());
+    // 2 cm higher up the can: 2 cm off.
+    let f4 = pose([f.position.x, f.position.y, 0.04], f.orientation);
+    let m = match_final_pose(&sym, &f4, &goals).expect("match");
+    assert!((m.position_error_m - 0.02).abs() < 1e-6, "{m:?}");
+}
+
+#[test]
+fn a_sphere_grasp_compares_the_centre_in_the_gripper_frame() {
+    let ball: ObjectSpec = "sphere:radius=0.035".parse().expect("spec");
+    let goal = pose([0.1, 0.0, 0.0], side_grasp());
+    let goals = [goal];
+    let sym = Symmetry::of(&ball, 3, &goals).expect("symmetry");
+    assert_eq!(sym, Symmetry::AboutCentre);
+    // Any rotation about the centre, applied to the whole pose.
+    let r = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.1, 0.7));
+    let f = pose((r * goal.position).into(), r * goal.orientation);
+    let m = match_final_pose(&sym, &f, &goals).expect("match");
+    assert!(
+        m.position_error_m < 1e-12 && m.orientation_error_deg < 1e-6,
+        "{m:?}"
+    );
+    // 3 cm further out along the same line: 3 cm off, aligned.
+    let f2 = pose(
+        (r * Vector3::new(0.13, 0.0, 0.0)).into(),
+        r * goal.orientation,
+    );
+    let m = match_final_pose(&sym, &f2, &goals).expect("match");
+    assert!((m.position_error_m - 0.03).abs() < 1e-12, "{m:?}");
+    assert!(m.orientation_error_deg < 1e-6);
+    // The gripper turned 30 degrees about its x: the centre seen 30 degrees off its z.
+    let f3 = pose(
+        goal.position.into(),
+        goal.orientation * rx(30f64.to_radians()),
+    );
+    let m = match_final_pose(&sym, &f3, &goals).expect("match");
+    assert!((m.orientation_error_deg - 30.0).abs() < 1e-9, "{m:?}");
+}
+
+#[test]
+fn a_box_grasp_slides_on_its_face_and_not_beyond() {
+    let b: ObjectSpec = "box:x=0.3,y=0.2,z=0.1".parse().expect("spec");
+    // Grasps on the +x face (x = 0.15) from outside.
+    let goals = [
+        pose([0.17, 0.0, 0.0], side_grasp()),
+        pose([0.17, 0.02, 0.01], side_grasp()),
+    ];
+    let sym = Symmetry::of(&b, 3, &goals).expect("symmetry");
+    assert!(matches!(sym, Symmetry::BoxFace { axis: 0, .. }), "{sym:?}");
+    // Elsewhere on the face: the same grasp.
+    let f = pose([0.17, -0.08, 0.04], side_grasp());
+    let m = match_final_pose(&sym, &f, &goals).expect("match");
+    assert!(m.position_error_m < 1e-12, "{m:?}");
+    // 3 cm beyond the face's edge in y (y = 0.13 > 0.1): 3 cm off.
+    let f2 = pose([0.17, 0.13, 0.0], side_grasp());
+    let m = match_final_pose(&sym, &f2, &goals).expect("match");
+    assert!((m.position_error_m - 0.03).abs() < 1e-12, "{m:?}");
+    // 2 cm further from the face: 2 cm off.
+    let f3 = pose([0.19, 0.0, 0.0], side_grasp());
+    let m = match_final_pose(&sym, &f3, &goals).expect("match");
+    assert!((m.position_error_m - 0.02).abs() < 1e-12, "{m:?}");
+}
+
+fn lid() -> ObjectSpec {
+    let mut spec: ObjectSpec = "box:x=0.3,y=0.25,z=0.15".parse().expect("spec");
+    spec.hinge = Some(Hinge {
+        axis: [0.0, 1.0, 0.0],
+        point: [-0.15, 0.0, 0.075],
+        radius: 0.3,
+        opening_deg: 90.0,
+    });
+    spec
+}
+
+/// The handle's position on the hinge circle at `angle` (rad) from closed: about +y through
+/// the hinge point, starting at the front edge (x = +0.15).
+fn on_circle(angle: f64, radius: f64) -> Vector3<f64> {
+    let (s, c) = angle.sin_cos();
+    // Rotation about -y lifts the +x edge upwards.
+    Vector3::new(-0.15 + radius * c, 0.0, 0.075 + radius * s)
+}
+
+#[test]
+fn a_hinge_opening_is_checked_along_its_circle() {
+    let h = lid().hinge.expect("hinge");
+    let arc = |to_deg: f64, radius: f64| -> Vec<Vector3<f64>> {
+        (0..=100)
+            .map(|i| on_circle((to_deg * i as f64 / 100.0).to_radians(), radius))
+            .collect()
+    };
+    // Opened 85 degrees on the circle: 81 needed, reached.
+    let o = check_opening(&h, &arc(85.0, 0.3)).expect("opening");
+    assert!(o.opened && o.radius_deviation_m < 1e-12, "{o:?}");
+    assert!(o.reached_deg >= 81.0 && o.reached_deg <= 85.0 + 1e-9);
+    // Only 45 degrees.
+    let o = check_opening(&h, &arc(45.0, 0.3)).expect("opening");
+    assert!(!o.opened && (o.reached_deg - 45.0).abs() < 1e-9, "{o:?}");
+    // On a circle 2 cm too small.
+    let o = check_opening(&h, &arc(85.0, 0.28)).expect("opening");
+    assert!((o.radius_deviation_m - 0.02).abs() < 1e-12, "{o:?}");
+}
+
+#[test]
+fn the_lowest_failed_criterion_is_reported() {
+    let spec = lid();
+    let goal_q = side_grasp();
+    let open = |deg: f64| -> Vec<Pose3> {
+        (0..=100)
+            .map(|i| Pose3 {
+                position: on_circle((deg * i as f64 / 100.0).to_radians(), 0.3),
+                orientation: goal_q,
+            })
+            .collect()
+    };
+    let good = open(90.0);
+    let goals = [*good.last().expect("last")];
+    let last = goals[0];
+    let path = TrialPath {
+        poses: &good,
+        final_command: last,
+        limit_violation: None,
+    };
+    let v = judge(&spec, 3, &goals, &path).expect("verdict");
+    assert!(v.success, "{v:?}");
+    // A final pose slid along the hinge axis (within the lid) is still a match.
+    let mut slid = good.clone();
+    for p in &mut slid {
+        p.position.y += 0.05;
+    }
+    let v = judge(
+        &spec,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &slid,
+            final_command: *slid.last().expect("last"),
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert!(v.success, "{v:?}");
+    // Stopped at 45 degrees: criterion 1 (the final pose) fails first.
+    let half = open(45.0);
+    let v = judge(
+        &spec,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &half,
+            final_command: *half.last().expect("last"),
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert_eq!(v.failed_criterion, Some(1), "{v:?}");
+    // Reached the goal but the path left the circle by 3 cm on the way: criterion 2.
+    let mut bent = good.clone();
+    for p in bent.iter_mut().take(60).skip(20) {
+        p.position.x += 0.03;
+    }
+    let v = judge(
+        &spec,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &bent,
+            final_command: last,
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert_eq!(v.failed_criterion, Some(2), "{v:?}");
+    // A path through the lid (2 cm deep): criterion 3, with the depth.
+    let mut through = good.clone();
+    through[10].position = Vector3::new(0.0, 0.0, 0.055);
+    let v = judge(
+        &spec,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &through,
+            final_command: last,
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert!(
+        v.failed_criterion == Some(2) || v.failed_criterion == Some(3),
+        "{v:?}"
+    );
+    assert!((v.min_signed_distance_m.expect("distance") + 0.02).abs() < 1e-12);
+    // Everything met but the command is 3 cm away at the end: criterion 4.
+    let off = Pose3 {
+        position: last.position + Vector3::new(0.0, 0.0, 0.03),
+        ..last
+    };
+    let v = judge(
+        &spec,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &good,
+            final_command: off,
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert_eq!(v.failed_criterion, Some(4), "{v:?}");
+    assert!(v.reason.contains("30.0 mm"), "{}", v.reason);
+}
+
+#[test]
+fn a_planar_grasp_turns_about_the_origin_without_a_flip() {
+    let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    let goal = pose([0.1, 0.0, 0.0], rz(std::f64::consts::PI));
+    let goals = [goal];
+    let sym = Symmetry::of(&spec, 2, &goals).expect("symmetry");
+    assert_eq!(sym, Symmetry::Planar);
+    let r = rz(-1.3);
+    let f = pose((r * goal.position).into(), r * goal.orientation);
+    let m = match_final_pose(&sym, &f, &goals).expect("match");
+    assert!(m.meets() && !m.flipped, "{m:?}");
+    // The heading reversed is not the same planar grasp.
+    let f2 = pose(f.position.into(), f.orientation * rz(std::f64::consts::PI));
+    let m = match_final_pose(&sym, &f2, &goals).expect("match");
+    assert!(!m.meets(), "{m:?}");
+}
