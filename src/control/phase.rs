@@ -33,6 +33,7 @@ use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::skill::{Skill, Strategy, planar};
+use crate::stats::golden_section;
 
 /// Settings of the phase estimate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -492,26 +493,7 @@ pub fn estimate_phase(
             let c = ((1.0 - tau) * qa_t + tau * qb_t).max(0.0);
             (c + regulariser(a.phase + tau * h), c)
         };
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut lo, mut hi) = (0.0, 1.0);
-        let (mut c, mut d) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        let (mut fc, mut fd) = (model(c).0, model(d).0);
-        for _ in 0..settings.refinement_iterations {
-            if fc <= fd {
-                hi = d;
-                d = c;
-                fd = fc;
-                c = hi - g * (hi - lo);
-                fc = model(c).0;
-            } else {
-                lo = c;
-                c = d;
-                fc = fd;
-                d = lo + g * (hi - lo);
-                fd = model(d).0;
-            }
-        }
-        let tau = 0.5 * (lo + hi);
+        let tau = golden_section(|t| model(t).0, 0.0, 1.0, settings.refinement_iterations);
         let (v, c) = model(tau);
         if v < out.cost {
             out = PhaseEstimate {

@@ -36,6 +36,7 @@ use serde::Serialize;
 
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
+use crate::stats::golden_section;
 use crate::store::{Hinge, ObjectSpec, Primitive};
 
 /// Criterion 1: position tolerance, metres.
@@ -279,27 +280,9 @@ fn compare(symmetry: &Symmetry, f: &Pose3, g: &Pose3) -> (f64, f64) {
                 .min_by(|a, b| score(*a).total_cmp(&score(*b)))
                 .unwrap_or(0.0);
             // Golden section on the bracket around the best grid angle.
-            let g = 0.5 * (5f64.sqrt() - 1.0);
-            let (mut a, mut b) = (best - step, best + step);
-            let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
-            let (mut fc, mut fd) = (score(c), score(d));
-            for _ in 0..40 {
-                if fc <= fd {
-                    b = d;
-                    d = c;
-                    fd = fc;
-                    c = b - g * (b - a);
-                    fc = score(c);
-                } else {
-                    a = c;
-                    c = d;
-                    fc = fd;
-                    d = a + g * (b - a);
-                    fd = score(d);
-                }
-            }
-            let theta = if score(0.5 * (a + b)) <= score(best) {
-                0.5 * (a + b)
+            let refined = golden_section(score, best - step, best + step, 40);
+            let theta = if score(refined) <= score(best) {
+                refined
             } else {
                 best
             };

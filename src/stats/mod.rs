@@ -4,6 +4,7 @@ mod gaussian;
 mod gmm;
 mod gmr;
 pub mod linalg;
+mod search;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
@@ -14,3 +15,4 @@ pub use gmm::{
     time_based,
 };
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};
+pub use search::golden_section;

@@ -344,3 +344,16 @@ fn spectrum_reports_rank_and_log_determinant() {
     assert!((s.log_determinant.expect("full rank") - expected).abs() < 1e-12);
     assert!((s.determinant - 6e-20).abs() < 1e-32);
 }
+
+#[test]
+fn golden_section_finds_the_minimum_of_a_parabola_and_of_a_cosine() {
+    use geomimic::stats::golden_section;
+    let x = golden_section(|x| (x - 0.3).powi(2), 0.0, 1.0, 60);
+    assert!((x - 0.3).abs() < 1e-8, "{x}");
+    // cos has its minimum at pi on [2, 4].
+    let x = golden_section(f64::cos, 2.0, 4.0, 60);
+    assert!((x - std::f64::consts::PI).abs() < 1e-7, "{x}");
+    // A minimum at the bracket's end is approached.
+    let x = golden_section(|x| x, 0.0, 1.0, 60);
+    assert!(x < 1e-9, "{x}");
+}
