@@ -129,19 +129,10 @@ type Tangent = [f64; MAX_TANGENT];
 
 /// `e^T Q e` for the first `Q.nrows()` values of `e`, without allocation.
 pub(crate) fn quadratic_form(q: &DMatrix<f64>, e: &[f64]) -> f64 {
-    let d = q.nrows();
-    let mut sum = 0.0;
-    for j in 0..d {
-        let mut col = 0.0;
-        for i in 0..d {
-            col += q[(i, j)] * e[i];
-        }
-        sum += col * e[j];
-    }
-    sum
+    bilinear_form(q, e, e)
 }
 
-/// `u^T Q v`, as [`quadratic_form`].
+/// `u^T Q v` for the first `Q.nrows()` values of `u` and `v`, without allocation.
 fn bilinear_form(q: &DMatrix<f64>, u: &[f64], v: &[f64]) -> f64 {
     let d = q.nrows();
     let mut sum = 0.0;

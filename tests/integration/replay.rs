@@ -184,9 +184,18 @@ fn a_hinge_opening_is_checked_along_its_circle() {
     assert!((o.radius_deviation_m - 0.02).abs() < 1e-12, "{o:?}");
 }
 
+/// The verdict on the lid for `poses` ending with `command`.
+fn verdict(poses: &[Pose3], command: Pose3, goals: &[Pose3]) -> geomimic::replay::Verdict {
+    let path = TrialPath {
+        poses,
+        final_command: command,
+        limit_violation: None,
+    };
+    judge(&lid(), 3, goals, &path).expect("verdict")
+}
+
 #[test]
 fn the_lowest_failed_criterion_is_reported() {
-    let spec = lid();
     let goal_q = side_grasp();
     let open = |deg: f64| -> Vec<Pose3> {
         (0..=100)
@@ -199,75 +208,30 @@ fn the_lowest_failed_criterion_is_reported() {
     let good = open(90.0);
     let goals = [*good.last().expect("last")];
     let last = goals[0];
-    let path = TrialPath {
-        poses: &good,
-        final_command: last,
-        limit_violation: None,
-    };
-    let v = judge(&spec, 3, &goals, &path).expect("verdict");
+    let v = verdict(&good, last, &goals);
     assert!(v.success, "{v:?}");
     // A final pose slid along the hinge axis (within the lid) is still a match.
     let mut slid = good.clone();
     for p in &mut slid {
         p.position.y += 0.05;
     }
-    let v = judge(
-        &spec,
-        3,
-        &goals,
-        &TrialPath {
-            poses: &slid,
-            final_command: *slid.last().expect("last"),
-            limit_violation: None,
-        },
-    )
-    .expect("verdict");
+    let v = verdict(&slid, *slid.last().expect("last"), &goals);
     assert!(v.success, "{v:?}");
     // Stopped at 45 degrees: criterion 1 (the final pose) fails first.
     let half = open(45.0);
-    let v = judge(
-        &spec,
-        3,
-        &goals,
-        &TrialPath {
-            poses: &half,
-            final_command: *half.last().expect("last"),
-            limit_violation: None,
-        },
-    )
-    .expect("verdict");
+    let v = verdict(&half, *half.last().expect("last"), &goals);
     assert_eq!(v.failed_criterion, Some(1), "{v:?}");
     // Reached the goal but the path left the circle by 3 cm on the way: criterion 2.
     let mut bent = good.clone();
     for p in bent.iter_mut().take(60).skip(20) {
         p.position.x += 0.03;
     }
-    let v = judge(
-        &spec,
-        3,
-        &goals,
-        &TrialPath {
-            poses: &bent,
-            final_command: last,
-            limit_violation: None,
-        },
-    )
-    .expect("verdict");
+    let v = verdict(&bent, last, &goals);
     assert_eq!(v.failed_criterion, Some(2), "{v:?}");
     // A path through the lid (2 cm deep): criterion 3, with the depth.
     let mut through = good.clone();
     through[10].position = Vector3::new(0.0, 0.0, 0.055);
-    let v = judge(
-        &spec,
-        3,
-        &goals,
-        &TrialPath {
-            poses: &through,
-            final_command: last,
-            limit_violation: None,
-        },
-    )
-    .expect("verdict");
+    let v = verdict(&through, last, &goals);
     assert!(
         v.failed_criterion == Some(2) || v.failed_criterion == Some(3),
         "{v:?}"
@@ -278,17 +242,7 @@ fn the_lowest_failed_criterion_is_reported() {
         position: last.position + Vector3::new(0.0, 0.0, 0.03),
         ..last
     };
-    let v = judge(
-        &spec,
-        3,
-        &goals,
-        &TrialPath {
-            poses: &good,
-            final_command: off,
-            limit_violation: None,
-        },
-    )
-    .expect("verdict");
+    let v = verdict(&good, off, &goals);
     assert_eq!(v.failed_criterion, Some(4), "{v:?}");
     assert!(v.reason.contains("30.0 mm"), "{}", v.reason);
 }
