@@ -1,23 +1,15 @@
 //! `geomimic analyze` end to end on a bundled dataset: the JSON shape of issue 4 and the
 //! selections the paper reports.
 
-use std::path::PathBuf;
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::{geomimic, root};
 
 fn analyze(toml: &str, out: &std::path::Path) -> serde_json::Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args([
-            "analyze",
-            &root().join("analyses").join(toml).display().to_string(),
-            "--out",
-            &out.display().to_string(),
-        ])
-        .output()
-        .expect("run");
+    let o = geomimic(&[
+        "analyze",
+        &root().join("analyses").join(toml).display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let name = toml.trim_end_matches(".toml");
     let text =
@@ -122,18 +114,15 @@ fn analysis_json_has_the_documented_shape() {
     let svg = std::fs::read_to_string(figures.join("determinants.svg")).expect("svg");
     assert!(svg.contains("cylindrical-z") && svg.contains("det of the metric-scaled covariance"));
     // No overwriting without --force.
-    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args([
-            "analyze",
-            &root()
-                .join("analyses/grasp-3d-chips_can.toml")
-                .display()
-                .to_string(),
-            "--out",
-            &dir.path().display().to_string(),
-        ])
-        .output()
-        .expect("run");
+    let o = geomimic(&[
+        "analyze",
+        &root()
+            .join("analyses/grasp-3d-chips_can.toml")
+            .display()
+            .to_string(),
+        "--out",
+        &dir.path().display().to_string(),
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
 }
@@ -234,10 +223,7 @@ fn several_analyses_run_in_one_call_and_none_is_overwritten() {
             dir.path().display().to_string(),
         ];
         args.extend(extra.iter().map(|s| s.to_string()));
-        Command::new(env!("CARGO_BIN_EXE_geomimic"))
-            .args(&args)
-            .output()
-            .expect("run")
+        geomimic(&args)
     };
     // One report exists already: nothing is written, not even the other one.
     std::fs::create_dir_all(dir.path().join("planar-grasp")).expect("dir");
@@ -257,23 +243,18 @@ fn several_analyses_run_in_one_call_and_none_is_overwritten() {
         String::from_utf8_lossy(&o.stderr)
     );
     // The same analysis twice would write one report twice.
-    let o = Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args([
-            "analyze",
-            &root()
-                .join("analyses/planar-grasp.toml")
-                .display()
-                .to_string(),
-            &root()
-                .join("analyses/planar-grasp.toml")
-                .display()
-                .to_string(),
-            "--out",
-            &dir.path().display().to_string(),
-            "--force",
-        ])
-        .output()
-        .expect("run");
+    let toml = root()
+        .join("analyses/planar-grasp.toml")
+        .display()
+        .to_string();
+    let o = geomimic(&[
+        "analyze",
+        &toml,
+        &toml,
+        "--out",
+        &dir.path().display().to_string(),
+        "--force",
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("named `planar-grasp`"));
 }

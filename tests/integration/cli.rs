@@ -2,19 +2,9 @@
 //! every kind of bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_geomimic"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run geomimic")
-}
+use crate::common::{geomimic, root};
 
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
@@ -39,7 +29,7 @@ fn json(o: &Output) -> serde_json::Value {
 
 #[test]
 fn bundled_can_example_selects_cylindrical_z() {
-    let o = run(&["select", &example("can_side_grasps.csv"), "--json"]);
+    let o = geomimic(&["select", &example("can_side_grasps.csv"), "--json"]);
     let v = json(&o);
     assert_eq!(v["dimension"], 3);
     assert_eq!(v["count"], 40);
@@ -85,7 +75,7 @@ fn bundled_can_example_selects_cylindrical_z() {
         assert!(c["mean"]["factors"].is_array());
     }
     // The table names the winner.
-    let o = run(&["select", &example("can_side_grasps.csv")]);
+    let o = geomimic(&["select", &example("can_side_grasps.csv")]);
     assert!(o.status.success());
     let table = stdout(&o);
     let line = table
@@ -97,17 +87,21 @@ fn bundled_can_example_selects_cylindrical_z() {
 
 #[test]
 fn bundled_box_example_selects_cartesian() {
-    let v = json(&run(&["select", &example("box_face_grasps.csv"), "--json"]));
+    let v = json(&geomimic(&[
+        "select",
+        &example("box_face_grasps.csv"),
+        "--json",
+    ]));
     assert_eq!(v["selected"], "cartesian");
 }
 
 #[test]
 fn output_is_deterministic_and_flags_apply() {
-    let a = run(&["select", &example("can_side_grasps.csv"), "--json"]);
-    let b = run(&["select", &example("can_side_grasps.csv"), "--json"]);
+    let a = geomimic(&["select", &example("can_side_grasps.csv"), "--json"]);
+    let b = geomimic(&["select", &example("can_side_grasps.csv"), "--json"]);
     assert_eq!(a.stdout, b.stdout);
 
-    let v = json(&run(&[
+    let v = json(&geomimic(&[
         "select",
         &example("can_side_grasps.csv"),
         "--json",
@@ -142,8 +136,8 @@ fn parquet_gives_the_same_answer_as_csv() {
     ParquetWriter::new(file)
         .finish(&mut df)
         .expect("write parquet");
-    let a = run(&["select", &csv, "--json"]);
-    let b = run(&["select", &pq.display().to_string(), "--json"]);
+    let a = geomimic(&["select", &csv, "--json"]);
+    let b = geomimic(&["select", &pq.display().to_string(), "--json"]);
     assert!(b.status.success(), "{}", stderr(&b));
     assert_eq!(a.stdout, b.stdout);
 }
@@ -157,7 +151,11 @@ fn excluded_candidates_are_reported_with_their_rows() {
     // Data row 2 on the z axis.
     lines[2] = "0,0,0.05,1,0,0,0".into();
     std::fs::write(&path, lines.join("\n")).expect("write");
-    let v = json(&run(&["select", &path.display().to_string(), "--json"]));
+    let v = json(&geomimic(&[
+        "select",
+        &path.display().to_string(),
+        "--json",
+    ]));
     let cz = &v["candidates"][3];
     assert_eq!(cz["name"], "cylindrical-z");
     assert_eq!(cz["excluded"], true);
@@ -176,7 +174,7 @@ fn bad(name: &str, contents: &str) -> (tempfile::TempDir, PathBuf) {
 /// Runs `select` on `path` and checks it fails cleanly (exit 1, no panic) with a message
 /// containing every one of `needles`.
 fn fails_with(path: &Path, needles: &[&str]) {
-    let o = run(&["select", &path.display().to_string()]);
+    let o = geomimic(&["select", &path.display().to_string()]);
     assert_eq!(o.status.code(), Some(1), "stderr: {}", stderr(&o));
     let err = stderr(&o);
     assert!(!err.contains("panicked"), "{err}");
@@ -246,7 +244,7 @@ fn unsupported_extension() {
 
 #[test]
 fn usage_errors_exit_2() {
-    let o = run(&[
+    let o = geomimic(&[
         "select",
         &example("can_side_grasps.csv"),
         "--candidates",
@@ -254,7 +252,7 @@ fn usage_errors_exit_2() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("conical"));
-    let o = run(&[
+    let o = geomimic(&[
         "select",
         &example("can_side_grasps.csv"),
         "--criterion",
@@ -262,7 +260,7 @@ fn usage_errors_exit_2() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     // A 2-D system for 3-D poses is an input error.
-    let o = run(&[
+    let o = geomimic(&[
         "select",
         &example("can_side_grasps.csv"),
         "--candidates",
@@ -283,7 +281,7 @@ fn robot_fk_prints_pose_and_jacobian() {
         .iter()
         .map(|v| format!("{:.17}", v.as_f64().expect("number")))
         .collect();
-    let o = run(&[
+    let o = geomimic(&[
         "robot",
         "fk",
         "--q",
@@ -312,7 +310,7 @@ fn robot_fk_prints_pose_and_jacobian() {
     let urdf = crate::common::fixture("panda/panda.urdf")
         .display()
         .to_string();
-    let o = run(&[
+    let o = geomimic(&[
         "robot",
         "fk",
         "--q",
@@ -335,23 +333,23 @@ fn robot_fk_prints_pose_and_jacobian() {
 
 #[test]
 fn robot_errors_name_the_joint_or_frame() {
-    let o = run(&["robot", "fk", "--q", "0,0,0,0,0,0,0"]);
+    let o = geomimic(&["robot", "fk", "--q", "0,0,0,0,0,0,0"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("panda_joint4"), "{}", stderr(&o));
-    let o = run(&["robot", "fk", "--q", "0,0,0"]);
+    let o = geomimic(&["robot", "fk", "--q", "0,0,0"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("expected 7 joint values"),
         "{}",
         stderr(&o)
     );
-    let o = run(&["robot", "fk", "--q", "0,0,0,-1,0,1,0", "--frame", "gripper"]);
+    let o = geomimic(&["robot", "fk", "--q", "0,0,0,-1,0,1,0", "--frame", "gripper"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("unknown frame `gripper`"));
-    let o = run(&["robot", "info", "--urdf", "/nonexistent.urdf"]);
+    let o = geomimic(&["robot", "info", "--urdf", "/nonexistent.urdf"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/nonexistent.urdf"));
-    let o = run(&["robot", "info", "--json"]);
+    let o = geomimic(&["robot", "info", "--json"]);
     let v = json(&o);
     assert_eq!(v["default_frame"], "panda_hand_tcp");
     assert_eq!(v["joints"].as_array().expect("joints").len(), 10);
@@ -361,7 +359,7 @@ fn robot_errors_name_the_joint_or_frame() {
 fn inspect_reports_channels_and_damage() {
     let good = crate::common::fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
     let bad = crate::common::fixture("mcap/malformed_chunk_not_closed.mcap");
-    let o = run(&["inspect", &good.display().to_string(), "--json"]);
+    let o = geomimic(&["inspect", &good.display().to_string(), "--json"]);
     let v = json(&o);
     let f = &v[0];
     assert_eq!(f["message_count"], 826);
@@ -373,7 +371,7 @@ fn inspect_reports_channels_and_damage() {
     assert_eq!(f["time_range"][0].as_u64(), Some(1490149580103843113));
     assert_eq!(f["time_range"][1].as_u64(), Some(1490149587884601617));
 
-    let o = run(&["inspect", &bad.display().to_string(), "--json"]);
+    let o = geomimic(&["inspect", &bad.display().to_string(), "--json"]);
     assert_eq!(o.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON before the error");
     assert!(
@@ -384,7 +382,7 @@ fn inspect_reports_channels_and_damage() {
     );
     assert!(stderr(&o).contains("damaged"));
 
-    let o = run(&["inspect", "/nonexistent.mcap"]);
+    let o = geomimic(&["inspect", "/nonexistent.mcap"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("/nonexistent.mcap"));
     // The cause is printed once, not once per layer that carries it.
@@ -392,7 +390,7 @@ fn inspect_reports_channels_and_damage() {
         &["inspect", "/nonexistent.mcap"][..],
         &["analyze", "/nonexistent.toml"][..],
     ] {
-        let e = stderr(&run(args));
+        let e = stderr(&geomimic(args));
         assert_eq!(e.matches("No such file").count(), 1, "{e}");
     }
 }

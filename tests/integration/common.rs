@@ -150,3 +150,16 @@ pub fn close(a: f64, b: f64, tol: f64) -> bool {
 pub fn rel_close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol * a.abs().max(b.abs())
 }
+
+/// The crate's folder (fixtures, analyses, recordings).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Runs the `geomimic` binary with `args`, waiting for its output.
+pub fn geomimic<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args(args)
+        .output()
+        .expect("run geomimic")
+}

@@ -5,7 +5,7 @@ use geomimic::control::{LqrProblem, LqrStatus, ReachSettings, reach};
 use geomimic::coords::{Axis, Pose3, System};
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
-use crate::common::{Rng, close};
+use crate::common::{Rng, close, geomimic};
 
 /// A Cartesian track of `intervals + 1` knots at phases `j / intervals`: the pose `pose(s)` with
 /// the precision `precision(s)`.
@@ -234,13 +234,6 @@ fn reaching_a_target_a_system_cannot_represent_is_an_error() {
         ..ReachSettings::default()
     };
     assert!(reach(System::Cartesian, &start, &on_axis, &bad).is_err());
-}
-
-fn geomimic(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args(args)
-        .output()
-        .expect("run geomimic")
 }
 
 #[test]

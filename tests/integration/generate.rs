@@ -1,15 +1,8 @@
 //! `geomimic generate`: deterministic, the committed recordings are up to date, and the
 //! demonstrations have the geometry their READMEs promise.
 
+use crate::common::geomimic;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn run(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args(args)
-        .output()
-        .expect("run geomimic")
-}
 
 fn files(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -27,7 +20,7 @@ fn poses(rec: &Path, tmp: &Path) -> Vec<Vec<f64>> {
         "{}.csv",
         rec.file_stem().expect("stem").to_string_lossy()
     ));
-    let o = run(&[
+    let o = geomimic(&[
         "export",
         &rec.display().to_string(),
         "--topic",
@@ -59,7 +52,7 @@ fn approach(q: &[f64]) -> [f64; 3] {
 fn committed_recordings_are_what_generate_writes() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("recordings");
     let dir = tempfile::tempdir().expect("tempdir");
-    let o = run(&[
+    let o = geomimic(&[
         "generate",
         "--all",
         "--seed",
@@ -91,7 +84,7 @@ fn committed_recordings_are_what_generate_writes() {
     assert_eq!(n, 6 + 1 + 36 + 6);
     // Another seed gives other data; existing files are kept without --force.
     let other = tempfile::tempdir().expect("tempdir");
-    let o = run(&[
+    let o = geomimic(&[
         "generate",
         "planar-grasp",
         "--seed",
@@ -105,7 +98,7 @@ fn committed_recordings_are_what_generate_writes() {
         a,
         std::fs::read(root.join("planar-grasp/demo-1.mcap")).expect("read")
     );
-    let o = run(&[
+    let o = geomimic(&[
         "generate",
         "planar-grasp",
         "--seed",
@@ -114,7 +107,7 @@ fn committed_recordings_are_what_generate_writes() {
         &other.path().display().to_string(),
     ]);
     assert_eq!(o.status.code(), Some(1));
-    let o = run(&[
+    let o = geomimic(&[
         "generate",
         "conical",
         "--out",
@@ -180,7 +173,7 @@ fn demonstrations_have_their_geometry() {
         }
     }
     // Provenance.
-    let o = run(&[
+    let o = geomimic(&[
         "inspect",
         &root.join("grasp-3d/bowl-demo-1.mcap").display().to_string(),
         "--json",

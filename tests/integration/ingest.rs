@@ -2,14 +2,9 @@
 //! frames and units, takes split by a column, and every kind of bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args(args)
-        .output()
-        .expect("run geomimic")
-}
+use crate::common::geomimic;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -45,7 +40,7 @@ fn parse_rows(text: &str) -> Vec<Vec<f64>> {
 
 /// `geomimic export REC --topic /demo/ee_pose --out OUT`, which must succeed.
 fn export_poses(rec: &Path, out: &Path) {
-    ok(&run(&[
+    ok(&geomimic(&[
         "export",
         &p(rec),
         "--topic",
@@ -84,7 +79,7 @@ fn time_texts_are_read_to_the_nanosecond() {
     }
     std::fs::write(&src, &text).expect("write");
     let out = dir.path().join("rec");
-    ok(&run(&["ingest", "demos", &p(&src), "--out", &p(&out)]));
+    ok(&geomimic(&["ingest", "demos", &p(&src), "--out", &p(&out)]));
     let csv = dir.path().join("back.csv");
     export_poses(&out.join("times.mcap"), &csv);
     let back = std::fs::read_to_string(&csv).expect("read");
@@ -104,7 +99,7 @@ fn time_texts_are_read_to_the_nanosecond() {
     for (bad, row) in [("18446744073.709551616", 2), ("1.2.3", 2)] {
         let text = format!("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n{bad},0,0,0,1,0,0,0\n");
         std::fs::write(&src, text).expect("write");
-        let o = run(&["ingest", "demos", &p(&src), "--out", &p(&out), "--force"]);
+        let o = geomimic(&["ingest", "demos", &p(&src), "--out", &p(&out), "--force"]);
         assert!(!o.status.success());
         let e = stderr(&o);
         assert!(e.contains(&format!("row {row}")) && e.contains(bad), "{e}");
@@ -117,7 +112,7 @@ fn ingest_then_export_gives_back_the_input() {
     let src = dir.path().join("demo.csv");
     std::fs::write(&src, DEMO).expect("write");
     let out = dir.path().join("rec");
-    let printed = ok(&run(&[
+    let printed = ok(&geomimic(&[
         "ingest",
         "demos",
         &p(&src),
@@ -146,14 +141,14 @@ fn ingest_then_export_gives_back_the_input() {
     let pq = dir.path().join("back.parquet");
     export_poses(&rec, &pq);
     let out2 = dir.path().join("rec2");
-    ok(&run(&["ingest", "demos", &p(&pq), "--out", &p(&out2)]));
+    ok(&geomimic(&["ingest", "demos", &p(&pq), "--out", &p(&out2)]));
     let csv2 = dir.path().join("back2.csv");
     export_poses(&out2.join("back.mcap"), &csv2);
     assert_eq!(std::fs::read_to_string(&csv2).expect("read"), back);
 
     // Provenance.
     let v: serde_json::Value =
-        serde_json::from_str(&ok(&run(&["inspect", &p(&rec), "--json"]))).expect("json");
+        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
     let meta = &v[0]["metadata"][0];
     assert_eq!(meta["name"], "geomimic.recording");
     assert_eq!(meta["metadata"]["kind"], "demonstration");
@@ -171,10 +166,10 @@ fn ingest_then_export_gives_back_the_input() {
     assert_eq!(object["dimensions"]["radius"], 0.0375);
 
     // Nothing is overwritten without --force.
-    let o = run(&["ingest", "demos", &p(&src), "--out", &p(&out)]);
+    let o = geomimic(&["ingest", "demos", &p(&src), "--out", &p(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("already exists"));
-    ok(&run(&[
+    ok(&geomimic(&[
         "ingest",
         "demos",
         &p(&src),
@@ -182,7 +177,7 @@ fn ingest_then_export_gives_back_the_input() {
         &p(&out),
         "--force",
     ]));
-    let o = run(&[
+    let o = geomimic(&[
         "export",
         &p(&rec),
         "--topic",
@@ -225,7 +220,7 @@ fn takes_frames_and_units() {
     let out = dir.path().join("rec");
     let s = std::f64::consts::FRAC_1_SQRT_2;
     let pose = format!("1,2,0,{s},0,0,{s}");
-    let printed = ok(&run(&[
+    let printed = ok(&geomimic(&[
         "ingest",
         "demos",
         &p(&src),
@@ -260,7 +255,7 @@ fn takes_frames_and_units() {
     }
     // The object's pose travels on /tf.
     let v: serde_json::Value =
-        serde_json::from_str(&ok(&run(&["inspect", &p(&files[0]), "--json"]))).expect("json");
+        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&files[0]), "--json"]))).expect("json");
     let topics: Vec<&str> = v[0]["channels"]
         .as_array()
         .expect("channels")
@@ -279,7 +274,7 @@ fn fails(contents: &str, extra: &[&str], needles: &[&str]) {
     let (s, o) = (p(&src), p(&out));
     args.extend([s.as_str(), "--out", o.as_str()]);
     args.extend(extra);
-    let r = run(&args);
+    let r = geomimic(&args);
     assert_eq!(r.status.code(), Some(1), "{}", stderr(&r));
     let err = stderr(&r);
     for n in needles {
@@ -370,7 +365,7 @@ fn bad_demonstrations_are_rejected_cleanly() {
     let dir = tempfile::tempdir().expect("tempdir");
     let src = dir.path().join("spaced.csv");
     std::fs::write(&src, format!("{head}0, 0.25 ,0,0, 1,0,0,0\n")).expect("write");
-    ok(&run(&[
+    ok(&geomimic(&[
         "ingest",
         "demos",
         &p(&src),
@@ -389,7 +384,7 @@ fn bad_demonstrations_are_rejected_cleanly() {
         format!("{head}0.2,0.2,0,0,1,0,0,0\n0.1,0.1,0,0,1,0,0,0\n"),
     )
     .expect("write");
-    ok(&run(&[
+    ok(&geomimic(&[
         "ingest",
         "demos",
         &p(&src),
@@ -434,7 +429,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
     }
     std::fs::write(&src, text).expect("write");
     let out = dir.path().join("rec");
-    ok(&run(&[
+    ok(&geomimic(&[
         "ingest",
         "robot",
         &p(&src),
@@ -445,7 +440,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
     ]));
     let rec = out.join("run.mcap");
     let ee = dir.path().join("ee.csv");
-    ok(&run(&[
+    ok(&geomimic(&[
         "export",
         &p(&rec),
         "--topic",
@@ -467,7 +462,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
         assert!((d.abs() - 1.0).abs() < 1e-9);
     }
     let js = dir.path().join("js.csv");
-    ok(&run(&[
+    ok(&geomimic(&[
         "export",
         &p(&rec),
         "--topic",
@@ -488,7 +483,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
         assert_eq!(&r[1..], &q[..]);
     }
     let v: serde_json::Value =
-        serde_json::from_str(&ok(&run(&["inspect", &p(&rec), "--json"]))).expect("json");
+        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
     assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "robot_run");
     assert_eq!(v[0]["attachments"][0]["name"], "panda.urdf");
     assert_eq!(v[0]["channels"][1]["topic"], "/robot/ee_pose");
@@ -499,7 +494,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
         "t,q1,q2,q3,q4,q5,q6,q7\n0,0,0,0,-1,0,1,0\n1,0,0,0,0.5,0,1,0\n",
     )
     .expect("write");
-    let o = run(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
+    let o = geomimic(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("row 2") && stderr(&o).contains("panda_joint4"),
@@ -507,7 +502,7 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
         stderr(&o)
     );
     std::fs::write(&src, "t,q1,q2,q3,q4,q5,q6\n0,0,0,0,-1,0,1\n").expect("write");
-    let o = run(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
+    let o = geomimic(&["ingest", "robot", &p(&src), "--out", &p(&out), "--force"]);
     assert!(stderr(&o).contains("missing column `q7`"), "{}", stderr(&o));
 }
 
@@ -524,9 +519,9 @@ fn ros2_bags_are_matched_by_joint_name() {
     let dir = tempfile::tempdir().expect("tempdir");
     let bag = ros2_bag(dir.path(), "joint_states.mcap");
     let out = dir.path().join("rec");
-    ok(&run(&["ingest", "robot", &p(&bag), "--out", &p(&out)]));
+    ok(&geomimic(&["ingest", "robot", &p(&bag), "--out", &p(&out)]));
     let js = dir.path().join("js.csv");
-    ok(&run(&[
+    ok(&geomimic(&[
         "export",
         &p(&out.join("bag.mcap")),
         "--topic",
@@ -552,7 +547,7 @@ fn ros2_bags_are_matched_by_joint_name() {
     // A joint missing from the messages is named.
     let dir2 = tempfile::tempdir().expect("tempdir");
     let bag = ros2_bag(dir2.path(), "joint_states_without_panda_joint3.mcap");
-    let o = run(&[
+    let o = geomimic(&[
         "ingest",
         "robot",
         &p(&bag),
@@ -592,7 +587,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
     let src = dir.path().join("aruco.csv");
     std::fs::write(&src, &text).expect("write");
     let out = dir.path().join("rec");
-    let o = run(&[
+    let o = geomimic(&[
         "ingest",
         "markers",
         &p(&src),
@@ -627,7 +622,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
         }
     }
     let v: serde_json::Value =
-        serde_json::from_str(&ok(&run(&["inspect", &p(&rec), "--json"]))).expect("json");
+        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
     let topics: Vec<&str> = v[0]["channels"]
         .as_array()
         .expect("channels")
@@ -641,7 +636,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
     assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "marker_track");
 
     // A hand offset of 5 cm along the hand marker's z.
-    let o = run(&[
+    let o = geomimic(&[
         "ingest",
         "markers",
         &p(&src),
@@ -656,7 +651,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
         "0,0,0.05,1,0,0,0",
     ]);
     ok(&o);
-    ok(&run(&[
+    ok(&geomimic(&[
         "export",
         &p(&rec),
         "--topic",
@@ -675,7 +670,7 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
         "{rows:?}"
     );
     // Unknown marker ids are named.
-    let o = run(&[
+    let o = geomimic(&[
         "ingest",
         "markers",
         &p(&src),
@@ -702,7 +697,7 @@ fn truncated_or_foreign_bags_are_rejected_without_output() {
     // Not MCAP at all.
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"SQLite format 3\0 not a bag").expect("write");
-    let o = run(&["ingest", "robot", &p(&junk), "--out", &p(&out)]);
+    let o = geomimic(&["ingest", "robot", &p(&junk), "--out", &p(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("not an MCAP file"), "{}", stderr(&o));
     // A real bag cut short.
@@ -710,7 +705,7 @@ fn truncated_or_foreign_bags_are_rejected_without_output() {
     let bytes = std::fs::read(&bag).expect("read");
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
-    let o = run(&["ingest", "robot", &p(&cut), "--out", &p(&out)]);
+    let o = geomimic(&["ingest", "robot", &p(&cut), "--out", &p(&out)]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("damaged") && stderr(&o).contains("offset"),

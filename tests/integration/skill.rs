@@ -1,18 +1,12 @@
 //! The Skill: precisions with do-not-matter directions by hand, phases of uneven sampling, the
 //! analysis.json round trip, strategies and references between grid points.
 
-use std::path::PathBuf;
-
 use geomimic::coords::{Axis, System};
 use geomimic::manifold::Manifold;
 use geomimic::skill::{Skill, Strategy, phases, stage_precision};
 use nalgebra::DMatrix;
 
-use crate::common::close;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::{close, geomimic, root};
 
 #[test]
 fn precision_frees_wide_angular_directions_only() {
@@ -91,18 +85,12 @@ fn analysis_json_round_trips_to_the_same_bytes() {
     assert_eq!(back, skill);
     assert_eq!(back.to_json().expect("json"), bytes);
     // The command writes the same bytes.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
-        .args([
-            "analyze",
-            &root()
-                .join("analyses/grasp-3d-chips_can.toml")
-                .display()
-                .to_string(),
-        ])
-        .arg("--out")
-        .arg(dir.path())
-        .output()
-        .expect("run");
+    let o = geomimic(&[
+        std::ffi::OsStr::new("analyze"),
+        root().join("analyses/grasp-3d-chips_can.toml").as_os_str(),
+        std::ffi::OsStr::new("--out"),
+        dir.path().as_os_str(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let written = std::fs::read(dir.path().join("grasp-3d-chips_can/analysis.json")).expect("read");
     assert_eq!(written, bytes);
