@@ -175,7 +175,7 @@ impl Track {
             (ka.system == kb.system).then(|| {
                 let mut x = [0.0; MAX_AMBIENT];
                 x[..kb.point.len()].copy_from_slice(kb.point.as_slice());
-                track.log_coords(ka, &x)
+                track.log_coords(ka.system, ka.point.as_slice(), &x)
             })
         };
         let forward = (0..n)
@@ -211,7 +211,7 @@ impl Track {
         Self::new(skill.dimension, knots)
     }
 
-    pub(crate) fn manifold(&self, system: System) -> &KnownManifold {
+    fn manifold(&self, system: System) -> &KnownManifold {
         // Every knot's system was added in `new`.
         &self
             .manifolds
@@ -252,10 +252,10 @@ impl Track {
             .clamp(1, self.knots.len() - 1);
         let (a, b) = (&self.knots[j - 1], &self.knots[j]);
         let tau = (s - a.phase) / (b.phase - a.phase);
-        let mut point = [0.0; MAX_AMBIENT];
         let Some(chord) = &self.forward[j - 1] else {
             let near = if tau < 0.5 { j - 1 } else { j };
             let k = &self.knots[near];
+            let mut point = [0.0; MAX_AMBIENT];
             point[..k.point.len()].copy_from_slice(k.point.as_slice());
             return Reference {
                 phase: s,
@@ -266,12 +266,8 @@ impl Track {
                 weight: 0.0,
             };
         };
-        let m = self.manifold(a.system);
-        let (n, d) = (m.ambient_dim(), m.dim());
         let c: Tangent = std::array::from_fn(|i| chord[i] * tau);
-        let mut v = [0.0; MAX_AMBIENT];
-        m.vector_from_coords_into(a.point.as_slice(), &c[..d], &mut v[..n]);
-        m.exp_into(a.point.as_slice(), &v[..n], &mut point[..n]);
+        let point = self.exp_coords(a.system, a.point.as_slice(), &c);
         Reference {
             phase: s,
             system: a.system,
@@ -295,7 +291,7 @@ impl Track {
     /// `Log_{r}(phi_n(x))` in tangent coordinates at the reference, on the stack.
     pub(crate) fn reference_residual(&self, r: &Reference, pose: &Pose3) -> Option<Tangent> {
         let x = self.encode(r.system, pose)?;
-        Some(self.log_coords_at(r.system, &r.point, &x))
+        Some(self.log_coords(r.system, &r.point, &x))
     }
 
     /// `phi_n(x)` for the track's dimension, on the stack; `None` where `system` cannot
@@ -311,19 +307,9 @@ impl Track {
         Some(out)
     }
 
-    /// `Log_{knot}(x)` in tangent coordinates at the knot, `x` a point of its system.
-    fn log_coords(&self, knot: &Knot, x: &Ambient) -> Tangent {
-        let m = self.manifold(knot.system);
-        let (n, d) = (m.ambient_dim(), m.dim());
-        let mut v = [0.0; MAX_AMBIENT];
-        m.log_into(knot.point.as_slice(), &x[..n], &mut v[..n]);
-        let mut c = [0.0; MAX_TANGENT];
-        m.to_coords_into(knot.point.as_slice(), &v[..n], &mut c[..d]);
-        c
-    }
-
-    /// `Log_{base}(x)` in tangent coordinates, both points of `system` on the stack.
-    fn log_coords_at(&self, system: System, base: &Ambient, x: &Ambient) -> Tangent {
+    /// `Log_{base}(x)` in tangent coordinates, `base` and `x` points of `system` (only the
+    /// first `ambient_dim` values of `x` are read).
+    fn log_coords(&self, system: System, base: &[f64], x: &Ambient) -> Tangent {
         let m = self.manifold(system);
         let (n, d) = (m.ambient_dim(), m.dim());
         let mut v = [0.0; MAX_AMBIENT];
@@ -333,9 +319,21 @@ impl Track {
         c
     }
 
+    /// `Exp_{base}(c)` of the tangent coordinates `c` (first `dim` values), on the stack.
+    pub(crate) fn exp_coords(&self, system: System, base: &[f64], c: &[f64]) -> Ambient {
+        let m = self.manifold(system);
+        let (n, d) = (m.ambient_dim(), m.dim());
+        let mut v = [0.0; MAX_AMBIENT];
+        m.vector_from_coords_into(&base[..n], &c[..d], &mut v[..n]);
+        let mut out = [0.0; MAX_AMBIENT];
+        m.exp_into(&base[..n], &v[..n], &mut out[..n]);
+        out
+    }
+
     /// [`Track::residual`] on the stack: the first `knot.precision.nrows()` values are used.
     pub(crate) fn residual_fixed(&self, knot: &Knot, pose: &Pose3) -> Option<Tangent> {
-        Some(self.log_coords(knot, &self.encode(knot.system, pose)?))
+        let x = self.encode(knot.system, pose)?;
+        Some(self.log_coords(knot.system, knot.point.as_slice(), &x))
     }
 
     /// `Log_{x_d}(phi_n(x))` in tangent coordinates at the knot, `None` where the knot's system
@@ -393,7 +391,7 @@ pub fn estimate_phase(
             .find(|(s, _)| *s == Some(knot.system))?
             .1
             .as_ref()?;
-        Some(track.log_coords(knot, x))
+        Some(track.log_coords(knot.system, knot.point.as_slice(), x))
     };
     // (index, objective, tracking cost, residual) of the best knot so far; ties keep the
     // lower index, as a scan from the first knot would.

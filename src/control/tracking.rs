@@ -24,7 +24,6 @@ use crate::control::lqr::{LqrProblem, LqrStatus};
 use crate::control::phase::Track;
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
-use crate::manifold::Manifold;
 
 /// Settings of the tracking controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -136,12 +135,10 @@ impl ManifoldLqr {
             }
         });
         // Carried to the next reference point, in its system (the knot's system at s + dt/T).
-        let m = self.track.manifold(next.system);
-        let n = m.ambient_dim();
-        let mut v = [0.0; 8];
-        m.vector_from_coords_into(&next.point[..n], &e_next[..d], &mut v[..n]);
-        let mut point = [0.0; 8];
-        m.exp_into(&next.point[..n], &v[..n], &mut point[..n]);
+        let n = next.system.ambient_dim(self.track.dimension);
+        let point = self
+            .track
+            .exp_coords(next.system, &next.point[..n], &e_next[..d]);
         let point = &point[..n];
         let target = if self.track.dimension == 2 {
             let p = next.system.decode2(point)?;
