@@ -29,9 +29,12 @@
 //! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
 //! increases. The result carries a status and the cost history.
 
-use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::control::dense::{
+    cholesky_in_place, cholesky_solve_in_place, gauss_newton_into, mul_into,
+};
 use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
@@ -207,10 +210,16 @@ impl<'a> IlqrProblem<'a> {
         let knot = &self.track.knots[t];
         self.track
             .residual_fixed(knot, pose)
-            .ok_or_else(|| Error::Unrepresentable {
-                system: knot.system.name(),
-                reason: format!("the planned pose at knot {t} (phase {:.3})", knot.phase),
-            })
+            .ok_or_else(|| self.unrepresentable(t))
+    }
+
+    /// The error for a planned pose that knot `t`'s system cannot represent.
+    fn unrepresentable(&self, t: usize) -> Error {
+        let knot = &self.track.knots[t];
+        Error::Unrepresentable {
+            system: knot.system.name(),
+            reason: format!("the planned pose at knot {t} (phase {:.3})", knot.phase),
+        }
     }
 
     fn barrier(&self, q: &[f64], settings: &IlqrSettings) -> (f64, DVector<f64>, DVector<f64>) {
@@ -266,53 +275,30 @@ impl<'a> IlqrProblem<'a> {
             position: inv * (state.position - self.world_t_object.position),
             orientation: inv * state.orientation(),
         };
-        let d = self.track.knots[t].precision.nrows();
-        let r = DVector::from_column_slice(&self.residual(t, &pose)?[..d]);
+        let knot = &self.track.knots[t];
+        let d = knot.precision.nrows();
         // D_t: derivative of the residual with respect to an object-frame twist of the pose.
-        let h = 1e-6;
-        let mut dmat = DMatrix::zeros(d, 6);
-        for k in 0..6 {
-            let shifted = |sign: f64| -> Result<[f64; 6]> {
-                let mut v = Vector3::zeros();
-                v[k % 3] = sign * h;
-                let p = if k < 3 {
-                    Pose3 {
-                        position: pose.position + v,
-                        orientation: pose.orientation,
-                    }
-                } else {
-                    Pose3 {
-                        position: pose.position,
-                        orientation: UnitQuaternion::from_scaled_axis(v) * pose.orientation,
-                    }
-                };
-                self.residual(t, &p)
-            };
-            let (plus, minus) = (shifted(1.0)?, shifted(-1.0)?);
-            for i in 0..d {
-                dmat[(i, k)] = (plus[i] - minus[i]) / (2.0 * h);
-            }
-        }
+        let (r, d_t) = self
+            .track
+            .residual_jacobian(knot, &pose)
+            .ok_or_else(|| self.unrepresentable(t))?;
+        let r = DVector::from_column_slice(&r[..d]);
+        // J_t = D_t Ad J_geo: each geometric Jacobian column rotated into the object frame.
         let jg = state
             .jacobian
             .unwrap_or_else(|| nalgebra::Matrix6xX::zeros(n));
         let rot = inv.to_rotation_matrix();
-        let mut jo = DMatrix::zeros(6, n);
+        let mut j = DMatrix::zeros(d, n);
         for c in 0..n {
             let lin = rot * Vector3::new(jg[(0, c)], jg[(1, c)], jg[(2, c)]);
             let ang = rot * Vector3::new(jg[(3, c)], jg[(4, c)], jg[(5, c)]);
-            for i in 0..3 {
-                jo[(i, c)] = lin[i];
-                jo[(3 + i, c)] = ang[i];
+            let col = [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z];
+            for (i, row) in d_t.iter().enumerate().take(d) {
+                j[(i, c)] = (0..6).map(|k| row[k] * col[k]).sum();
             }
         }
         let (_, bg, bh) = self.barrier(q, settings);
-        Ok(Linearised {
-            r,
-            j: dmat * jo,
-            bg,
-            bh,
-        })
+        Ok(Linearised { r, j, bg, bh })
     }
 
     /// The gradient of the cost with respect to the controls `u` (for tests and diagnostics):
@@ -363,14 +349,11 @@ impl<'a> IlqrProblem<'a> {
         let mut gs = Vec::with_capacity(steps);
         for (t, qt) in q.iter().enumerate() {
             let l = self.linearise(t, qt.as_slice(), settings)?;
+            let (mut h, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
             let qm = &self.track.knots[t].precision;
-            let jtq = l.j.transpose() * qm;
-            let mut h = &jtq * &l.j * 2.0;
-            for i in 0..n {
-                h[(i, i)] += l.bh[i];
-            }
+            gauss_newton_into(&l.j, qm, l.r.as_slice(), &l.bh, &l.bg, &mut h, &mut g);
             hs.push(h);
-            gs.push(jtq * &l.r * 2.0 + l.bg);
+            gs.push(g);
         }
         let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(&self.r)) * 2.0;
         let dt = self.dt;
@@ -397,22 +380,23 @@ impl<'a> IlqrProblem<'a> {
                         quu[(i, i)] += rdiag[(i, i)];
                         qu[i] += rdiag[(i, i)] * u[t][i];
                     }
-                    let chol = quu
-                        .clone()
-                        .cholesky()
-                        .ok_or(Error::NotPositiveDefinite { dimension: n })?;
+                    if !cholesky_in_place(&mut quu) {
+                        return Err(Error::NotPositiveDefinite { dimension: n });
+                    }
                     let k = &mut ks[t];
                     k.copy_from(&qu);
-                    chol.solve_mut(k);
+                    cholesky_solve_in_place(&quu, k.as_mut_slice());
                     k.neg_mut();
                     let big_k = &mut kk[t];
                     big_k.copy_from(&s_mat);
-                    chol.solve_mut(big_k);
+                    cholesky_solve_in_place(&quu, big_k.as_mut_slice());
                     // big_k holds G = Q_uu^-1 S here.
-                    s_g.gemm(1.0, &s_mat, big_k, 0.0);
+                    mul_into(&s_mat, big_k, &mut s_g);
                     *big_k *= -dt;
                     predicted += 0.5 * qu.dot(k);
-                    sk.gemv(1.0, &s_mat, k, 0.0);
+                    for i in 0..n {
+                        sk[i] = (0..n).map(|c| s_mat[(i, c)] * k[c]).sum();
+                    }
                     s_vec += &gs[t];
                     s_vec.axpy(dt, &sk, 1.0);
                     s_mat += &hs[t];

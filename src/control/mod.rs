@@ -11,6 +11,7 @@
 //! `x_{t+1} = Exp_{mu_{t+1}}(e_{t+1})` (eq. 15). The error is carried to the next reference point,
 //! so the reference's own motion moves the point mass.
 
+mod dense;
 pub mod ilqr;
 pub mod impedance;
 pub mod lqr;

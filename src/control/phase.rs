@@ -336,6 +336,77 @@ impl Track {
         Some(self.log_coords(knot.system, knot.point.as_slice(), &x))
     }
 
+    /// The residual at a knot and its derivative with respect to a twist `[v; omega]` of the
+    /// pose (the pose moved to `(p + v, exp(omega) q)`, axes of the pose's frame of reference):
+    /// `D = dLog_mu/dy . dphi/dtwist`, the first from [`Manifold::log_coords_jacobian_into`]
+    /// (analytic), the second analytic for 3-D Cartesian poses (`dp/dv = I`,
+    /// `dq/domega = (0, omega) q / 2`) and by central differences of the coordinate map (step
+    /// 1e-6) otherwise. `D` is `d x 6` (`d` the precision's size, rows past it zero). `None`
+    /// where the system cannot represent the pose.
+    pub(crate) fn residual_jacobian(
+        &self,
+        knot: &Knot,
+        pose: &Pose3,
+    ) -> Option<(Tangent, [[f64; 6]; MAX_TANGENT])> {
+        let system = knot.system;
+        let y = self.encode(system, pose)?;
+        let r = self.log_coords(system, knot.point.as_slice(), &y);
+        let m = self.manifold(system);
+        let (n, d) = (m.ambient_dim(), m.dim());
+        // L: d x n, row-major.
+        let mut l = [0.0; MAX_TANGENT * MAX_AMBIENT];
+        m.log_coords_jacobian_into(knot.point.as_slice(), &y[..n], &mut l[..d * n]);
+        // E: n x 6, e[i][k].
+        let mut e = [[0.0; 6]; MAX_AMBIENT];
+        if self.dimension == 3 && system == System::Cartesian {
+            let q = pose.orientation;
+            let (w, u) = (q.w, q.imag());
+            for i in 0..3 {
+                e[i][i] = 1.0;
+                // dq_w / domega = -u^T / 2, dq_vec / domega = (w I - [u]x) / 2.
+                e[3][3 + i] = -0.5 * u[i];
+            }
+            let cross = u.cross_matrix();
+            for i in 0..3 {
+                for k in 0..3 {
+                    e[4 + i][3 + k] = 0.5 * (if i == k { w } else { 0.0 } - cross[(i, k)]);
+                }
+            }
+        } else {
+            let h = 1e-6;
+            for k in 0..6 {
+                let shifted = |sign: f64| -> Option<Ambient> {
+                    let mut v = nalgebra::Vector3::zeros();
+                    v[k % 3] = sign * h;
+                    let p = if k < 3 {
+                        Pose3 {
+                            position: pose.position + v,
+                            orientation: pose.orientation,
+                        }
+                    } else {
+                        Pose3 {
+                            position: pose.position,
+                            orientation: nalgebra::UnitQuaternion::from_scaled_axis(v)
+                                * pose.orientation,
+                        }
+                    };
+                    self.encode(system, &p)
+                };
+                let (plus, minus) = (shifted(1.0)?, shifted(-1.0)?);
+                for i in 0..n {
+                    e[i][k] = (plus[i] - minus[i]) / (2.0 * h);
+                }
+            }
+        }
+        let mut dmat = [[0.0; 6]; MAX_TANGENT];
+        for (row, lrow) in dmat.iter_mut().zip(l.chunks(n)).take(d) {
+            for (k, out) in row.iter_mut().enumerate() {
+                *out = (0..n).map(|i| lrow[i] * e[i][k]).sum();
+            }
+        }
+        Some((r, dmat))
+    }
+
     /// `Log_{x_d}(phi_n(x))` in tangent coordinates at the knot, `None` where the knot's system
     /// cannot represent the pose.
     pub fn residual(&self, knot: &Knot, pose: &Pose3) -> Option<DVector<f64>> {

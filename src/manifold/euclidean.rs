@@ -55,6 +55,14 @@ impl Manifold for Euclidean {
         out.copy_from_slice(v);
     }
 
+    /// `d (x - base) / dx = I`.
+    fn log_coords_jacobian_into(&self, _base: &[f64], _x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for i in 0..self.d {
+            out[i * self.d + i] = 1.0;
+        }
+    }
+
     fn vector_from_coords_into(&self, _base: &[f64], c: &[f64], out: &mut [f64]) {
         out.copy_from_slice(c);
     }

@@ -55,6 +55,13 @@ pub trait Manifold {
     /// manifold's orthonormal basis of the tangent space at `base`.
     fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]);
 
+    /// The Jacobian of `y -> to_coords(base, log(base, y))` at `y = x` with respect to `y`'s
+    /// ambient coordinates: [`Manifold::dim`] rows by [`Manifold::ambient_dim`] columns,
+    /// row-major into `out`. Chained with the derivative of a map into the manifold it gives the
+    /// derivative of a residual in tangent coordinates (the iLQR's `D_t`) without finite
+    /// differences of `Log`.
+    fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]);
+
     /// The ambient tangent vector at `base` with coordinates `c` (inverse of
     /// [`Manifold::to_coords_into`]).
     fn vector_from_coords_into(&self, base: &[f64], c: &[f64], out: &mut [f64]);
@@ -230,6 +237,9 @@ impl Manifold for KnownManifold {
     }
     fn project_into(&self, x: &[f64], out: &mut [f64]) -> bool {
         dispatch!(self, m => m.project_into(x, out))
+    }
+    fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        dispatch!(self, m => m.log_coords_jacobian_into(base, x, out))
     }
     fn extrinsic_mean_into(
         &self,

@@ -101,6 +101,30 @@ impl Manifold for Product {
         }
     }
 
+    /// Block diagonal: factor `i`'s Jacobian in its tangent rows and ambient columns.
+    fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        let cols = self.ambient_dim();
+        out.fill(0.0);
+        let mut block = [0.0; 64];
+        for (i, f) in self.factors.iter().enumerate() {
+            let (ra, rt) = (self.ambient_range(i), self.tangent_range(i));
+            let (na, nt) = (ra.len(), rt.len());
+            let mut big = Vec::new();
+            let block: &mut [f64] = if na * nt <= 64 {
+                &mut block[..na * nt]
+            } else {
+                big.resize(na * nt, 0.0);
+                &mut big
+            };
+            f.log_coords_jacobian_into(&base[ra.clone()], &x[ra.clone()], block);
+            for r in 0..nt {
+                for c in 0..na {
+                    out[(rt.start + r) * cols + ra.start + c] = block[r * na + c];
+                }
+            }
+        }
+    }
+
     fn project_into(&self, x: &[f64], out: &mut [f64]) -> bool {
         let mut ok = true;
         for (i, f) in self.factors.iter().enumerate() {

@@ -1,4 +1,4 @@
-use super::sphere::extrinsic_sphere_mean;
+use super::sphere::{extrinsic_sphere_mean, sphere_log_jacobian};
 use super::{Manifold, Sphere, dot};
 
 /// Unit quaternions `(w, x, y, z)` on S^3 with q and -q identified: the rotations.
@@ -60,6 +60,20 @@ impl Manifold for UnitQuaternions {
     /// `atan2(|q - (mu.q) mu|, |mu.q|)`, i.e. `acos(|mu . q|)`.
     fn dist(&self, a: &[f64], b: &[f64]) -> f64 {
         S3.dist(a, &aligned(a, b))
+    }
+
+    /// The sphere's Jacobian at the aligned `x`, times the sign of the alignment.
+    fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        let y = aligned(base, x);
+        let s = if dot(base, x) < 0.0 { -1.0 } else { 1.0 };
+        let mut log_jac = [0.0; 16];
+        sphere_log_jacobian(base, &y, &mut log_jac);
+        // Rows: the basis vectors b_r; out = B^T J_log, times s.
+        for (r, b) in basis(base).iter().enumerate() {
+            for c in 0..4 {
+                out[r * 4 + c] = s * (0..4).map(|k| b[k] * log_jac[k * 4 + c]).sum::<f64>();
+            }
+        }
     }
 
     fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {

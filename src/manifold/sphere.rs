@@ -89,6 +89,51 @@ fn log_fixed<const N: usize>(base: &[f64], x: &[f64], out: &mut [f64]) -> bool {
 }
 
 /// `sin(t) / t`, accurate near 0.
+/// The Jacobian of the sphere's `Log_b(y) = (theta / s) w` (`c = b . y`, `w = y - c b`,
+/// `s = |w|`, `theta = atan2(s, c)`) with respect to `y` in the ambient space, `n x n`
+/// row-major into `out` (`n = b.len()`):
+///
+/// `J = f P + w ((1/s) grad theta - (theta/s^2) grad s)^T`, with `P = I - b b^T`, `f = theta / s`,
+/// `grad s = w / s` and `grad theta = (c grad s - s b) / (s^2 + c^2)`;
+///
+/// at `s = 0` (y = b) the limit `P / c`.
+pub(super) fn sphere_log_jacobian(b: &[f64], y: &[f64], out: &mut [f64]) {
+    let n = b.len();
+    let c = dot(b, y);
+    let mut w = [0.0; 8];
+    let mut big = Vec::new();
+    let w: &mut [f64] = if n <= 8 {
+        &mut w[..n]
+    } else {
+        big.resize(n, 0.0);
+        &mut big
+    };
+    for i in 0..n {
+        w[i] = y[i] - c * b[i];
+    }
+    let s = norm(w);
+    let projector = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 } - b[i] * b[j];
+    if s < 1e-12 {
+        for i in 0..n {
+            for j in 0..n {
+                out[i * n + j] = projector(i, j) / c;
+            }
+        }
+        return;
+    }
+    let theta = s.atan2(c);
+    let f = theta / s;
+    let r2 = s * s + c * c;
+    for i in 0..n {
+        for j in 0..n {
+            let grad_s = w[j] / s;
+            let grad_theta = (c * grad_s - s * b[j]) / r2;
+            out[i * n + j] =
+                f * projector(i, j) + w[i] * (grad_theta / s - theta / (s * s) * grad_s);
+        }
+    }
+}
+
 fn sinc(t: f64) -> f64 {
     if t.abs() < 1e-4 {
         1.0 - t * t / 6.0
@@ -185,6 +230,31 @@ impl Manifold for Sphere {
             .sum::<f64>()
             .sqrt();
         s.atan2(c)
+    }
+
+    /// The coordinates of each column of [`sphere_log_jacobian`].
+    fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
+        let n = self.d + 1;
+        // On the stack for the spheres geomimic uses (n <= 8), else on the heap.
+        let (mut stack, mut heap) = ([0.0; 64 + 16], Vec::new());
+        let buf: &mut [f64] = if n <= 8 {
+            &mut stack[..n * n + 2 * n]
+        } else {
+            heap.resize(n * n + 2 * n, 0.0);
+            &mut heap
+        };
+        let (jac, rest) = buf.split_at_mut(n * n);
+        let (col, coords) = rest.split_at_mut(n);
+        sphere_log_jacobian(base, x, jac);
+        for j in 0..n {
+            for i in 0..n {
+                col[i] = jac[i * n + j];
+            }
+            self.to_coords_into(base, col, &mut coords[..self.d]);
+            for r in 0..self.d {
+                out[r * n + j] = coords[r];
+            }
+        }
     }
 
     fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {

@@ -227,3 +227,44 @@ fn sphere_exp_matches_the_great_circle() {
         assert!((m.dist(&[0.0, 0.0, 1.0], &y) - t).abs() < 1e-12);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// The analytic Jacobian of `y -> to_coords(base, Log_base(y))` against central differences
+    /// along random ambient directions, on every factor and on a product of all three kinds
+    /// (points within 2.5 rad of the base, away from the cut locus where Log is not smooth;
+    /// quaternions within 1.4 rad of alignment, away from the sign switch).
+    #[test]
+    fn log_coordinates_jacobian_matches_central_differences(
+        p in prop::collection::vec(-2.0..2.0f64, 3), p2 in prop::collection::vec(-2.0..2.0f64, 3),
+        s in unit(3), s2 in unit(3), c in unit(2), c2 in unit(2), q in unit(4), q2 in unit(4),
+        dir in prop::collection::vec(-1.0..1.0f64, 12),
+    ) {
+        prop_assume!(dot(&s, &s2) > -0.8 && dot(&c, &c2) > -0.8 && dot(&q, &q2).abs() > 0.17);
+        let m = KnownManifold::product(vec![
+            KnownManifold::euclidean(3),
+            KnownManifold::sphere(2),
+            KnownManifold::sphere(1),
+            KnownManifold::quaternion(),
+        ]);
+        let base: Vec<f64> = [p.clone(), s.clone(), c.clone(), q.clone()].concat();
+        let x: Vec<f64> = [p2.clone(), s2.clone(), c2.clone(), q2.clone()].concat();
+        let (d, n) = (m.dim(), m.ambient_dim());
+        let mut jac = vec![0.0; d * n];
+        m.log_coords_jacobian_into(&base, &x, &mut jac);
+        let h = 1e-6;
+        let v = &dir[..n];
+        let shifted = |t: f64| -> Vec<f64> {
+            let y: Vec<f64> = x.iter().zip(v).map(|(a, b)| a + t * b).collect();
+            m.log_coords(&base, &y)
+        };
+        let (plus, minus) = (shifted(h), shifted(-h));
+        let fd: Vec<f64> = plus.iter().zip(&minus).map(|(a, b)| (a - b) / (2.0 * h)).collect();
+        let analytic: Vec<f64> = (0..d).map(|r| (0..n).map(|k| jac[r * n + k] * v[k]).sum()).collect();
+        assert_vec_close(&analytic, &fd, 1e-6);
+        // At the base itself the limit P / c (here P) applies: no NaN.
+        m.log_coords_jacobian_into(&base, &base, &mut jac);
+        prop_assert!(jac.iter().all(|v| v.is_finite()));
+    }
+}
