@@ -5,18 +5,22 @@
 
 use nalgebra::{DMatrix, DVector};
 
-/// `out = a b` (`a` is `r x k`, `b` is `k x c`, `out` is `r x c`).
+/// `out = a b` (`a` is `r x k`, `b` is `k x c`, `out` is `r x c`): each output column a sum of
+/// `a`'s columns (contiguous in column-major storage).
 pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64>) {
     let (r, k) = a.shape();
-    let c = b.ncols();
     debug_assert_eq!(b.nrows(), k);
-    debug_assert_eq!(out.shape(), (r, c));
-    out.fill(0.0);
-    for j in 0..c {
-        for p in 0..k {
-            let bpj = b[(p, j)];
-            for i in 0..r {
-                out[(i, j)] += a[(i, p)] * bpj;
+    debug_assert_eq!(out.shape(), (r, b.ncols()));
+    let a = a.as_slice();
+    for (out_col, b_col) in out
+        .as_mut_slice()
+        .chunks_exact_mut(r)
+        .zip(b.as_slice().chunks_exact(k))
+    {
+        out_col.fill(0.0);
+        for (a_col, &bpj) in a.chunks_exact(r).zip(b_col) {
+            for (o, &x) in out_col.iter_mut().zip(a_col) {
+                *o += x * bpj;
             }
         }
     }
@@ -78,24 +82,52 @@ pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     true
 }
 
-/// Solves `L L^T x = b` in place for each column of `b` (`n` rows), `L` from
-/// [`cholesky_in_place`].
-pub(crate) fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
+/// Solves `L y = b` in place for each column of `b` (`n` rows), `L` from
+/// [`cholesky_in_place`], by columns of `L` (contiguous in column-major storage).
+pub(crate) fn forward_substitute_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
     let n = l.nrows();
-    for col in b.chunks_mut(n) {
-        for i in 0..n {
-            let mut v = col[i];
-            for k in 0..i {
-                v -= l[(i, k)] * col[k];
+    let l = l.as_slice();
+    for col in b.chunks_exact_mut(n) {
+        for k in 0..n {
+            let l_col = &l[k * n..(k + 1) * n];
+            let x = col[k] / l_col[k];
+            col[k] = x;
+            for (c, &lik) in col[k + 1..].iter_mut().zip(&l_col[k + 1..]) {
+                *c -= lik * x;
             }
-            col[i] = v / l[(i, i)];
         }
+    }
+}
+
+/// Solves `L^T x = y` in place for each column of `y`, by dot products with the columns of `L`.
+pub(crate) fn back_substitute_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = l.nrows();
+    let l = l.as_slice();
+    for col in b.chunks_exact_mut(n) {
         for i in (0..n).rev() {
-            let mut v = col[i];
-            for k in i + 1..n {
-                v -= l[(k, i)] * col[k];
-            }
-            col[i] = v / l[(i, i)];
+            let l_col = &l[i * n..(i + 1) * n];
+            let dot: f64 = l_col[i + 1..]
+                .iter()
+                .zip(&col[i + 1..])
+                .map(|(a, b)| a * b)
+                .sum();
+            col[i] = (col[i] - dot) / l_col[i];
+        }
+    }
+}
+
+/// `out = W^T W` for `W` (`r x c`), by dot products of its columns; `out` is `c x c`, exactly
+/// symmetric.
+pub(crate) fn gram_into(w: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    let (r, c) = w.shape();
+    let w = w.as_slice();
+    for b in 0..c {
+        let cb = &w[b * r..(b + 1) * r];
+        for a in 0..=b {
+            let ca = &w[a * r..(a + 1) * r];
+            let v: f64 = ca.iter().zip(cb).map(|(x, y)| x * y).sum();
+            out[(a, b)] = v;
+            out[(b, a)] = v;
         }
     }
 }

@@ -33,7 +33,8 @@ use nalgebra::{DMatrix, DVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::dense::{
-    cholesky_in_place, cholesky_solve_in_place, gauss_newton_into, mul_into,
+    back_substitute_in_place, cholesky_in_place, forward_substitute_in_place, gauss_newton_into,
+    gram_into,
 };
 use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
@@ -359,9 +360,10 @@ impl<'a> IlqrProblem<'a> {
         let dt = self.dt;
         match backward {
             BackwardPass::Recursive => {
-                // With A = I and B = dt I: Q_uu = R + dt^2 S, Q_ux = dt S, Q_u = R u + dt s;
-                // k = -Q_uu^-1 Q_u, K = -dt Q_uu^-1 S, and
-                // s <- g + s + dt S k, S <- H + S - dt^2 S Q_uu^-1 S.
+                // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
+                // Q_u = R u + dt s; with W = L^-1 S:
+                // k = -Q_uu^-1 Q_u, K = -dt L^-T W, s <- g + s + dt S k,
+                // S <- H + S - dt^2 S Q_uu^-1 S = H + S - dt^2 W^T W (symmetric by construction).
                 let mut s_mat = hs[steps - 1].clone();
                 let mut s_vec = gs[steps - 1].clone();
                 let mut ks = vec![DVector::zeros(n); steps - 1];
@@ -369,7 +371,7 @@ impl<'a> IlqrProblem<'a> {
                 let mut quu = DMatrix::zeros(n, n);
                 let mut qu = DVector::zeros(n);
                 let mut sk = DVector::zeros(n);
-                let mut s_g = DMatrix::zeros(n, n);
+                let mut wtw = DMatrix::zeros(n, n);
                 let mut predicted = 0.0;
                 for t in (0..steps - 1).rev() {
                     quu.copy_from(&s_mat);
@@ -385,13 +387,15 @@ impl<'a> IlqrProblem<'a> {
                     }
                     let k = &mut ks[t];
                     k.copy_from(&qu);
-                    cholesky_solve_in_place(&quu, k.as_mut_slice());
+                    forward_substitute_in_place(&quu, k.as_mut_slice());
+                    back_substitute_in_place(&quu, k.as_mut_slice());
                     k.neg_mut();
+                    // big_k holds W = L^-1 S, then K.
                     let big_k = &mut kk[t];
                     big_k.copy_from(&s_mat);
-                    cholesky_solve_in_place(&quu, big_k.as_mut_slice());
-                    // big_k holds G = Q_uu^-1 S here.
-                    mul_into(&s_mat, big_k, &mut s_g);
+                    forward_substitute_in_place(&quu, big_k.as_mut_slice());
+                    gram_into(big_k, &mut wtw);
+                    back_substitute_in_place(&quu, big_k.as_mut_slice());
                     *big_k *= -dt;
                     predicted += 0.5 * qu.dot(k);
                     for i in 0..n {
@@ -400,15 +404,7 @@ impl<'a> IlqrProblem<'a> {
                     s_vec += &gs[t];
                     s_vec.axpy(dt, &sk, 1.0);
                     s_mat += &hs[t];
-                    s_mat.zip_apply(&s_g, |a, b| *a -= dt * dt * b);
-                    // Symmetrise against rounding.
-                    for i in 0..n {
-                        for j in 0..i {
-                            let m = 0.5 * (s_mat[(i, j)] + s_mat[(j, i)]);
-                            s_mat[(i, j)] = m;
-                            s_mat[(j, i)] = m;
-                        }
-                    }
+                    s_mat.zip_apply(&wtw, |a, b| *a -= dt * dt * b);
                 }
                 Ok(Step {
                     k: ks,
