@@ -5,6 +5,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::control::ilqr::Linearised;
+
 /// `out = a b` (`a` is `r x k`, `b` is `k x c`, `out` is `r x c`): each output column a sum of
 /// `a`'s columns (contiguous in column-major storage).
 pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64>) {
@@ -26,21 +28,18 @@ pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64
     }
 }
 
-/// The Gauss-Newton model of `|r + J dq|^2_Q + b(q)`: `h = 2 J^T Q J + diag(bh)` and
-/// `g = 2 J^T Q r + bg` (`J` is `d x n`, `Q` is `d x d` symmetric, `r` has `d` values).
+/// The Gauss-Newton model of `|r + J dq|^2_Q + b(q)` of a linearised knot:
+/// `h = 2 J^T Q J + diag(bh)` and `g = 2 J^T Q r + bg` (`J` is `d x n`, `Q` is `d x d`
+/// symmetric).
 pub(crate) fn gauss_newton_into(
-    j: &DMatrix<f64>,
+    l: &mut Linearised,
     q: &DMatrix<f64>,
-    r: &[f64],
-    bh: &DVector<f64>,
-    bg: &DVector<f64>,
     h: &mut DMatrix<f64>,
     g: &mut DVector<f64>,
 ) {
-    let (d, n) = j.shape();
-    // QJ (d x n) and Qr (d <= 6).
-    let mut qj = DMatrix::zeros(d, n);
-    mul_into(q, j, &mut qj);
+    let (d, n) = l.j.shape();
+    mul_into(q, &l.j, &mut l.qj);
+    let (j, qj, r) = (&l.j, &l.qj, &l.r);
     let mut qr = [0.0; 6];
     for (i, v) in qr.iter_mut().enumerate().take(d) {
         *v = (0..d).map(|k| q[(i, k)] * r[k]).sum();
@@ -51,8 +50,8 @@ pub(crate) fn gauss_newton_into(
             h[(a, b)] = v;
             h[(b, a)] = v;
         }
-        h[(b, b)] += bh[b];
-        g[b] = 2.0 * (0..d).map(|i| j[(i, b)] * qr[i]).sum::<f64>() + bg[b];
+        h[(b, b)] += l.bh[b];
+        g[b] = 2.0 * (0..d).map(|i| j[(i, b)] * qr[i]).sum::<f64>() + l.bg[b];
     }
 }
 

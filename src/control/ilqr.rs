@@ -165,11 +165,15 @@ struct Step {
 }
 
 /// The linearisation of one knot: residual, Jacobian, barrier gradient and Hessian diagonal.
-struct Linearised {
-    r: DVector<f64>,
-    j: DMatrix<f64>,
-    bg: DVector<f64>,
-    bh: DVector<f64>,
+/// One knot's linearisation (and scratch): the residual `r`, its Jacobian `J` (`d x n`), the
+/// barrier's gradient and Hessian diagonal.
+pub(crate) struct Linearised {
+    pub(crate) r: DVector<f64>,
+    pub(crate) j: DMatrix<f64>,
+    pub(crate) bg: DVector<f64>,
+    pub(crate) bh: DVector<f64>,
+    /// Scratch for `Q J`.
+    pub(crate) qj: DMatrix<f64>,
 }
 
 impl<'a> IlqrProblem<'a> {
@@ -223,25 +227,31 @@ impl<'a> IlqrProblem<'a> {
         }
     }
 
-    fn barrier(&self, q: &[f64], settings: &IlqrSettings) -> (f64, DVector<f64>, DVector<f64>) {
-        let n = q.len();
-        let (mut b, mut g, mut h) = (0.0, DVector::zeros(n), DVector::zeros(n));
+    fn barrier(
+        &self,
+        q: &[f64],
+        settings: &IlqrSettings,
+        mut derivatives: impl FnMut(usize, f64, f64),
+    ) -> f64 {
+        let mut b = 0.0;
         let (w, m) = (settings.barrier_weight, settings.barrier_margin);
         for (i, (joint, &qi)) in self.chain.joints.iter().zip(q).enumerate() {
             let lo = joint.lower + m - qi;
             let hi = qi - (joint.upper - m);
+            let (mut g, mut h) = (0.0, 0.0);
             if lo > 0.0 {
                 b += w * lo * lo;
-                g[i] -= 2.0 * w * lo;
-                h[i] += 2.0 * w;
+                g -= 2.0 * w * lo;
+                h += 2.0 * w;
             }
             if hi > 0.0 {
                 b += w * hi * hi;
-                g[i] += 2.0 * w * hi;
-                h[i] += 2.0 * w;
+                g += 2.0 * w * hi;
+                h += 2.0 * w;
             }
+            derivatives(i, g, h);
         }
-        (b, g, h)
+        b
     }
 
     /// The cost of a trajectory.
@@ -259,7 +269,7 @@ impl<'a> IlqrProblem<'a> {
         for (t, qt) in q.iter().enumerate() {
             let e = self.residual(t, &self.object_pose(qt.as_slice()))?;
             c.tracking += quadratic_form(&self.track.knots[t].precision, &e);
-            c.barrier += self.barrier(qt.as_slice(), settings).0;
+            c.barrier += self.barrier(qt.as_slice(), settings, |_, _, _| {});
         }
         for ut in u {
             c.effort += ut.iter().zip(&self.r).map(|(v, r)| r * v * v).sum::<f64>();
@@ -268,7 +278,13 @@ impl<'a> IlqrProblem<'a> {
     }
 
     /// `r_t` and `J_t = D_t Ad J_geo` at `q` (module docs).
-    fn linearise(&self, t: usize, q: &[f64], settings: &IlqrSettings) -> Result<Linearised> {
+    fn linearise(
+        &self,
+        t: usize,
+        q: &[f64],
+        settings: &IlqrSettings,
+        l: &mut Linearised,
+    ) -> Result<()> {
         let n = q.len();
         let state = self.chain.forward_unchecked(q, true);
         let inv = self.world_t_object.orientation.inverse();
@@ -283,23 +299,38 @@ impl<'a> IlqrProblem<'a> {
             .track
             .residual_jacobian(knot, &pose)
             .ok_or_else(|| self.unrepresentable(t))?;
-        let r = DVector::from_column_slice(&r[..d]);
+        l.r.copy_from_slice(&r[..d]);
         // J_t = D_t Ad J_geo: each geometric Jacobian column rotated into the object frame.
         let jg = state
             .jacobian
             .unwrap_or_else(|| nalgebra::Matrix6xX::zeros(n));
         let rot = inv.to_rotation_matrix();
-        let mut j = DMatrix::zeros(d, n);
         for c in 0..n {
             let lin = rot * Vector3::new(jg[(0, c)], jg[(1, c)], jg[(2, c)]);
             let ang = rot * Vector3::new(jg[(3, c)], jg[(4, c)], jg[(5, c)]);
             let col = [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z];
             for (i, row) in d_t.iter().enumerate().take(d) {
-                j[(i, c)] = (0..6).map(|k| row[k] * col[k]).sum();
+                l.j[(i, c)] = (0..6).map(|k| row[k] * col[k]).sum();
             }
         }
-        let (_, bg, bh) = self.barrier(q, settings);
-        Ok(Linearised { r, j, bg, bh })
+        let (bg, bh) = (&mut l.bg, &mut l.bh);
+        self.barrier(q, settings, |i, g, h| {
+            bg[i] = g;
+            bh[i] = h;
+        });
+        Ok(())
+    }
+
+    /// The linearisation's buffers, reused for every knot.
+    fn workspace(&self) -> Linearised {
+        let (d, n) = (self.track.knots[0].precision.nrows(), self.chain.dof());
+        Linearised {
+            r: DVector::zeros(d),
+            j: DMatrix::zeros(d, n),
+            bg: DVector::zeros(n),
+            bh: DVector::zeros(n),
+            qj: DMatrix::zeros(d, n),
+        }
     }
 
     /// The gradient of the cost with respect to the controls `u` (for tests and diagnostics):
@@ -312,10 +343,11 @@ impl<'a> IlqrProblem<'a> {
     ) -> Result<Vec<DVector<f64>>> {
         let n = self.chain.dof();
         let mut g_q: Vec<DVector<f64>> = Vec::with_capacity(q.len());
+        let mut l = self.workspace();
         for (t, qt) in q.iter().enumerate() {
-            let l = self.linearise(t, qt.as_slice(), settings)?;
+            self.linearise(t, qt.as_slice(), settings, &mut l)?;
             let qm = &self.track.knots[t].precision;
-            g_q.push(l.j.transpose() * (qm * &l.r) * 2.0 + l.bg);
+            g_q.push(l.j.transpose() * (qm * &l.r) * 2.0 + &l.bg);
         }
         let mut out = vec![DVector::zeros(n); u.len()];
         let mut acc = DVector::zeros(n);
@@ -348,11 +380,12 @@ impl<'a> IlqrProblem<'a> {
         let steps = q.len();
         let mut hs = Vec::with_capacity(steps);
         let mut gs = Vec::with_capacity(steps);
+        let mut l = self.workspace();
         for (t, qt) in q.iter().enumerate() {
-            let l = self.linearise(t, qt.as_slice(), settings)?;
+            self.linearise(t, qt.as_slice(), settings, &mut l)?;
             let (mut h, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
             let qm = &self.track.knots[t].precision;
-            gauss_newton_into(&l.j, qm, l.r.as_slice(), &l.bh, &l.bg, &mut h, &mut g);
+            gauss_newton_into(&mut l, qm, &mut h, &mut g);
             hs.push(h);
             gs.push(g);
         }
