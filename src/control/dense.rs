@@ -39,19 +39,24 @@ pub(crate) fn gauss_newton_into(
 ) {
     let (d, n) = l.j.shape();
     mul_into(q, &l.j, &mut l.qj);
-    let (j, qj, r) = (&l.j, &l.qj, &l.r);
+    let (j, qj) = (l.j.as_slice(), l.qj.as_slice());
+    // Q r = sum of Q's columns weighted by r.
     let mut qr = [0.0; 6];
-    for (i, v) in qr.iter_mut().enumerate().take(d) {
-        *v = (0..d).map(|k| q[(i, k)] * r[k]).sum();
+    for (q_col, &rk) in q.as_slice().chunks_exact(d).zip(l.r.iter()) {
+        for (v, &x) in qr.iter_mut().zip(q_col) {
+            *v += x * rk;
+        }
     }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     for b in 0..n {
+        let qj_b = &qj[b * d..(b + 1) * d];
         for a in 0..=b {
-            let v = 2.0 * (0..d).map(|i| j[(i, a)] * qj[(i, b)]).sum::<f64>();
+            let v = 2.0 * dot(&j[a * d..(a + 1) * d], qj_b);
             h[(a, b)] = v;
             h[(b, a)] = v;
         }
         h[(b, b)] += l.bh[b];
-        g[b] = 2.0 * (0..d).map(|i| j[(i, b)] * qr[i]).sum::<f64>() + l.bg[b];
+        g[b] = 2.0 * dot(&j[b * d..(b + 1) * d], &qr[..d]) + l.bg[b];
     }
 }
 
@@ -60,22 +65,26 @@ pub(crate) fn gauss_newton_into(
 /// definite.
 pub(crate) fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
+    let a = a.as_mut_slice();
+    // Left-looking by columns: column j of L from the columns k < j (contiguous).
     for j in 0..n {
-        let mut d = a[(j, j)];
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let (left, right) = a.split_at_mut(j * n);
+            let l_k = &left[k * n..(k + 1) * n];
+            let ljk = l_k[j];
+            for (x, &lik) in right[j..n].iter_mut().zip(&l_k[j..]) {
+                *x -= lik * ljk;
+            }
         }
+        let col = &mut a[j * n..(j + 1) * n];
+        let d = col[j];
         if !(d > 0.0 && d.is_finite()) {
             return false;
         }
         let d = d.sqrt();
-        a[(j, j)] = d;
-        for i in j + 1..n {
-            let mut v = a[(i, j)];
-            for k in 0..j {
-                v -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = v / d;
+        col[j] = d;
+        for x in &mut col[j + 1..] {
+            *x /= d;
         }
     }
     true

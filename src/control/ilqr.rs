@@ -431,8 +431,11 @@ impl<'a> IlqrProblem<'a> {
                     back_substitute_in_place(&quu, big_k.as_mut_slice());
                     *big_k *= -dt;
                     predicted += 0.5 * qu.dot(k);
-                    for i in 0..n {
-                        sk[i] = (0..n).map(|c| s_mat[(i, c)] * k[c]).sum();
+                    sk.fill(0.0);
+                    for (s_col, &kc) in s_mat.as_slice().chunks_exact(n).zip(k.iter()) {
+                        for (v, &x) in sk.iter_mut().zip(s_col) {
+                            *v += x * kc;
+                        }
                     }
                     s_vec += &gs[t];
                     s_vec.axpy(dt, &sk, 1.0);
