@@ -29,7 +29,7 @@
 //! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
 //! increases. The result carries a status and the cost history.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::dense::{
@@ -164,7 +164,6 @@ struct Step {
     predicted: f64,
 }
 
-/// The linearisation of one knot: residual, Jacobian, barrier gradient and Hessian diagonal.
 /// One knot's linearisation (and scratch): the residual `r`, its Jacobian `J` (`d x n`), the
 /// barrier's gradient and Hessian diagonal.
 pub(crate) struct Linearised {
@@ -392,6 +391,8 @@ impl<'a> IlqrProblem<'a> {
         let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(&self.r)) * 2.0;
         let dt = self.dt;
         match backward {
+            // The Panda: the same recursion on fixed-size 7 x 7 matrices (unrolled).
+            BackwardPass::Recursive if n == 7 => riccati_fixed::<7>(&hs, &gs, u, &self.r, dt),
             BackwardPass::Recursive => {
                 // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
                 // Q_u = R u + dt s; with W = L^-1 S:
@@ -518,6 +519,51 @@ impl<'a> IlqrProblem<'a> {
         }
         Ok(out)
     }
+}
+
+/// The recursive backward pass of [`IlqrProblem`] (module docs) on `N x N` fixed-size
+/// matrices: `Q_uu = R + dt^2 S = L L^T`, `W = L^-1 S`, `k = -Q_uu^-1 Q_u`, `K = -dt L^-T W`,
+/// `s <- g + s + dt S k`, `S <- H + S - dt^2 W^T W`. `r` holds the diagonal of `R / 2`.
+fn riccati_fixed<const N: usize>(
+    hs: &[DMatrix<f64>],
+    gs: &[DVector<f64>],
+    u: &[DVector<f64>],
+    r: &[f64],
+    dt: f64,
+) -> Result<Step> {
+    let steps = hs.len();
+    let m = |a: &DMatrix<f64>| SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
+    let v = |a: &DVector<f64>| SVector::<f64, N>::from_column_slice(a.as_slice());
+    let r2 = SVector::<f64, N>::from_fn(|i, _| 2.0 * r[i]);
+    let not_pd = || Error::NotPositiveDefinite { dimension: N };
+    let mut s_mat = m(&hs[steps - 1]);
+    let mut s_vec = v(&gs[steps - 1]);
+    let mut ks = vec![DVector::zeros(N); steps - 1];
+    let mut kk = vec![DMatrix::zeros(N, N); steps - 1];
+    let mut predicted = 0.0;
+    for t in (0..steps - 1).rev() {
+        let mut quu = s_mat * (dt * dt);
+        for i in 0..N {
+            quu[(i, i)] += r2[i];
+        }
+        let qu = s_vec * dt + r2.component_mul(&v(&u[t]));
+        let l = quu.cholesky().ok_or_else(not_pd)?.unpack();
+        let k = -l
+            .tr_solve_lower_triangular(&l.solve_lower_triangular(&qu).ok_or_else(not_pd)?)
+            .ok_or_else(not_pd)?;
+        let w = l.solve_lower_triangular(&s_mat).ok_or_else(not_pd)?;
+        let big_k = l.tr_solve_lower_triangular(&w).ok_or_else(not_pd)? * -dt;
+        predicted += 0.5 * qu.dot(&k);
+        s_vec += v(&gs[t]) + s_mat * k * dt;
+        s_mat += m(&hs[t]) - w.tr_mul(&w) * (dt * dt);
+        ks[t].copy_from_slice(k.as_slice());
+        kk[t].copy_from_slice(big_k.as_slice());
+    }
+    Ok(Step {
+        k: ks,
+        gains: kk,
+        predicted,
+    })
 }
 
 /// Solves the problem from zero controls (the robot held at `q_0`).

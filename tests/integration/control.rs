@@ -751,6 +751,39 @@ mod ilqr {
         }
     }
 
+    /// The general (dynamically sized) recursion, on a 6-joint chain (the Panda up to its
+    /// sixth link; the 7-joint arm takes the fixed-size path), against the batch step.
+    #[test]
+    fn batch_and_recursive_steps_agree_on_a_six_joint_chain() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain("panda_link6").expect("chain");
+        assert_eq!(chain.dof(), 6);
+        let q0 = PANDA_HOME[..6].to_vec();
+        let target = frame_pose(&chain, &[0.2, -0.4, 0.1, -2.0, 0.2, 1.6]);
+        let t = track(&target, 12, 10.0, 1000.0);
+        let p = IlqrProblem {
+            chain: &chain,
+            track: &t,
+            world_t_object: Pose3 {
+                position: Vector3::zeros(),
+                orientation: UnitQuaternion::identity(),
+            },
+            dt: 0.05,
+            r: vec![0.05; 6],
+            q0,
+        };
+        let s = IlqrSettings::default();
+        let a = p
+            .first_step(&s, BackwardPass::Recursive)
+            .expect("recursive");
+        let b = p.first_step(&s, BackwardPass::Batch).expect("batch");
+        let scale = a.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        assert!(scale > 0.0);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).amax() <= 1e-8 * scale, "{:e}", (x - y).amax());
+        }
+    }
+
     #[test]
     fn a_reachable_target_is_reached_within_limits_and_the_cost_never_rises() {
         let (robot, target) = setup();
