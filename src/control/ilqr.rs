@@ -521,6 +521,35 @@ impl<'a> IlqrProblem<'a> {
     }
 }
 
+/// Solves `L Y = B` in place (`L` lower triangular with a positive diagonal), fixed sizes.
+fn forward_fixed<const N: usize, const C: usize>(
+    l: &SMatrix<f64, N, N>,
+    b: &mut SMatrix<f64, N, C>,
+) {
+    for c in 0..C {
+        for k in 0..N {
+            let x = b[(k, c)] / l[(k, k)];
+            b[(k, c)] = x;
+            for i in k + 1..N {
+                b[(i, c)] -= l[(i, k)] * x;
+            }
+        }
+    }
+}
+
+/// Solves `L^T X = Y` in place, fixed sizes.
+fn back_fixed<const N: usize, const C: usize>(l: &SMatrix<f64, N, N>, b: &mut SMatrix<f64, N, C>) {
+    for c in 0..C {
+        for i in (0..N).rev() {
+            let mut x = b[(i, c)];
+            for k in i + 1..N {
+                x -= l[(k, i)] * b[(k, c)];
+            }
+            b[(i, c)] = x / l[(i, i)];
+        }
+    }
+}
+
 /// The recursive backward pass of [`IlqrProblem`] (module docs) on `N x N` fixed-size
 /// matrices: `Q_uu = R + dt^2 S = L L^T`, `W = L^-1 S`, `k = -Q_uu^-1 Q_u`, `K = -dt L^-T W`,
 /// `s <- g + s + dt S k`, `S <- H + S - dt^2 W^T W`. `r` holds the diagonal of `R / 2`.
@@ -548,11 +577,15 @@ fn riccati_fixed<const N: usize>(
         }
         let qu = s_vec * dt + r2.component_mul(&v(&u[t]));
         let l = quu.cholesky().ok_or_else(not_pd)?.unpack();
-        let k = -l
-            .tr_solve_lower_triangular(&l.solve_lower_triangular(&qu).ok_or_else(not_pd)?)
-            .ok_or_else(not_pd)?;
-        let w = l.solve_lower_triangular(&s_mat).ok_or_else(not_pd)?;
-        let big_k = l.tr_solve_lower_triangular(&w).ok_or_else(not_pd)? * -dt;
+        let mut k = qu;
+        forward_fixed(&l, &mut k);
+        back_fixed(&l, &mut k);
+        let k = -k;
+        let mut w = s_mat;
+        forward_fixed(&l, &mut w);
+        let mut big_k = w;
+        back_fixed(&l, &mut big_k);
+        let big_k = big_k * -dt;
         predicted += 0.5 * qu.dot(&k);
         s_vec += v(&gs[t]) + s_mat * k * dt;
         s_mat += m(&hs[t]) - w.tr_mul(&w) * (dt * dt);
