@@ -3,7 +3,7 @@
 //! preallocated outputs. At these sizes a general GEMM's packing and the temporaries of
 //! operator expressions cost more than the arithmetic.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use crate::control::ilqr::Linearised;
 
@@ -30,12 +30,12 @@ pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64
 
 /// The Gauss-Newton model of `|r + J dq|^2_Q + b(q)` of a linearised knot:
 /// `h = 2 J^T Q J + diag(bh)` and `g = 2 J^T Q r + bg` (`J` is `d x n`, `Q` is `d x d`
-/// symmetric).
+/// symmetric; `h` column-major `n x n`).
 pub(crate) fn gauss_newton_into(
     l: &mut Linearised,
     q: &DMatrix<f64>,
-    h: &mut DMatrix<f64>,
-    g: &mut DVector<f64>,
+    h: &mut [f64],
+    g: &mut [f64],
 ) {
     let (d, n) = l.j.shape();
     mul_into(q, &l.j, &mut l.qj);
@@ -52,10 +52,10 @@ pub(crate) fn gauss_newton_into(
         let qj_b = &qj[b * d..(b + 1) * d];
         for a in 0..=b {
             let v = 2.0 * dot(&j[a * d..(a + 1) * d], qj_b);
-            h[(a, b)] = v;
-            h[(b, a)] = v;
+            h[a + b * n] = v;
+            h[b + a * n] = v;
         }
-        h[(b, b)] += l.bh[b];
+        h[b + b * n] += l.bh[b];
         g[b] = 2.0 * dot(&j[b * d..(b + 1) * d], &qr[..d]) + l.bg[b];
     }
 }
@@ -124,11 +124,10 @@ pub(crate) fn back_substitute_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
     }
 }
 
-/// `out = W^T W` for `W` (`r x c`), by dot products of its columns; `out` is `c x c`, exactly
-/// symmetric.
-pub(crate) fn gram_into(w: &DMatrix<f64>, out: &mut DMatrix<f64>) {
-    let (r, c) = w.shape();
-    let w = w.as_slice();
+/// `out = W^T W` for `W` (`r` rows, column-major), by dot products of its columns; `out` is
+/// `c x c`, exactly symmetric.
+pub(crate) fn gram_into(w: &[f64], r: usize, out: &mut DMatrix<f64>) {
+    let c = w.len() / r;
     for b in 0..c {
         let cb = &w[b * r..(b + 1) * r];
         for a in 0..=b {

@@ -29,7 +29,7 @@
 //! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
 //! increases. The result carries a status and the cost history.
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
+use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::dense::{
@@ -159,9 +159,46 @@ impl Cost {
 /// A Gauss-Newton step: feed-forward terms `k_t`, feedback gains `K_t`, and the model's
 /// predicted change of the cost for the full step.
 struct Step {
-    k: Vec<DVector<f64>>,
-    gains: Vec<DMatrix<f64>>,
+    /// Joints.
+    n: usize,
+    /// `k_t`, `n` values per step.
+    k: Vec<f64>,
+    /// `K_t`, `n x n` column-major per step.
+    gains: Vec<f64>,
     predicted: f64,
+}
+
+impl Step {
+    fn k(&self, t: usize) -> DVectorView<'_, f64> {
+        DVectorView::from_slice(&self.k[t * self.n..(t + 1) * self.n], self.n)
+    }
+
+    fn gain(&self, t: usize) -> DMatrixView<'_, f64> {
+        let nn = self.n * self.n;
+        DMatrixView::from_slice(&self.gains[t * nn..(t + 1) * nn], self.n, self.n)
+    }
+}
+
+/// The knots' quadratic models `(H_t, g_t)`, stored flat (`H_t` column-major).
+struct Models {
+    n: usize,
+    h: Vec<f64>,
+    g: Vec<f64>,
+}
+
+impl Models {
+    fn h_slice(&self, t: usize) -> &[f64] {
+        let nn = self.n * self.n;
+        &self.h[t * nn..(t + 1) * nn]
+    }
+
+    fn h(&self, t: usize) -> DMatrixView<'_, f64> {
+        DMatrixView::from_slice(self.h_slice(t), self.n, self.n)
+    }
+
+    fn g(&self, t: usize) -> DVectorView<'_, f64> {
+        DVectorView::from_slice(&self.g[t * self.n..(t + 1) * self.n], self.n)
+    }
 }
 
 /// One knot's linearisation (and scratch): the residual `r`, its Jacobian `J` (`d x n`), the
@@ -377,31 +414,36 @@ impl<'a> IlqrProblem<'a> {
     ) -> Result<Step> {
         let n = self.chain.dof();
         let steps = q.len();
-        let mut hs = Vec::with_capacity(steps);
-        let mut gs = Vec::with_capacity(steps);
+        let mut models = Models {
+            n,
+            h: vec![0.0; steps * n * n],
+            g: vec![0.0; steps * n],
+        };
         let mut l = self.workspace();
         for (t, qt) in q.iter().enumerate() {
             self.linearise(t, qt.as_slice(), settings, &mut l)?;
-            let (mut h, mut g) = (DMatrix::zeros(n, n), DVector::zeros(n));
             let qm = &self.track.knots[t].precision;
-            gauss_newton_into(&mut l, qm, &mut h, &mut g);
-            hs.push(h);
-            gs.push(g);
+            gauss_newton_into(
+                &mut l,
+                qm,
+                &mut models.h[t * n * n..(t + 1) * n * n],
+                &mut models.g[t * n..(t + 1) * n],
+            );
         }
         let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(&self.r)) * 2.0;
         let dt = self.dt;
         match backward {
             // The Panda: the same recursion on fixed-size 7 x 7 matrices (unrolled).
-            BackwardPass::Recursive if n == 7 => riccati_fixed::<7>(&hs, &gs, u, &self.r, dt),
+            BackwardPass::Recursive if n == 7 => riccati_fixed::<7>(&models, u, &self.r, dt),
             BackwardPass::Recursive => {
                 // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
                 // Q_u = R u + dt s; with W = L^-1 S:
                 // k = -Q_uu^-1 Q_u, K = -dt L^-T W, s <- g + s + dt S k,
                 // S <- H + S - dt^2 S Q_uu^-1 S = H + S - dt^2 W^T W (symmetric by construction).
-                let mut s_mat = hs[steps - 1].clone();
-                let mut s_vec = gs[steps - 1].clone();
-                let mut ks = vec![DVector::zeros(n); steps - 1];
-                let mut kk = vec![DMatrix::zeros(n, n); steps - 1];
+                let mut s_mat = models.h(steps - 1).into_owned();
+                let mut s_vec = models.g(steps - 1).into_owned();
+                let mut ks = vec![0.0; (steps - 1) * n];
+                let mut kk = vec![0.0; (steps - 1) * n * n];
                 let mut quu = DMatrix::zeros(n, n);
                 let mut qu = DVector::zeros(n);
                 let mut sk = DVector::zeros(n);
@@ -419,31 +461,32 @@ impl<'a> IlqrProblem<'a> {
                     if !cholesky_in_place(&mut quu) {
                         return Err(Error::NotPositiveDefinite { dimension: n });
                     }
-                    let k = &mut ks[t];
-                    k.copy_from(&qu);
-                    forward_substitute_in_place(&quu, k.as_mut_slice());
-                    back_substitute_in_place(&quu, k.as_mut_slice());
-                    k.neg_mut();
+                    let k = &mut ks[t * n..(t + 1) * n];
+                    k.copy_from_slice(qu.as_slice());
+                    forward_substitute_in_place(&quu, k);
+                    back_substitute_in_place(&quu, k);
+                    k.iter_mut().for_each(|x| *x = -*x);
                     // big_k holds W = L^-1 S, then K.
-                    let big_k = &mut kk[t];
-                    big_k.copy_from(&s_mat);
-                    forward_substitute_in_place(&quu, big_k.as_mut_slice());
-                    gram_into(big_k, &mut wtw);
-                    back_substitute_in_place(&quu, big_k.as_mut_slice());
-                    *big_k *= -dt;
-                    predicted += 0.5 * qu.dot(k);
+                    let big_k = &mut kk[t * n * n..(t + 1) * n * n];
+                    big_k.copy_from_slice(s_mat.as_slice());
+                    forward_substitute_in_place(&quu, big_k);
+                    gram_into(big_k, n, &mut wtw);
+                    back_substitute_in_place(&quu, big_k);
+                    big_k.iter_mut().for_each(|x| *x *= -dt);
+                    predicted += 0.5 * qu.iter().zip(k.iter()).map(|(a, b)| a * b).sum::<f64>();
                     sk.fill(0.0);
                     for (s_col, &kc) in s_mat.as_slice().chunks_exact(n).zip(k.iter()) {
                         for (v, &x) in sk.iter_mut().zip(s_col) {
                             *v += x * kc;
                         }
                     }
-                    s_vec += &gs[t];
+                    s_vec += models.g(t);
                     s_vec.axpy(dt, &sk, 1.0);
-                    s_mat += &hs[t];
+                    s_mat += models.h(t);
                     s_mat.zip_apply(&wtw, |a, b| *a -= dt * dt * b);
                 }
                 Ok(Step {
+                    n,
                     k: ks,
                     gains: kk,
                     predicted,
@@ -461,8 +504,8 @@ impl<'a> IlqrProblem<'a> {
                 let mut suffix_h = vec![DMatrix::zeros(n, n); steps + 1];
                 let mut suffix_g = vec![DVector::zeros(n); steps + 1];
                 for t in (0..steps).rev() {
-                    suffix_h[t] = &suffix_h[t + 1] + &hs[t];
-                    suffix_g[t] = &suffix_g[t + 1] + &gs[t];
+                    suffix_h[t] = &suffix_h[t + 1] + models.h(t);
+                    suffix_g[t] = &suffix_g[t + 1] + models.g(t);
                 }
                 for s1 in 0..steps - 1 {
                     for s2 in 0..steps - 1 {
@@ -483,13 +526,12 @@ impl<'a> IlqrProblem<'a> {
                     .llt(faer::Side::Lower)
                     .map_err(|_| Error::NotPositiveDefinite { dimension: nu })?;
                 let du = llt.solve(&b);
-                let ks: Vec<DVector<f64>> = (0..steps - 1)
-                    .map(|t| DVector::from_fn(n, |i, _| -du[(t * n + i, 0)]))
-                    .collect();
+                let ks: Vec<f64> = (0..nu).map(|i| -du[(i, 0)]).collect();
                 let predicted = -0.5 * (0..nu).map(|i| b[(i, 0)] * du[(i, 0)]).sum::<f64>();
                 Ok(Step {
+                    n,
                     k: ks,
-                    gains: vec![DMatrix::zeros(n, n); steps - 1],
+                    gains: vec![0.0; (steps - 1) * n * n],
                     predicted,
                 })
             }
@@ -506,14 +548,12 @@ impl<'a> IlqrProblem<'a> {
         self.validate()?;
         let u = vec![DVector::zeros(self.chain.dof()); self.track.knots.len() - 1];
         let q = self.rollout(&u);
-        let Step {
-            k, gains: big_k, ..
-        } = self.step(&q, &u, settings, backward)?;
+        let step = self.step(&q, &u, settings, backward)?;
         // Linear rollout of du_t = k_t + K_t dq_t.
         let mut dq = DVector::zeros(self.chain.dof());
-        let mut out = Vec::with_capacity(k.len());
-        for (kt, kkt) in k.iter().zip(&big_k) {
-            let du = kt + kkt * &dq;
+        let mut out = Vec::with_capacity(u.len());
+        for t in 0..u.len() {
+            let du = step.k(t) + step.gain(t) * &dq;
             dq += &du * self.dt;
             out.push(du);
         }
@@ -554,28 +594,27 @@ fn back_fixed<const N: usize, const C: usize>(l: &SMatrix<f64, N, N>, b: &mut SM
 /// matrices: `Q_uu = R + dt^2 S = L L^T`, `W = L^-1 S`, `k = -Q_uu^-1 Q_u`, `K = -dt L^-T W`,
 /// `s <- g + s + dt S k`, `S <- H + S - dt^2 W^T W`. `r` holds the diagonal of `R / 2`.
 fn riccati_fixed<const N: usize>(
-    hs: &[DMatrix<f64>],
-    gs: &[DVector<f64>],
+    models: &Models,
     u: &[DVector<f64>],
     r: &[f64],
     dt: f64,
 ) -> Result<Step> {
-    let steps = hs.len();
-    let m = |a: &DMatrix<f64>| SMatrix::<f64, N, N>::from_column_slice(a.as_slice());
-    let v = |a: &DVector<f64>| SVector::<f64, N>::from_column_slice(a.as_slice());
+    let steps = u.len() + 1;
+    let m = |t: usize| SMatrix::<f64, N, N>::from_column_slice(models.h_slice(t));
+    let v = |a: &[f64]| SVector::<f64, N>::from_column_slice(a);
     let r2 = SVector::<f64, N>::from_fn(|i, _| 2.0 * r[i]);
     let not_pd = || Error::NotPositiveDefinite { dimension: N };
-    let mut s_mat = m(&hs[steps - 1]);
-    let mut s_vec = v(&gs[steps - 1]);
-    let mut ks = vec![DVector::zeros(N); steps - 1];
-    let mut kk = vec![DMatrix::zeros(N, N); steps - 1];
+    let mut s_mat = m(steps - 1);
+    let mut s_vec = v(&models.g[(steps - 1) * N..]);
+    let mut ks = vec![0.0; (steps - 1) * N];
+    let mut kk = vec![0.0; (steps - 1) * N * N];
     let mut predicted = 0.0;
     for t in (0..steps - 1).rev() {
         let mut quu = s_mat * (dt * dt);
         for i in 0..N {
             quu[(i, i)] += r2[i];
         }
-        let qu = s_vec * dt + r2.component_mul(&v(&u[t]));
+        let qu = s_vec * dt + r2.component_mul(&v(u[t].as_slice()));
         let l = quu.cholesky().ok_or_else(not_pd)?.unpack();
         let mut k = qu;
         forward_fixed(&l, &mut k);
@@ -587,12 +626,13 @@ fn riccati_fixed<const N: usize>(
         back_fixed(&l, &mut big_k);
         let big_k = big_k * -dt;
         predicted += 0.5 * qu.dot(&k);
-        s_vec += v(&gs[t]) + s_mat * k * dt;
-        s_mat += m(&hs[t]) - w.tr_mul(&w) * (dt * dt);
-        ks[t].copy_from_slice(k.as_slice());
-        kk[t].copy_from_slice(big_k.as_slice());
+        s_vec += v(&models.g[t * N..(t + 1) * N]) + s_mat * k * dt;
+        s_mat += m(t) - w.tr_mul(&w) * (dt * dt);
+        ks[t * N..(t + 1) * N].copy_from_slice(k.as_slice());
+        kk[t * N * N..(t + 1) * N * N].copy_from_slice(big_k.as_slice());
     }
     Ok(Step {
+        n: N,
         k: ks,
         gains: kk,
         predicted,
@@ -612,18 +652,15 @@ pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<
     let mut iterations = 0;
     for _ in 0..settings.max_iterations {
         iterations += 1;
-        let Step {
-            k,
-            gains: big_k,
-            predicted,
-        } = problem.step(&q, &u, settings, settings.backward)?;
+        let step = problem.step(&q, &u, settings, settings.backward)?;
+        let predicted = step.predicted;
         let mut alpha = 1.0;
         let mut accepted = None;
         for _ in 0..=settings.max_halvings {
             let mut q_new = vec![q[0].clone()];
             let mut u_new = Vec::with_capacity(u.len());
             for t in 0..u.len() {
-                let ut = &u[t] + &k[t] * alpha + &big_k[t] * (&q_new[t] - &q[t]);
+                let ut = &u[t] + step.k(t) * alpha + step.gain(t) * (&q_new[t] - &q[t]);
                 let next = &q_new[t] + &ut * problem.dt;
                 u_new.push(ut);
                 q_new.push(next);
