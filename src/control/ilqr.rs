@@ -39,7 +39,7 @@ use crate::control::dense::{
 use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
-use crate::robot::Chain;
+use crate::robot::{Chain, FrameState};
 
 /// Which backward pass computes the Gauss-Newton step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -210,6 +210,8 @@ pub(crate) struct Linearised {
     pub(crate) bh: DVector<f64>,
     /// Scratch for `Q J`.
     pub(crate) qj: DMatrix<f64>,
+    /// The geometric Jacobian of the forward kinematics.
+    pub(crate) jg: nalgebra::Matrix6xX<f64>,
 }
 
 impl<'a> IlqrProblem<'a> {
@@ -322,7 +324,12 @@ impl<'a> IlqrProblem<'a> {
         l: &mut Linearised,
     ) -> Result<()> {
         let n = q.len();
-        let state = self.chain.forward_unchecked(q, true);
+        let (position, rotation) = self.chain.forward_into(q, Some(&mut l.jg));
+        let state = FrameState {
+            position,
+            rotation,
+            jacobian: None,
+        };
         let inv = self.world_t_object.orientation.inverse();
         let pose = Pose3 {
             position: inv * (state.position - self.world_t_object.position),
@@ -337,9 +344,7 @@ impl<'a> IlqrProblem<'a> {
             .ok_or_else(|| self.unrepresentable(t))?;
         l.r.copy_from_slice(&r[..d]);
         // J_t = D_t Ad J_geo: each geometric Jacobian column rotated into the object frame.
-        let jg = state
-            .jacobian
-            .unwrap_or_else(|| nalgebra::Matrix6xX::zeros(n));
+        let jg = &l.jg;
         let rot = inv.to_rotation_matrix();
         for c in 0..n {
             let lin = rot * Vector3::new(jg[(0, c)], jg[(1, c)], jg[(2, c)]);
@@ -366,6 +371,7 @@ impl<'a> IlqrProblem<'a> {
             bg: DVector::zeros(n),
             bh: DVector::zeros(n),
             qj: DMatrix::zeros(d, n),
+            jg: nalgebra::Matrix6xX::zeros(n),
         }
     }
 

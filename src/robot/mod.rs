@@ -416,11 +416,26 @@ impl Chain {
 
     /// Forward kinematics without checking `q` (it must have [`Chain::dof`] values).
     pub fn forward_unchecked(&self, q: &[f64], jacobian: bool) -> FrameState {
+        let mut jac = jacobian.then(|| Matrix6xX::zeros(self.dof()));
+        let (position, rotation) = self.forward_into(q, jac.as_mut());
+        FrameState {
+            position,
+            rotation,
+            jacobian: jac,
+        }
+    }
+
+    /// [`Chain::forward_unchecked`] into a caller's Jacobian buffer (`6 x dof`; every entry is
+    /// written): the frame's position and rotation.
+    pub fn forward_into(
+        &self,
+        q: &[f64],
+        mut jac: Option<&mut Matrix6xX<f64>>,
+    ) -> (Vector3<f64>, Matrix3<f64>) {
         let mut rot = Matrix3::identity();
         let mut pos = Vector3::zeros();
         // While walking the chain, column i holds joint i's world origin (rows 0-2) and world
         // axis (rows 3-5); the linear rows are completed once the frame's position is known.
-        let mut jac = jacobian.then(|| Matrix6xX::zeros(self.dof()));
         for (i, (step, &qi)) in self.steps.iter().zip(q).enumerate() {
             pos += rot * step.translation;
             if !step.identity {
@@ -458,11 +473,6 @@ impl Chain {
                 }
             }
         }
-        let jacobian = jac;
-        FrameState {
-            position: pos,
-            rotation: rot,
-            jacobian,
-        }
+        (pos, rot)
     }
 }
