@@ -263,3 +263,62 @@ fn a_planar_grasp_turns_about_the_origin_without_a_flip() {
     let m = match_final_pose(&sym, &f2, &goals).expect("match");
     assert!(!m.meets(), "{m:?}");
 }
+
+#[test]
+fn a_can_grasp_off_the_surface_or_through_the_can_fails() {
+    let can: ObjectSpec = "cylinder:radius=0.04,height=0.2".parse().expect("spec");
+    let goal = pose([0.06, 0.0, 0.02], side_grasp());
+    let goals = [goal];
+    // 2 cm further out along the radius: criterion 1 by 2 cm.
+    let off = pose([0.08, 0.0, 0.02], side_grasp());
+    let path = [pose([0.2, 0.0, 0.02], side_grasp()), off];
+    let v = judge(
+        &can,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &path,
+            final_command: off,
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert_eq!(v.failed_criterion, Some(1), "{v:?}");
+    assert!((v.pose.position_error_m - 0.02).abs() < 1e-6, "{v:?}");
+    // Ending at the grasp but passing through the can (its axis, 4 cm deep): criterion 3.
+    let through = [
+        pose([-0.2, 0.0, 0.02], side_grasp()),
+        pose([0.0, 0.0, 0.02], side_grasp()),
+        goal,
+    ];
+    let v = judge(
+        &can,
+        3,
+        &goals,
+        &TrialPath {
+            poses: &through,
+            final_command: goal,
+            limit_violation: None,
+        },
+    )
+    .expect("verdict");
+    assert_eq!(v.failed_criterion, Some(3), "{v:?}");
+    assert!((v.min_signed_distance_m.expect("distance") + 0.04).abs() < 1e-12);
+}
+
+/// The lid's handle moved along the chord from closed to open instead of the arc: the distance
+/// to the hinge falls to `r cos(45 deg)` half-way, far beyond 1.5 cm.
+#[test]
+fn a_lid_opened_along_the_chord_fails_the_opening() {
+    let h = lid().hinge.expect("hinge");
+    let (a, b) = (on_circle(0.0, 0.3), on_circle(90f64.to_radians(), 0.3));
+    let chord: Vec<Vector3<f64>> = (0..=100).map(|i| a.lerp(&b, i as f64 / 100.0)).collect();
+    let o = check_opening(&h, &chord).expect("opening");
+    assert!(o.opened, "{o:?}");
+    let expected = 0.3 - 0.3 * 45f64.to_radians().cos();
+    // The deviation reached by 81 degrees (the check stops there), at most the midpoint's.
+    assert!(
+        o.radius_deviation_m > 0.05 && o.radius_deviation_m <= expected + 1e-12,
+        "{o:?}"
+    );
+}
