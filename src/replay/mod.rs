@@ -1,8 +1,12 @@
 //! Closed-loop replay of a skill (paper Sec. 5): the trials' success criteria (Table 4).
 //!
-//! The criteria are in [`success`]; the trial loop and the recorded runs build on them.
+//! The criteria are in [`success`], the starts and the object's placement in [`protocol`]; the
+//! trial loop and the recorded runs build on them.
 
+pub mod protocol;
 pub mod success;
+
+pub use protocol::{StartDraw, StartSampler, place_object};
 
 pub use success::{
     Opening, PoseMatch, Shape, Symmetry, TrialPath, Verdict, check_opening, judge, match_final_pose,

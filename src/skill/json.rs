@@ -92,6 +92,8 @@ struct SkillJson {
     regularization: f64,
     /// x, y, z, qw, qx, qy, qz.
     start_pose: [f64; 7],
+    /// The first poses' covariance about `start_pose` (Cartesian tangent coordinates).
+    start_covariance: Rows,
     duration_s: f64,
     takes: Vec<String>,
     stages: Vec<StageJson>,
@@ -166,6 +168,7 @@ impl Skill {
             dimension: self.dimension,
             regularization: self.regularization,
             start_pose: pose_seven(&self.start_pose),
+            start_covariance: rows(&self.start_covariance),
             duration_s: self.duration,
             takes: self.takes.clone(),
             stages: self
@@ -371,12 +374,26 @@ impl Skill {
                 format!("must be positive, got {}", j.duration_s),
             ));
         }
+        let start_covariance = matrix("start_covariance", &j.start_covariance)?;
+        let d = if j.dimension == 2 { 3 } else { 6 };
+        if start_covariance.shape() != (d, d) {
+            return Err(malformed(
+                "start_covariance",
+                format!(
+                    "must be {d} x {d} for {}-D poses, got {} x {}",
+                    j.dimension,
+                    start_covariance.nrows(),
+                    start_covariance.ncols()
+                ),
+            ));
+        }
         Ok(Skill {
             name: j.name,
             criterion: j.criterion,
             dimension: j.dimension,
             regularization: j.regularization,
             start_pose: seven_pose("start_pose", &j.start_pose)?,
+            start_covariance,
             duration: j.duration_s,
             takes: j.takes,
             stages,

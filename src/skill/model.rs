@@ -130,6 +130,10 @@ pub struct Skill {
     /// and the normalised mean of the quaternions, aligned to the first take's hemisphere. Trials
     /// and plans start there.
     pub start_pose: crate::coords::Pose3,
+    /// The covariance of the takes' first poses about `start_pose`, in the tangent coordinates
+    /// of the Cartesian manifold at it (`1/N sum_i c_i c_i^T`, `c_i = Log_start(x_i)`; 6 x 6 for
+    /// 3-D poses, 3 x 3 planar), unregularised. Trials draw their starts from it.
+    pub start_covariance: nalgebra::DMatrix<f64>,
     /// The mean duration `T` of the takes (s): phase advances by `dt / T` per step.
     pub duration: f64,
     /// The takes, in order.

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm, argmax,
@@ -12,6 +12,7 @@ use super::model::{
 use super::settings::{AnalysisSettings, Staging};
 use crate::coords::{Pose2, Pose3, PoseSet, System};
 use crate::error::{Error, Result};
+use crate::manifold::Manifold;
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
 use crate::stats::{
     Gmm, GmmFit, GmmSettings, MeanSettings, fit_gmm, fit_gmm_to_labels, fit_riemannian_gmm,
@@ -309,6 +310,32 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
     Ok(p)
 }
 
+/// The covariance of the takes' first poses about `start` in the tangent coordinates of the
+/// Cartesian manifold at it: `1/N sum_i c_i c_i^T`, `c_i = Log_start(x_i)`.
+fn start_covariance(takes: &[TakeData], start: &Pose3, dimension: usize) -> Result<DMatrix<f64>> {
+    let system = System::Cartesian;
+    let m = system.manifold(dimension)?;
+    let encode = |p: &Pose3| {
+        if dimension == 2 {
+            system.encode2(&planar(p))
+        } else {
+            system.encode3(p)
+        }
+    };
+    let base = encode(start)?;
+    let d = m.dim();
+    let mut cov = DMatrix::zeros(d, d);
+    let firsts: Vec<Pose3> = takes
+        .iter()
+        .filter_map(|t| t.samples.first().map(|s| s.1))
+        .collect();
+    for p in &firsts {
+        let c = DVector::from_vec(m.log_coords(&base, &encode(p)?));
+        cov += &c * c.transpose();
+    }
+    Ok(cov / firsts.len().max(1) as f64)
+}
+
 /// The mean of the takes' first poses: arithmetic mean of the positions, normalised mean of the
 /// quaternions aligned to the first take's hemisphere (the extrinsic mean that starts the
 /// Fréchet iteration).
@@ -357,6 +384,7 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
     let systems = select_settings.candidate_list(s.dimension);
     let references = references(settings, &systems, &s, &grid)?;
     let precision = precision(&stages, &fit.gmm, &grid)?;
+    let start = start_pose(takes);
     let assignments = s
         .names
         .iter()
@@ -374,7 +402,8 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         criterion: settings.criterion,
         dimension: s.dimension,
         regularization: settings.regularization,
-        start_pose: start_pose(takes),
+        start_pose: start,
+        start_covariance: start_covariance(takes, &start, s.dimension)?,
         duration: takes
             .iter()
             .map(|t| {

@@ -322,3 +322,100 @@ fn a_lid_opened_along_the_chord_fails_the_opening() {
         "{o:?}"
     );
 }
+
+mod protocol {
+    use geomimic::control::frame_pose;
+    use geomimic::coords::{Pose3, System};
+    use geomimic::manifold::Manifold;
+    use geomimic::replay::{Shape, StartSampler, place_object};
+    use geomimic::rng::Rng;
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+    #[test]
+    fn the_object_is_placed_so_that_home_is_the_start() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let home = frame_pose(&chain, &PANDA_HOME);
+        let start = Pose3 {
+            position: Vector3::new(0.12, -0.05, 0.3),
+            orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.4, -2.0, 0.3)),
+        };
+        let wo = place_object(&home, &start);
+        // world_T_object start = home, composed by hand: p = R_wo p_s + p_wo, R = R_wo R_s.
+        let p = wo.orientation * start.position + wo.position;
+        let r = wo.orientation * start.orientation;
+        assert!((p - home.position).norm() < 1e-12);
+        assert!(r.angle_to(&home.orientation) < 1e-12);
+    }
+
+    /// The sample covariance of `n` draws' `Log_start` coordinates against the regularised
+    /// covariance, on the coordinates `0..block` (where `Log(Exp(c)) = c`).
+    fn check_covariance(skill: &geomimic::skill::Skill, block: usize) {
+        let sampler = StartSampler::new(skill, Shape::None).expect("sampler");
+        // The covariance the draws must have: the first poses' plus (2 cm)^2 per position and
+        // (0.1 rad / 2)^2 per quaternion coordinate (half the rotation vector).
+        let mut expected = skill.start_covariance.clone();
+        for i in 0..6 {
+            expected[(i, i)] += if i < 3 {
+                0.02f64.powi(2)
+            } else {
+                0.05f64.powi(2)
+            };
+        }
+        let m = System::Cartesian.manifold(3).expect("manifold");
+        let base = System::Cartesian.encode3(&skill.start_pose).expect("base");
+        let mut rng = Rng::new(3);
+        let n = 20_000;
+        let mut cov = DMatrix::zeros(6, 6);
+        for _ in 0..n {
+            let draw = sampler.draw(&mut rng).expect("draw");
+            assert_eq!(draw.redraws, 0);
+            let x = System::Cartesian.encode3(&draw.pose).expect("x");
+            let c = DVector::from_vec(m.log_coords(&base, &x));
+            cov += &c * c.transpose();
+        }
+        cov /= n as f64;
+        for i in 0..block {
+            for j in 0..block {
+                let tol = 0.05 * (expected[(i, i)] * expected[(j, j)]).sqrt();
+                assert!(
+                    (cov[(i, j)] - expected[(i, j)]).abs() <= tol,
+                    "({i}, {j}): {} vs {}",
+                    cov[(i, j)],
+                    expected[(i, j)]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn starts_follow_the_regularised_gaussian_and_keep_clear_of_the_object() {
+        // The chips can is approached from all around: its first orientations spread beyond
+        // the quaternions' injectivity radius, so only the positions are compared there; the
+        // box lid's starts are tight enough for all six coordinates.
+        let skill = crate::common::chips_can_skill();
+        check_covariance(skill, 3);
+        let path = crate::common::root().join("analyses/box-opening-3d.toml");
+        let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
+        let lid = geomimic::skill::analyze(&settings).expect("analysis").0;
+        check_covariance(&lid, 6);
+        // A ball whose surface passes through the lid's mean start: about half the draws land
+        // inside or within 2 cm and are drawn again; every start kept is clear.
+        let radius = lid.start_pose.position.norm();
+        let ball = Shape::Sphere { radius };
+        let sampler = StartSampler::new(&lid, ball).expect("sampler");
+        let mut rng = Rng::new(4);
+        let mut redraws = 0;
+        for _ in 0..200 {
+            let d = sampler.draw(&mut rng).expect("draw");
+            redraws += d.redraws;
+            assert!(ball.signed_distance(&d.pose.position).expect("distance") >= 0.02);
+        }
+        assert!(redraws > 100, "{redraws}");
+        // Seeded: the same seed gives the same starts.
+        let a = sampler.draw(&mut Rng::new(9)).expect("a");
+        let b = sampler.draw(&mut Rng::new(9)).expect("b");
+        assert_eq!(a, b);
+    }
+}
