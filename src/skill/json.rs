@@ -94,6 +94,8 @@ struct SkillJson {
     start_pose: [f64; 7],
     /// The first poses' covariance about `start_pose` (Cartesian tangent coordinates).
     start_covariance: Rows,
+    /// Each take's last pose, x, y, z, qw, qx, qy, qz.
+    end_poses: Vec<[f64; 7]>,
     duration_s: f64,
     takes: Vec<String>,
     stages: Vec<StageJson>,
@@ -169,6 +171,7 @@ impl Skill {
             regularization: self.regularization,
             start_pose: pose_seven(&self.start_pose),
             start_covariance: rows(&self.start_covariance),
+            end_poses: self.end_poses.iter().map(pose_seven).collect(),
             duration_s: self.duration,
             takes: self.takes.clone(),
             stages: self
@@ -374,6 +377,16 @@ impl Skill {
                 format!("must be positive, got {}", j.duration_s),
             ));
         }
+        if j.end_poses.len() != j.takes.len() {
+            return Err(malformed(
+                "end_poses",
+                format!(
+                    "{} poses for {} takes (one per take)",
+                    j.end_poses.len(),
+                    j.takes.len()
+                ),
+            ));
+        }
         let start_covariance = matrix("start_covariance", &j.start_covariance)?;
         let d = if j.dimension == 2 { 3 } else { 6 };
         if start_covariance.shape() != (d, d) {
@@ -394,6 +407,12 @@ impl Skill {
             regularization: j.regularization,
             start_pose: seven_pose("start_pose", &j.start_pose)?,
             start_covariance,
+            end_poses: j
+                .end_poses
+                .iter()
+                .enumerate()
+                .map(|(i, p)| seven_pose(&format!("end_poses[{i}]"), p))
+                .collect::<Result<Vec<_>>>()?,
             duration: j.duration_s,
             takes: j.takes,
             stages,

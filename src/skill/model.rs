@@ -134,6 +134,9 @@ pub struct Skill {
     /// of the Cartesian manifold at it (`1/N sum_i c_i c_i^T`, `c_i = Log_start(x_i)`; 6 x 6 for
     /// 3-D poses, 3 x 3 planar), unregularised. Trials draw their starts from it.
     pub start_covariance: nalgebra::DMatrix<f64>,
+    /// Each take's last pose (object frame), in take order: the demonstrated final poses a
+    /// trial's final pose is judged against.
+    pub end_poses: Vec<crate::coords::Pose3>,
     /// The mean duration `T` of the takes (s): phase advances by `dt / T` per step.
     pub duration: f64,
     /// The takes, in order.

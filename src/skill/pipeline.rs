@@ -404,6 +404,10 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         regularization: settings.regularization,
         start_pose: start,
         start_covariance: start_covariance(takes, &start, s.dimension)?,
+        end_poses: takes
+            .iter()
+            .filter_map(|t| t.samples.last().map(|s| s.1))
+            .collect(),
         duration: takes
             .iter()
             .map(|t| {

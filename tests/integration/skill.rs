@@ -158,3 +158,39 @@ fn strategies_ask_the_skill_for_reference_and_precision() {
     );
     assert!("conical".parse::<Strategy>().is_err());
 }
+
+/// The Skill keeps each take's last demonstrated pose, as the recordings hold it, and the
+/// first poses' covariance about the start (its position block is the plain covariance of the
+/// first positions about the start's position: the Cartesian manifold's Euclidean factor).
+#[test]
+fn end_poses_and_the_start_covariance_come_from_the_takes() {
+    let skill = crate::common::chips_can_skill();
+    let dir = root().join("recordings/grasp-3d");
+    let mut firsts = Vec::new();
+    for (take, end) in skill.takes.iter().zip(&skill.end_poses) {
+        let t = geomimic::store::read_take(&dir.join(take)).expect("take");
+        let poses = t.demo_poses();
+        let last = poses.last().expect("poses").pose;
+        assert!((last.position - end.position).norm() < 1e-12, "{take}");
+        assert!(
+            last.orientation.angle_to(&end.orientation) < 1e-12,
+            "{take}"
+        );
+        firsts.push(poses[0].pose.position);
+    }
+    assert_eq!(skill.end_poses.len(), skill.takes.len());
+    let mean = skill.start_pose.position;
+    for i in 0..3 {
+        for j in 0..3 {
+            let c: f64 = firsts
+                .iter()
+                .map(|p| (p[i] - mean[i]) * (p[j] - mean[j]))
+                .sum::<f64>()
+                / firsts.len() as f64;
+            assert!(
+                (skill.start_covariance[(i, j)] - c).abs() < 1e-12,
+                "({i}, {j})"
+            );
+        }
+    }
+}
