@@ -5,8 +5,10 @@
 
 pub mod protocol;
 pub mod success;
+pub mod trial;
 
 pub use protocol::{StartDraw, StartSampler, place_object};
+pub use trial::{Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_trial};
 
 pub use success::{
     Opening, PoseMatch, Shape, Symmetry, TrialPath, Verdict, check_opening, judge, match_final_pose,

@@ -419,3 +419,91 @@ mod protocol {
         assert_eq!(a, b);
     }
 }
+
+mod trial {
+    use geomimic::control::frame_pose;
+    use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
+    use geomimic::rng::Rng;
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::skill::Strategy;
+    use geomimic::store::ObjectSpec;
+
+    /// A trial's log is what its joints say: the logged end effector is the FK of the logged
+    /// joints, in the world and (through the placement) in the object frame; the first sample is
+    /// the drawn start at home; the same seed gives the same trial.
+    #[test]
+    fn a_trial_logs_its_kinematics_and_is_seeded() {
+        let skill = crate::common::chips_can_skill();
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+        let setup = TrialSetup {
+            skill,
+            strategy: Strategy::Optimal,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        let run =
+            run_trial(&setup, &TrialSettings::default(), &[], &mut Rng::new(7)).expect("trial");
+        assert!(run.samples.len() > 10);
+        let first = &run.samples[0];
+        assert_eq!(first.q, PANDA_HOME.to_vec());
+        assert!((first.ee_object.position - run.start.pose.position).norm() < 1e-9);
+        let wo = run.world_t_object;
+        for s in run.samples.iter().step_by(25) {
+            let fk = frame_pose(&chain, &s.q);
+            assert!((fk.position - s.ee_world.position).norm() < 1e-12);
+            let in_object = wo.orientation.inverse() * (fk.position - wo.position);
+            assert!((in_object - s.ee_object.position).norm() < 1e-9);
+            chain.check(&s.q).expect("joints within limits");
+            assert!(s.phase.is_finite() && (0.0..=1.0).contains(&s.phase));
+        }
+        let again =
+            run_trial(&setup, &TrialSettings::default(), &[], &mut Rng::new(7)).expect("trial");
+        assert_eq!(again.samples, run.samples);
+        assert_eq!(again.verdict, run.verdict);
+    }
+
+    #[test]
+    fn trial_settings_are_checked() {
+        let skill = crate::common::chips_can_skill();
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+        let setup = TrialSetup {
+            skill,
+            strategy: Strategy::Optimal,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        let mut s = TrialSettings::default();
+        s.tracking.dt = 0.0105;
+        let e = run_trial(&setup, &s, &[], &mut Rng::new(1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tracking.dt"), "{e}");
+        let s = TrialSettings {
+            timeout: 0.0,
+            ..TrialSettings::default()
+        };
+        let e = run_trial(&setup, &s, &[], &mut Rng::new(1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("timeout"), "{e}");
+        let bad_home = [9.0; 7];
+        let e = run_trial(
+            &TrialSetup {
+                home: &bad_home,
+                ..setup
+            },
+            &TrialSettings::default(),
+            &[],
+            &mut Rng::new(1),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("outside its limits"), "{e}");
+    }
+}

@@ -1,0 +1,279 @@
+//! One closed-loop trial on a kinematic arm (paper Sec. 5.4, Table 4): phase estimate (eq. 19),
+//! manifold LQR command (eqs. 12-16) and Cartesian impedance with damped least squares.
+//!
+//! The object is placed at `world_T_object = FK(q_home) start^-1` ([`place_object`]). Every
+//! command period (`tracking.dt`, 100 Hz by default) the measured pose `x = T_wo^-1 FK(q)`
+//! gives the phase `s = argmin ...` (predicted `s_prev + dt/T`; unregularised at the first
+//! step), the LQR the command `x_c`, and for the `tracking.dt / impedance.dt` impedance steps
+//! that follow (1 kHz) the end effector moves towards `T_wo x_c` under the external wrench of
+//! any active [`Perturbation`], the joints following its twist by damped least squares
+//! (null space towards home, clamped to the limits). One [`TrialSample`] is logged per command
+//! period. The trial ends when the phase has reached 1 and the arm has settled (twist below
+//! [`TrialSettings::settle_linear_speed`] and [`TrialSettings::settle_angular_speed`]), or after
+//! [`TrialSettings::timeout`] `T`; then the four criteria of [`crate::replay::success`] judge it.
+
+use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+use crate::control::{
+    EndEffector, ImpedanceSettings, ManifoldLqr, PhaseSettings, Track, TrackingSettings, dls_step,
+    estimate_phase, frame_pose, impedance_step,
+};
+use crate::coords::{Pose3, System};
+use crate::error::{Error, Result};
+use crate::replay::{Shape, StartDraw, StartSampler, TrialPath, Verdict, judge, place_object};
+use crate::rng::Rng;
+use crate::robot::Chain;
+use crate::skill::{Skill, Strategy};
+use crate::store::ObjectSpec;
+
+/// Settings of a trial, with the controllers' own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrialSettings {
+    /// The manifold LQR (command period, `R`, rate limits).
+    pub tracking: TrackingSettings,
+    /// The impedance model and the DLS.
+    pub impedance: ImpedanceSettings,
+    /// The phase estimate.
+    pub phase: PhaseSettings,
+    /// The trial's time limit in units of the skill's duration `T`. Default 1.5.
+    pub timeout: f64,
+    /// Settled below this end-effector speed, m/s. Default 0.01.
+    pub settle_linear_speed: f64,
+    /// Settled below this angular speed, rad/s. Default 0.05.
+    pub settle_angular_speed: f64,
+}
+
+impl Default for TrialSettings {
+    fn default() -> Self {
+        Self {
+            tracking: TrackingSettings::default(),
+            impedance: ImpedanceSettings::default(),
+            phase: PhaseSettings::default(),
+            timeout: 1.5,
+            settle_linear_speed: 0.01,
+            settle_angular_speed: 0.05,
+        }
+    }
+}
+
+impl TrialSettings {
+    /// Checks ranges (the controllers' settings included).
+    pub fn validate(&self) -> Result<()> {
+        self.impedance.validate()?;
+        self.phase.validate()?;
+        let ratio = self.tracking.dt / self.impedance.dt;
+        if !(ratio.is_finite() && ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9) {
+            return Err(Error::InvalidSetting {
+                field: "tracking.dt",
+                reason: format!(
+                    "must be a whole multiple of impedance.dt ({} s), got {} s",
+                    self.impedance.dt, self.tracking.dt
+                ),
+            });
+        }
+        for (field, v) in [
+            ("timeout", self.timeout),
+            ("settle_linear_speed", self.settle_linear_speed),
+            ("settle_angular_speed", self.settle_angular_speed),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::InvalidSetting {
+                    field,
+                    reason: format!("must be positive, got {v}"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An external wrench on the end effector during `[start, start + duration)` seconds of trial
+/// time: force (N) then torque (N m), in the object frame's axes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Perturbation {
+    /// Start, s.
+    pub start: f64,
+    /// Duration, s.
+    pub duration: f64,
+    /// `[f; tau]`, object axes.
+    pub wrench: [f64; 6],
+}
+
+/// One logged sample of a trial (one per command period).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialSample {
+    /// Trial time, s.
+    pub t: f64,
+    /// Joint values.
+    pub q: Vec<f64>,
+    /// The end effector (FK of `q`), world frame.
+    pub ee_world: Pose3,
+    /// The end effector in the object frame.
+    pub ee_object: Pose3,
+    /// The command, object frame.
+    pub command: Pose3,
+    /// The estimated phase.
+    pub phase: f64,
+    /// The system of the residual at that phase.
+    pub system: System,
+    /// The tracking cost of the command step.
+    pub cost: f64,
+    /// The external wrench applied during the period that follows, object axes.
+    pub wrench: [f64; 6],
+}
+
+/// A finished trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialRun {
+    /// The drawn start (object frame) and its redraws.
+    pub start: StartDraw,
+    /// The object's pose in the world.
+    pub world_t_object: Pose3,
+    /// The log.
+    pub samples: Vec<TrialSample>,
+    /// Whether the phase reached 1 and the arm settled before the time limit.
+    pub settled: bool,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// What a trial runs on.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialSetup<'a> {
+    /// The skill.
+    pub skill: &'a Skill,
+    /// The strategy it is replayed with.
+    pub strategy: Strategy,
+    /// The arm's chain to its tool frame.
+    pub chain: &'a Chain,
+    /// The arm's home (start) configuration.
+    pub home: &'a [f64],
+    /// The object (primitive, dimensions, hinge).
+    pub object: &'a ObjectSpec,
+}
+
+fn compose(a: &Pose3, b: &Pose3) -> Pose3 {
+    Pose3 {
+        position: a.position + a.orientation * b.position,
+        orientation: a.orientation * b.orientation,
+    }
+}
+
+fn inverse(a: &Pose3) -> Pose3 {
+    let r = a.orientation.inverse();
+    Pose3 {
+        position: -(r * a.position),
+        orientation: r,
+    }
+}
+
+/// Runs one trial (module docs) with its own random stream `rng` (the start is its only draw).
+pub fn run_trial(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    perturbations: &[Perturbation],
+    rng: &mut Rng,
+) -> Result<TrialRun> {
+    settings.validate()?;
+    let skill = setup.skill;
+    setup.chain.check(setup.home)?;
+    let shape = Shape::from_spec(setup.object)?;
+    let start = StartSampler::new(skill, shape)?.draw(rng)?;
+    let home_pose = frame_pose(setup.chain, setup.home);
+    let wo = place_object(&home_pose, &start.pose);
+    let ow = inverse(&wo);
+    let track = Track::from_skill(skill, setup.strategy)?;
+    let lqr = ManifoldLqr::new(track.clone(), skill.duration, settings.tracking)?;
+    let dt = settings.tracking.dt;
+    let inner = (dt / settings.impedance.dt).round() as usize;
+    let periods = (settings.timeout * skill.duration / dt).ceil() as usize;
+    let mut q = setup.home.to_vec();
+    let mut twist = Vector6::zeros();
+    let mut phase: Option<f64> = None;
+    let mut samples = Vec::with_capacity(periods + 1);
+    let mut settled = false;
+    for k in 0..=periods {
+        let t = k as f64 * dt;
+        let ee_world = frame_pose(setup.chain, &q);
+        let ee_object = compose(&ow, &ee_world);
+        let predicted = phase.map(|s| (s + dt / skill.duration).min(1.0));
+        let est = estimate_phase(&track, &ee_object, predicted, &settings.phase)?;
+        let s = est.phase;
+        phase = Some(s);
+        let command = lqr.command(&ee_object, s)?;
+        let wrench = perturbations
+            .iter()
+            .filter(|p| t >= p.start && t < p.start + p.duration)
+            .fold([0.0; 6], |mut w, p| {
+                for (a, b) in w.iter_mut().zip(p.wrench) {
+                    *a += b;
+                }
+                w
+            });
+        samples.push(TrialSample {
+            t,
+            q: q.clone(),
+            ee_world,
+            ee_object,
+            command: command.pose,
+            phase: s,
+            system: track.at(s).system,
+            cost: command.cost,
+            wrench,
+        });
+        let speed = Vector3::new(twist[0], twist[1], twist[2]).norm();
+        let spin = Vector3::new(twist[3], twist[4], twist[5]).norm();
+        if s >= 1.0 - 1e-9
+            && k > 0
+            && speed < settings.settle_linear_speed
+            && spin < settings.settle_angular_speed
+        {
+            settled = true;
+            break;
+        }
+        if k == periods {
+            break;
+        }
+        // The wrench in world axes.
+        let f = wo.orientation * Vector3::new(wrench[0], wrench[1], wrench[2]);
+        let tau = wo.orientation * Vector3::new(wrench[3], wrench[4], wrench[5]);
+        let wrench_world = Vector6::new(f.x, f.y, f.z, tau.x, tau.y, tau.z);
+        let target = compose(&wo, &command.pose);
+        for _ in 0..inner {
+            let ee = EndEffector {
+                pose: frame_pose(setup.chain, &q),
+                twist,
+            };
+            let next = impedance_step(&ee, &target, &wrench_world, &settings.impedance);
+            q = dls_step(
+                setup.chain,
+                &q,
+                &next.twist,
+                Some(setup.home),
+                &settings.impedance,
+            );
+            twist = next.twist;
+        }
+    }
+    let poses: Vec<Pose3> = samples.iter().map(|s| s.ee_object).collect();
+    let final_command = samples.last().map_or(start.pose, |s| s.command);
+    let verdict = judge(
+        setup.object,
+        skill.dimension,
+        &skill.end_poses,
+        &TrialPath {
+            poses: &poses,
+            final_command,
+            limit_violation: None,
+        },
+    )?;
+    Ok(TrialRun {
+        start,
+        world_t_object: wo,
+        samples,
+        settled,
+        verdict,
+    })
+}
