@@ -40,8 +40,11 @@ use crate::stats::golden_section;
 #[serde(default, deny_unknown_fields)]
 pub struct PhaseSettings {
     /// `lambda` of eq. (19), in units of the precision-weighted squared residual per squared
-    /// phase. Default 100: a phase jump of 0.1 costs as much as a residual of one standard
-    /// deviation.
+    /// phase. Default 1e6: a departure of 0.001 from the predicted phase (a quarter of one 10 ms
+    /// step of a 4 s skill) costs as much as a residual of one standard deviation. Much weaker
+    /// (1e2, 1e4) and the phase follows the arm's lag behind its command instead of the skill's
+    /// clock: on the chips can, trials of the optimal strategy then end with the phase near 0.5
+    /// after 1.5 T (2 of 10 succeed at 1e4, 7 of 10 at 1e6; `tests/integration/replay.rs`).
     pub lambda: f64,
     /// Golden-section iterations of the refinement between grid points. Default 40 (the
     /// bracket shrinks by 0.618^40, about 4e-9, of a grid interval; each iteration evaluates a
@@ -52,7 +55,7 @@ pub struct PhaseSettings {
 impl Default for PhaseSettings {
     fn default() -> Self {
         Self {
-            lambda: 100.0,
+            lambda: 1e6,
             refinement_iterations: 40,
         }
     }

@@ -507,3 +507,41 @@ mod trial {
         assert!(e.contains("outside its limits"), "{e}");
     }
 }
+
+/// The paper's pattern on the chips can (Table 4: optimal 42-47 of 50, Cartesian 0 of 50), on
+/// ten seeded trials each: the optimal strategy (cylindrical about the can's axis on the
+/// approach) succeeds in most, the Cartesian one in none, as its references pull every grasp
+/// to the demonstrations' mean side of the can.
+#[test]
+fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
+    use geomimic::coords::System;
+    use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::skill::Strategy;
+    let skill = crate::common::chips_can_skill();
+    let robot = Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    let successes = |strategy: Strategy| -> usize {
+        let setup = TrialSetup {
+            skill,
+            strategy,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        (0..10u64)
+            .filter(|k| {
+                let mut rng = geomimic::rng::Rng::new(100 + k);
+                run_trial(&setup, &TrialSettings::default(), &[], &mut rng)
+                    .expect("trial")
+                    .verdict
+                    .success
+            })
+            .count()
+    };
+    let optimal = successes(Strategy::Optimal);
+    let cartesian = successes(Strategy::System(System::Cartesian));
+    assert!(optimal >= 6, "optimal: {optimal} of 10");
+    assert_eq!(cartesian, 0, "cartesian: {cartesian} of 10");
+}
