@@ -116,6 +116,29 @@ fn bench(c: &mut Criterion) {
         group.bench_function("lqr_command_chips_can", |b| {
             b.iter(|| black_box(lqr.command(&ee.pose, 0.3)))
         });
+        // One whole trial (start draw, placement, closed loop at 1 kHz until settled or
+        // 1.5 T, the verdict) of the optimal strategy on the chips can.
+        let spec: geomimic::store::ObjectSpec =
+            "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+        let setup = geomimic::replay::TrialSetup {
+            skill: &skill,
+            strategy: Strategy::Optimal,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        let trial_settings = geomimic::replay::TrialSettings::default();
+        group.sample_size(10);
+        group.bench_function("trial_chips_can_optimal", |b| {
+            b.iter(|| {
+                let mut rng = geomimic::rng::Rng::new(102);
+                black_box(
+                    geomimic::replay::run_trial(&setup, &trial_settings, &[], &mut rng)
+                        .expect("trial"),
+                )
+            })
+        });
+        group.sample_size(100);
         group.bench_function("closed_loop_step_chips_can", |b| {
             b.iter(|| {
                 let s = estimate_phase(&track, &ee.pose, Some(0.3), &phase).expect("phase");
