@@ -545,3 +545,69 @@ fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
     assert!(optimal >= 6, "optimal: {optimal} of 10");
     assert_eq!(cartesian, 0, "cartesian: {cartesian} of 10");
 }
+
+/// The paper's perturbation experiment (Fig. 7b, 14): a 20 N push for 0.3 s along the can's
+/// circumference half-way through the approach is kept under `cylindrical-z` (the grasp ends
+/// elsewhere on the circle and still succeeds), one along the radius is rejected, and under
+/// `cartesian` the circumferential push is pulled back.
+#[test]
+fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartesian() {
+    use geomimic::coords::{Axis, System};
+    use geomimic::replay::{Perturbation, TrialRun, TrialSettings, TrialSetup, run_trial};
+    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::skill::Strategy;
+    let skill = crate::common::chips_can_skill();
+    let robot = Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    let settings = TrialSettings::default();
+    // The final grasp's angle about the can's axis and its distance from the axis.
+    let end = |r: &TrialRun| {
+        let q = r.samples.last().expect("samples").ee_object.position;
+        (q.y.atan2(q.x), q.x.hypot(q.y))
+    };
+    let t_push = 2.5;
+    // (strategy, base run, tangential push run, radial push run)
+    let runs = |strategy: Strategy| -> (TrialRun, TrialRun, TrialRun) {
+        let setup = TrialSetup {
+            skill,
+            strategy,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        let run = |push: &[Perturbation]| {
+            run_trial(&setup, &settings, push, &mut geomimic::rng::Rng::new(100)).expect("trial")
+        };
+        let base = run(&[]);
+        let at = base.samples.iter().find(|x| x.t >= t_push).expect("sample");
+        let p = at.ee_object.position;
+        let radial = Vector3::new(p.x, p.y, 0.0).normalize() * 20.0;
+        let tangential = Vector3::new(-radial.y, radial.x, 0.0);
+        let push = |f: Vector3<f64>| Perturbation {
+            start: t_push,
+            duration: 0.3,
+            wrench: [f.x, f.y, f.z, 0.0, 0.0, 0.0],
+        };
+        let t = run(&[push(tangential)]);
+        let r = run(&[push(radial)]);
+        (base, t, r)
+    };
+    let (base, tangential, radial) = runs(Strategy::System(System::Cylindrical(Axis::Z)));
+    assert!(base.verdict.success, "{:?}", base.verdict);
+    let (a0, r0) = end(&base);
+    let (a1, r1) = end(&tangential);
+    assert!(tangential.verdict.success, "{:?}", tangential.verdict);
+    assert!((a1 - a0).abs() > 0.3, "kept: {a0} -> {a1}");
+    assert!((r1 - r0).abs() < 0.005);
+    let (a2, r2) = end(&radial);
+    assert!(radial.verdict.success, "{:?}", radial.verdict);
+    assert!(
+        (a2 - a0).abs() < 0.05 && (r2 - r0).abs() < 0.005,
+        "rejected: {a0} -> {a2}"
+    );
+    let (base, tangential, _) = runs(Strategy::System(System::Cartesian));
+    let (a0, _) = end(&base);
+    let (a1, _) = end(&tangential);
+    assert!((a1 - a0).abs() < 0.05, "pulled back: {a0} -> {a1}");
+}
