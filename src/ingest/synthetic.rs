@@ -245,7 +245,11 @@ fn bowl(rng: &mut Rng) -> Vec<Key> {
     // The rim (radius 8 cm, 5.5 cm high) from above, anywhere around, fingers across the rim.
     let theta = rng.uniform(-PI, PI);
     let rim = Vector3::new(0.08 * theta.cos(), 0.08 * theta.sin(), 0.0275);
-    let q = pointing(&-Vector3::z(), theta);
+    // Pointing down, the gripper's y axis (the fingers' closing direction) is
+    // `(-sin t, -cos t, 0)` for a twist `t` about the approach axis; `t = -theta - pi/2` makes it
+    // the rim's radial direction `(cos theta, sin theta, 0)`: the fingers straddle the rim at
+    // every angle (a twist of `theta` turned them by `-2 theta` relative to the rim).
+    let q = pointing(&-Vector3::z(), -theta - FRAC_PI_2);
     let start = rim * 3.0 + Vector3::new(0.0, 0.0, 0.30 + rng.normal(0.02));
     vec![
         key(start, q * rng.rotation(0.15), 0.0, 0.4, 0.08),

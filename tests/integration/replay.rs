@@ -611,3 +611,31 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
     let (a1, _) = end(&tangential);
     assert!((a1 - a0).abs() < 0.05, "pulled back: {a0} -> {a1}");
 }
+
+/// The bundled bowl grasps straddle the rim at every angle: held out one at a time, each
+/// demonstrated final pose matches another one under the bowl's symmetry (rotations about its
+/// axis) within criterion 1's tolerances. (The generator once turned the hand by `-2 theta`
+/// relative to the rim, leaving 4 of 6 about 30 degrees from all the others.)
+#[test]
+fn each_bundled_bowl_grasp_matches_another_under_the_symmetry() {
+    let dir = crate::common::root().join("recordings/grasp-3d");
+    let ends: Vec<Pose3> = (1..=6)
+        .map(|k| {
+            let t =
+                geomimic::store::read_take(&dir.join(format!("bowl-demo-{k}.mcap"))).expect("take");
+            t.demo_poses().last().expect("poses").pose
+        })
+        .collect();
+    let spec: ObjectSpec = "cylinder:radius=0.08,height=0.055".parse().expect("spec");
+    let sym = Symmetry::of(&spec, 3, &ends).expect("symmetry");
+    for (k, end) in ends.iter().enumerate() {
+        let others: Vec<Pose3> = ends
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != k)
+            .map(|(_, p)| *p)
+            .collect();
+        let m = match_final_pose(&sym, end, &others).expect("match");
+        assert!(m.meets(), "bowl-demo-{}: {m:?}", k + 1);
+    }
+}
