@@ -13,7 +13,9 @@
 //!
 //! `f(tau) = (1 - tau) |e(tau)|^2_{Q_a} + tau |e(tau)|^2_{Q_b} + lambda (s_a + tau (s_b - s_a) - s_pred)^2`,
 //!
-//! minimised on `[0, 1]` by golden-section search on its coefficients (six quadratic forms per
+//! (an interval across a change of system is refined from its earlier knot, in whose system
+//! [`Track::at`] runs its reference, with that knot's precision) minimised on `[0, 1]` by
+//! golden-section search on its coefficients (six quadratic forms per
 //! side, no further manifold maps). `f(0)` is the knot's exact objective, so the refinement never
 //! ends worse than the grid. Two choices depart from eqs. (18)-(19) as printed, on purpose:
 //! - The residual is weighted by the precision `Q_n(s)`, so that do-not-matter directions (the
@@ -173,19 +175,30 @@ impl Track {
             backward: Vec::new(),
         };
         let n = track.knots.len();
+        // Across a change of system the neighbour's pose is expressed in this knot's system
+        // (`None` where it cannot be).
         let chord = |a: usize, b: usize| -> Option<Tangent> {
             let (ka, kb) = (&track.knots[a], &track.knots[b]);
-            (ka.system == kb.system).then(|| {
+            let x = if ka.system == kb.system {
                 let mut x = [0.0; MAX_AMBIENT];
                 x[..kb.point.len()].copy_from_slice(kb.point.as_slice());
-                track.log_coords(ka.system, ka.point.as_slice(), &x)
-            })
+                x
+            } else {
+                let pose = track.decode(kb.system, kb.point.as_slice())?;
+                track.encode(ka.system, &pose)?
+            };
+            Some(track.log_coords(ka.system, ka.point.as_slice(), &x))
         };
         let forward = (0..n)
             .map(|j| if j + 1 < n { chord(j, j + 1) } else { None })
             .collect();
+        // Backwards only within a system: across a switch the interval's reference is the
+        // forward geodesic in the earlier knot's system.
         let backward = (0..n)
-            .map(|j| if j > 0 { chord(j, j - 1) } else { None })
+            .map(|j| {
+                let same = j > 0 && track.knots[j - 1].system == track.knots[j].system;
+                if same { chord(j, j - 1) } else { None }
+            })
             .collect();
         track.forward = forward;
         track.backward = backward;
@@ -227,7 +240,11 @@ impl Track {
     /// The knot at phase `s` (clamped to the track): between two knots of one system the point
     /// on the geodesic, `Exp_a(tau Log_a(b))`, and the precision `(1 - tau) Q_a + tau Q_b`
     /// (transported by the identity of tangent coordinates, a first-order approximation between
-    /// close grid points); across a change of system, the nearer knot.
+    /// close grid points). Across a change of system the geodesic runs in `a`'s system to
+    /// `b`'s pose expressed in it, with `a`'s precision, so that the reference moves
+    /// continuously through the switch (were it to hold `a`'s point, a phase-driven command
+    /// would stay there and the phase, which follows the arm, would never cross the switch);
+    /// where `b`'s pose cannot be expressed in `a`'s system, the next knot.
     pub fn at(&self, s: f64) -> Knot {
         let r = self.reference(s);
         let (a, b) = (&self.knots[r.lo], &self.knots[r.hi]);
@@ -256,7 +273,7 @@ impl Track {
         let (a, b) = (&self.knots[j - 1], &self.knots[j]);
         let tau = (s - a.phase) / (b.phase - a.phase);
         let Some(chord) = &self.forward[j - 1] else {
-            let near = if tau < 0.5 { j - 1 } else { j };
+            let near = if tau <= 0.0 { j - 1 } else { j };
             let k = &self.knots[near];
             let mut point = [0.0; MAX_AMBIENT];
             point[..k.point.len()].copy_from_slice(k.point.as_slice());
@@ -271,13 +288,19 @@ impl Track {
         };
         let c: Tangent = std::array::from_fn(|i| chord[i] * tau);
         let point = self.exp_coords(a.system, a.point.as_slice(), &c);
+        // Across a change of system the precision stays the one of `a`'s system.
+        let (hi, weight) = if a.system == b.system {
+            (j, tau)
+        } else {
+            (j - 1, 0.0)
+        };
         Reference {
             phase: s,
             system: a.system,
             point,
             lo: j - 1,
-            hi: j,
-            weight: tau,
+            hi,
+            weight,
         }
     }
 
@@ -295,6 +318,22 @@ impl Track {
     pub(crate) fn reference_residual(&self, r: &Reference, pose: &Pose3) -> Option<Tangent> {
         let x = self.encode(r.system, pose)?;
         Some(self.log_coords(r.system, &r.point, &x))
+    }
+
+    /// `phi_n^-1(point)` as a 3-D pose (planar poses in `z = 0`, turned about `z`).
+    fn decode(&self, system: System, point: &[f64]) -> Option<Pose3> {
+        if self.dimension == 2 {
+            let p = system.decode2(point).ok()?;
+            Some(Pose3 {
+                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
+                orientation: nalgebra::UnitQuaternion::from_axis_angle(
+                    &nalgebra::Vector3::z_axis(),
+                    p.heading,
+                ),
+            })
+        } else {
+            system.decode3(point).ok()
+        }
     }
 
     /// `phi_n(x)` for the track's dimension, on the stack; `None` where `system` cannot
@@ -529,15 +568,31 @@ pub fn estimate_phase(
         cost: value,
         tracking_cost: tracking,
     };
-    // Refinement on the interval either side (module docs).
-    let sides = [
-        (j + 1, &track.forward[j]),
-        (j.wrapping_sub(1), &track.backward[j]),
-    ];
-    for (nb, chord) in sides {
-        let Some(v) = chord else { continue };
+    // Refinement on the interval either side (module docs): each side as its base knot, the
+    // neighbour, the chord from the base and the residual at the base. An interval across a
+    // change of system is refined from its earlier knot, whose system its reference is in.
+    let mut sides: Vec<(usize, usize, &Tangent, Tangent)> = Vec::with_capacity(2);
+    if let Some(v) = &track.forward[j] {
+        sides.push((j, j + 1, v, e));
+    }
+    if let Some(v) = &track.backward[j] {
+        sides.push((j, j - 1, v, e));
+    } else if j > 0
+        && track.knots[j - 1].system != a.system
+        && let (Some(v), Some(e0)) = (&track.forward[j - 1], residual(j - 1))
+    {
+        sides.push((j - 1, j, v, e0));
+    }
+    for (base, nb, v, e) in sides {
+        let a = &track.knots[base];
         let b = &track.knots[nb];
-        let (qa, qb) = (&a.precision, &b.precision);
+        // Across a change of system the chord is in `a`'s system, and so is the precision.
+        let qb = if b.system == a.system {
+            &b.precision
+        } else {
+            &a.precision
+        };
+        let qa = &a.precision;
         let (aa, ba, ca) = (
             quadratic_form(qa, &e),
             bilinear_form(qa, v, &e),

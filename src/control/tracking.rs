@@ -122,6 +122,19 @@ impl ManifoldLqr {
                 reason: format!("the measured pose at phase {s:.3}"),
             })?;
         let cost = self.track.weighted(&knot, &e);
+        // At a change of system the state is re-expressed in the new one: the error relative
+        // to the next reference point, in its system (tangent coordinates of different systems
+        // do not mean the same thing).
+        let e = if next.system == knot.system {
+            e
+        } else {
+            self.track
+                .reference_residual(&next, x)
+                .ok_or_else(|| Error::Unrepresentable {
+                    system: next.system.name(),
+                    reason: format!("the measured pose at phase {s:.3}"),
+                })?
+        };
         let k = ((s.clamp(0.0, 1.0) * self.gains.len() as f64).round() as usize)
             .min(self.gains.len() - 1);
         // e + u dt with u = -K e (eq. 16), on the stack.

@@ -232,7 +232,7 @@ impl Manifold for Sphere {
         s.atan2(c)
     }
 
-    /// The coordinates of each column of [`sphere_log_jacobian`].
+    /// The coordinates of each column of `sphere_log_jacobian` (the Jacobian of `Log`).
     fn log_coords_jacobian_into(&self, base: &[f64], x: &[f64], out: &mut [f64]) {
         let n = self.d + 1;
         // On the stack for the spheres geomimic uses (n <= 8), else on the heap.

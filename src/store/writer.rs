@@ -1,6 +1,6 @@
 //! Writing recordings: one MCAP file per take, zstd chunks (level 1, single-threaded, 1 MiB),
 //! summary with chunk indexes and statistics, JSON messages with JSON Schemas. The bytes are
-//! those of `mcap::Writer` with these options; [`super::mcap_write`] writes them faster. The
+//! those of `mcap::Writer` with these options; `super::mcap_write` writes them faster. The
 //! file is written under a temporary name beside the destination and renamed by
 //! [`RecordingWriter::finish`]; dropped unfinished, the temporary file is removed, so no partial
 //! recording is ever left behind.

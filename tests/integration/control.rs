@@ -451,6 +451,53 @@ mod phase {
         }
     }
 
+    /// Across a change of system the reference moves continuously: between a Cartesian knot
+    /// and a cylindrical one it runs along the geodesic in the Cartesian system to the
+    /// cylindrical knot's pose, so it reaches that pose as the phase reaches the knot, and a
+    /// phase estimate on the way is not stuck at the switch.
+    #[test]
+    fn the_reference_crosses_a_change_of_system_continuously() {
+        let cz = System::Cylindrical(Axis::Z);
+        let pose = |x: f64| super::at_position(Vector3::new(x, 0.1, 0.05));
+        let knot = |phase: f64, system: System, p: &Pose3| geomimic::control::Knot {
+            phase,
+            system,
+            point: nalgebra::DVector::from_vec(system.encode3(p).expect("encode")),
+            precision: DMatrix::identity(6, 6) * 1e4,
+        };
+        let (pa, pb, pc) = (pose(0.30), pose(0.20), pose(0.10));
+        let t = Track::new(
+            3,
+            vec![
+                knot(0.0, System::Cartesian, &pa),
+                knot(0.5, cz, &pb),
+                knot(1.0, cz, &pc),
+            ],
+        )
+        .expect("track");
+        let decoded = |s: f64| {
+            let k = t.at(s);
+            k.system.decode3(k.point.as_slice()).expect("decode")
+        };
+        // Half-way between the Cartesian and the cylindrical knot: half-way in position.
+        let mid = decoded(0.25);
+        assert_eq!(t.at(0.25).system, System::Cartesian);
+        assert!(
+            (mid.position - Vector3::new(0.25, 0.1, 0.05)).norm() < 1e-12,
+            "{mid:?}"
+        );
+        // Just before the switch: the cylindrical knot's pose.
+        let near = decoded(0.5 - 1e-9);
+        assert!((near.position - pb.position).norm() < 1e-9, "{near:?}");
+        // A pose on the way is given its phase back (eq. 18).
+        let eq18 = PhaseSettings {
+            lambda: 0.0,
+            ..PhaseSettings::default()
+        };
+        let e = estimate_phase(&t, &pose(0.23), None, &eq18).expect("phase");
+        assert!((e.phase - 0.35).abs() < 1e-3, "{}", e.phase);
+    }
+
     #[test]
     fn a_push_round_the_can_keeps_the_phase() {
         let skill = crate::common::chips_can_skill();
