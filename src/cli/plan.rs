@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use geomimic::control::{IlqrProblem, IlqrSettings, Track, frame_pose, solve_ilqr};
 use geomimic::coords::Pose3;
+use geomimic::replay::place_object;
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
 use geomimic::skill::json::pose_seven;
 use geomimic::skill::{AnalysisSettings, Skill, Strategy, analyze};
@@ -82,22 +83,6 @@ fn load(path: &Path) -> anyhow::Result<Skill> {
     }
 }
 
-/// `a * b` for poses.
-fn compose(a: &Pose3, b: &Pose3) -> Pose3 {
-    Pose3 {
-        position: a.position + a.orientation * b.position,
-        orientation: a.orientation * b.orientation,
-    }
-}
-
-fn inverse(a: &Pose3) -> Pose3 {
-    let inv = a.orientation.inverse();
-    Pose3 {
-        position: -(inv * a.position),
-        orientation: inv,
-    }
-}
-
 /// Runs `geomimic plan`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let strategy: Strategy = args
@@ -132,7 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let q0 = args.q0.clone().unwrap_or(home);
     chain.check(&q0).context("--q0")?;
     // The object placed so that the start configuration holds the demonstrations' mean start.
-    let world_t_object = compose(&frame_pose(&chain, &q0), &inverse(&skill.start_pose));
+    let world_t_object = place_object(&frame_pose(&chain, &q0), &skill.start_pose);
     let dt = skill.duration / (args.knots - 1) as f64;
     let phases: Vec<f64> = (0..args.knots)
         .map(|k| k as f64 / (args.knots - 1) as f64)

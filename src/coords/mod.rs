@@ -45,6 +45,24 @@ pub struct Pose3 {
 }
 
 impl Pose3 {
+    /// The composition `self b` of rigid transforms: `(p_a + q_a p_b, q_a q_b)` (`b` given in
+    /// `self`'s frame, the result in `self`'s parent frame).
+    pub fn compose(&self, b: &Pose3) -> Pose3 {
+        Pose3 {
+            position: self.position + self.orientation * b.position,
+            orientation: self.orientation * b.orientation,
+        }
+    }
+
+    /// The inverse transform `(-q^-1 p, q^-1)`.
+    pub fn inverse(&self) -> Pose3 {
+        let r = self.orientation.inverse();
+        Pose3 {
+            position: -(r * self.position),
+            orientation: r,
+        }
+    }
+
     /// The planar pose of a pose in the x-y plane: its position's x and y, and as heading the
     /// yaw of its orientation (the rotation about z of the z-y-x Euler angles).
     pub fn to_planar(&self) -> Pose2 {

@@ -143,9 +143,5 @@ fn decode(dimension: usize, point: &[f64]) -> Result<Pose3> {
 /// `world_T_object = home start^-1`: the object's pose in the world that puts the end effector's
 /// `home` pose (world frame) at `start` (object frame).
 pub fn place_object(home: &Pose3, start: &Pose3) -> Pose3 {
-    let orientation = home.orientation * start.orientation.inverse();
-    Pose3 {
-        position: home.position - orientation * start.position,
-        orientation,
-    }
+    home.compose(&start.inverse())
 }

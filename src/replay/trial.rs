@@ -154,21 +154,6 @@ pub struct TrialSetup<'a> {
     pub object: &'a ObjectSpec,
 }
 
-fn compose(a: &Pose3, b: &Pose3) -> Pose3 {
-    Pose3 {
-        position: a.position + a.orientation * b.position,
-        orientation: a.orientation * b.orientation,
-    }
-}
-
-fn inverse(a: &Pose3) -> Pose3 {
-    let r = a.orientation.inverse();
-    Pose3 {
-        position: -(r * a.position),
-        orientation: r,
-    }
-}
-
 /// Runs one trial (module docs) with its own random stream `rng` (the start is its only draw).
 pub fn run_trial(
     setup: &TrialSetup<'_>,
@@ -183,7 +168,7 @@ pub fn run_trial(
     let start = StartSampler::new(skill, shape)?.draw(rng)?;
     let home_pose = frame_pose(setup.chain, setup.home);
     let wo = place_object(&home_pose, &start.pose);
-    let ow = inverse(&wo);
+    let ow = wo.inverse();
     let track = Track::from_skill(skill, setup.strategy)?;
     let lqr = ManifoldLqr::new(track.clone(), skill.duration, settings.tracking)?;
     let dt = settings.tracking.dt;
@@ -197,7 +182,7 @@ pub fn run_trial(
     for k in 0..=periods {
         let t = k as f64 * dt;
         let ee_world = frame_pose(setup.chain, &q);
-        let ee_object = compose(&ow, &ee_world);
+        let ee_object = ow.compose(&ee_world);
         let predicted = phase.map(|s| (s + dt / skill.duration).min(1.0));
         let est = estimate_phase(&track, &ee_object, predicted, &settings.phase)?;
         let s = est.phase;
@@ -240,7 +225,7 @@ pub fn run_trial(
         let f = wo.orientation * Vector3::new(wrench[0], wrench[1], wrench[2]);
         let tau = wo.orientation * Vector3::new(wrench[3], wrench[4], wrench[5]);
         let wrench_world = Vector6::new(f.x, f.y, f.z, tau.x, tau.y, tau.z);
-        let target = compose(&wo, &command.pose);
+        let target = wo.compose(&command.pose);
         for _ in 0..inner {
             let ee = EndEffector {
                 pose: frame_pose(setup.chain, &q),

@@ -329,13 +329,12 @@ mod protocol {
     use geomimic::manifold::Manifold;
     use geomimic::replay::{Shape, StartSampler, place_object};
     use geomimic::rng::Rng;
-    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::robot::PANDA_HOME;
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
     #[test]
     fn the_object_is_placed_so_that_home_is_the_start() {
-        let robot = Robot::panda().expect("panda");
-        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let (chain, _) = crate::replay::panda_and_chips_can();
         let home = frame_pose(&chain, &PANDA_HOME);
         let start = Pose3 {
             position: Vector3::new(0.12, -0.05, 0.3),
@@ -424,9 +423,8 @@ mod trial {
     use geomimic::control::frame_pose;
     use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
     use geomimic::rng::Rng;
-    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::robot::PANDA_HOME;
     use geomimic::skill::Strategy;
-    use geomimic::store::ObjectSpec;
 
     /// A trial's log is what its joints say: the logged end effector is the FK of the logged
     /// joints, in the world and (through the placement) in the object frame; the first sample is
@@ -434,9 +432,7 @@ mod trial {
     #[test]
     fn a_trial_logs_its_kinematics_and_is_seeded() {
         let skill = crate::common::chips_can_skill();
-        let robot = Robot::panda().expect("panda");
-        let chain = robot.chain(robot.default_frame()).expect("chain");
-        let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+        let (chain, spec) = crate::replay::panda_and_chips_can();
         let setup = TrialSetup {
             skill,
             strategy: Strategy::Optimal,
@@ -468,9 +464,7 @@ mod trial {
     #[test]
     fn trial_settings_are_checked() {
         let skill = crate::common::chips_can_skill();
-        let robot = Robot::panda().expect("panda");
-        let chain = robot.chain(robot.default_frame()).expect("chain");
-        let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+        let (chain, spec) = crate::replay::panda_and_chips_can();
         let setup = TrialSetup {
             skill,
             strategy: Strategy::Optimal,
@@ -516,12 +510,10 @@ mod trial {
 fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
     use geomimic::coords::System;
     use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
-    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::robot::PANDA_HOME;
     use geomimic::skill::Strategy;
     let skill = crate::common::chips_can_skill();
-    let robot = Robot::panda().expect("panda");
-    let chain = robot.chain(robot.default_frame()).expect("chain");
-    let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    let (chain, spec) = crate::replay::panda_and_chips_can();
     let successes = |strategy: Strategy| -> usize {
         let setup = TrialSetup {
             skill,
@@ -554,12 +546,10 @@ fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
 fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartesian() {
     use geomimic::coords::{Axis, System};
     use geomimic::replay::{Perturbation, TrialRun, TrialSettings, TrialSetup, run_trial};
-    use geomimic::robot::{PANDA_HOME, Robot};
+    use geomimic::robot::PANDA_HOME;
     use geomimic::skill::Strategy;
     let skill = crate::common::chips_can_skill();
-    let robot = Robot::panda().expect("panda");
-    let chain = robot.chain(robot.default_frame()).expect("chain");
-    let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    let (chain, spec) = crate::replay::panda_and_chips_can();
     let settings = TrialSettings::default();
     // The final grasp's angle about the can's axis and its distance from the axis.
     let end = |r: &TrialRun| {
@@ -638,4 +628,12 @@ fn each_bundled_bowl_grasp_matches_another_under_the_symmetry() {
         let m = match_final_pose(&sym, end, &others).expect("match");
         assert!(m.meets(), "bowl-demo-{}: {m:?}", k + 1);
     }
+}
+
+/// The Panda's chain to its tool centre point and the chips can's object spec.
+fn panda_and_chips_can() -> (geomimic::robot::Chain, ObjectSpec) {
+    let robot = geomimic::robot::Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let spec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
+    (chain, spec)
 }
