@@ -786,13 +786,18 @@ mod ilqr {
         let (robot, target) = setup();
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let t = track(&target, 12, 10.0, 1000.0);
-        let p = problem(&chain, &t, 0.05);
+        assert_passes_agree(&problem(&chain, &t, 0.05));
+    }
+
+    /// The recursive and the batch first steps of `p` agree to 1e-8 of their size (not zero).
+    fn assert_passes_agree(p: &IlqrProblem<'_>) {
         let s = IlqrSettings::default();
         let a = p
             .first_step(&s, BackwardPass::Recursive)
             .expect("recursive");
         let b = p.first_step(&s, BackwardPass::Batch).expect("batch");
         let scale = a.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        assert!(scale > 0.0);
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).amax() <= 1e-8 * scale, "{:e}", (x - y).amax());
         }
@@ -819,16 +824,7 @@ mod ilqr {
             r: vec![0.05; 6],
             q0,
         };
-        let s = IlqrSettings::default();
-        let a = p
-            .first_step(&s, BackwardPass::Recursive)
-            .expect("recursive");
-        let b = p.first_step(&s, BackwardPass::Batch).expect("batch");
-        let scale = a.iter().map(|v| v.amax()).fold(0.0, f64::max);
-        assert!(scale > 0.0);
-        for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).amax() <= 1e-8 * scale, "{:e}", (x - y).amax());
-        }
+        assert_passes_agree(&p);
     }
 
     #[test]
