@@ -356,6 +356,30 @@ pub enum Error {
         expected: &'static str,
     },
 
+    /// Takes of one analysis that name different objects or tasks.
+    #[error(
+        "{take}: object `{got}` differs from `{expected}` of {first}; one analysis is one object"
+    )]
+    ObjectMismatch {
+        /// The take that differs.
+        take: String,
+        /// The first take.
+        first: String,
+        /// Its task and object.
+        got: String,
+        /// The first take's task and object.
+        expected: String,
+    },
+
+    /// An articulated task whose recordings do not describe the hinge.
+    #[error(
+        "{take}: the box-opening task needs the object's `hinge` (axis, point, radius, opening_deg) in its metadata"
+    )]
+    MissingHinge {
+        /// The recording.
+        take: String,
+    },
+
     /// A JointState message with a joint name but no position for it.
     #[error("no position for joint `{joint}`")]
     MissingPosition {

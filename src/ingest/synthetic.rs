@@ -271,9 +271,15 @@ fn bowl(rng: &mut Rng) -> Vec<Key> {
 /// habit drawn once per demonstration, and the grasp point lies anywhere on the face. The
 /// spread is a translation with a constant orientation, which Cartesian coordinates describe
 /// best (the paper selects `M_1` for its prismatic objects, Sec. 5.5).
+///
+/// The hand's x axis points down the face (a twist of pi about the approach axis; the same grasp
+/// for a parallel gripper): the start lies above the grasp, so a robot that starts with its
+/// x axis pointing away from its base, as the Panda's home does, finds the grasp away from its
+/// base rather than under its shoulder (with the twist 0 the trials' placement put most grasps
+/// out of the Panda's reach).
 fn face_grasp(normal: Vector3<f64>, grasp: Vector3<f64>, rng: &mut Rng) -> Vec<Key> {
     let d = normal.normalize();
-    let q = pointing(&-d, 0.0);
+    let q = pointing(&-d, PI);
     let along = d.cross(&Vector3::z()).normalize();
     let habit = along * rng.normal(0.10) + Vector3::z() * rng.normal(0.04);
     let start = grasp + d * 0.35 + habit + Vector3::new(0.0, 0.0, 0.1);
@@ -370,10 +376,15 @@ fn planar_grasp(rng: &mut Rng) -> Vec<Key> {
         .collect()
 }
 
+/// The planar lid's handle radius, metres.
+pub const PLANAR_LID_RADIUS: f64 = 0.2;
+/// The planar lid's demonstrated opening, degrees.
+pub const PLANAR_LID_OPENING_DEG: f64 = 100.0;
+
 /// Planar box opening: the gripper on the lid's edge 0.2 m from the hinge, pausing, sweeping
 /// 100 degrees at constant radius, pausing.
 fn planar_box_arc(rng: &mut Rng) -> Vec<Pose3> {
-    let r = 0.2;
+    let r = PLANAR_LID_RADIUS;
     let mut out = Vec::new();
     let dt = DT_NS as f64 * 1e-9;
     let pose = |a: f64, rng: &mut Rng| {
@@ -386,29 +397,39 @@ fn planar_box_arc(rng: &mut Rng) -> Vec<Pose3> {
     let n = (2.0 / dt) as usize;
     for j in 1..=n {
         out.push(pose(
-            100f64.to_radians() * smoothstep(j as f64 / n as f64),
+            PLANAR_LID_OPENING_DEG.to_radians() * smoothstep(j as f64 / n as f64),
             rng,
         ));
     }
     for _ in 0..(0.8 / dt) as usize {
-        out.push(pose(100f64.to_radians(), rng));
+        out.push(pose(PLANAR_LID_OPENING_DEG.to_radians(), rng));
     }
     out
 }
 
-/// Box opening in 3-D: the hinge is the object frame's x axis, the lid 0.25 m deep; the hand
-/// starts above, grasps the lid's front edge at a point spread along its 0.3 m length, opens
-/// it by 110 degrees at constant radius, and withdraws.
+/// The 3-D box's lid depth: the radius of the handle's arc about the hinge, metres.
+pub const LID_DEPTH: f64 = 0.2;
+/// The 3-D box's demonstrated opening, degrees.
+pub const LID_OPENING_DEG: f64 = 110.0;
+
+/// Box opening in 3-D: the hinge is the object frame's x axis, the lid [`LID_DEPTH`] deep, its
+/// front edge towards -y; the person stands in front of the box, the hinge on its far side.
+/// The hand starts above the lid, its x axis pointing away from the person (towards the hinge,
+/// as the Panda's home points it away from the base), grasps the lid's front edge at a point
+/// spread along its 0.3 m length, opens it by [`LID_OPENING_DEG`] at constant radius, and
+/// withdraws. (The hand once pointed its x axis towards the person: the trials' placement then
+/// put the hinge under the Panda's base, and a lid 0.25 m deep was beyond its reach.)
 fn box_opening(rng: &mut Rng, k: usize, n: usize) -> Vec<Key> {
     let along = -0.12 + 0.24 * (k as f64 + 0.5) / n as f64 + rng.normal(0.01);
-    let r = 0.25;
+    let r = LID_DEPTH;
     let edge = |a: f64| Vector3::new(along, -r * a.cos(), r * a.sin());
-    // Gripper pointing down at the closed lid, then following the lid's normal as it turns.
+    // Gripper pointing down at the closed lid, its x axis towards the hinge (+y), then following
+    // the lid's normal as it turns.
     let q = |a: f64| {
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -a)
-            * pointing(&-Vector3::z(), FRAC_PI_2)
+            * pointing(&-Vector3::z(), -FRAC_PI_2)
     };
-    let start = edge(0.0) + Vector3::new(rng.normal(0.02), -0.1 + rng.normal(0.02), 0.25);
+    let start = edge(0.0) + Vector3::new(rng.normal(0.02), 0.05 + rng.normal(0.02), 0.25);
     let mut keys = vec![
         key(start, q(0.0) * rng.rotation(0.1), 0.0, 0.3, 0.05),
         key(
@@ -419,12 +440,12 @@ fn box_opening(rng: &mut Rng, k: usize, n: usize) -> Vec<Key> {
             0.01,
         ),
     ];
-    let opened = 110f64.to_radians();
+    let opened = LID_OPENING_DEG.to_radians();
     keys.push(Key {
         arc_x: true,
         ..key(edge(opened), q(opened), 1.8, 0.3, 0.01)
     });
-    let a = 110f64.to_radians();
+    let a = opened;
     keys.push(key(
         edge(a) + (edge(a) - Vector3::new(along, 0.0, 0.0)).normalize() * 0.1,
         q(a),
@@ -521,6 +542,13 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
         Dataset::PlanarBoxOpening => {
             let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
             m.object.name = "box_lid".into();
+            // The lid turns about z through the origin (the planar rotation), 0.2 m handle.
+            m.object.hinge = Some(crate::store::Hinge {
+                axis: [0.0, 0.0, 1.0],
+                point: [0.0, 0.0, 0.0],
+                radius: PLANAR_LID_RADIUS,
+                opening_deg: PLANAR_LID_OPENING_DEG,
+            });
 
             let mut rng = rng_for(0);
             files.push(write_demo(
@@ -550,8 +578,14 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
             }
         }
         Dataset::BoxOpening3d => {
-            let mut m = base("box-opening", "box:x=0.3,y=0.25,z=0.15")?;
+            let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.12")?;
             m.object.name = "box_lid".into();
+            m.object.hinge = Some(crate::store::Hinge {
+                axis: [1.0, 0.0, 0.0],
+                point: [0.0, 0.0, 0.0],
+                radius: LID_DEPTH,
+                opening_deg: LID_OPENING_DEG,
+            });
             for k in 0..6 {
                 let mut rng = rng_for(k as u64);
                 let keys = box_opening(&mut rng, k, 6);

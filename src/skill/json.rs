@@ -89,6 +89,11 @@ struct SkillJson {
     name: String,
     criterion: Criterion,
     dimension: usize,
+    /// The recordings' task.
+    #[serde(default)]
+    task: String,
+    /// The recordings' object (primitive, dimensions, hinge).
+    object: crate::store::ObjectSpec,
     regularization: f64,
     /// x, y, z, qw, qx, qy, qz.
     start_pose: [f64; 7],
@@ -168,6 +173,8 @@ impl Skill {
             name: self.name.clone(),
             criterion: self.criterion,
             dimension: self.dimension,
+            task: self.task.clone(),
+            object: self.object.clone(),
             regularization: self.regularization,
             start_pose: pose_seven(&self.start_pose),
             start_covariance: rows(&self.start_covariance),
@@ -404,6 +411,8 @@ impl Skill {
             name: j.name,
             criterion: j.criterion,
             dimension: j.dimension,
+            task: j.task,
+            object: j.object,
             regularization: j.regularization,
             start_pose: seven_pose("start_pose", &j.start_pose)?,
             start_covariance,

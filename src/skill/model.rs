@@ -124,6 +124,10 @@ pub struct Skill {
     pub criterion: Criterion,
     /// 2 (planar) or 3.
     pub dimension: usize,
+    /// The task of the recordings (`grasp`, `box-opening`, ...), empty when they do not say.
+    pub task: String,
+    /// The object of the recordings (the same in every take): what trials are judged against.
+    pub object: crate::store::ObjectSpec,
     /// `lambda` of `Sigma + lambda I`.
     pub regularization: f64,
     /// The mean of the takes' first poses (object frame): the arithmetic mean of the positions

@@ -27,6 +27,10 @@ pub struct TakeData {
     pub name: String,
     /// 2 for planar demonstrations, else 3.
     pub dimension: usize,
+    /// The task named in its metadata (empty without metadata).
+    pub task: String,
+    /// The object named in its metadata (the default, no primitive, without metadata).
+    pub object: crate::store::ObjectSpec,
     /// `(log time ns, pose)` of every `/demo/ee_pose` message, in order.
     pub samples: Vec<(u64, Pose3)>,
 }
@@ -47,6 +51,12 @@ impl TakeData {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
             dimension: t.meta.as_ref().map_or(3, |m| m.dimension()),
+            task: t.meta.as_ref().map(|m| m.task.clone()).unwrap_or_default(),
+            object: t
+                .meta
+                .as_ref()
+                .map(|m| m.object.clone())
+                .unwrap_or_default(),
             samples: t.demo_poses().iter().map(|p| (p.time, p.pose)).collect(),
         })
     }
@@ -56,6 +66,30 @@ impl TakeData {
         let times: Vec<u64> = self.samples.iter().map(|s| s.0).collect();
         phases(&times)
     }
+}
+
+/// The task and object that every take names: the first take's, checked against the others;
+/// a task that needs a hinge (`box-opening`) must have one.
+fn common_object(takes: &[TakeData]) -> Result<(String, crate::store::ObjectSpec)> {
+    let Some(first) = takes.first() else {
+        return Ok((String::new(), crate::store::ObjectSpec::default()));
+    };
+    for t in &takes[1..] {
+        if t.object != first.object || t.task != first.task {
+            return Err(Error::ObjectMismatch {
+                take: t.name.clone(),
+                first: first.name.clone(),
+                got: format!("{} {}", t.task, t.object),
+                expected: format!("{} {}", first.task, first.object),
+            });
+        }
+    }
+    if first.task == "box-opening" && first.object.hinge.is_none() {
+        return Err(Error::MissingHinge {
+            take: first.name.clone(),
+        });
+    }
+    Ok((first.task.clone(), first.object.clone()))
 }
 
 /// The phase of every sample of a take, from its log times:
@@ -385,6 +419,7 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
     let references = references(settings, &systems, &s, &grid)?;
     let precision = precision(&stages, &fit.gmm, &grid)?;
     let start = start_pose(takes);
+    let (task, object) = common_object(takes)?;
     let assignments = s
         .names
         .iter()
@@ -401,6 +436,8 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         name: settings.name.clone(),
         criterion: settings.criterion,
         dimension: s.dimension,
+        task,
+        object,
         regularization: settings.regularization,
         start_pose: start,
         start_covariance: start_covariance(takes, &start, s.dimension)?,

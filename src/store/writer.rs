@@ -178,6 +178,26 @@ impl RecordingWriter {
             .map_err(|e| io_error(&tmp, e))
     }
 
+    /// Writes a metadata record `name` (for example `geomimic.trial`).
+    pub fn write_metadata(&mut self, name: &str, map: &BTreeMap<String, String>) -> Result<()> {
+        let tmp = self.tmp.clone();
+        self.w()?
+            .write_metadata(name, map)
+            .map_err(|e| io_error(&tmp, e))
+    }
+
+    /// Writes one JSON message of the JSON Schema `schema_text` named `schema` on `topic`.
+    pub fn write_json_message<T: serde::Serialize>(
+        &mut self,
+        topic: &str,
+        schema: &'static str,
+        schema_text: &'static str,
+        log_time: u64,
+        message: &T,
+    ) -> Result<()> {
+        self.write_json(topic, schema, schema_text, log_time, message)
+    }
+
     /// Attaches a file (for example the URDF used for forward kinematics).
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<()> {
         let tmp = self.tmp.clone();

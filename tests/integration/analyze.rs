@@ -23,6 +23,11 @@ fn analysis_json_has_the_documented_shape() {
     let v = analyze("grasp-3d-chips_can.toml", dir.path());
     assert_eq!(v["name"], "grasp-3d-chips_can");
     assert_eq!(v["criterion"], "metric");
+    // The recordings' object, as their metadata gives it (trials are judged against it).
+    assert_eq!(v["task"], "grasp");
+    assert_eq!(v["object"]["primitive"], "cylinder");
+    assert_eq!(v["object"]["dimensions"]["radius"], 0.0375);
+    assert!(v["object"].get("hinge").is_none());
     let stages = v["stages"].as_array().expect("stages");
     assert_eq!(stages.len(), 4);
     let mut total = 0;
@@ -257,4 +262,28 @@ fn several_analyses_run_in_one_call_and_none_is_overwritten() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("named `planar-grasp`"));
+}
+
+/// The takes of one analysis must name one object, and a box-opening task must say where its
+/// hinge is: both errors name the recording.
+#[test]
+fn takes_of_different_objects_or_a_lid_without_hinge_are_refused() {
+    use geomimic::skill::{AnalysisSettings, TakeData, analyze_takes};
+    let root = crate::common::root().join("recordings");
+    let read = |rel: &str| TakeData::read(&root.join(rel)).expect("take");
+    let settings = AnalysisSettings::new("mixed", vec![root.clone()]);
+    let mut takes = vec![
+        read("grasp-3d/chips_can-demo-1.mcap"),
+        read("grasp-3d/bowl-demo-2.mcap"),
+    ];
+    let e = analyze_takes(&settings, &takes).unwrap_err().to_string();
+    assert!(
+        e.contains("bowl-demo-2.mcap") && e.contains("chips_can-demo-1.mcap"),
+        "{e}"
+    );
+    takes = vec![read("box-opening-3d/demo-1.mcap")];
+    assert!(takes[0].object.hinge.is_some());
+    takes[0].object.hinge = None;
+    let e = analyze_takes(&settings, &takes).unwrap_err().to_string();
+    assert!(e.contains("demo-1.mcap") && e.contains("hinge"), "{e}");
 }

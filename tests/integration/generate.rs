@@ -143,17 +143,25 @@ fn demonstrations_have_their_geometry() {
         assert!((n - 0.0366).abs() < 0.005, "baseball radius {n}");
         let a = approach(&last[4..8]);
         assert!((a[0] * last[1] + a[1] * last[2] + a[2] * last[3]) / n < -0.99);
-        // Box opening: at constant distance 0.25 m from the hinge (the x axis) while the lid
-        // turns, which is from 1.7 s (0.3 s pause, 1 s approach, 0.4 s at the edge) to 3.5 s.
-        let p = poses(
-            &root.join(format!("box-opening-3d/demo-{k}.mcap")),
-            tmp.path(),
-        );
+        // Box opening: at the hinge's radius (0.2 m, from the metadata) from the hinge (the
+        // x axis) while the lid turns, which is from 1.7 s (0.3 s pause, 1 s approach, 0.4 s at
+        // the edge) to 3.5 s.
+        let rec = root.join(format!("box-opening-3d/demo-{k}.mcap"));
+        let hinge = geomimic::store::read_take(&rec)
+            .expect("take")
+            .meta
+            .expect("meta")
+            .object
+            .hinge
+            .expect("hinge");
+        assert_eq!((hinge.axis, hinge.point), ([1.0, 0.0, 0.0], [0.0; 3]));
+        assert!((hinge.radius - 0.2).abs() < 1e-12 && (hinge.opening_deg - 110.0).abs() < 1e-12);
+        let p = poses(&rec, tmp.path());
         let opening: Vec<&Vec<f64>> = p.iter().filter(|r| (1.72..3.48).contains(&r[0])).collect();
         assert!(opening.len() > 80);
         for r in &opening {
             assert!(
-                (r[2].hypot(r[3]) - 0.25).abs() < 0.006,
+                (r[2].hypot(r[3]) - hinge.radius).abs() < 0.006,
                 "radius {}",
                 r[2].hypot(r[3])
             );
@@ -184,4 +192,52 @@ fn demonstrations_have_their_geometry() {
     assert_eq!(m["dataset"], "grasp-3d");
     assert_eq!(m["kind"], "demonstration");
     assert!(m["object"].as_str().expect("object").contains("\"bowl\""));
+}
+
+/// With the trials' placement `world_T_object = FK(q_home) start^-1` at each take's own first
+/// pose, the prismatic objects' grasps land in front of the Panda's home (further from its base:
+/// the start lies above the grasp and the hand's x axis points down the face, as the home points
+/// it away from the base), and the box's hinge lies beyond the lid's front edge, on the far side
+/// of the box from the robot. The earlier data put these grasps under the shoulder and the hinge
+/// under the base.
+#[test]
+fn the_placement_puts_grasps_in_front_of_the_robot_and_the_hinge_beyond_the_lid() {
+    use geomimic::coords::Pose3;
+    use geomimic::replay::place_object;
+    let robot = geomimic::robot::Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let home = geomimic::control::frame_pose(&chain, &geomimic::robot::PANDA_HOME);
+    let root = crate::common::root().join("recordings");
+    let ends = |rec: &Path| -> (Pose3, Pose3) {
+        let t = geomimic::store::read_take(rec).expect("take");
+        let p = t.demo_poses();
+        (p[0].pose, p[p.len() - 1].pose)
+    };
+    for object in ["rubiks_cube", "cracker_box", "pitcher_handle"] {
+        for k in 1..=6 {
+            let (first, last) = ends(&root.join(format!("grasp-3d/{object}-demo-{k}.mcap")));
+            let wo = place_object(&home, &first);
+            let grasp = wo.compose(&last).position;
+            assert!(
+                grasp.x > home.position.x + 0.03,
+                "{object}-demo-{k}: grasp at x = {:.3} m, home at {:.3} m",
+                grasp.x,
+                home.position.x
+            );
+        }
+    }
+    for k in 1..=6 {
+        let rec = root.join(format!("box-opening-3d/demo-{k}.mcap"));
+        let (first, _) = ends(&rec);
+        let wo = place_object(&home, &first);
+        let hinge = wo.position;
+        // The lid's front edge when closed: 0.2 m from the hinge towards -y (object frame).
+        let edge = wo.position + wo.orientation * nalgebra::Vector3::new(0.0, -0.2, 0.0);
+        assert!(
+            hinge.x > edge.x + 0.15,
+            "demo-{k}: hinge x {:.3} m, edge x {:.3} m",
+            hinge.x,
+            edge.x
+        );
+    }
 }
