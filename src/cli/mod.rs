@@ -5,9 +5,11 @@ mod export;
 mod generate;
 mod ingest;
 mod inspect;
+mod merge;
 mod plan;
 mod progress;
 mod reach;
+mod replay;
 mod robot;
 mod select;
 
@@ -40,8 +42,25 @@ enum Command {
     Reach(reach::Args),
     /// The open-loop kinematic iLQR plan of a skill on the robot (App. A.6-A.7).
     Plan(plan::Args),
+    /// Closed-loop trials of a skill's strategies on the robot, judged for success (Table 4).
+    Replay(replay::Args),
+    /// Join the shards of a replay sweep (`replay --shard I/N`) into one result.
+    Merge(merge::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
     Robot(robot::Args),
+}
+
+/// A skill from an analysis file (analysed first) or a stored `analysis.json`.
+fn load_skill(path: &std::path::Path) -> anyhow::Result<geomimic::skill::Skill> {
+    use anyhow::Context as _;
+    if path.extension().is_some_and(|e| e == "json") {
+        Ok(geomimic::skill::Skill::read(path)?)
+    } else {
+        let s = geomimic::skill::AnalysisSettings::from_file(path)?;
+        Ok(geomimic::skill::analyze(&s)
+            .with_context(|| format!("analysis `{}`", s.name))?
+            .0)
+    }
 }
 
 /// Runs the parsed command.
@@ -56,5 +75,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => analyze::run(args),
         Command::Reach(args) => reach::run(args),
         Command::Plan(args) => plan::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Merge(args) => merge::run(args),
     }
 }

@@ -2,15 +2,15 @@
 //! [--out FILE] [--force]`: the open-loop kinematic iLQR plan of a skill (paper App. A.6-A.7).
 
 use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use geomimic::control::{IlqrProblem, IlqrSettings, Track, frame_pose, solve_ilqr};
 use geomimic::coords::Pose3;
 use geomimic::replay::place_object;
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
+use geomimic::skill::Strategy;
 use geomimic::skill::json::pose_seven;
-use geomimic::skill::{AnalysisSettings, Skill, Strategy, analyze};
 use geomimic::store::write_file_atomic;
 use serde::Serialize;
 
@@ -72,17 +72,6 @@ struct PlanReport {
     status: geomimic::control::IlqrStatus,
 }
 
-fn load(path: &Path) -> anyhow::Result<Skill> {
-    if path.extension().is_some_and(|e| e == "json") {
-        Ok(Skill::read(path)?)
-    } else {
-        let s = AnalysisSettings::from_file(path)?;
-        Ok(analyze(&s)
-            .with_context(|| format!("analysis `{}`", s.name))?
-            .0)
-    }
-}
-
 /// Runs `geomimic plan`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let strategy: Strategy = args
@@ -106,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             out.display()
         );
     }
-    let skill = load(&args.analysis)?;
+    let skill = super::load_skill(&args.analysis)?;
     let (robot, home) = if skill.dimension == 2 {
         (Robot::planar_arm()?, PLANAR_HOME.to_vec())
     } else {

@@ -456,6 +456,25 @@ impl Track {
         Some(DVector::from_column_slice(&e[..knot.precision.nrows()]))
     }
 
+    /// The pose of a knot's reference point `phi_n^-1(x_d)` (a planar pose lies in z = 0 and
+    /// turns about z).
+    pub fn knot_pose(&self, knot: &Knot) -> Result<Pose3> {
+        let n = knot.system.ambient_dim(self.dimension);
+        let point = &knot.point.as_slice()[..n.min(knot.point.len())];
+        if self.dimension == 2 {
+            let p = knot.system.decode2(point)?;
+            Ok(Pose3 {
+                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
+                orientation: nalgebra::UnitQuaternion::from_axis_angle(
+                    &nalgebra::Vector3::z_axis(),
+                    p.heading,
+                ),
+            })
+        } else {
+            knot.system.decode3(point)
+        }
+    }
+
     /// The precision-weighted squared residual `|Log_{x_d(s)}(phi_n(x))|^2_{Q(s)}` at a knot
     /// (infinite where the system cannot represent the pose).
     pub fn tracking_cost(&self, knot: &Knot, pose: &Pose3) -> f64 {

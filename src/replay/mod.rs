@@ -4,11 +4,15 @@
 //! trial loop and the recorded runs build on them.
 
 pub mod protocol;
+pub mod record;
 pub mod success;
+pub mod sweep;
 pub mod trial;
 
 pub use protocol::{StartDraw, StartSampler, place_object};
-pub use trial::{Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_trial};
+pub use trial::{
+    Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_ilqr_trial, run_trial,
+};
 
 pub use success::{
     Opening, PoseMatch, Shape, Symmetry, TrialPath, Verdict, check_opening, judge, match_final_pose,

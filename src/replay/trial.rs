@@ -16,8 +16,8 @@ use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{
-    EndEffector, ImpedanceSettings, ManifoldLqr, PhaseSettings, Track, TrackingSettings, dls_step,
-    estimate_phase, frame_pose, impedance_step,
+    EndEffector, IlqrProblem, IlqrSettings, ImpedanceSettings, ManifoldLqr, PhaseSettings, Track,
+    TrackingSettings, dls_step, estimate_phase, frame_pose, impedance_step, solve_ilqr,
 };
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
@@ -259,6 +259,80 @@ pub fn run_trial(
         world_t_object: wo,
         samples,
         settled,
+        verdict,
+    })
+}
+
+/// Runs one trial of the open-loop kinematic plan (paper Fig. 7a, App. A.6-A.7): the same start
+/// draw and placement as [`run_trial`], then the iLQR plan from home over `T` with one knot per
+/// command period (`tracking.dt`), `R = tracking.r I`, executed exactly (the robot is
+/// kinematic) and judged on the same four criteria. The phase of a sample is its knot's; the
+/// command is the knot's reference pose and the cost its tracking cost.
+pub fn run_ilqr_trial(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    rng: &mut Rng,
+) -> Result<TrialRun> {
+    settings.validate()?;
+    let skill = setup.skill;
+    setup.chain.check(setup.home)?;
+    let shape = Shape::from_spec(setup.object)?;
+    let start = StartSampler::new(skill, shape)?.draw(rng)?;
+    let home_pose = frame_pose(setup.chain, setup.home);
+    let wo = place_object(&home_pose, &start.pose);
+    let ow = wo.inverse();
+    let dt = settings.tracking.dt;
+    let knots = ((skill.duration / dt).round() as usize).max(1) + 1;
+    let phases: Vec<f64> = (0..knots).map(|k| k as f64 / (knots - 1) as f64).collect();
+    let track = Track::from_skill_at(skill, setup.strategy, &phases)?;
+    let problem = IlqrProblem {
+        chain: setup.chain,
+        track: &track,
+        world_t_object: wo,
+        dt: skill.duration / (knots - 1) as f64,
+        r: vec![settings.tracking.r; setup.chain.dof()],
+        q0: setup.home.to_vec(),
+    };
+    let plan = solve_ilqr(&problem, &IlqrSettings::default())?;
+    let mut samples = Vec::with_capacity(knots);
+    for (k, (q, knot)) in plan.q.iter().zip(&track.knots).enumerate() {
+        let q: Vec<f64> = q.iter().copied().collect();
+        let ee_world = frame_pose(setup.chain, &q);
+        let ee_object = ow.compose(&ee_world);
+        samples.push(TrialSample {
+            t: k as f64 * problem.dt,
+            cost: track.tracking_cost(knot, &ee_object),
+            command: track.knot_pose(knot)?,
+            q,
+            ee_world,
+            ee_object,
+            phase: knot.phase,
+            system: knot.system,
+            wrench: [0.0; 6],
+        });
+    }
+    let poses: Vec<Pose3> = samples.iter().map(|s| s.ee_object).collect();
+    let final_command = samples.last().map_or(start.pose, |s| s.command);
+    // The plan keeps to the limits by a barrier, not a constraint: check it.
+    let limit_violation = samples.iter().find_map(|s| match setup.chain.check(&s.q) {
+        Err(Error::JointOutOfLimit { joint, q, lo, hi }) => Some((joint, q, lo, hi)),
+        _ => None,
+    });
+    let verdict = judge(
+        setup.object,
+        skill.dimension,
+        &skill.end_poses,
+        &TrialPath {
+            poses: &poses,
+            final_command,
+            limit_violation,
+        },
+    )?;
+    Ok(TrialRun {
+        start,
+        world_t_object: wo,
+        samples,
+        settled: true,
         verdict,
     })
 }

@@ -1,0 +1,335 @@
+//! `geomimic replay ANALYSIS... [--strategies all|optimal,cartesian,...] [--trials 50]
+//! [--seed N] [--controller impedance|ilqr] [--perturb SPEC]... [--record all|first:N|none]
+//! [--shard I/N] [--out DIR] [--force] [--json]`: closed-loop trials of every strategy (paper
+//! Table 4), judged by DESIGN's criteria, written as tables and robot runs.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::Context;
+use geomimic::replay::record::{TrialInfo, write_trial_run};
+use geomimic::replay::sweep::{
+    Controller, Record, Shard, SweepPlan, SweepTrial, parse_perturbation, run_path, run_sweep,
+    strategies, success_csv, trial_row, trials_csv,
+};
+use geomimic::replay::{Perturbation, TrialSettings};
+use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
+use geomimic::skill::Skill;
+use geomimic::store::write_file_atomic;
+use serde::{Deserialize, Serialize};
+
+/// Arguments of `geomimic replay`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Analysis files (`analyses/*.toml`, analysed first) or stored `analysis.json` files.
+    #[arg(required = true)]
+    analyses: Vec<PathBuf>,
+    /// `all` (optimal and every candidate system) or a comma-separated list.
+    #[arg(long, default_value = "all")]
+    strategies: String,
+    /// Trials per strategy.
+    #[arg(long, default_value_t = 50)]
+    trials: usize,
+    /// Seed of the trials' starts (trial k draws from its own stream of this seed).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// `impedance` (phase-driven LQR command, Cartesian impedance, DLS) or `ilqr` (the
+    /// open-loop kinematic plan).
+    #[arg(long, default_value = "impedance", value_parser = parse_controller)]
+    controller: Controller,
+    /// A push on the end effector: `t=1.2,duration=0.3,force=0,20,0[,tx,ty,tz],frame=object`
+    /// (N, N m, object axes); repeatable. Each trial also runs unperturbed as its twin.
+    #[arg(long, allow_hyphen_values = true)]
+    perturb: Vec<String>,
+    /// Which trials are written to `runs/`: `all`, `first:N` or `none`.
+    #[arg(long, default_value = "first:5", value_parser = parse_record)]
+    record: Record,
+    /// Run only the trials k with k mod N = I and write a partial result for `geomimic merge`.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<Shard>,
+    /// The bundle folder (default `reports/<name>`); with several analyses, `DIR/<name>`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite existing tables and runs.
+    #[arg(long)]
+    force: bool,
+    /// Print the results as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_controller(s: &str) -> Result<Controller, String> {
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
+}
+
+fn parse_record(s: &str) -> Result<Record, String> {
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
+}
+
+fn record_name(r: Record) -> String {
+    match r {
+        Record::All => "all".into(),
+        Record::First(n) => format!("first:{n}"),
+        Record::None => "none".into(),
+    }
+}
+
+/// `shard.json`: what a shard ran, so that `geomimic merge` can check that its shards belong
+/// together and are complete.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShardManifest {
+    /// The analysis.
+    pub analysis: String,
+    /// `I/N`.
+    pub shard: String,
+    /// The strategies in column order.
+    pub strategies: Vec<String>,
+    /// Trials per strategy (of the whole sweep).
+    pub trials: usize,
+    /// The sweep's seed.
+    pub seed: u64,
+    /// The controller.
+    pub controller: String,
+    /// The `--perturb` specifications.
+    pub perturb: Vec<String>,
+    /// The `--record` policy.
+    pub record: String,
+}
+
+/// The file name of a shard's manifest.
+pub const SHARD_MANIFEST: &str = "shard.json";
+
+#[derive(Serialize)]
+struct SuccessJson {
+    strategy: String,
+    successes: usize,
+    trials: usize,
+}
+
+#[derive(Serialize)]
+struct AnalysisJson {
+    name: String,
+    controller: &'static str,
+    seed: u64,
+    trials_per_strategy: usize,
+    shard: Option<String>,
+    out: String,
+    success: Vec<SuccessJson>,
+}
+
+/// The robot of a skill and its home.
+fn robot_for(skill: &Skill) -> anyhow::Result<(Robot, Vec<f64>)> {
+    Ok(if skill.dimension == 2 {
+        (Robot::planar_arm()?, PLANAR_HOME.to_vec())
+    } else {
+        (Robot::panda()?, PANDA_HOME.to_vec())
+    })
+}
+
+/// Runs `geomimic replay`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.trials >= 1, "--trials must be at least 1, got 0");
+    let perturbations: Vec<Perturbation> = args
+        .perturb
+        .iter()
+        .map(|p| parse_perturbation(p).with_context(|| format!("--perturb {p}")))
+        .collect::<anyhow::Result<_>>()?;
+    let skills: Vec<Skill> = args
+        .analyses
+        .iter()
+        .map(|p| super::load_skill(p).with_context(|| p.display().to_string()))
+        .collect::<anyhow::Result<_>>()?;
+    let several = skills.len() > 1;
+    let dirs: Vec<PathBuf> = skills
+        .iter()
+        .map(|s| match &args.out {
+            Some(d) if several => d.join(&s.name),
+            Some(d) => d.clone(),
+            None => Path::new("reports").join(&s.name),
+        })
+        .collect();
+    let mut plans = Vec::new();
+    for (skill, dir) in skills.iter().zip(&dirs) {
+        let plan = SweepPlan {
+            strategies: strategies(skill, &args.strategies)
+                .with_context(|| format!("--strategies for `{}`", skill.name))?,
+            trials: args.trials,
+            seed: args.seed,
+            controller: args.controller,
+            perturbations: perturbations.clone(),
+            shard: args.shard,
+            settings: TrialSettings::default(),
+        };
+        plan.validate()?;
+        // Refuse before anything runs, not after an hour of trials.
+        if !args.force {
+            for p in [dir.join("tables/trials.csv"), dir.join("runs")] {
+                anyhow::ensure!(
+                    !p.exists(),
+                    "{}: already exists (use --force to overwrite)",
+                    p.display()
+                );
+            }
+        }
+        plans.push(plan);
+    }
+    let total: usize = plans.iter().map(|p| p.jobs().len()).sum();
+    let progress = Mutex::new(super::progress::Progress::new("replay", total));
+    let mut summaries = Vec::new();
+    let mut text = String::new();
+    for ((skill, dir), plan) in skills.iter().zip(&dirs).zip(&plans) {
+        let (summary, printed) = run_one(skill, dir, plan, &args, &progress)?;
+        summaries.push(summary);
+        text.push_str(&printed);
+    }
+    if let Ok(p) = progress.into_inner() {
+        p.finish();
+    }
+    let mut o = std::io::stdout().lock();
+    if args.json {
+        serde_json::to_writer_pretty(&mut o, &summaries)?;
+        writeln!(o)?;
+    } else {
+        o.write_all(text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// One analysis: its sweep, runs, tables and (for a shard) manifest; returns the summary and
+/// what to print.
+fn run_one(
+    skill: &Skill,
+    dir: &Path,
+    plan: &SweepPlan,
+    args: &Args,
+    progress: &Mutex<super::progress::Progress>,
+) -> anyhow::Result<(AnalysisJson, String)> {
+    use std::fmt::Write as _;
+    let (robot, home) = robot_for(skill)?;
+    let chain = robot.chain(robot.default_frame())?;
+    let perturbed = !plan.perturbations.is_empty();
+    let rows = run_sweep(skill, &chain, &home, plan, |t: SweepTrial| {
+        let mut run = String::new();
+        if args.record.includes(t.trial) {
+            let info = TrialInfo {
+                analysis: &skill.name,
+                strategy: t.strategy,
+                trial: t.trial,
+                seed: t.seed,
+                controller: plan.controller,
+                perturbed,
+            };
+            run = run_path(t.strategy, t.trial, false);
+            let path = dir.join(&run);
+            create_parent(&path)?;
+            write_trial_run(&path, skill, &robot, &chain, &info, &t.run, args.force)?;
+            if let Some(twin) = &t.twin {
+                let path = dir.join(run_path(t.strategy, t.trial, true));
+                let info = TrialInfo {
+                    perturbed: false,
+                    ..info
+                };
+                write_trial_run(&path, skill, &robot, &chain, &info, twin, args.force)?;
+            }
+        }
+        if let Ok(mut p) = progress.lock() {
+            p.step(&skill.name);
+        }
+        Ok((t.strategy.name(), t.verdict().success, trial_row(&t, &run)))
+    })
+    .with_context(|| format!("replaying `{}`", skill.name))?;
+    let order: Vec<&str> = plan.strategies.iter().map(|s| s.name()).collect();
+    let outcomes: Vec<(&str, bool)> = rows.iter().map(|(s, ok, _)| (*s, *ok)).collect();
+    let lines: Vec<&str> = rows.iter().map(|(_, _, l)| l.as_str()).collect();
+    let tables = dir.join("tables");
+    std::fs::create_dir_all(&tables).with_context(|| format!("creating {}", tables.display()))?;
+    let success = success_csv(&order, &outcomes);
+    write_file_atomic(&tables.join("success.csv"), success.as_bytes(), args.force)?;
+    write_file_atomic(
+        &tables.join("trials.csv"),
+        trials_csv(&lines).as_bytes(),
+        args.force,
+    )?;
+    if let Some(shard) = plan.shard {
+        let manifest = ShardManifest {
+            analysis: skill.name.clone(),
+            shard: shard.to_string(),
+            strategies: order.iter().map(|s| s.to_string()).collect(),
+            trials: plan.trials,
+            seed: plan.seed,
+            controller: plan.controller.name().into(),
+            perturb: args.perturb.clone(),
+            record: record_name(args.record),
+        };
+        let mut json = serde_json::to_vec_pretty(&manifest)?;
+        json.push(b'\n');
+        write_file_atomic(&dir.join(SHARD_MANIFEST), &json, args.force)?;
+    }
+    if let Ok(p) = progress.lock() {
+        p.clear();
+    }
+    let counts: Vec<SuccessJson> = order
+        .iter()
+        .map(|s| {
+            let mine: Vec<bool> = outcomes
+                .iter()
+                .filter(|(n, _)| n == s)
+                .map(|(_, ok)| *ok)
+                .collect();
+            SuccessJson {
+                strategy: s.to_string(),
+                successes: mine.iter().filter(|ok| **ok).count(),
+                trials: mine.len(),
+            }
+        })
+        .collect();
+    let mut o = String::new();
+    writeln!(
+        o,
+        "{}: {} trials per strategy, seed {}, controller `{}`{}{}",
+        skill.name,
+        plan.trials,
+        plan.seed,
+        plan.controller.name(),
+        if perturbed { ", perturbed" } else { "" },
+        plan.shard
+            .map(|s| format!(", shard {s}"))
+            .unwrap_or_default()
+    )?;
+    let width = order.iter().map(|s| s.len()).max().unwrap_or(7).max(7);
+    let header: Vec<String> = order.iter().map(|s| format!("{s:>width$}")).collect();
+    writeln!(o, "{}", header.join("  "))?;
+    let cells: Vec<String> = counts
+        .iter()
+        .map(|c| format!("{:>width$}", format!("{}/{}", c.successes, c.trials)))
+        .collect();
+    writeln!(o, "{}", cells.join("  "))?;
+    writeln!(o, "{}", tables.join("success.csv").display())?;
+    writeln!(o, "{}", tables.join("trials.csv").display())?;
+    let summary = AnalysisJson {
+        name: skill.name.clone(),
+        controller: plan.controller.name(),
+        seed: plan.seed,
+        trials_per_strategy: plan.trials,
+        shard: plan.shard.map(|s| s.to_string()),
+        out: dir.display().to_string(),
+        success: counts,
+    };
+    Ok((summary, o))
+}
+
+fn create_parent(path: &Path) -> geomimic::Result<()> {
+    if let Some(parent) = path.parent() {
+        std::fs::create_dir_all(parent).map_err(|source| geomimic::Error::Io {
+            path: parent.to_path_buf(),
+            source,
+        })?;
+    }
+    Ok(())
+}
