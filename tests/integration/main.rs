@@ -14,6 +14,7 @@ mod gmr;
 mod ingest;
 mod manifold;
 mod replay;
+mod replay_cli;
 mod robot;
 mod select;
 mod skill;
