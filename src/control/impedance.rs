@@ -203,8 +203,15 @@ pub fn dls_velocities(
     qdot
 }
 
-/// One DLS step of the chain: `q <- clamp(q + dt qdot)` for the twist `v`; returns the new
-/// joint values. Joints that would pass a limit stop at it.
+/// One DLS step of the chain: `q <- q + dt qdot` for the twist `v` within the joint limits;
+/// returns the new joint values.
+///
+/// A joint that would pass a limit stops at it and the others take over its share of the
+/// twist (the clamping loop of Baerlocher and Boulic): its velocity becomes
+/// `qdot_i = (limit_i - q_i) / dt`, its contribution `J_i qdot_i` is taken from the twist, its
+/// column is removed from `J`, and the step is solved again, until no free joint passes a
+/// limit (at most once per joint). Without the loop, a clamped joint simply drops its share:
+/// on the Panda at the wrist's limit the end effector then moves away from its command.
 pub fn dls_step(
     chain: &Chain,
     q: &[f64],
@@ -212,15 +219,53 @@ pub fn dls_step(
     q_home: Option<&[f64]>,
     settings: &ImpedanceSettings,
 ) -> Vec<f64> {
+    let n = q.len();
     let state = chain.forward_unchecked(q, true);
-    let jac = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(q.len()));
-    let qdot = dls_velocities(&jac, twist, q, q_home, settings);
-    chain
-        .joints
-        .iter()
-        .zip(q)
-        .zip(qdot.iter())
-        .map(|((j, &qi), &v)| (qi + settings.dt * v).clamp(j.lower, j.upper))
+    let mut jac = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(n));
+    let mut v = *twist;
+    let dt = settings.dt;
+    // The velocity of each joint held at a limit.
+    let mut held: Vec<Option<f64>> = vec![None; n];
+    for _ in 0..=n {
+        let mut qdot = dls_velocities(&jac, &v, q, q_home, settings);
+        for (i, h) in held.iter().enumerate() {
+            if let Some(h) = h {
+                qdot[i] = *h;
+            }
+        }
+        let mut passed = false;
+        for (i, j) in chain.joints.iter().enumerate() {
+            if held[i].is_some() {
+                continue;
+            }
+            let next = q[i] + dt * qdot[i];
+            let limit = if next > j.upper {
+                j.upper
+            } else if next < j.lower {
+                j.lower
+            } else {
+                continue;
+            };
+            let h = (limit - q[i]) / dt;
+            held[i] = Some(h);
+            v -= jac.column(i) * h;
+            jac.column_mut(i).fill(0.0);
+            passed = true;
+        }
+        if !passed {
+            return q
+                .iter()
+                .zip(chain.joints.iter())
+                .zip(qdot.iter())
+                .map(|((&qi, j), &vi)| (qi + dt * vi).clamp(j.lower, j.upper))
+                .collect();
+        }
+    }
+    // Every joint held: each stops at its limit.
+    q.iter()
+        .zip(chain.joints.iter())
+        .zip(held.iter())
+        .map(|((&qi, j), h)| (qi + dt * h.unwrap_or(0.0)).clamp(j.lower, j.upper))
         .collect()
 }
 

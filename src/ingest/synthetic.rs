@@ -408,17 +408,19 @@ fn planar_box_arc(rng: &mut Rng) -> Vec<Pose3> {
 }
 
 /// The 3-D box's lid depth: the radius of the handle's arc about the hinge, metres.
-pub const LID_DEPTH: f64 = 0.2;
+pub const LID_DEPTH: f64 = 0.15;
 /// The 3-D box's demonstrated opening, degrees.
-pub const LID_OPENING_DEG: f64 = 110.0;
+pub const LID_OPENING_DEG: f64 = 90.0;
 
 /// Box opening in 3-D: the hinge is the object frame's x axis, the lid [`LID_DEPTH`] deep, its
 /// front edge towards -y; the person stands in front of the box, the hinge on its far side.
 /// The hand starts above the lid, its x axis pointing away from the person (towards the hinge,
 /// as the Panda's home points it away from the base), grasps the lid's front edge at a point
 /// spread along its 0.3 m length, opens it by [`LID_OPENING_DEG`] at constant radius, and
-/// withdraws. (The hand once pointed its x axis towards the person: the trials' placement then
-/// put the hinge under the Panda's base, and a lid 0.25 m deep was beyond its reach.)
+/// withdraws. The start is 0.15 m above the lid, 5 cm in from the edge. (The hand once pointed
+/// its x axis towards the person: the trials' placement then put the hinge under the Panda's
+/// base; with the hinge beyond the lid, a lid 0.25 m deep opened by 110 degrees from 0.25 m
+/// above put the opened handle out of the Panda's reach and past its wrist's limit.)
 fn box_opening(rng: &mut Rng, k: usize, n: usize) -> Vec<Key> {
     let along = -0.12 + 0.24 * (k as f64 + 0.5) / n as f64 + rng.normal(0.01);
     let r = LID_DEPTH;
@@ -429,7 +431,7 @@ fn box_opening(rng: &mut Rng, k: usize, n: usize) -> Vec<Key> {
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -a)
             * pointing(&-Vector3::z(), -FRAC_PI_2)
     };
-    let start = edge(0.0) + Vector3::new(rng.normal(0.02), 0.05 + rng.normal(0.02), 0.25);
+    let start = edge(0.0) + Vector3::new(rng.normal(0.02), 0.05 + rng.normal(0.02), 0.15);
     let mut keys = vec![
         key(start, q(0.0) * rng.rotation(0.1), 0.0, 0.3, 0.05),
         key(
@@ -578,7 +580,7 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
             }
         }
         Dataset::BoxOpening3d => {
-            let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.12")?;
+            let mut m = base("box-opening", "box:x=0.3,y=0.15,z=0.1")?;
             m.object.name = "box_lid".into();
             m.object.hinge = Some(crate::store::Hinge {
                 axis: [1.0, 0.0, 0.0],

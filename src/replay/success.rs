@@ -21,7 +21,9 @@
 //!      would reverse the heading).
 //! 2. **Opening** (articulated objects): while the angle about the hinge goes from its start to
 //!    [`OPENING_FRACTION`] of the demonstrated opening, the distance to the hinge axis stays
-//!    within [`HINGE_RADIUS_TOLERANCE`] of the hinge radius. Never reaching that angle fails.
+//!    within [`HINGE_RADIUS_TOLERANCE`] of the hinge radius: some stretch of consecutive samples
+//!    at the radius sweeps that angle ([`check_opening`]; the lid's start is where the hand
+//!    reaches the handle, not where the trial started).
 //! 3. **No penetration**: the signed distance of the tool centre point to the primitive
 //!    (centred on the object origin, box dimensions full edge lengths) never falls below
 //!    `-`[`PENETRATION_TOLERANCE`].
@@ -370,18 +372,24 @@ pub fn match_final_pose(symmetry: &Symmetry, f: &Pose3, goals: &[Pose3]) -> Resu
 /// The opening check of criterion 2 on the tool centre point's positions (object frame).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Opening {
-    /// The largest angle about the hinge reached from the start, degrees.
+    /// The largest angle about the hinge swept within the tolerance of the radius, degrees.
     pub reached_deg: f64,
-    /// The largest deviation of the distance to the axis from the radius while opening to
-    /// [`OPENING_FRACTION`] of the demonstrated opening (or over the whole trial if never
-    /// reached), metres.
+    /// The largest deviation of the distance to the axis from the radius from the first sample
+    /// at the radius until the lid counts as opened (or the last sample at the radius; without
+    /// any, the closest approach), metres.
     pub radius_deviation_m: f64,
     /// Whether the angle reached [`OPENING_FRACTION`] of the demonstrated opening.
     pub opened: bool,
 }
 
-/// Criterion 2: the angle about the hinge (unwrapped, from the first position) and the distance
-/// to the hinge axis along `positions`.
+/// Criterion 2 along `positions`: the largest angle about the hinge swept in one stretch of
+/// consecutive positions within [`HINGE_RADIUS_TOLERANCE`] of the radius (the angle unwrapped;
+/// the sweep at a position is its distance from the stretch's extreme angle so far, so an
+/// approach along the lid towards its closed edge does not count against the opening that
+/// follows). Opened when that sweep reaches [`OPENING_FRACTION`] of the demonstrated opening.
+/// The deviation is the largest distance from the radius between the first position at the
+/// radius and the point where the lid counts as opened (or the last position at the radius);
+/// without any position at the radius it is the closest approach to it.
 pub fn check_opening(hinge: &Hinge, positions: &[Vector3<f64>]) -> Result<Opening> {
     hinge.validate()?;
     let a = Vector3::from(hinge.axis).normalize();
@@ -390,26 +398,55 @@ pub fn check_opening(hinge: &Hinge, positions: &[Vector3<f64>]) -> Result<Openin
         let v = p - o;
         v - a * a.dot(&v)
     };
-    let Some(first) = positions.first() else {
+    if positions.is_empty() {
         return Err(Error::Empty {
             what: "positions to check the opening on",
         });
+    }
+    let off = |p: &Vector3<f64>| (radial(p).norm() - hinge.radius).abs();
+    let at_radius = |p: &Vector3<f64>| off(p) <= HINGE_RADIUS_TOLERANCE;
+    let (Some(first), Some(last)) = (
+        positions.iter().position(at_radius),
+        positions.iter().rposition(at_radius),
+    ) else {
+        return Ok(Opening {
+            reached_deg: 0.0,
+            radius_deviation_m: positions.iter().map(off).fold(f64::INFINITY, f64::min),
+            opened: false,
+        });
     };
-    let r0 = radial(first);
     let goal = OPENING_FRACTION * hinge.opening_deg;
-    let (mut angle, mut prev, mut reached, mut deviation) = (0.0f64, r0, 0.0f64, 0.0f64);
+    let mut angle = 0.0f64;
+    let mut prev = radial(&positions[first]);
+    // The current stretch's extreme angles.
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    let (mut reached, mut deviation) = (0.0f64, 0.0f64);
     let mut opened = false;
-    for p in positions {
+    let mut end = last;
+    let mut in_stretch = false;
+    for (i, p) in positions.iter().enumerate().skip(first) {
         let r = radial(p);
         // Signed increment of the angle about `a` from the previous radial vector.
         angle += a.dot(&prev.cross(&r)).atan2(prev.dot(&r));
         prev = r;
-        deviation = deviation.max((r.norm() - hinge.radius).abs());
-        reached = reached.max(angle.abs().to_degrees());
+        if !at_radius(p) {
+            in_stretch = false;
+            continue;
+        }
+        if !in_stretch {
+            (lo, hi, in_stretch) = (angle, angle, true);
+        }
+        lo = lo.min(angle);
+        hi = hi.max(angle);
+        reached = reached.max((angle - lo).max(hi - angle).to_degrees());
         if reached >= goal {
             opened = true;
+            end = i;
             break;
         }
+    }
+    for p in &positions[first..=end] {
+        deviation = deviation.max(off(p));
     }
     Ok(Opening {
         reached_deg: reached,
@@ -487,21 +524,16 @@ pub fn judge(
                 ORIENTATION_TOLERANCE_DEG
             ),
         ))
-    } else if let Some(o) =
-        opening.filter(|o| !o.opened || o.radius_deviation_m > HINGE_RADIUS_TOLERANCE)
-    {
+    } else if let Some(o) = opening.filter(|o| !o.opened) {
         let goal = spec.hinge.map_or(0.0, |h| OPENING_FRACTION * h.opening_deg);
         Some((
             2,
-            if o.opened {
-                format!(
-                    "left the hinge circle by {:.1} mm while opening (tolerance {:.0} mm)",
-                    o.radius_deviation_m * 1e3,
-                    HINGE_RADIUS_TOLERANCE * 1e3
-                )
-            } else {
-                format!("opened {:.1} deg of the {goal:.1} needed", o.reached_deg)
-            },
+            format!(
+                "opened {:.1} deg within {:.0} mm of the hinge radius of the {goal:.1} needed (strayed up to {:.1} mm from it)",
+                o.reached_deg,
+                HINGE_RADIUS_TOLERANCE * 1e3,
+                o.radius_deviation_m * 1e3
+            ),
         ))
     } else if let Some(d) = min_signed_distance_m.filter(|d| *d < -PENETRATION_TOLERANCE) {
         Some((

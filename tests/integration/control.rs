@@ -1032,3 +1032,59 @@ mod tracking {
         );
     }
 }
+
+/// At a joint limit the other joints take over the clamped joint's share of the twist (the
+/// clamping loop): the Panda's wrist (joint 6) at its lower limit, asked to pitch the hand back
+/// about +y. Simply clamping the DLS step loses the pitch; the loop keeps most of it, and the
+/// clamped joint ends exactly at its limit.
+#[test]
+fn dls_at_a_limit_gives_the_clamped_joints_share_to_the_others() {
+    use geomimic::control::{ImpedanceSettings, dls_step, dls_velocities, frame_pose, pose_error};
+    let robot = geomimic::robot::Robot::panda().expect("panda");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let mut q = geomimic::robot::PANDA_HOME.to_vec();
+    let lo = chain.joints[5].lower;
+    q[5] = lo + 1e-4;
+    let settings = ImpedanceSettings::default();
+    let twist = nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.0, 0.5, 0.0);
+    let dt = settings.dt;
+    let start = frame_pose(&chain, &q);
+    let achieved = |q1: &[f64]| pose_error(&frame_pose(&chain, q1), &start) / dt;
+    // Clamping alone.
+    let jac = chain
+        .forward(&q, true)
+        .expect("fk")
+        .jacobian
+        .expect("jacobian");
+    let qdot = dls_velocities(&jac, &twist, &q, None, &settings);
+    let clamped: Vec<f64> = q
+        .iter()
+        .zip(&chain.joints)
+        .zip(qdot.iter())
+        .map(|((qi, j), v)| (qi + dt * v).clamp(j.lower, j.upper))
+        .collect();
+    assert_eq!(clamped[5], lo, "the wrist would pass its limit");
+    let lost = (achieved(&clamped) - twist).norm() / twist.norm();
+    // The loop.
+    let stepped = dls_step(&chain, &q, &twist, None, &settings);
+    assert_eq!(stepped[5], lo);
+    let kept = (achieved(&stepped) - twist).norm() / twist.norm();
+    assert!(lost > 0.15, "clamping alone keeps the twist: {lost}");
+    assert!(
+        kept < 0.1 && kept < lost / 2.0,
+        "loop {kept}, clamping {lost}"
+    );
+    // Away from any limit the loop changes nothing.
+    let home = geomimic::robot::PANDA_HOME.to_vec();
+    let jac = chain
+        .forward(&home, true)
+        .expect("fk")
+        .jacobian
+        .expect("jacobian");
+    let free: Vec<f64> = dls_velocities(&jac, &twist, &home, None, &settings)
+        .iter()
+        .zip(&home)
+        .map(|(v, qi)| qi + dt * v)
+        .collect();
+    assert_eq!(dls_step(&chain, &home, &twist, None, &settings), free);
+}

@@ -143,7 +143,7 @@ fn demonstrations_have_their_geometry() {
         assert!((n - 0.0366).abs() < 0.005, "baseball radius {n}");
         let a = approach(&last[4..8]);
         assert!((a[0] * last[1] + a[1] * last[2] + a[2] * last[3]) / n < -0.99);
-        // Box opening: at the hinge's radius (0.2 m, from the metadata) from the hinge (the
+        // Box opening: at the hinge's radius (0.15 m, from the metadata) from the hinge (the
         // x axis) while the lid turns, which is from 1.7 s (0.3 s pause, 1 s approach, 0.4 s at
         // the edge) to 3.5 s.
         let rec = root.join(format!("box-opening-3d/demo-{k}.mcap"));
@@ -155,7 +155,7 @@ fn demonstrations_have_their_geometry() {
             .hinge
             .expect("hinge");
         assert_eq!((hinge.axis, hinge.point), ([1.0, 0.0, 0.0], [0.0; 3]));
-        assert!((hinge.radius - 0.2).abs() < 1e-12 && (hinge.opening_deg - 110.0).abs() < 1e-12);
+        assert!((hinge.radius - 0.15).abs() < 1e-12 && (hinge.opening_deg - 90.0).abs() < 1e-12);
         let p = poses(&rec, tmp.path());
         let opening: Vec<&Vec<f64>> = p.iter().filter(|r| (1.72..3.48).contains(&r[0])).collect();
         assert!(opening.len() > 80);
@@ -168,7 +168,7 @@ fn demonstrations_have_their_geometry() {
         }
         let angle = |r: &Vec<f64>| r[3].atan2(-r[2]).to_degrees();
         let turned = angle(opening[opening.len() - 1]) - angle(opening[0]);
-        assert!(turned > 100.0, "turned {turned} degrees");
+        assert!(turned > 0.9 * hinge.opening_deg, "turned {turned} degrees");
     }
     // The planar datasets lie in the plane and turn about z only.
     for rec in files(&root.join("planar-grasp"))
@@ -231,10 +231,10 @@ fn the_placement_puts_grasps_in_front_of_the_robot_and_the_hinge_beyond_the_lid(
         let (first, _) = ends(&rec);
         let wo = place_object(&home, &first);
         let hinge = wo.position;
-        // The lid's front edge when closed: 0.2 m from the hinge towards -y (object frame).
-        let edge = wo.position + wo.orientation * nalgebra::Vector3::new(0.0, -0.2, 0.0);
+        // The lid's front edge when closed: 0.15 m from the hinge towards -y (object frame).
+        let edge = wo.position + wo.orientation * nalgebra::Vector3::new(0.0, -0.15, 0.0);
         assert!(
-            hinge.x > edge.x + 0.15,
+            hinge.x > edge.x + 0.1,
             "demo-{k}: hinge x {:.3} m, edge x {:.3} m",
             hinge.x,
             edge.x

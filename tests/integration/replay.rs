@@ -179,8 +179,21 @@ fn a_hinge_opening_is_checked_along_its_circle() {
     // Only 45 degrees.
     let o = check_opening(&h, &arc(45.0, 0.3)).expect("opening");
     assert!(!o.opened && (o.reached_deg - 45.0).abs() < 1e-9, "{o:?}");
-    // On a circle 2 cm too small.
+    // An approach from above the lid before the arc does not count: the angle runs from the
+    // handle (the first position at the radius), not from where the hand started (here 45
+    // degrees up, which would leave 40 of the 81 degrees).
+    let mut approach: Vec<Vector3<f64>> = (0..20)
+        .map(|i| {
+            let t = i as f64 / 20.0;
+            on_circle(45f64.to_radians(), 0.5).lerp(&on_circle(0.0, 0.31), t)
+        })
+        .collect();
+    approach.extend(arc(85.0, 0.3));
+    let o = check_opening(&h, &approach).expect("opening");
+    assert!(o.opened && o.radius_deviation_m <= 0.015, "{o:?}");
+    // On a circle 2 cm too small: never at the handle, nothing opened.
     let o = check_opening(&h, &arc(85.0, 0.28)).expect("opening");
+    assert!(!o.opened && o.reached_deg == 0.0, "{o:?}");
     assert!((o.radius_deviation_m - 0.02).abs() < 1e-12, "{o:?}");
 }
 
@@ -314,13 +327,18 @@ fn a_lid_opened_along_the_chord_fails_the_opening() {
     let (a, b) = (on_circle(0.0, 0.3), on_circle(90f64.to_radians(), 0.3));
     let chord: Vec<Vector3<f64>> = (0..=100).map(|i| a.lerp(&b, i as f64 / 100.0)).collect();
     let o = check_opening(&h, &chord).expect("opening");
-    assert!(o.opened, "{o:?}");
-    let expected = 0.3 - 0.3 * 45f64.to_radians().cos();
-    // The deviation reached by 81 degrees (the check stops there), at most the midpoint's.
+    // Within 1.5 cm of the radius only near its ends: at angle t from an end the chord is
+    // `0.3 cos 45 / cos(45 - t)` from the hinge, at least 0.285 m only for t <= 45 -
+    // acos(0.3 cos 45 / 0.285) = 3.10 degrees.
+    let stretch = 45.0 - (0.3 * 45f64.to_radians().cos() / 0.285).acos().to_degrees();
+    assert!((stretch - 3.10).abs() < 0.01);
     assert!(
-        o.radius_deviation_m > 0.05 && o.radius_deviation_m <= expected + 1e-12,
+        !o.opened && o.reached_deg <= stretch && o.reached_deg > 1.5,
         "{o:?}"
     );
+    // It strays by the sagitta at its midpoint (sample 50).
+    let expected = 0.3 - 0.3 * 45f64.to_radians().cos();
+    assert!((o.radius_deviation_m - expected).abs() < 1e-12, "{o:?}");
 }
 
 mod protocol {
