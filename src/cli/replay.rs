@@ -48,6 +48,11 @@ pub struct Args {
     /// Run only the trials k with k mod N = I and write a partial result for `geomimic merge`.
     #[arg(long, value_parser = parse_shard)]
     shard: Option<Shard>,
+    /// The controllers' settings: a TOML file with `[tracking]`, `[impedance]` and `[phase]`
+    /// sections and `timeout`, `settle_linear_speed`, `settle_angular_speed` (defaults for
+    /// anything left out; see `TrialSettings`).
+    #[arg(long)]
+    settings: Option<PathBuf>,
     /// The bundle folder (default `reports/<name>`); with several analyses, `DIR/<name>`.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -100,6 +105,8 @@ pub struct ShardManifest {
     pub perturb: Vec<String>,
     /// The `--record` policy.
     pub record: String,
+    /// The trial settings used, as JSON.
+    pub settings: serde_json::Value,
 }
 
 /// The file name of a shard's manifest.
@@ -145,6 +152,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|p| super::load_skill(p).with_context(|| p.display().to_string()))
         .collect::<anyhow::Result<_>>()?;
+    let settings = match &args.settings {
+        Some(p) => TrialSettings::from_file(p)?,
+        None => TrialSettings::default(),
+    };
     let several = skills.len() > 1;
     let dirs: Vec<PathBuf> = skills
         .iter()
@@ -164,7 +175,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             controller: args.controller,
             perturbations: perturbations.clone(),
             shard: args.shard,
-            settings: TrialSettings::default(),
+            settings: settings.clone(),
         };
         plan.validate()?;
         // Refuse before anything runs, not after an hour of trials.
@@ -266,6 +277,7 @@ fn run_one(
             controller: plan.controller.name().into(),
             perturb: args.perturb.clone(),
             record: record_name(args.record),
+            settings: serde_json::to_value(&plan.settings)?,
         };
         let mut json = serde_json::to_vec_pretty(&manifest)?;
         json.push(b'\n');

@@ -59,6 +59,21 @@ impl Default for TrialSettings {
 }
 
 impl TrialSettings {
+    /// Reads a TOML file of these settings (sections `[tracking]`, `[impedance]`, `[phase]`;
+    /// anything left out keeps its default) and validates it.
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let s: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
+            field: "trial settings",
+            reason: format!("{}: {e}", path.display()),
+        })?;
+        s.validate()?;
+        Ok(s)
+    }
+
     /// Checks ranges (the controllers' settings included).
     pub fn validate(&self) -> Result<()> {
         self.impedance.validate()?;

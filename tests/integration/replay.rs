@@ -601,12 +601,33 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
         let r = run(&[push(radial)]);
         (base, t, r)
     };
+    // How far round the can the push has moved the hand when it ends, against the unpushed
+    // twin at that moment (rad).
+    let moved = |base: &TrialRun, pushed: &TrialRun| {
+        let at = |r: &TrialRun| {
+            let p = r
+                .samples
+                .iter()
+                .find(|x| x.t >= t_push + 0.3)
+                .expect("sample")
+                .ee_object
+                .position;
+            p.y.atan2(p.x)
+        };
+        at(pushed) - at(base)
+    };
     let (base, tangential, radial) = runs(Strategy::System(System::Cylindrical(Axis::Z)));
     assert!(base.verdict.success, "{:?}", base.verdict);
     let (a0, r0) = end(&base);
     let (a1, r1) = end(&tangential);
     assert!(tangential.verdict.success, "{:?}", tangential.verdict);
-    assert!((a1 - a0).abs() > 0.3, "kept: {a0} -> {a1}");
+    let pushed = moved(&base, &tangential);
+    assert!(pushed.abs() > 0.1, "the push moved the hand {pushed} rad");
+    // Kept: the grasp ends at least half the push further round the can.
+    assert!(
+        (a1 - a0) * pushed.signum() > 0.5 * pushed.abs(),
+        "kept: {a0} -> {a1} after a push of {pushed} rad"
+    );
     assert!((r1 - r0).abs() < 0.005);
     let (a2, r2) = end(&radial);
     assert!(radial.verdict.success, "{:?}", radial.verdict);
@@ -617,7 +638,12 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
     let (base, tangential, _) = runs(Strategy::System(System::Cartesian));
     let (a0, _) = end(&base);
     let (a1, _) = end(&tangential);
-    assert!((a1 - a0).abs() < 0.05, "pulled back: {a0} -> {a1}");
+    let pushed = moved(&base, &tangential);
+    assert!(pushed.abs() > 0.02, "the push moved the hand {pushed} rad");
+    assert!(
+        (a1 - a0).abs() < 0.05 && (a1 - a0).abs() < 0.25 * pushed.abs(),
+        "pulled back: {a0} -> {a1} after a push of {pushed} rad"
+    );
 }
 
 /// The bundled bowl grasps straddle the rim at every angle: held out one at a time, each
