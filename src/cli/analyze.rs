@@ -140,6 +140,7 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<Stri
         &geomimic::report::FigureInput {
             analysis: &analysis,
             demos: &takes,
+            trial: None,
         },
     )?;
     let mut o = String::new();

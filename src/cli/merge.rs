@@ -179,7 +179,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let tables = args.out.join("tables");
     if !args.force {
-        for p in [tables.join("trials.csv"), args.out.join("runs")] {
+        for p in [
+            tables.join("trials.csv"),
+            args.out.join("runs"),
+            args.out.join("figures/replay.svg"),
+        ] {
             anyhow::ensure!(
                 !p.exists(),
                 "{}: already exists (use --force to overwrite)",
@@ -213,6 +217,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         trials_csv(&lines).as_bytes(),
         args.force,
     )?;
+    let (skill, takes) = super::load_skill_and_takes(&first.input)
+        .with_context(|| format!("the analysis of the shards, {}", first.input.display()))?;
+    let figures = super::replay::write_figures(&args.out, &skill, &takes, &order)?;
     let mut o = std::io::stdout().lock();
     writeln!(
         o,
@@ -222,5 +229,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     writeln!(o, "{}", tables.join("success.csv").display())?;
     writeln!(o, "{}", tables.join("trials.csv").display())?;
+    for f in figures {
+        writeln!(o, "{}", f.display())?;
+    }
     Ok(())
 }

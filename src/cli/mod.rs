@@ -52,14 +52,20 @@ enum Command {
 
 /// A skill from an analysis file (analysed first) or a stored `analysis.json`.
 fn load_skill(path: &std::path::Path) -> anyhow::Result<geomimic::skill::Skill> {
+    Ok(load_skill_and_takes(path)?.0)
+}
+
+/// A skill and, from an analysis file, the takes it was made from (none from an
+/// `analysis.json`).
+fn load_skill_and_takes(
+    path: &std::path::Path,
+) -> anyhow::Result<(geomimic::skill::Skill, Vec<geomimic::skill::TakeData>)> {
     use anyhow::Context as _;
     if path.extension().is_some_and(|e| e == "json") {
-        Ok(geomimic::skill::Skill::read(path)?)
+        Ok((geomimic::skill::Skill::read(path)?, Vec::new()))
     } else {
         let s = geomimic::skill::AnalysisSettings::from_file(path)?;
-        Ok(geomimic::skill::analyze(&s)
-            .with_context(|| format!("analysis `{}`", s.name))?
-            .0)
+        Ok(geomimic::skill::analyze(&s).with_context(|| format!("analysis `{}`", s.name))?)
     }
 }
 

@@ -15,7 +15,7 @@ use geomimic::replay::sweep::{
 };
 use geomimic::replay::{Perturbation, TrialSettings};
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
-use geomimic::skill::Skill;
+use geomimic::skill::{Skill, TakeData};
 use geomimic::store::write_file_atomic;
 use serde::{Deserialize, Serialize};
 
@@ -107,6 +107,9 @@ pub struct ShardManifest {
     pub record: String,
     /// The trial settings used, as JSON.
     pub settings: serde_json::Value,
+    /// The analysis as given to `replay` (an analysis file or `analysis.json`): `merge` reads
+    /// it again to draw the figures.
+    pub input: PathBuf,
 }
 
 /// The file name of a shard's manifest.
@@ -147,11 +150,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|p| parse_perturbation(p).with_context(|| format!("--perturb {p}")))
         .collect::<anyhow::Result<_>>()?;
-    let skills: Vec<Skill> = args
+    let loaded: Vec<(Skill, Vec<TakeData>)> = args
         .analyses
         .iter()
-        .map(|p| super::load_skill(p).with_context(|| p.display().to_string()))
+        .map(|p| super::load_skill_and_takes(p).with_context(|| p.display().to_string()))
         .collect::<anyhow::Result<_>>()?;
+    let skills: Vec<&Skill> = loaded.iter().map(|(s, _)| s).collect();
     let settings = match &args.settings {
         Some(p) => TrialSettings::from_file(p)?,
         None => TrialSettings::default(),
@@ -166,7 +170,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     let mut plans = Vec::new();
-    for (skill, dir) in skills.iter().zip(&dirs) {
+    for (skill, dir) in skills.iter().copied().zip(&dirs) {
         let plan = SweepPlan {
             strategies: strategies(skill, &args.strategies)
                 .with_context(|| format!("--strategies for `{}`", skill.name))?,
@@ -180,7 +184,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plan.validate()?;
         // Refuse before anything runs, not after an hour of trials.
         if !args.force {
-            for p in [dir.join("tables/trials.csv"), dir.join("runs")] {
+            for p in [
+                dir.join("tables/trials.csv"),
+                dir.join("runs"),
+                dir.join("figures/replay.svg"),
+            ] {
                 anyhow::ensure!(
                     !p.exists(),
                     "{}: already exists (use --force to overwrite)",
@@ -194,8 +202,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let progress = Mutex::new(super::progress::Progress::new("replay", total));
     let mut summaries = Vec::new();
     let mut text = String::new();
-    for ((skill, dir), plan) in skills.iter().zip(&dirs).zip(&plans) {
-        let (summary, printed) = run_one(skill, dir, plan, &args, &progress)?;
+    for (((skill, takes), dir), (plan, input)) in loaded
+        .iter()
+        .zip(&dirs)
+        .zip(plans.iter().zip(&args.analyses))
+    {
+        let (summary, printed) = run_one(skill, takes, input, dir, plan, &args, &progress)?;
         summaries.push(summary);
         text.push_str(&printed);
     }
@@ -216,6 +228,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// what to print.
 fn run_one(
     skill: &Skill,
+    takes: &[TakeData],
+    input: &Path,
     dir: &Path,
     plan: &SweepPlan,
     args: &Args,
@@ -278,11 +292,13 @@ fn run_one(
             perturb: args.perturb.clone(),
             record: record_name(args.record),
             settings: serde_json::to_value(&plan.settings)?,
+            input: input.to_path_buf(),
         };
         let mut json = serde_json::to_vec_pretty(&manifest)?;
         json.push(b'\n');
         write_file_atomic(&dir.join(SHARD_MANIFEST), &json, args.force)?;
     }
+    let figures = write_figures(dir, skill, takes, &order)?;
     if let Ok(p) = progress.lock() {
         p.clear();
     }
@@ -324,6 +340,9 @@ fn run_one(
     writeln!(o, "{}", cells.join("  "))?;
     writeln!(o, "{}", tables.join("success.csv").display())?;
     writeln!(o, "{}", tables.join("trials.csv").display())?;
+    for f in figures {
+        writeln!(o, "{}", f.display())?;
+    }
     let summary = AnalysisJson {
         name: skill.name.clone(),
         controller: plan.controller.name(),
@@ -334,6 +353,25 @@ fn run_one(
         success: counts,
     };
     Ok((summary, o))
+}
+
+/// The replay figures of a bundle from the runs recorded in it (also used by `merge`, so that
+/// merged shards draw the same).
+pub fn write_figures(
+    dir: &Path,
+    skill: &Skill,
+    takes: &[TakeData],
+    order: &[&str],
+) -> anyhow::Result<Vec<PathBuf>> {
+    let runs = geomimic::replay::runs::read_runs(dir)?;
+    let order: Vec<String> = order.iter().map(|s| s.to_string()).collect();
+    Ok(geomimic::report::write_replay_figures(
+        &dir.join("figures"),
+        skill,
+        takes,
+        &order,
+        &runs,
+    )?)
 }
 
 fn create_parent(path: &Path) -> geomimic::Result<()> {

@@ -5,6 +5,7 @@
 
 pub mod protocol;
 pub mod record;
+pub mod runs;
 pub mod success;
 pub mod sweep;
 pub mod trial;

@@ -16,6 +16,9 @@ pub struct FigureInput<'a> {
     pub analysis: &'a Skill,
     /// The takes it was made from, in the order of `analysis.takes`.
     pub demos: &'a [TakeData],
+    /// A replayed trial, `(phase, pose in the object frame)` per sample: drawn dashed over
+    /// phase in the timelines (paper Fig. 11).
+    pub trial: Option<&'a [(f64, Pose3)]>,
 }
 
 static FONT: Once = Once::new();
@@ -196,7 +199,7 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
     root.present()
 }
 
-type PlaneChart<'a, DB> = ChartContext<
+pub(super) type PlaneChart<'a, DB> = ChartContext<
     'a,
     DB,
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
@@ -205,7 +208,7 @@ type PlaneChart<'a, DB> = ChartContext<
 /// A panel of coordinate 0 (labelled `x_label`) against coordinate `axis` (1 or 2, labelled
 /// `label`) of `points`, its range fitted to them with a 5 % margin, its mesh and axis labels
 /// drawn.
-fn plane_chart<'a, DB: DrawingBackend>(
+pub(super) fn plane_chart<'a, DB: DrawingBackend>(
     panel: &'a DrawingArea<DB, Shift>,
     points: impl Iterator<Item = nalgebra::Vector3<f64>>,
     axis: usize,
@@ -537,6 +540,18 @@ fn timelines<DB: DrawingBackend>(
             chart.draw_series(LineSeries::new(upper, colour.mix(0.5).stroke_width(1)))?;
             chart.draw_series(LineSeries::new(lower, colour.mix(0.5).stroke_width(1)))?;
             chart.draw_series(LineSeries::new(mean, colour.stroke_width(3)))?;
+            if let Some(trial) = input.trial {
+                // The replayed trial, clipped to the panel's range.
+                let points: Vec<(f64, f64)> = trial
+                    .iter()
+                    .filter_map(|(s, p)| {
+                        let pt = demo_point(system, dimension, p)?;
+                        let v = wrap(plot_coords(system, dimension, &pt)[row]);
+                        Some((*s, v.clamp(lo - pad, hi + pad)))
+                    })
+                    .collect();
+                chart.draw_series(DashedLineSeries::new(points, 8, 5, BLACK.stroke_width(2)))?;
+            }
         }
     }
     // The strip of selected systems.
@@ -846,6 +861,14 @@ fn planar_ellipses<DB: DrawingBackend>(
     root.present()
 }
 
+/// Writes `timelines` (SVG and PNG) into `dir`; returns the files.
+pub(super) fn write_timelines(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>> {
+    register_font();
+    let mut files = Vec::new();
+    render!(files, dir, "timelines", (1400, 960), timelines(input));
+    Ok(files)
+}
+
 /// Writes the figures into `dir` (created if missing); returns the files.
 pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>> {
     register_font();
@@ -868,7 +891,7 @@ pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>
         (1200, 560),
         demonstrations(input)
     );
-    render!(files, dir, "timelines", (1400, 960), timelines(input));
+    files.extend(write_timelines(dir, input)?);
     if input.analysis.dimension == 3 {
         render!(files, dir, "ellipses", (1200, 560), ellipses(input));
     } else {

@@ -19,6 +19,8 @@ pub(crate) use render;
 
 mod figures;
 mod reaching;
+mod replay;
 
 pub use figures::{FigureInput, write_figures};
 pub use reaching::{ReachPanel, write_reaching_figure};
+pub use replay::write_replay_figures;

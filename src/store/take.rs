@@ -43,6 +43,8 @@ pub struct Take {
     pub skipped: usize,
     /// Damage found (the take holds what came before it).
     pub warnings: Vec<String>,
+    /// Every metadata record, `(name, map)`, in file order (`geomimic.recording` included).
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
 }
 
 impl Take {
@@ -54,7 +56,7 @@ impl Take {
     }
 }
 
-fn pose_of(position: Vector3<f64>, q: &Quaternion) -> Pose3 {
+pub(crate) fn pose_of(position: Vector3<f64>, q: &Quaternion) -> Pose3 {
     Pose3 {
         position,
         orientation: UnitQuaternion::from_quaternion(NQuaternion::new(q.w, q.x, q.y, q.z)),
@@ -117,6 +119,7 @@ pub fn read_take(path: &Path) -> Result<Take> {
         .transpose()?;
     take.attachments = s.attachments;
     take.warnings = s.warnings;
+    take.metadata = s.metadata;
     Ok(take)
 }
 

@@ -174,6 +174,18 @@ fn replay_writes_tables_and_runs_that_other_commands_read() {
     ] {
         assert!(text.contains(topic), "{topic}: {text}");
     }
+    // The figures, drawn from the recorded runs.
+    for f in ["replay", "timelines"] {
+        for ext in ["svg", "png"] {
+            let p = out.join(format!("figures/{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).is_ok_and(|m| m.len() > 1000),
+                "{}",
+                p.display()
+            );
+        }
+    }
+    assert!(!out.join("figures/perturbation.svg").exists());
     let csv = tmp.path().join("joints.csv");
     run_ok(&[
         "export",
@@ -341,4 +353,57 @@ fn shards_records_and_controllers_parse_and_seeds_differ() {
         .flat_map(|seed| (0..50).map(move |k| trial_seed(seed, k)))
         .collect();
     assert_eq!(seeds.len(), 200);
+}
+
+/// A push is applied exactly during its interval, and each pushed trial is recorded beside its
+/// unpushed twin (same seed, same start), both drawn in the perturbation figure.
+#[test]
+fn a_pushed_trial_is_recorded_beside_its_twin() {
+    use geomimic::replay::runs::read_run;
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("push");
+    run_ok(&[
+        "replay",
+        &planar(),
+        "--trials",
+        "1",
+        "--strategies",
+        "optimal",
+        "--perturb",
+        "t=0.5,duration=0.25,force=0,-15,0",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    let pushed = read_run(&out.join("runs/optimal/trial-0.mcap")).expect("pushed");
+    let twin = read_run(&out.join("runs/optimal/trial-0-unperturbed.mcap")).expect("twin");
+    assert!(pushed.perturbed && !twin.perturbed);
+    assert!(twin.samples.iter().all(|s| !s.pushed));
+    // Pushed at the samples of [0.5, 0.75) s only: 25 of them at 100 Hz.
+    let at: Vec<f64> = pushed
+        .samples
+        .iter()
+        .filter(|s| s.pushed)
+        .map(|s| s.t)
+        .collect();
+    assert_eq!(at.len(), 25, "{at:?}");
+    assert!((at[0] - 0.5).abs() < 1e-9 && (at[24] - 0.74).abs() < 1e-9);
+    // Same start, different paths after the push.
+    assert_eq!(pushed.samples[0], twin.samples[0]);
+    let k = pushed
+        .samples
+        .iter()
+        .position(|s| s.t >= 0.8)
+        .expect("after");
+    let d = (pushed.samples[k].ee_object.position - twin.samples[k].ee_object.position).norm();
+    assert!(d > 1e-3, "the push moved the hand {d} m");
+    assert!(out.join("figures/perturbation.png").exists());
+    // trials.csv lists the pushed trial.
+    let trials = std::fs::read_to_string(out.join("tables/trials.csv")).expect("trials");
+    assert!(
+        trials
+            .lines()
+            .nth(1)
+            .expect("row")
+            .ends_with("runs/optimal/trial-0.mcap")
+    );
 }

@@ -1,0 +1,171 @@
+//! Recorded trials read back from a bundle's `runs/` folder (the files [`crate::replay::record`]
+//! writes): what the replay figures draw, so that a sweep, its merged shards and a rebuilt
+//! report draw the same from the same files.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::coords::Pose3;
+use crate::error::{Error, Result};
+use crate::replay::record::{TOPIC_REPLAY_STATE, TRIAL_METADATA};
+use crate::store::schema::{TOPIC_ROBOT_EE_POSE, TOPIC_TF};
+use crate::store::{read_take, scan};
+
+/// One sample of a recorded trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSample {
+    /// Trial time, s.
+    pub t: f64,
+    /// Estimated phase.
+    pub phase: f64,
+    /// The end effector in the object frame.
+    pub ee_object: Pose3,
+    /// Whether a push was applied.
+    pub pushed: bool,
+}
+
+/// A recorded trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedRun {
+    /// The file.
+    pub path: PathBuf,
+    /// Its strategy's name.
+    pub strategy: String,
+    /// Its trial index.
+    pub trial: usize,
+    /// Whether it was pushed (its twin is not).
+    pub perturbed: bool,
+    /// Whether it succeeded.
+    pub success: bool,
+    /// Its samples.
+    pub samples: Vec<RunSample>,
+}
+
+#[derive(Deserialize)]
+struct State {
+    phase: f64,
+    force: [f64; 6],
+}
+
+/// Reads one recorded trial.
+pub fn read_run(path: &Path) -> Result<RecordedRun> {
+    let take = read_take(path)?;
+    if let Some(w) = take.warnings.first() {
+        return Err(Error::Damaged {
+            path: path.to_path_buf(),
+            message: w.clone(),
+        });
+    }
+    let meta = take
+        .metadata
+        .iter()
+        .find(|(name, _)| name == TRIAL_METADATA)
+        .map(|(_, m)| m)
+        .ok_or_else(|| Error::InvalidSetting {
+            field: "geomimic.trial",
+            reason: format!("{}: no trial metadata; not a replay run", path.display()),
+        })?;
+    let get = |k: &'static str| {
+        meta.get(k).ok_or_else(|| Error::InvalidSetting {
+            field: k,
+            reason: format!("{}: missing from geomimic.trial", path.display()),
+        })
+    };
+    let trial = get("trial")?.parse().map_err(|_| Error::InvalidSetting {
+        field: "trial",
+        reason: format!("{}: not a whole number", path.display()),
+    })?;
+    let tf = take
+        .transforms
+        .first()
+        .ok_or_else(|| Error::NoSuchTopic {
+            path: path.to_path_buf(),
+            topic: TOPIC_TF.into(),
+            kind: "the file's".into(),
+            found: take.poses.keys().cloned().collect(),
+        })?
+        .1
+        .clone();
+    let t = tf.translation;
+    // `/tf` world -> object: the object's pose in the world.
+    let object_t_world =
+        crate::store::take::pose_of(nalgebra::Vector3::new(t.x, t.y, t.z), &tf.rotation).inverse();
+    let mut states = Vec::new();
+    let mut n = 0;
+    scan(path, |m| {
+        if m.channel.topic == TOPIC_REPLAY_STATE {
+            n += 1;
+            let s: State = serde_json::from_slice(m.data).map_err(|source| Error::AtMessage {
+                path: path.to_path_buf(),
+                topic: m.channel.topic.clone(),
+                message: n,
+                log_time: m.log_time,
+                source: Box::new(Error::Json { source }),
+            })?;
+            states.push(s);
+        }
+        Ok(())
+    })?;
+    let ee = take
+        .poses
+        .get(TOPIC_ROBOT_EE_POSE)
+        .ok_or_else(|| Error::NoSuchTopic {
+            path: path.to_path_buf(),
+            topic: TOPIC_ROBOT_EE_POSE.into(),
+            kind: "foxglove.PoseInFrame".into(),
+            found: take.poses.keys().cloned().collect(),
+        })?;
+    let samples = ee
+        .iter()
+        .zip(&states)
+        .map(|(p, s)| RunSample {
+            t: p.time as f64 * 1e-9,
+            phase: s.phase,
+            ee_object: object_t_world.compose(&p.pose),
+            pushed: s.force.iter().any(|f| *f != 0.0),
+        })
+        .collect();
+    Ok(RecordedRun {
+        path: path.to_path_buf(),
+        strategy: get("strategy")?.clone(),
+        trial,
+        perturbed: get("perturbed")? == "true",
+        success: get("success")? == "true",
+        samples,
+    })
+}
+
+/// Every recorded trial under `bundle/runs/<strategy>/`, sorted by strategy folder name, then
+/// trial, the twin before the pushed run. A missing `runs/` folder gives none.
+pub fn read_runs(bundle: &Path) -> Result<Vec<RecordedRun>> {
+    let runs = bundle.join("runs");
+    if !runs.exists() {
+        return Ok(Vec::new());
+    }
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| Error::Io { path, source }
+    };
+    let mut files = Vec::new();
+    for d in std::fs::read_dir(&runs).map_err(io(&runs))? {
+        let d = d.map_err(io(&runs))?.path();
+        if !d.is_dir() {
+            continue;
+        }
+        for f in std::fs::read_dir(&d).map_err(io(&d))? {
+            let f = f.map_err(io(&d))?.path();
+            if f.extension().is_some_and(|e| e == "mcap") {
+                files.push(f);
+            }
+        }
+    }
+    let mut out = files
+        .iter()
+        .map(|f| read_run(f))
+        .collect::<Result<Vec<_>>>()?;
+    out.sort_by(|a, b| {
+        (&a.strategy, a.trial, a.perturbed).cmp(&(&b.strategy, b.trial, b.perturbed))
+    });
+    Ok(out)
+}
