@@ -44,11 +44,47 @@ def check_message(schema_name, msg):
         n = math.sqrt(sum(v * v for v in q))
         if abs(n - 1.0) > 1e-9:
             raise ValueError(f"transform quaternion of norm {n}")
+    elif schema_name == "geomimic.ReplayState":
+        if not (0.0 <= msg["phase"] <= 1.0):
+            raise ValueError(f"phase {msg['phase']} outside [0, 1]")
+        if not isinstance(msg["stage"], int) or not isinstance(msg["system"], str):
+            raise ValueError(f"stage/system {msg['stage']!r} {msg['system']!r}")
+        if msg["cost"] is not None and not math.isfinite(msg["cost"]):
+            raise ValueError("non-finite cost")
+        if len(msg["force"]) != 6 or not all(math.isfinite(v) for v in msg["force"]):
+            raise ValueError(f"force {msg['force']}")
     elif "JointState" in schema_name:
         if len(msg["position"]) != len(msg["name"]):
             raise ValueError(f"{len(msg['name'])} names, {len(msg['position'])} positions")
         if not all(math.isfinite(v) for v in msg["position"]):
             raise ValueError("non-finite joint position")
+
+
+TRIAL_KEYS = {"analysis", "strategy", "trial", "seed", "start_pose", "world_T_object", "success",
+              "failed_criterion", "position_error_m", "orientation_error_deg"}
+RUN_TOPICS = {"/robot/joint_states", "/robot/ee_pose", "/tf", "/replay/command", "/replay/state"}
+
+
+def check_trial(meta, topics):
+    """A replay run: DESIGN's geomimic.trial keys and the topics of a robot run."""
+    missing = TRIAL_KEYS - set(meta)
+    if missing:
+        raise ValueError(f"geomimic.trial lacks {sorted(missing)}")
+    for k in ("start_pose", "world_T_object"):
+        v = json.loads(meta[k])
+        if len(v) != 7 or abs(math.sqrt(sum(x * x for x in v[3:])) - 1.0) > 1e-9:
+            raise ValueError(f"{k} is not x,y,z,qw,qx,qy,qz: {v}")
+    if meta["success"] not in ("true", "false"):
+        raise ValueError(f"success {meta['success']!r}")
+    if meta["failed_criterion"] not in ("", "1", "2", "3", "4"):
+        raise ValueError(f"failed_criterion {meta['failed_criterion']!r}")
+    if (meta["success"] == "true") != (meta["failed_criterion"] == ""):
+        raise ValueError("success and failed_criterion disagree")
+    for k in ("position_error_m", "orientation_error_deg"):
+        if not math.isfinite(float(meta[k])):
+            raise ValueError(f"{k} {meta[k]}")
+    if not RUN_TOPICS <= topics:
+        raise ValueError(f"replay run lacks {sorted(RUN_TOPICS - topics)}")
 
 
 def check(binary, path):
@@ -105,6 +141,9 @@ def check(binary, path):
         want = sorted((m["name"], dict(sorted(m["metadata"].items()))) for m in ours["metadata"])
         if metadata != want:
             raise ValueError(f"metadata: mcap reads {metadata}, geomimic {want}")
+        trial = dict(metadata).get("geomimic.trial")
+        if trial is not None:
+            check_trial(trial, {c["topic"] for c in ours["channels"]})
         f.seek(0)
         attachments = sorted((a.name, a.media_type, len(a.data)) for a in make_reader(f).iter_attachments())
         want = sorted((a["name"], a["media_type"], a["size"]) for a in ours["attachments"])

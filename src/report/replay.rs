@@ -265,15 +265,15 @@ pub fn write_replay_figures(
     order: &[String],
     runs: &[RecordedRun],
 ) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    if runs.is_empty() {
+        return Ok(files);
+    }
     register_font();
     std::fs::create_dir_all(dir).map_err(|source| Error::Io {
         path: dir.to_path_buf(),
         source,
     })?;
-    let mut files = Vec::new();
-    if runs.is_empty() {
-        return Ok(files);
-    }
     let rows = order
         .iter()
         .filter(|s| runs.iter().any(|r| &r.strategy == *s && !r.perturbed))
