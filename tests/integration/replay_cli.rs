@@ -407,3 +407,62 @@ fn a_pushed_trial_is_recorded_beside_its_twin() {
             .ends_with("runs/optimal/trial-0.mcap")
     );
 }
+
+/// A stored `analysis.json` replays exactly as the analysis file it came from, and `--json`
+/// reports what `success.csv` holds.
+#[test]
+fn a_stored_analysis_replays_like_its_analysis_file() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let reports = tmp.path().join("reports");
+    run_ok(&[
+        "analyze",
+        &planar(),
+        "--out",
+        &reports.display().to_string(),
+    ]);
+    let stored = reports
+        .join("planar-grasp/analysis.json")
+        .display()
+        .to_string();
+    let a = tmp.path().join("a");
+    let b = tmp.path().join("b");
+    let common = ["--trials", "3", "--record", "first:1"];
+    let p = planar();
+    let mut args = vec!["replay", &p];
+    args.extend(common);
+    args.extend(["--out", a.to_str().expect("utf-8")]);
+    run_ok(&args);
+    let mut args = vec!["replay", &stored];
+    args.extend(common);
+    args.extend(["--out", b.to_str().expect("utf-8"), "--json"]);
+    let json: serde_json::Value = serde_json::from_str(&run_ok(&args)).expect("json");
+    for t in [
+        "tables/trials.csv",
+        "tables/success.csv",
+        "runs/optimal/trial-0.mcap",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(t)).expect("a"),
+            std::fs::read(b.join(t)).expect("b"),
+            "{t}"
+        );
+    }
+    let success = std::fs::read_to_string(b.join("tables/success.csv")).expect("success");
+    let entry = &json[0];
+    assert_eq!(entry["name"], "planar-grasp");
+    assert_eq!(entry["trials_per_strategy"], 3);
+    let listed: Vec<String> = entry["success"]
+        .as_array()
+        .expect("success")
+        .iter()
+        .map(|s| {
+            format!(
+                "{},{},{}",
+                s["strategy"].as_str().expect("s"),
+                s["successes"],
+                s["trials"]
+            )
+        })
+        .collect();
+    assert_eq!(success.lines().skip(1).collect::<Vec<_>>(), listed);
+}
