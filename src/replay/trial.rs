@@ -281,8 +281,8 @@ pub fn run_trial(
 /// Runs one trial of the open-loop kinematic plan (paper Fig. 7a, App. A.6-A.7): the same start
 /// draw and placement as [`run_trial`], then the iLQR plan from home over `T` with one knot per
 /// command period (`tracking.dt`), `R = tracking.r I`, executed exactly (the robot is
-/// kinematic) and judged on the same four criteria. The phase of a sample is its knot's; the
-/// command is the knot's reference pose and the cost its tracking cost.
+/// kinematic) and judged on the same four criteria. The phase of a sample is its knot's, the
+/// command the planned pose and the cost the knot's tracking cost.
 pub fn run_ilqr_trial(
     setup: &TrialSetup<'_>,
     settings: &TrialSettings,
@@ -317,7 +317,9 @@ pub fn run_ilqr_trial(
         samples.push(TrialSample {
             t: k as f64 * problem.dt,
             cost: track.tracking_cost(knot, &ee_object),
-            command: track.knot_pose(knot)?,
+            // The plan is the command, executed exactly (a knot's reference pose is not one:
+            // along a do-not-matter direction it holds the demonstrations' mean).
+            command: ee_object,
             q,
             ee_world,
             ee_object,

@@ -681,3 +681,46 @@ fn panda_and_chips_can() -> (geomimic::robot::Chain, ObjectSpec) {
     let spec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
     (chain, spec)
 }
+
+/// The open-loop kinematic plan (paper Fig. 7a), executed exactly: on the chips can the optimal
+/// strategy's plans end at a demonstrated grasp up to the can's symmetry, the Cartesian ones
+/// (pulled to the demonstrations' mean side of the can) at none; every logged configuration is
+/// within the joint limits and one command period apart.
+#[test]
+fn open_loop_plans_grasp_the_can_under_the_optimal_strategy_only() {
+    use geomimic::coords::System;
+    use geomimic::replay::{TrialSettings, TrialSetup, run_ilqr_trial};
+    use geomimic::robot::PANDA_HOME;
+    use geomimic::skill::Strategy;
+    let skill = crate::common::chips_can_skill();
+    let (chain, spec) = crate::replay::panda_and_chips_can();
+    let settings = TrialSettings::default();
+    let successes = |strategy: Strategy| -> usize {
+        let setup = TrialSetup {
+            skill,
+            strategy,
+            chain: &chain,
+            home: &PANDA_HOME,
+            object: &spec,
+        };
+        (0..5u64)
+            .filter(|k| {
+                let run = run_ilqr_trial(&setup, &settings, &mut geomimic::rng::Rng::new(200 + k))
+                    .expect("trial");
+                let dt = skill.duration / (run.samples.len() - 1) as f64;
+                assert!((dt - settings.tracking.dt).abs() < 1e-3, "{dt}");
+                for s in &run.samples {
+                    chain.check(&s.q).expect("within limits");
+                    // The command is the plan, which the kinematic arm executes exactly.
+                    assert_eq!(s.command, s.ee_object);
+                }
+                assert_eq!(run.samples[0].q, PANDA_HOME.to_vec());
+                run.verdict.success
+            })
+            .count()
+    };
+    let optimal = successes(Strategy::Optimal);
+    let cartesian = successes(Strategy::System(System::Cartesian));
+    assert!(optimal >= 3, "optimal: {optimal} of 5");
+    assert_eq!(cartesian, 0, "cartesian: {cartesian} of 5");
+}
