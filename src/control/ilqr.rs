@@ -96,6 +96,9 @@ pub enum IlqrStatus {
     MaxIterations,
     /// No step length satisfied Armijo's rule (the last accepted trajectory is returned).
     LineSearchFailed,
+    /// The backward pass met a Hessian of the control that is not positive definite (round-off
+    /// in an ill-conditioned Riccati step); the last accepted trajectory is returned.
+    BackwardPassFailed,
 }
 
 /// A kinematic tracking problem.
@@ -658,7 +661,14 @@ pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<
     let mut iterations = 0;
     for _ in 0..settings.max_iterations {
         iterations += 1;
-        let step = problem.step(&q, &u, settings, settings.backward)?;
+        let step = match problem.step(&q, &u, settings, settings.backward) {
+            Ok(step) => step,
+            Err(Error::NotPositiveDefinite { .. }) => {
+                status = IlqrStatus::BackwardPassFailed;
+                break;
+            }
+            Err(e) => return Err(e),
+        };
         let predicted = step.predicted;
         let mut alpha = 1.0;
         let mut accepted = None;

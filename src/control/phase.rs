@@ -47,11 +47,12 @@ pub struct PhaseSettings {
     /// (1e2, 1e4) and the phase follows the arm's lag behind its command instead of the skill's
     /// clock: on the chips can, trials of the optimal strategy then end with the phase near 0.5
     /// after 1.5 T (2 of 10 succeed at 1e4, 7 of 10 at 1e6; `tests/integration/replay.rs`).
-    /// Stronger, the phase runs on the clock: it no longer stalls where the system changes to a
-    /// more precise one, but a push round the can is partly pulled back in the last stage.
-    /// Optimal successes in 50 trials (`geomimic replay --trials 50 --settings` with
-    /// `[phase] lambda = ...`, seed 0): chips can 38 at 1e6, 43 at 1e7, 45 at 1e8; baseball 2,
-    /// 5, 17; at 1e7 the hand pushed 0.75 rad round the can ends only 0.27 rad round.
+    /// Stronger, the phase runs on the clock: it no longer stalls where the arm lags or the
+    /// system changes to a more precise one, but a push round the can is partly pulled back in
+    /// the last stage. Optimal successes in 50 trials (`geomimic replay --trials 50 --settings`
+    /// with `[phase] lambda = ...`, seed 0): chips can 38 at 1e6, 45 at 1e8; bowl 28, 36;
+    /// baseball 3, 19; at 1e8 the hand pushed 0.76 rad round the can ends only 0.24 rad round
+    /// (`tests/integration/replay.rs` requires half).
     pub lambda: f64,
     /// Golden-section iterations of the refinement between grid points. Default 40 (the
     /// bracket shrinks by 0.618^40, about 4e-9, of a grid interval; each iteration evaluates a
@@ -356,7 +357,7 @@ impl Track {
 
     /// `Log_{base}(x)` in tangent coordinates, `base` and `x` points of `system` (only the
     /// first `ambient_dim` values of `x` are read).
-    fn log_coords(&self, system: System, base: &[f64], x: &Ambient) -> Tangent {
+    pub(crate) fn log_coords(&self, system: System, base: &[f64], x: &Ambient) -> Tangent {
         let m = self.manifold(system);
         let (n, d) = (m.ambient_dim(), m.dim());
         let mut v = [0.0; MAX_AMBIENT];

@@ -15,7 +15,12 @@
 //! new system at a switch, so the command does not jump). The command is rate-limited: its
 //! displacement from `x` is scaled down to at most `max_linear_speed dt` and
 //! `max_angular_speed dt`. A direction of zero precision (a do-not-matter direction) has zero
-//! gain: a push along it is kept.
+//! gain: a push along it is kept. Nor does the reference's own motion move the command along
+//! such a direction: within one system the error is carried to
+//! `mu~ = Exp_{mu(s)}(P Log_{mu(s)}(mu(s + dt/T)))` instead of `mu(s + dt/T)`, `P` the projector
+//! onto the range of the knot's precision (eigenvalues above 1e-9 of the largest). Along the
+//! angle about a can the reference is the demonstrations' mean angle, which means nothing: with
+//! a GMR of many components it swings round at several rad/s, and the command went with it.
 
 use nalgebra::{DMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
@@ -55,6 +60,8 @@ impl Default for TrackingSettings {
 pub struct ManifoldLqr {
     track: Track,
     gains: Vec<DMatrix<f64>>,
+    /// Per knot, the projector onto the range of its precision (row-major, `d x d`).
+    precise: Vec<[[f64; 6]; 6]>,
     duration: f64,
     settings: TrackingSettings,
     /// How the Riccati recursion ended.
@@ -70,6 +77,26 @@ pub struct Command {
     pub cost: f64,
     /// Whether the rate limit scaled the command down.
     pub limited: bool,
+}
+
+/// The projector `V_+ V_+^T` onto the span of the eigenvectors of the symmetric `q` whose
+/// eigenvalues exceed 1e-9 of the largest (at most 6 x 6; row-major, zero-padded).
+fn range_projector(q: &DMatrix<f64>) -> [[f64; 6]; 6] {
+    let d = q.nrows().min(6);
+    let mut p = [[0.0; 6]; 6];
+    let e = nalgebra::SymmetricEigen::new(q.view((0, 0), (d, d)).into_owned());
+    let top = e.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (k, lambda) in e.eigenvalues.iter().enumerate() {
+        if top > 0.0 && *lambda > 1e-9 * top {
+            let v = e.eigenvectors.column(k);
+            for (i, row) in p.iter_mut().enumerate().take(d) {
+                for (j, x) in row.iter_mut().enumerate().take(d) {
+                    *x += v[i] * v[j];
+                }
+            }
+        }
+    }
+    p
 }
 
 impl ManifoldLqr {
@@ -96,9 +123,15 @@ impl ManifoldLqr {
             .collect();
         let problem = LqrProblem::point_mass(d, settings.dt, q, settings.r);
         let solution = problem.solve()?;
+        let precise = track
+            .knots
+            .iter()
+            .map(|k| range_projector(&k.precision))
+            .collect();
         Ok(Self {
             track,
             gains: solution.gains,
+            precise,
             duration,
             settings,
             status: solution.status,
@@ -147,11 +180,22 @@ impl ManifoldLqr {
                 0.0
             }
         });
-        // Carried to the next reference point, in its system (the knot's system at s + dt/T).
+        // Carried to the next reference point, in its system (the knot's system at s + dt/T);
+        // within one system, only the reference's motion along precise directions.
         let n = next.system.ambient_dim(self.track.dimension);
-        let point = self
-            .track
-            .exp_coords(next.system, &next.point[..n], &e_next[..d]);
+        let base = if next.system == knot.system {
+            let step = self
+                .track
+                .log_coords(knot.system, &knot.point[..n], &next.point);
+            let p = &self.precise[knot.lo];
+            let moved: [f64; 6] =
+                std::array::from_fn(|i| (0..d).map(|j| p[i][j] * step[j]).sum::<f64>());
+            self.track
+                .exp_coords(knot.system, &knot.point[..n], &moved[..d])
+        } else {
+            next.point
+        };
+        let point = self.track.exp_coords(next.system, &base[..n], &e_next[..d]);
         let point = &point[..n];
         let target = if self.track.dimension == 2 {
             let p = next.system.decode2(point)?;

@@ -291,7 +291,7 @@ fn references(
             &s.phase,
             &points,
             &GmmSettings {
-                components: settings.stages,
+                components: settings.reference_component_count(),
                 regularization: settings.regularization,
                 seed: settings.seed,
                 ..GmmSettings::default()

@@ -85,6 +85,13 @@ pub struct AnalysisSettings {
     /// Number of phases at which references and precisions are evaluated. Default 101.
     #[serde(default = "default_points")]
     pub reference_points: usize,
+    /// Components of each system's GMR over [phase, pose] that gives its reference. Default
+    /// (`None`) twice the stages: the conditional mean of one component is linear in phase, and
+    /// with one component per stage a stage that moves and then pauses (a grasp held at its
+    /// end) gets a reference that overshoots the pause (on the bundled bowl 2.4 cm below the
+    /// rim at phase 1, where the demonstrations all end on it).
+    #[serde(default)]
+    pub reference_components: Option<usize>,
 }
 
 impl AnalysisSettings {
@@ -100,7 +107,13 @@ impl AnalysisSettings {
             regularization: DEFAULT_REGULARIZATION,
             seed: 0,
             reference_points: DEFAULT_REFERENCE_POINTS,
+            reference_components: None,
         }
+    }
+
+    /// The GMR components of the references: `reference_components`, or twice the stages.
+    pub fn reference_component_count(&self) -> usize {
+        self.reference_components.unwrap_or(2 * self.stages)
     }
 
     /// Reads and validates an analysis file; recording paths are resolved against its folder.
@@ -153,6 +166,9 @@ impl AnalysisSettings {
         }
         if self.reference_points < 2 {
             return bad("reference_points", "must be at least 2".into());
+        }
+        if self.reference_components == Some(0) {
+            return bad("reference_components", "must be at least 1".into());
         }
         Ok(())
     }

@@ -1018,7 +1018,19 @@ mod tracking {
         let cmd = c.command(&pushed, phase).expect("command");
         assert!(
             (angle(&cmd.pose) - angle(&pushed)).abs() < 1e-3,
-            "angle pulled back"
+            "angle pulled back: {} -> {} (reference {} -> {})",
+            angle(&pushed),
+            angle(&cmd.pose),
+            angle(&on),
+            angle(
+                &cz.decode3(
+                    skill
+                        .reference_point(cz, phase + 0.01 / skill.duration)
+                        .expect("point")
+                        .as_slice()
+                )
+                .expect("pose")
+            )
         );
         // Pushed 3 cm out from the axis: the command pulls the radius back.
         let out = Pose3 {
