@@ -287,3 +287,40 @@ fn takes_of_different_objects_or_a_lid_without_hinge_are_refused() {
     let e = analyze_takes(&settings, &takes).unwrap_err().to_string();
     assert!(e.contains("demo-1.mcap") && e.contains("hinge"), "{e}");
 }
+
+/// The bowl's demonstrations all end on the rim (z = 2.75 cm) after a 0.6 s pause. With one GMR
+/// component per stage the last component's conditional mean, linear in phase, runs on past
+/// the pause; with the default (twice the stages) the reference ends on the rim.
+#[test]
+fn references_end_where_the_demonstrations_end() {
+    use geomimic::coords::{Axis, System};
+    use geomimic::skill::{AnalysisSettings, analyze};
+    let path = crate::common::root().join("analyses/grasp-3d-bowl.toml");
+    let mut settings = AnalysisSettings::from_file(&path).expect("settings");
+    let end_z = |settings: &AnalysisSettings| -> (f64, f64) {
+        let (skill, _) = analyze(settings).expect("analysis");
+        let mean_end = skill.end_poses.iter().map(|p| p.position.z).sum::<f64>()
+            / skill.end_poses.len() as f64;
+        let r = skill
+            .reference(System::Cylindrical(Axis::Z))
+            .expect("reference");
+        // Cylindrical coordinates (r, cos, sin, z, quaternion): z is the fourth.
+        (r.mean.last().expect("last")[3], mean_end)
+    };
+    assert_eq!(settings.reference_component_count(), 8);
+    let (z, rim) = end_z(&settings);
+    assert!(
+        (rim - 0.0275).abs() < 0.002,
+        "the demonstrations end at {rim}"
+    );
+    assert!(
+        (z - rim).abs() < 0.005,
+        "reference ends at {z}, demonstrations at {rim}"
+    );
+    settings.reference_components = Some(settings.stages);
+    let (z, rim) = end_z(&settings);
+    assert!(rim - z > 0.015, "one component per stage: {z} vs {rim}");
+    settings.reference_components = Some(0);
+    let e = settings.validate().unwrap_err().to_string();
+    assert!(e.contains("reference_components"), "{e}");
+}
