@@ -12,7 +12,7 @@ use crate::ingest::demos::{order_rows, provenance, sha256_file};
 use crate::ingest::export::at_message;
 use crate::ingest::{Table, TableFormat};
 use crate::robot::{Chain, Robot};
-use crate::store::schema::{Header, JOINT_STATE, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
+use crate::store::schema::{JOINT_STATE, JointState, TOPIC_ROBOT_EE_POSE};
 use crate::store::{ObjectSpec, RecordingKind, RecordingWriter, scan};
 
 /// Options of [`ingest_robot`].
@@ -259,19 +259,7 @@ pub fn ingest_robot(file: &Path, out_dir: &Path, opts: &RobotOptions) -> Result<
     let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
     for ((t, q), dq) in samples.times.iter().zip(&samples.q).zip(&samples.dq) {
         let state = chain.forward_unchecked(q, false);
-        let js = JointState {
-            header: Header {
-                stamp: RosTime {
-                    sec: (t / 1_000_000_000) as i64,
-                    nanosec: (t % 1_000_000_000) as u32,
-                },
-                frame_id: String::new(),
-            },
-            name: names.clone(),
-            position: q.clone(),
-            velocity: dq.clone(),
-            effort: Vec::new(),
-        };
+        let js = JointState::at(*t, names.clone(), q.clone(), dq.clone());
         w.write_joint_state(*t, &js)?;
         let pose = Pose3 {
             position: state.position,

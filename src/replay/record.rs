@@ -15,7 +15,7 @@ use crate::replay::TrialRun;
 use crate::replay::sweep::Controller;
 use crate::robot::{Chain, Robot};
 use crate::skill::{Skill, Strategy};
-use crate::store::schema::{Header, JointState, RosTime, TOPIC_ROBOT_EE_POSE};
+use crate::store::schema::{JointState, TOPIC_ROBOT_EE_POSE};
 use crate::store::{RecordingKind, RecordingMeta, RecordingWriter};
 
 /// The metadata record of a trial.
@@ -135,19 +135,7 @@ pub fn write_trial_run(
             }
             _ => vec![0.0; s.q.len()],
         };
-        let js = JointState {
-            header: Header {
-                stamp: RosTime {
-                    sec: (t / 1_000_000_000) as i64,
-                    nanosec: (t % 1_000_000_000) as u32,
-                },
-                frame_id: String::new(),
-            },
-            name: names.clone(),
-            position: s.q.clone(),
-            velocity,
-            effort: Vec::new(),
-        };
+        let js = JointState::at(t, names.clone(), s.q.clone(), velocity);
         w.write_joint_state(t, &js)?;
         w.write_pose(TOPIC_ROBOT_EE_POSE, world, t, &s.ee_world)?;
         w.write_pose(TOPIC_REPLAY_COMMAND, "object", t, &s.command)?;

@@ -176,13 +176,8 @@ pub fn run_trial(
     perturbations: &[Perturbation],
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    settings.validate()?;
+    let (start, wo) = begin(setup, settings, rng)?;
     let skill = setup.skill;
-    setup.chain.check(setup.home)?;
-    let shape = Shape::from_spec(setup.object)?;
-    let start = StartSampler::new(skill, shape)?.draw(rng)?;
-    let home_pose = frame_pose(setup.chain, setup.home);
-    let wo = place_object(&home_pose, &start.pose);
     let ow = wo.inverse();
     let track = Track::from_skill(skill, setup.strategy)?;
     let lqr = ManifoldLqr::new(track.clone(), skill.duration, settings.tracking)?;
@@ -257,21 +252,49 @@ pub fn run_trial(
             twist = next.twist;
         }
     }
+    finish(setup, start, wo, samples, settled, None)
+}
+
+/// The start draw and the object's placement of a trial (after checking the settings and the
+/// home configuration).
+fn begin(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    rng: &mut Rng,
+) -> Result<(StartDraw, Pose3)> {
+    settings.validate()?;
+    setup.chain.check(setup.home)?;
+    let shape = Shape::from_spec(setup.object)?;
+    let start = StartSampler::new(setup.skill, shape)?.draw(rng)?;
+    let home_pose = frame_pose(setup.chain, setup.home);
+    let wo = place_object(&home_pose, &start.pose);
+    Ok((start, wo))
+}
+
+/// Judges the logged samples and assembles the trial.
+fn finish(
+    setup: &TrialSetup<'_>,
+    start: StartDraw,
+    world_t_object: Pose3,
+    samples: Vec<TrialSample>,
+    settled: bool,
+    limit_violation: Option<(String, f64, f64, f64)>,
+) -> Result<TrialRun> {
     let poses: Vec<Pose3> = samples.iter().map(|s| s.ee_object).collect();
     let final_command = samples.last().map_or(start.pose, |s| s.command);
     let verdict = judge(
         setup.object,
-        skill.dimension,
-        &skill.end_poses,
+        setup.skill.dimension,
+        &setup.skill.end_poses,
         &TrialPath {
             poses: &poses,
             final_command,
-            limit_violation: None,
+            limit_violation,
         },
     )?;
     Ok(TrialRun {
         start,
-        world_t_object: wo,
+        world_t_object,
         samples,
         settled,
         verdict,
@@ -288,13 +311,8 @@ pub fn run_ilqr_trial(
     settings: &TrialSettings,
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    settings.validate()?;
+    let (start, wo) = begin(setup, settings, rng)?;
     let skill = setup.skill;
-    setup.chain.check(setup.home)?;
-    let shape = Shape::from_spec(setup.object)?;
-    let start = StartSampler::new(skill, shape)?.draw(rng)?;
-    let home_pose = frame_pose(setup.chain, setup.home);
-    let wo = place_object(&home_pose, &start.pose);
     let ow = wo.inverse();
     let dt = settings.tracking.dt;
     let knots = ((skill.duration / dt).round() as usize).max(1) + 1;
@@ -328,28 +346,10 @@ pub fn run_ilqr_trial(
             wrench: [0.0; 6],
         });
     }
-    let poses: Vec<Pose3> = samples.iter().map(|s| s.ee_object).collect();
-    let final_command = samples.last().map_or(start.pose, |s| s.command);
     // The plan keeps to the limits by a barrier, not a constraint: check it.
     let limit_violation = samples.iter().find_map(|s| match setup.chain.check(&s.q) {
         Err(Error::JointOutOfLimit { joint, q, lo, hi }) => Some((joint, q, lo, hi)),
         _ => None,
     });
-    let verdict = judge(
-        setup.object,
-        skill.dimension,
-        &skill.end_poses,
-        &TrialPath {
-            poses: &poses,
-            final_command,
-            limit_violation,
-        },
-    )?;
-    Ok(TrialRun {
-        start,
-        world_t_object: wo,
-        samples,
-        settled: true,
-        verdict,
-    })
+    finish(setup, start, wo, samples, true, limit_violation)
 }

@@ -148,91 +148,73 @@ fn extent(runs: &[&RecordedRun], shape: Option<&Shape>) -> Vec<nalgebra::Vector3
     pts
 }
 
-/// Paper Fig. 12: each strategy's recorded trials (unpushed) in the object frame.
-fn replay_figure<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    skill: &Skill,
-    order: &[String],
-    runs: &[RecordedRun],
-) -> DrawResult<DB> {
-    let shape = Shape::from_spec(&skill.object).ok();
-    let area = titled(
-        root,
-        &format!(
-            "{}: recorded trials in the object frame (green: success, red: failure; lines: approach axis)",
-            skill.name
-        ),
-    )?;
-    let rows: Vec<(&String, Vec<&RecordedRun>)> = order
+/// The rows of a figure: each strategy of `order` with its runs: the unpushed ones (`pushed`
+/// false), or all of a strategy that has a pushed run (`pushed` true).
+fn rows<'a>(
+    order: &'a [String],
+    runs: &'a [RecordedRun],
+    pushed: bool,
+) -> Vec<(&'a String, Vec<&'a RecordedRun>)> {
+    order
         .iter()
         .map(|s| {
-            (
-                s,
-                runs.iter()
-                    .filter(|r| &r.strategy == s && !r.perturbed)
-                    .collect(),
-            )
+            let mine: Vec<&RecordedRun> = runs
+                .iter()
+                .filter(|r| &r.strategy == s && (pushed || !r.perturbed))
+                .collect();
+            (s, mine)
         })
-        .filter(|(_, r): &(&String, Vec<&RecordedRun>)| !r.is_empty())
-        .collect();
-    let all: Vec<&RecordedRun> = rows.iter().flat_map(|(_, r)| r.iter().copied()).collect();
-    let ext = extent(&all, shape.as_ref());
-    let cols = planes(skill.dimension).len();
-    let bands = area.split_evenly((rows.len().max(1), 1));
-    for (band, (strategy, rs)) in bands.iter().zip(&rows) {
-        let (label, body) = band.split_horizontally(110);
-        label.draw(&Text::new(
-            (*strategy).clone(),
-            (6, (band.dim_in_pixel().1 / 2) as i32),
-            ("sans-serif", 16),
-        ))?;
-        let ok = rs.iter().filter(|r| r.success).count();
-        label.draw(&Text::new(
-            format!("{ok}/{} ok", rs.len()),
-            (6, (band.dim_in_pixel().1 / 2) as i32 + 20),
-            ("sans-serif", 13),
-        ))?;
-        let cells = body.split_evenly((1, cols));
-        panel_row(&cells, skill.dimension, shape.as_ref(), rs, &ext, false)?;
-    }
-    root.present()
+        .filter(|(_, r)| {
+            if pushed {
+                r.iter().any(|x| x.perturbed)
+            } else {
+                !r.is_empty()
+            }
+        })
+        .collect()
 }
 
-/// Paper Fig. 7b, 14, 17: pushed trials (red, the push in cyan) over their unpushed twins
-/// (black, dashed), one row per strategy.
-fn perturbation_figure<DB: DrawingBackend>(
+/// Paper Fig. 12 (`pushed` false): each strategy's unpushed recorded trials in the object frame,
+/// green for a success, red for a failure; Fig. 7b, 14, 17 (`pushed` true): pushed trials (red,
+/// the push in cyan) over their unpushed twins (black, dashed). One row per strategy.
+fn trials_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     skill: &Skill,
     order: &[String],
     runs: &[RecordedRun],
+    pushed: bool,
 ) -> DrawResult<DB> {
     let shape = Shape::from_spec(&skill.object).ok();
-    let area = titled(
-        root,
-        &format!(
-            "{}: pushed trials (solid, push in cyan) and their unpushed twins (dashed)",
-            skill.name
-        ),
-    )?;
-    let rows: Vec<(&String, Vec<&RecordedRun>)> = order
-        .iter()
-        .map(|s| (s, runs.iter().filter(|r| &r.strategy == s).collect()))
-        .filter(|(_, r): &(&String, Vec<&RecordedRun>)| r.iter().any(|x| x.perturbed))
-        .collect();
+    let title = if pushed {
+        "pushed trials (solid, push in cyan) and their unpushed twins (dashed)"
+    } else {
+        "recorded trials in the object frame (green: success, red: failure; lines: approach axis)"
+    };
+    let area = titled(root, &format!("{}: {title}", skill.name))?;
+    let rows = rows(order, runs, pushed);
     let all: Vec<&RecordedRun> = rows.iter().flat_map(|(_, r)| r.iter().copied()).collect();
     let ext = extent(&all, shape.as_ref());
     let cols = planes(skill.dimension).len();
     let bands = area.split_evenly((rows.len().max(1), 1));
     for (band, (strategy, rs)) in bands.iter().zip(&rows) {
         let (label, body) = band.split_horizontally(110);
+        let middle = (band.dim_in_pixel().1 / 2) as i32;
         label.draw(&Text::new(
             (*strategy).clone(),
-            (6, (band.dim_in_pixel().1 / 2) as i32),
+            (6, middle),
             ("sans-serif", 16),
         ))?;
+        if !pushed {
+            let ok = rs.iter().filter(|r| r.success).count();
+            label.draw(&Text::new(
+                format!("{ok}/{} ok", rs.len()),
+                (6, middle + 20),
+                ("sans-serif", 13),
+            ))?;
+        }
         let cells = body.split_evenly((1, cols));
-        panel_row(&cells, skill.dimension, shape.as_ref(), rs, &ext, true)?;
-        if let Some(cell) = cells.first() {
+        panel_row(&cells, skill.dimension, shape.as_ref(), rs, &ext, pushed)?;
+        if let (true, Some(cell)) = (pushed, cells.first()) {
             // A legend in the first panel of the row.
             let mut chart = ChartBuilder::on(cell)
                 .margin(10)
@@ -274,33 +256,25 @@ pub fn write_replay_figures(
         path: dir.to_path_buf(),
         source,
     })?;
-    let rows = order
-        .iter()
-        .filter(|s| runs.iter().any(|r| &r.strategy == *s && !r.perturbed))
-        .count()
-        .max(1) as u32;
     let cols = planes(skill.dimension).len() as u32;
-    let size = (110 + 380 * cols, 60 + 300 * rows);
+    let size = |pushed: bool| {
+        let n = rows(order, runs, pushed).len().max(1) as u32;
+        (110 + 380 * cols, 60 + 300 * n)
+    };
     render!(
         files,
         dir,
         "replay",
-        size,
-        replay_figure(skill, order, runs)
+        size(false),
+        trials_figure(skill, order, runs, false)
     );
     if runs.iter().any(|r| r.perturbed) {
-        let rows = order
-            .iter()
-            .filter(|s| runs.iter().any(|r| &r.strategy == *s && r.perturbed))
-            .count()
-            .max(1) as u32;
-        let size = (110 + 380 * cols, 60 + 300 * rows);
         render!(
             files,
             dir,
             "perturbation",
-            size,
-            perturbation_figure(skill, order, runs)
+            size(true),
+            trials_figure(skill, order, runs, true)
         );
     }
     let first = runs

@@ -150,3 +150,22 @@ pub struct JointState {
     #[serde(default)]
     pub effort: Vec<f64>,
 }
+
+impl JointState {
+    /// A state stamped `t` ns (empty frame, no efforts).
+    pub fn at(t: u64, name: Vec<String>, position: Vec<f64>, velocity: Vec<f64>) -> Self {
+        Self {
+            header: Header {
+                stamp: RosTime {
+                    sec: (t / 1_000_000_000) as i64,
+                    nanosec: (t % 1_000_000_000) as u32,
+                },
+                frame_id: String::new(),
+            },
+            name,
+            position,
+            velocity,
+            effort: Vec::new(),
+        }
+    }
+}
