@@ -191,6 +191,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
+    // With --force the result is replaced as a whole (no runs of an earlier sweep stay).
+    let runs = args.out.join("runs");
+    if args.force && runs.exists() {
+        std::fs::remove_dir_all(&runs).with_context(|| format!("removing {}", runs.display()))?;
+    }
     for dir in &args.shards {
         for rel in run_files(dir)? {
             let dest = args.out.join(&rel);

@@ -198,6 +198,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         plans.push(plan);
     }
+    // With --force the result is replaced as a whole: runs of an earlier sweep that this one
+    // does not record would otherwise stay and be drawn.
+    if args.force {
+        for dir in &dirs {
+            let runs = dir.join("runs");
+            if runs.exists() {
+                std::fs::remove_dir_all(&runs)
+                    .with_context(|| format!("removing {}", runs.display()))?;
+            }
+            for f in ["replay", "perturbation"] {
+                for ext in ["svg", "png"] {
+                    let p = dir.join(format!("figures/{f}.{ext}"));
+                    if p.exists() {
+                        std::fs::remove_file(&p)
+                            .with_context(|| format!("removing {}", p.display()))?;
+                    }
+                }
+            }
+        }
+    }
     let total: usize = plans.iter().map(|p| p.jobs().len()).sum();
     let progress = Mutex::new(super::progress::Progress::new("replay", total));
     let mut summaries = Vec::new();

@@ -310,9 +310,16 @@ fn bad_replay_input_is_refused_with_a_message() {
         std::fs::read(tmp.path().join("out/tables/trials.csv")).expect("trials"),
         before
     );
+    // --force replaces the result as a whole: no run of the earlier sweep stays behind.
+    run_ok(&[
+        "replay", &p, "--trials", "2", "--record", "first:1", "--out", &out, "--force",
+    ]);
+    assert!(tmp.path().join("out/runs/optimal/trial-0.mcap").exists());
     run_ok(&[
         "replay", &p, "--trials", "2", "--record", "none", "--out", &out, "--force",
     ]);
+    assert!(!tmp.path().join("out/runs").exists());
+    assert!(!tmp.path().join("out/figures/replay.svg").exists());
 }
 
 #[test]
