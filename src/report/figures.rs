@@ -117,13 +117,18 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
         .flat_map(|s| s.candidates.iter().filter_map(value))
         .filter(|v| *v > 0.0)
         .collect();
-    let lo = values
+    // The axis is log10 of the determinant, whole decades from below the smallest to above the
+    // largest, each decade labelled (every second or third one when there are many).
+    let lo_v = values
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min)
-        .max(1e-300)
-        / 10.0;
-    let hi = values.iter().copied().fold(0.0, f64::max).max(lo * 100.0) * 10.0;
+        .max(1e-300);
+    let hi_v = values.iter().copied().fold(0.0, f64::max).max(lo_v);
+    let lo = lo_v.log10().floor() - 1.0;
+    let hi = (hi_v.log10().ceil() + 1.0).max(lo + 2.0);
+    let decades = (hi - lo).round() as usize;
+    let step = decades.div_ceil(12).max(1);
     let n = a.stages.len();
     let m = a.stages.first().map_or(1, |s| s.candidates.len());
     let mut chart = ChartBuilder::on(root)
@@ -138,28 +143,43 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(80)
-        .build_cartesian_2d(0f64..n as f64, (lo..hi).log_scale())?;
+        .build_cartesian_2d(0f64..n as f64, lo..hi)?;
     chart
         .configure_mesh()
         .disable_x_mesh()
-        .x_labels(n + 1)
-        .x_label_formatter(&|x| {
-            let i = x.floor() as usize;
-            if (x - x.floor() - 0.5).abs() < 0.26 || i >= n {
-                String::new()
-            } else {
-                format!("stage {i}")
-            }
-        })
+        .x_labels(0)
         .x_desc("stage")
         .y_desc(if metric {
-            "det of the metric-scaled covariance"
+            "det of the metric-scaled covariance (log scale)"
         } else {
-            "det of the covariance"
+            "det of the covariance (log scale)"
         })
-        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .y_labels(decades + 1)
+        .y_label_formatter(&|v| {
+            let k = v.round();
+            if (v - k).abs() < 1e-6 && ((k - lo).round() as usize).is_multiple_of(step) {
+                format!("1e{k}")
+            } else {
+                String::new()
+            }
+        })
         .label_style(("sans-serif", 14))
         .draw()?;
+    // Each stage's label centred under its group of bars.
+    let style = ("sans-serif", 15).into_font().into_text_style(root).pos(
+        plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        ),
+    );
+    for (i, stage) in a.stages.iter().enumerate() {
+        let (x, y) = chart.backend_coord(&(i as f64 + 0.5, lo));
+        root.draw(&Text::new(
+            format!("stage {} ({})", stage.index, stage.selected.name()),
+            (x, y + 6),
+            style.clone(),
+        ))?;
+    }
     for (s, stage) in a.stages.iter().enumerate() {
         for (j, c) in stage.candidates.iter().enumerate() {
             let Some(v) = value(c).filter(|v| *v > 0.0) else {
@@ -167,14 +187,15 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
             };
             let x0 = s as f64 + (j as f64 + 0.5) / (m as f64 + 1.0);
             let x1 = x0 + 0.9 / (m as f64 + 1.0);
+            let top = v.log10();
             let colour = system_colour(c.system.name());
             chart.draw_series(std::iter::once(Rectangle::new(
-                [(x0, lo), (x1, v)],
+                [(x0, lo), (x1, top)],
                 colour.filled(),
             )))?;
             if c.system == stage.selected {
                 chart.draw_series(std::iter::once(Rectangle::new(
-                    [(x0, lo), (x1, v)],
+                    [(x0, lo), (x1, top)],
                     BLACK.stroke_width(3),
                 )))?;
             }
@@ -554,8 +575,9 @@ fn timelines<DB: DrawingBackend>(
             }
         }
     }
-    // The strip of selected systems.
-    let mut chart = ChartBuilder::on(&strip)
+    // The strip of selected systems, its key to the right of it (not over it).
+    let (bar, key) = strip.split_horizontally(strip.dim_in_pixel().0.saturating_sub(230));
+    let mut chart = ChartBuilder::on(&bar)
         .margin(6)
         .x_label_area_size(25)
         .y_label_area_size(60)
@@ -586,14 +608,26 @@ fn timelines<DB: DrawingBackend>(
             seen.push(s.name());
         }
     }
-    for s in seen {
-        let colour = system_colour(s);
-        chart
-            .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
-            .label(s)
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], colour.filled()));
+    for (k, s) in seen.iter().enumerate() {
+        let y = 10 + 18 * k as i32;
+        key.draw(&Rectangle::new(
+            [(12, y), (26, y + 12)],
+            system_colour(s).filled(),
+        ))?;
+        key.draw(&Text::new(s.to_string(), (32, y), ("sans-serif", 13)))?;
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight, 0.9, 12)?;
+    if input.trial.is_some() {
+        let y = 10 + 18 * seen.len() as i32;
+        key.draw(&PathElement::new(
+            vec![(12, y + 6), (26, y + 6)],
+            BLACK.stroke_width(2),
+        ))?;
+        key.draw(&Text::new(
+            "replayed trial (dashed)".to_string(),
+            (32, y),
+            ("sans-serif", 13),
+        ))?;
+    }
     root.present()
 }
 
