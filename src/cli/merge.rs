@@ -224,7 +224,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     let (skill, takes) = super::load_skill_and_takes(&first.input)
         .with_context(|| format!("the analysis of the shards, {}", first.input.display()))?;
-    let figures = super::replay::write_figures(&args.out, &skill, &takes, &order)?;
+    let figures = super::replay::write_figures(&args.out, &skill, &takes, &order, &outcomes)?;
     let mut o = std::io::stdout().lock();
     writeln!(
         o,

@@ -318,7 +318,7 @@ fn run_one(
         json.push(b'\n');
         write_file_atomic(&dir.join(SHARD_MANIFEST), &json, args.force)?;
     }
-    let figures = write_figures(dir, skill, takes, &order)?;
+    let figures = write_figures(dir, skill, takes, &order, &outcomes)?;
     if let Ok(p) = progress.lock() {
         p.clear();
     }
@@ -382,16 +382,24 @@ pub fn write_figures(
     skill: &Skill,
     takes: &[TakeData],
     order: &[&str],
+    outcomes: &[(&str, bool)],
 ) -> anyhow::Result<Vec<PathBuf>> {
+    let counts: Vec<(String, usize, usize)> = order
+        .iter()
+        .map(|s| {
+            let mine = outcomes.iter().filter(|(n, _)| n == s);
+            let trials = mine.clone().count();
+            (s.to_string(), mine.filter(|(_, ok)| *ok).count(), trials)
+        })
+        .collect();
+    let figures = dir.join("figures");
+    let mut files = geomimic::report::write_success_figure(&figures, &skill.name, &counts)?;
     let runs = geomimic::replay::runs::read_runs(dir)?;
     let order: Vec<String> = order.iter().map(|s| s.to_string()).collect();
-    Ok(geomimic::report::write_replay_figures(
-        &dir.join("figures"),
-        skill,
-        takes,
-        &order,
-        &runs,
-    )?)
+    files.extend(geomimic::report::write_replay_figures(
+        &figures, skill, takes, &order, &runs,
+    )?);
+    Ok(files)
 }
 
 fn create_parent(path: &Path) -> geomimic::Result<()> {

@@ -23,4 +23,4 @@ mod replay;
 
 pub use figures::{FigureInput, write_figures};
 pub use reaching::{ReachPanel, write_reaching_figure};
-pub use replay::write_replay_figures;
+pub use replay::{write_replay_figures, write_success_figure};

@@ -294,3 +294,82 @@ pub fn write_replay_figures(
     }
     Ok(files)
 }
+
+/// The success figure (paper Table 4 as bars): successes of each strategy out of its trials.
+fn success_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    name: &str,
+    counts: &[(String, usize, usize)],
+) -> DrawResult<DB> {
+    let area = titled(root, &format!("{name}: successful trials per strategy"))?;
+    let n = counts.len().max(1);
+    let top = counts.iter().map(|c| c.2).max().unwrap_or(1).max(1) as f64;
+    let mut chart = ChartBuilder::on(&area)
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..n as f64, 0f64..top * 1.12)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_desc("successful trials")
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    let centred = |size: u32, v: plotters::style::text_anchor::VPos| {
+        ("sans-serif", size).into_font().into_text_style(&area).pos(
+            plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, v),
+        )
+    };
+    for (i, (strategy, ok, trials)) in counts.iter().enumerate() {
+        let x0 = i as f64 + 0.15;
+        let x1 = i as f64 + 0.85;
+        let colour = if strategy == "optimal" {
+            RGBColor(40, 40, 40)
+        } else {
+            super::figures::system_colour(strategy)
+        };
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x0, 0.0), (x1, *ok as f64)],
+            colour.filled(),
+        )))?;
+        let (x, y) = chart.backend_coord(&(i as f64 + 0.5, *ok as f64));
+        // Backend coordinates: drawn on the root area.
+        root.draw(&Text::new(
+            format!("{ok}/{trials}"),
+            (x, y - 4),
+            centred(15, plotters::style::text_anchor::VPos::Bottom),
+        ))?;
+        let (x, y) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
+        root.draw(&Text::new(
+            strategy.clone(),
+            (x, y + 6),
+            centred(14, plotters::style::text_anchor::VPos::Top),
+        ))?;
+    }
+    root.present()
+}
+
+/// Writes `success` (SVG and PNG) into `dir`: `(strategy, successes, trials)` in column order.
+pub fn write_success_figure(
+    dir: &Path,
+    name: &str,
+    counts: &[(String, usize, usize)],
+) -> Result<Vec<PathBuf>> {
+    register_font();
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut files = Vec::new();
+    let width = 160 + 120 * counts.len().max(1) as u32;
+    render!(
+        files,
+        dir,
+        "success",
+        (width, 460),
+        success_figure(name, counts)
+    );
+    Ok(files)
+}

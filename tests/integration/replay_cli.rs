@@ -175,7 +175,7 @@ fn replay_writes_tables_and_runs_that_other_commands_read() {
         assert!(text.contains(topic), "{topic}: {text}");
     }
     // The figures, drawn from the recorded runs.
-    for f in ["replay", "timelines"] {
+    for f in ["replay", "timelines", "success"] {
         for ext in ["svg", "png"] {
             let p = out.join(format!("figures/{f}.{ext}"));
             assert!(
