@@ -34,6 +34,15 @@ pub(super) fn register_font() {
     });
 }
 
+/// Registers the font and creates the figures' folder `dir` (and its parents).
+pub(super) fn prepare(dir: &Path) -> Result<()> {
+    register_font();
+    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
 /// One colour per candidate system, in their reporting order ([`System::candidates`](crate::coords::System::candidates)).
 pub(super) fn system_colour(name: &str) -> RGBColor {
     match name {
@@ -905,11 +914,7 @@ pub(super) fn write_timelines(dir: &Path, input: &FigureInput<'_>) -> Result<Vec
 
 /// Writes the figures into `dir` (created if missing); returns the files.
 pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>> {
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    prepare(dir)?;
     let mut files = Vec::new();
     render!(
         files,

@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::figures::{DrawResult, figure_error, register_font, system_colour, titled};
+use super::figures::{DrawResult, figure_error, prepare, system_colour, titled};
 use crate::coords::{Pose3, System};
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// One panel: the trajectories of one system under one weighting.
 #[derive(Debug, Clone, Copy)]
@@ -131,11 +131,7 @@ pub fn write_reaching_figure(
     panels: &[ReachPanel<'_>],
     rows: usize,
 ) -> Result<Vec<PathBuf>> {
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    prepare(dir)?;
     let cols = panels.len().div_ceil(rows.max(1)) as u32;
     let size = (380 * cols.max(1), 40 + 380 * rows.max(1) as u32);
     let mut files = Vec::new();

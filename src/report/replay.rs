@@ -10,11 +10,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::figures::{
-    DrawResult, FigureInput, figure_error, legend, plane_chart, register_font, titled,
-    write_timelines,
+    DrawResult, FigureInput, figure_error, legend, plane_chart, prepare, titled, write_timelines,
 };
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::replay::Shape;
 use crate::replay::runs::RecordedRun;
 use crate::skill::{Skill, TakeData};
@@ -251,11 +250,7 @@ pub fn write_replay_figures(
     if runs.is_empty() {
         return Ok(files);
     }
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    prepare(dir)?;
     let cols = planes(skill.dimension).len() as u32;
     let size = |pushed: bool| {
         let n = rows(order, runs, pushed).len().max(1) as u32;
@@ -357,11 +352,7 @@ pub fn write_success_figure(
     name: &str,
     counts: &[(String, usize, usize)],
 ) -> Result<Vec<PathBuf>> {
-    register_font();
-    std::fs::create_dir_all(dir).map_err(|source| Error::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    prepare(dir)?;
     let mut files = Vec::new();
     let width = 160 + 120 * counts.len().max(1) as u32;
     render!(
