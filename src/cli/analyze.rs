@@ -24,13 +24,13 @@ pub struct Args {
     stages: usize,
     /// How stages are found (with --recordings): `gmm` (EM on phase and position) or `phase`
     /// (equal phase intervals).
-    #[arg(long, default_value = "gmm", value_parser = parse_staging)]
+    #[arg(long, default_value = "gmm", value_parser = super::parse_with::<Staging>)]
     staging: Staging,
     /// Report name (with --recordings; default: the first folder's name).
     #[arg(long)]
     name: Option<String>,
     /// Override the deciding criterion.
-    #[arg(long, value_parser = parse_criterion)]
+    #[arg(long, value_parser = super::parse_with::<Criterion>)]
     criterion: Option<Criterion>,
     /// Reports folder.
     #[arg(long, default_value = "reports")]
@@ -38,14 +38,6 @@ pub struct Args {
     /// Overwrite an existing report.
     #[arg(long)]
     force: bool,
-}
-
-fn parse_criterion(s: &str) -> Result<Criterion, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
-}
-
-fn parse_staging(s: &str) -> Result<Staging, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
 }
 
 /// The analyses to run: one per file, or one from `--recordings`.

@@ -7,7 +7,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use geomimic::replay::sweep::{Shard, TRIALS_HEADER, success_csv, trials_csv};
+use geomimic::replay::sweep::{Shard, TRIALS_HEADER, success_counts, success_csv, trials_csv};
 use geomimic::store::write_file_atomic;
 
 use super::replay::{SHARD_MANIFEST, ShardManifest};
@@ -212,9 +212,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let order: Vec<&str> = first.strategies.iter().map(String::as_str).collect();
     let outcomes: Vec<(&str, bool)> = all.iter().map(|r| (order[r.strategy], r.success)).collect();
     let lines: Vec<&str> = all.iter().map(|r| r.line.as_str()).collect();
+    let counts = success_counts(&order, &outcomes);
     write_file_atomic(
         &tables.join("success.csv"),
-        success_csv(&order, &outcomes).as_bytes(),
+        success_csv(&counts).as_bytes(),
         args.force,
     )?;
     write_file_atomic(
@@ -224,7 +225,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
     let (skill, takes) = super::load_skill_and_takes(&first.input)
         .with_context(|| format!("the analysis of the shards, {}", first.input.display()))?;
-    let figures = super::replay::write_figures(&args.out, &skill, &takes, &order, &outcomes)?;
+    let figures = super::replay::write_figures(&args.out, &skill, &takes, &order, &counts)?;
     let mut o = std::io::stdout().lock();
     writeln!(
         o,

@@ -50,6 +50,11 @@ enum Command {
     Robot(robot::Args),
 }
 
+/// A clap value parser for the library's `FromStr` types: their error's message.
+fn parse_with<T: std::str::FromStr<Err = geomimic::Error>>(s: &str) -> Result<T, String> {
+    s.parse().map_err(|e: geomimic::Error| e.to_string())
+}
+
 /// A skill from an analysis file (analysed first) or a stored `analysis.json`.
 fn load_skill(path: &std::path::Path) -> anyhow::Result<geomimic::skill::Skill> {
     Ok(load_skill_and_takes(path)?.0)

@@ -10,8 +10,8 @@ use std::sync::Mutex;
 use anyhow::Context;
 use geomimic::replay::record::{TrialInfo, write_trial_run};
 use geomimic::replay::sweep::{
-    Controller, Record, Shard, SweepPlan, SweepTrial, parse_perturbation, run_path, run_sweep,
-    strategies, success_csv, trial_row, trials_csv,
+    Controller, Record, Shard, SuccessCount, SweepPlan, SweepTrial, parse_perturbation, run_path,
+    run_sweep, strategies, success_counts, success_csv, trial_row, trials_csv,
 };
 use geomimic::replay::{Perturbation, TrialSettings};
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
@@ -36,17 +36,17 @@ pub struct Args {
     seed: u64,
     /// `impedance` (phase-driven LQR command, Cartesian impedance, DLS) or `ilqr` (the
     /// open-loop kinematic plan).
-    #[arg(long, default_value = "impedance", value_parser = parse_controller)]
+    #[arg(long, default_value = "impedance", value_parser = super::parse_with::<Controller>)]
     controller: Controller,
     /// A push on the end effector: `t=1.2,duration=0.3,force=0,20,0[,tx,ty,tz],frame=object`
     /// (N, N m, object axes); repeatable. Each trial also runs unperturbed as its twin.
     #[arg(long, allow_hyphen_values = true)]
     perturb: Vec<String>,
     /// Which trials are written to `runs/`: `all`, `first:N` or `none`.
-    #[arg(long, default_value = "first:5", value_parser = parse_record)]
+    #[arg(long, default_value = "first:5", value_parser = super::parse_with::<Record>)]
     record: Record,
     /// Run only the trials k with k mod N = I and write a partial result for `geomimic merge`.
-    #[arg(long, value_parser = parse_shard)]
+    #[arg(long, value_parser = super::parse_with::<Shard>)]
     shard: Option<Shard>,
     /// The controllers' settings: a TOML file with `[tracking]`, `[impedance]` and `[phase]`
     /// sections and `timeout`, `settle_linear_speed`, `settle_angular_speed` (defaults for
@@ -62,26 +62,6 @@ pub struct Args {
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
-}
-
-fn parse_controller(s: &str) -> Result<Controller, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
-}
-
-fn parse_record(s: &str) -> Result<Record, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
-}
-
-fn parse_shard(s: &str) -> Result<Shard, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
-}
-
-fn record_name(r: Record) -> String {
-    match r {
-        Record::All => "all".into(),
-        Record::First(n) => format!("first:{n}"),
-        Record::None => "none".into(),
-    }
 }
 
 /// `shard.json`: what a shard ran, so that `geomimic merge` can check that its shards belong
@@ -116,13 +96,6 @@ pub struct ShardManifest {
 pub const SHARD_MANIFEST: &str = "shard.json";
 
 #[derive(Serialize)]
-struct SuccessJson {
-    strategy: String,
-    successes: usize,
-    trials: usize,
-}
-
-#[derive(Serialize)]
 struct AnalysisJson {
     name: String,
     controller: &'static str,
@@ -130,7 +103,7 @@ struct AnalysisJson {
     trials_per_strategy: usize,
     shard: Option<String>,
     out: String,
-    success: Vec<SuccessJson>,
+    success: Vec<SuccessCount>,
 }
 
 /// The robot of a skill and its home.
@@ -294,7 +267,8 @@ fn run_one(
     let lines: Vec<&str> = rows.iter().map(|(_, _, l)| l.as_str()).collect();
     let tables = dir.join("tables");
     std::fs::create_dir_all(&tables).with_context(|| format!("creating {}", tables.display()))?;
-    let success = success_csv(&order, &outcomes);
+    let counts = success_counts(&order, &outcomes);
+    let success = success_csv(&counts);
     write_file_atomic(&tables.join("success.csv"), success.as_bytes(), args.force)?;
     write_file_atomic(
         &tables.join("trials.csv"),
@@ -310,7 +284,7 @@ fn run_one(
             seed: plan.seed,
             controller: plan.controller.name().into(),
             perturb: args.perturb.clone(),
-            record: record_name(args.record),
+            record: args.record.to_string(),
             settings: serde_json::to_value(&plan.settings)?,
             input: input.to_path_buf(),
         };
@@ -318,25 +292,10 @@ fn run_one(
         json.push(b'\n');
         write_file_atomic(&dir.join(SHARD_MANIFEST), &json, args.force)?;
     }
-    let figures = write_figures(dir, skill, takes, &order, &outcomes)?;
+    let figures = write_figures(dir, skill, takes, &order, &counts)?;
     if let Ok(p) = progress.lock() {
         p.clear();
     }
-    let counts: Vec<SuccessJson> = order
-        .iter()
-        .map(|s| {
-            let mine: Vec<bool> = outcomes
-                .iter()
-                .filter(|(n, _)| n == s)
-                .map(|(_, ok)| *ok)
-                .collect();
-            SuccessJson {
-                strategy: s.to_string(),
-                successes: mine.iter().filter(|ok| **ok).count(),
-                trials: mine.len(),
-            }
-        })
-        .collect();
     let mut o = String::new();
     writeln!(
         o,
@@ -382,18 +341,10 @@ pub fn write_figures(
     skill: &Skill,
     takes: &[TakeData],
     order: &[&str],
-    outcomes: &[(&str, bool)],
+    counts: &[SuccessCount],
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let counts: Vec<(String, usize, usize)> = order
-        .iter()
-        .map(|s| {
-            let mine = outcomes.iter().filter(|(n, _)| n == s);
-            let trials = mine.clone().count();
-            (s.to_string(), mine.filter(|(_, ok)| *ok).count(), trials)
-        })
-        .collect();
     let figures = dir.join("figures");
-    let mut files = geomimic::report::write_success_figure(&figures, &skill.name, &counts)?;
+    let mut files = geomimic::report::write_success_figure(&figures, &skill.name, counts)?;
     let runs = geomimic::replay::runs::read_runs(dir)?;
     let order: Vec<String> = order.iter().map(|s| s.to_string()).collect();
     files.extend(geomimic::report::write_replay_figures(

@@ -17,22 +17,14 @@ pub struct Args {
     poses: PathBuf,
     /// Criterion that decides: `metric` (angular coordinates as arc length, scale-invariant)
     /// or `paper` (eq. 11 as printed).
-    #[arg(long, default_value = "metric", value_parser = parse_criterion)]
+    #[arg(long, default_value = "metric", value_parser = super::parse_with::<Criterion>)]
     criterion: Criterion,
     /// Candidate systems, comma-separated (default: all for the poses' dimension).
-    #[arg(long, value_delimiter = ',', value_parser = parse_system)]
+    #[arg(long, value_delimiter = ',', value_parser = super::parse_with::<System>)]
     candidates: Option<Vec<System>>,
     /// Print the result as JSON.
     #[arg(long)]
     json: bool,
-}
-
-fn parse_criterion(s: &str) -> Result<Criterion, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
-}
-
-fn parse_system(s: &str) -> Result<System, String> {
-    s.parse().map_err(|e: geomimic::Error| e.to_string())
 }
 
 /// Runs `geomimic select`.

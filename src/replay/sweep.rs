@@ -82,6 +82,17 @@ impl Record {
     }
 }
 
+impl std::fmt::Display for Record {
+    /// `all`, `first:N` or `none`, as [`Record::from_str`] reads them.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::All => f.write_str("all"),
+            Self::First(n) => write!(f, "first:{n}"),
+            Self::None => f.write_str("none"),
+        }
+    }
+}
+
 impl FromStr for Record {
     type Err = Error;
     /// `all`, `first:N` or `none`.
@@ -447,15 +458,37 @@ pub fn trial_row(t: &SweepTrial, run: &str) -> String {
     o
 }
 
-/// `tables/success.csv`: `strategy,successes,trials`, one row per strategy of `order`, from
-/// `(strategy, success)` pairs.
-pub fn success_csv(order: &[&str], outcomes: &[(&str, bool)]) -> String {
+/// One strategy's column of Table 4.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct SuccessCount {
+    /// The strategy's name.
+    pub strategy: String,
+    /// Successful trials.
+    pub successes: usize,
+    /// Trials.
+    pub trials: usize,
+}
+
+/// The count of each strategy of `order` from `(strategy, success)` pairs.
+pub fn success_counts(order: &[&str], outcomes: &[(&str, bool)]) -> Vec<SuccessCount> {
+    order
+        .iter()
+        .map(|s| {
+            let mine = outcomes.iter().filter(|(name, _)| name == s);
+            SuccessCount {
+                strategy: s.to_string(),
+                successes: mine.clone().filter(|(_, ok)| *ok).count(),
+                trials: mine.count(),
+            }
+        })
+        .collect()
+}
+
+/// `tables/success.csv`: `strategy,successes,trials`, one row per count.
+pub fn success_csv(counts: &[SuccessCount]) -> String {
     let mut o = String::from("strategy,successes,trials\n");
-    for s in order {
-        let mine = outcomes.iter().filter(|(name, _)| name == s);
-        let trials = mine.clone().count();
-        let successes = mine.filter(|(_, ok)| *ok).count();
-        let _ = writeln!(o, "{s},{successes},{trials}");
+    for c in counts {
+        let _ = writeln!(o, "{},{},{}", c.strategy, c.successes, c.trials);
     }
     o
 }

@@ -16,6 +16,7 @@ use crate::coords::Pose3;
 use crate::error::Result;
 use crate::replay::Shape;
 use crate::replay::runs::RecordedRun;
+use crate::replay::sweep::SuccessCount;
 use crate::skill::{Skill, TakeData};
 
 const SUCCESS: RGBColor = RGBColor(44, 160, 44);
@@ -294,11 +295,11 @@ pub fn write_replay_figures(
 fn success_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     name: &str,
-    counts: &[(String, usize, usize)],
+    counts: &[SuccessCount],
 ) -> DrawResult<DB> {
     let area = titled(root, &format!("{name}: successful trials per strategy"))?;
     let n = counts.len().max(1);
-    let top = counts.iter().map(|c| c.2).max().unwrap_or(1).max(1) as f64;
+    let top = counts.iter().map(|c| c.trials).max().unwrap_or(1).max(1) as f64;
     let mut chart = ChartBuilder::on(&area)
         .margin(15)
         .x_label_area_size(40)
@@ -317,7 +318,8 @@ fn success_figure<DB: DrawingBackend>(
             plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, v),
         )
     };
-    for (i, (strategy, ok, trials)) in counts.iter().enumerate() {
+    for (i, c) in counts.iter().enumerate() {
+        let (strategy, ok, trials) = (&c.strategy, c.successes, c.trials);
         let x0 = i as f64 + 0.15;
         let x1 = i as f64 + 0.85;
         let colour = if strategy == "optimal" {
@@ -326,10 +328,10 @@ fn success_figure<DB: DrawingBackend>(
             super::figures::system_colour(strategy)
         };
         chart.draw_series(std::iter::once(Rectangle::new(
-            [(x0, 0.0), (x1, *ok as f64)],
+            [(x0, 0.0), (x1, ok as f64)],
             colour.filled(),
         )))?;
-        let (x, y) = chart.backend_coord(&(i as f64 + 0.5, *ok as f64));
+        let (x, y) = chart.backend_coord(&(i as f64 + 0.5, ok as f64));
         // Backend coordinates: drawn on the root area.
         root.draw(&Text::new(
             format!("{ok}/{trials}"),
@@ -350,7 +352,7 @@ fn success_figure<DB: DrawingBackend>(
 pub fn write_success_figure(
     dir: &Path,
     name: &str,
-    counts: &[(String, usize, usize)],
+    counts: &[SuccessCount],
 ) -> Result<Vec<PathBuf>> {
     prepare(dir)?;
     let mut files = Vec::new();

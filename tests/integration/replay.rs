@@ -449,15 +449,8 @@ mod trial {
     /// the drawn start at home; the same seed gives the same trial.
     #[test]
     fn a_trial_logs_its_kinematics_and_is_seeded() {
-        let skill = crate::common::chips_can_skill();
         let (chain, spec) = crate::replay::panda_and_chips_can();
-        let setup = TrialSetup {
-            skill,
-            strategy: Strategy::Optimal,
-            chain: &chain,
-            home: &PANDA_HOME,
-            object: &spec,
-        };
+        let setup = crate::replay::can_setup(&chain, &spec, Strategy::Optimal);
         let run =
             run_trial(&setup, &TrialSettings::default(), &[], &mut Rng::new(7)).expect("trial");
         assert!(run.samples.len() > 10);
@@ -481,15 +474,8 @@ mod trial {
 
     #[test]
     fn trial_settings_are_checked() {
-        let skill = crate::common::chips_can_skill();
         let (chain, spec) = crate::replay::panda_and_chips_can();
-        let setup = TrialSetup {
-            skill,
-            strategy: Strategy::Optimal,
-            chain: &chain,
-            home: &PANDA_HOME,
-            object: &spec,
-        };
+        let setup = crate::replay::can_setup(&chain, &spec, Strategy::Optimal);
         let mut s = TrialSettings::default();
         s.tracking.dt = 0.0105;
         let e = run_trial(&setup, &s, &[], &mut Rng::new(1))
@@ -527,19 +513,11 @@ mod trial {
 #[test]
 fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
     use geomimic::coords::System;
-    use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
-    use geomimic::robot::PANDA_HOME;
+    use geomimic::replay::{TrialSettings, run_trial};
     use geomimic::skill::Strategy;
-    let skill = crate::common::chips_can_skill();
     let (chain, spec) = crate::replay::panda_and_chips_can();
     let successes = |strategy: Strategy| -> usize {
-        let setup = TrialSetup {
-            skill,
-            strategy,
-            chain: &chain,
-            home: &PANDA_HOME,
-            object: &spec,
-        };
+        let setup = crate::replay::can_setup(&chain, &spec, strategy);
         (0..10u64)
             .filter(|k| {
                 let mut rng = geomimic::rng::Rng::new(100 + k);
@@ -563,10 +541,8 @@ fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
 #[test]
 fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartesian() {
     use geomimic::coords::{Axis, System};
-    use geomimic::replay::{Perturbation, TrialRun, TrialSettings, TrialSetup, run_trial};
-    use geomimic::robot::PANDA_HOME;
+    use geomimic::replay::{Perturbation, TrialRun, TrialSettings, run_trial};
     use geomimic::skill::Strategy;
-    let skill = crate::common::chips_can_skill();
     let (chain, spec) = crate::replay::panda_and_chips_can();
     let settings = TrialSettings::default();
     // The final grasp's angle about the can's axis and its distance from the axis.
@@ -577,13 +553,7 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
     let t_push = 2.5;
     // (strategy, base run, tangential push run, radial push run)
     let runs = |strategy: Strategy| -> (TrialRun, TrialRun, TrialRun) {
-        let setup = TrialSetup {
-            skill,
-            strategy,
-            chain: &chain,
-            home: &PANDA_HOME,
-            object: &spec,
-        };
+        let setup = crate::replay::can_setup(&chain, &spec, strategy);
         let run = |push: &[Perturbation]| {
             run_trial(&setup, &settings, push, &mut geomimic::rng::Rng::new(100)).expect("trial")
         };
@@ -674,6 +644,21 @@ fn each_bundled_bowl_grasp_matches_another_under_the_symmetry() {
     }
 }
 
+/// A trial of the bundled chips can's skill with `strategy` on `chain` from the Panda's home.
+fn can_setup<'a>(
+    chain: &'a geomimic::robot::Chain,
+    spec: &'a ObjectSpec,
+    strategy: geomimic::skill::Strategy,
+) -> geomimic::replay::TrialSetup<'a> {
+    geomimic::replay::TrialSetup {
+        skill: crate::common::chips_can_skill(),
+        strategy,
+        chain,
+        home: &geomimic::robot::PANDA_HOME,
+        object: spec,
+    }
+}
+
 /// The Panda's chain to its tool centre point and the chips can's object spec.
 fn panda_and_chips_can() -> (geomimic::robot::Chain, ObjectSpec) {
     let robot = geomimic::robot::Robot::panda().expect("panda");
@@ -689,20 +674,14 @@ fn panda_and_chips_can() -> (geomimic::robot::Chain, ObjectSpec) {
 #[test]
 fn open_loop_plans_grasp_the_can_under_the_optimal_strategy_only() {
     use geomimic::coords::System;
-    use geomimic::replay::{TrialSettings, TrialSetup, run_ilqr_trial};
+    use geomimic::replay::{TrialSettings, run_ilqr_trial};
     use geomimic::robot::PANDA_HOME;
     use geomimic::skill::Strategy;
     let skill = crate::common::chips_can_skill();
     let (chain, spec) = crate::replay::panda_and_chips_can();
     let settings = TrialSettings::default();
     let successes = |strategy: Strategy| -> usize {
-        let setup = TrialSetup {
-            skill,
-            strategy,
-            chain: &chain,
-            home: &PANDA_HOME,
-            object: &spec,
-        };
+        let setup = crate::replay::can_setup(&chain, &spec, strategy);
         (0..5u64)
             .filter(|k| {
                 let run = run_ilqr_trial(&setup, &settings, &mut geomimic::rng::Rng::new(200 + k))

@@ -351,6 +351,9 @@ fn shards_records_and_controllers_parse_and_seeds_differ() {
         assert!(bad.parse::<Shard>().is_err(), "{bad}");
     }
     assert_eq!("first:4".parse::<Record>().expect("r"), Record::First(4));
+    for r in [Record::All, Record::First(4), Record::None] {
+        assert_eq!(r.to_string().parse::<Record>().expect("round trip"), r);
+    }
     assert!(Record::All.includes(1000) && !Record::None.includes(0));
     assert!("first:x".parse::<Record>().is_err() && "some".parse::<Record>().is_err());
     assert_eq!("ilqr".parse::<Controller>().expect("c"), Controller::Ilqr);
