@@ -546,4 +546,42 @@ pub enum Error {
         /// plotters' error.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+
+    /// A JSON document of a bundle (`metrics.json`) that does not parse or lacks a field.
+    #[error("{}: {source}", path.display())]
+    BadDocument {
+        /// The file.
+        path: PathBuf,
+        /// serde_json's error (its line and column).
+        source: serde_json::Error,
+    },
+
+    /// A figure a page needs is not in the bundle.
+    #[error("{}: missing; rebuild the bundle's figures with `geomimic report`", path.display())]
+    MissingFigure {
+        /// The figure's file.
+        path: PathBuf,
+    },
+
+    /// A recording changed since the bundle that names it was made.
+    #[error("{}: sha256 {got} differs from {expected} recorded in {}", path.display(), bundle.display())]
+    RecordingChanged {
+        /// The recording.
+        path: PathBuf,
+        /// The bundle's `metrics.json`.
+        bundle: PathBuf,
+        /// The hash the bundle recorded.
+        expected: String,
+        /// The file's hash now.
+        got: String,
+    },
+
+    /// The Rerun SDK refused data or could not encode the recording.
+    #[error("{}: Rerun: {reason}", path.display())]
+    Rerun {
+        /// The `.rrd` file.
+        path: PathBuf,
+        /// The SDK's message.
+        reason: String,
+    },
 }

@@ -38,6 +38,9 @@ pub struct Args {
     /// Overwrite an existing report.
     #[arg(long)]
     force: bool,
+    /// Also write the Rerun recording `<name>.rrd` (demonstrations, stages, references).
+    #[arg(long)]
+    rerun: bool,
 }
 
 /// The analyses to run: one per file, or one from `--recordings`.
@@ -111,7 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut progress = super::progress::Progress::new("analyze", list.len());
     for s in &list {
         progress.step(&s.name);
-        let summary = run_one(s, &args.out, args.force)?;
+        let summary = run_one(s, &args.out, args.force, args.rerun)?;
         progress.clear();
         std::io::stdout().lock().write_all(summary.as_bytes())?;
     }
@@ -120,7 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// One analysis: reads its takes, analyses them, writes the report; returns what to print.
-fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<String> {
+fn run_one(s: &AnalysisSettings, out: &Path, force: bool, rerun: bool) -> anyhow::Result<String> {
     use std::fmt::Write as _;
     let (analysis, takes) = analyze(s).with_context(|| format!("analysis `{}`", s.name))?;
     let dir = out.join(&s.name);
@@ -135,6 +138,13 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<Stri
             trial: None,
         },
     )?;
+    let rrd = if rerun {
+        Some(super::report::write_rrd(
+            &dir, &analysis, &takes, false, force,
+        )?)
+    } else {
+        None
+    };
     let mut o = String::new();
     writeln!(
         o,
@@ -163,7 +173,7 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool) -> anyhow::Result<Stri
         )?;
     }
     writeln!(o, "{}", out.display())?;
-    for f in figures {
+    for f in figures.iter().chain(&rrd) {
         writeln!(o, "{}", f.display())?;
     }
     Ok(o)

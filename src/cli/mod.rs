@@ -10,7 +10,9 @@ mod plan;
 mod progress;
 mod reach;
 mod replay;
+mod report;
 mod robot;
+mod run;
 mod select;
 
 use clap::{Parser, Subcommand};
@@ -44,6 +46,10 @@ enum Command {
     Plan(plan::Args),
     /// Closed-loop trials of a skill's strategies on the robot, judged for success (Table 4).
     Replay(replay::Args),
+    /// The main job: analyse, replay every strategy and write the report bundles.
+    Run(run::Args),
+    /// Rebuild a bundle's figures and pages from what is on disk.
+    Report(report::Args),
     /// Join the shards of a replay sweep (`replay --shard I/N`) into one result.
     Merge(merge::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
@@ -88,5 +94,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Plan(args) => plan::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Merge(args) => merge::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Report(args) => report::run(args),
     }
 }

@@ -62,6 +62,9 @@ pub struct Args {
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
+    /// Also write the Rerun recording `<name>.rrd` with the recorded trials.
+    #[arg(long)]
+    rerun: bool,
 }
 
 /// `shard.json`: what a shard ran, so that `geomimic merge` can check that its shards belong
@@ -95,19 +98,30 @@ pub struct ShardManifest {
 /// The file name of a shard's manifest.
 pub const SHARD_MANIFEST: &str = "shard.json";
 
+/// What `run_one` needs of the command line beyond the plan.
+pub(super) struct Options<'a> {
+    /// Which trials are written to `runs/`.
+    pub record: Record,
+    /// Overwrite existing files.
+    pub force: bool,
+    /// The `--perturb` specifications as given (for the shard manifest).
+    pub perturb: &'a [String],
+}
+
+/// The summary of one analysis' sweep (`--json`).
 #[derive(Serialize)]
-struct AnalysisJson {
+pub(super) struct AnalysisJson {
     name: String,
     controller: &'static str,
     seed: u64,
     trials_per_strategy: usize,
     shard: Option<String>,
     out: String,
-    success: Vec<SuccessCount>,
+    pub success: Vec<SuccessCount>,
 }
 
 /// The robot of a skill and its home.
-fn robot_for(skill: &Skill) -> anyhow::Result<(Robot, Vec<f64>)> {
+pub(super) fn robot_for(skill: &Skill) -> anyhow::Result<(Robot, Vec<f64>)> {
     Ok(if skill.dimension == 2 {
         (Robot::planar_arm()?, PLANAR_HOME.to_vec())
     } else {
@@ -157,11 +171,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plan.validate()?;
         // Refuse before anything runs, not after an hour of trials.
         if !args.force {
+            let rrd = args.rerun.then(|| dir.join(format!("{}.rrd", skill.name)));
             for p in [
                 dir.join("tables/trials.csv"),
                 dir.join("runs"),
                 dir.join("figures/replay.svg"),
-            ] {
+            ]
+            .into_iter()
+            .chain(rrd)
+            {
                 anyhow::ensure!(
                     !p.exists(),
                     "{}: already exists (use --force to overwrite)",
@@ -200,7 +218,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .zip(&dirs)
         .zip(plans.iter().zip(&args.analyses))
     {
-        let (summary, printed) = run_one(skill, takes, input, dir, plan, &args, &progress)?;
+        let options = Options {
+            record: args.record,
+            force: args.force,
+            perturb: &args.perturb,
+        };
+        let (summary, mut printed, _) =
+            run_one(skill, takes, input, dir, plan, &options, &progress)?;
+        if args.rerun {
+            let rrd = super::report::write_rrd(dir, skill, takes, true, args.force)?;
+            printed.push_str(&format!("{}\n", rrd.display()));
+        }
         summaries.push(summary);
         text.push_str(&printed);
     }
@@ -219,15 +247,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// One analysis: its sweep, runs, tables and (for a shard) manifest; returns the summary and
 /// what to print.
-fn run_one(
+pub(super) fn run_one(
     skill: &Skill,
     takes: &[TakeData],
     input: &Path,
     dir: &Path,
     plan: &SweepPlan,
-    args: &Args,
+    args: &Options<'_>,
     progress: &Mutex<super::progress::Progress>,
-) -> anyhow::Result<(AnalysisJson, String)> {
+) -> anyhow::Result<(AnalysisJson, String, Vec<PathBuf>)> {
     use std::fmt::Write as _;
     let (robot, home) = robot_for(skill)?;
     let chain = robot.chain(robot.default_frame())?;
@@ -283,7 +311,7 @@ fn run_one(
             trials: plan.trials,
             seed: plan.seed,
             controller: plan.controller.name().into(),
-            perturb: args.perturb.clone(),
+            perturb: args.perturb.to_vec(),
             record: args.record.to_string(),
             settings: serde_json::to_value(&plan.settings)?,
             input: input.to_path_buf(),
@@ -319,7 +347,7 @@ fn run_one(
     writeln!(o, "{}", cells.join("  "))?;
     writeln!(o, "{}", tables.join("success.csv").display())?;
     writeln!(o, "{}", tables.join("trials.csv").display())?;
-    for f in figures {
+    for f in &figures {
         writeln!(o, "{}", f.display())?;
     }
     let summary = AnalysisJson {
@@ -331,7 +359,7 @@ fn run_one(
         out: dir.display().to_string(),
         success: counts,
     };
-    Ok((summary, o))
+    Ok((summary, o, figures))
 }
 
 /// The replay figures of a bundle from the runs recorded in it (also used by `merge`, so that

@@ -8,12 +8,12 @@ use serde::Deserialize;
 
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
-use crate::replay::record::{TOPIC_REPLAY_STATE, TRIAL_METADATA};
+use crate::replay::record::{TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, TRIAL_METADATA};
 use crate::store::schema::{TOPIC_ROBOT_EE_POSE, TOPIC_TF};
 use crate::store::{read_take, scan};
 
 /// One sample of a recorded trial.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RunSample {
     /// Trial time, s.
     pub t: f64,
@@ -23,6 +23,21 @@ pub struct RunSample {
     pub ee_object: Pose3,
     /// Whether a push was applied.
     pub pushed: bool,
+    /// The end effector in the world (robot base) frame.
+    pub ee_world: Pose3,
+    /// The joint positions (the chain's order), empty when the run has no joint states.
+    pub q: Vec<f64>,
+    /// The commanded pose, object frame.
+    pub command: Pose3,
+    /// The most responsible stage.
+    pub stage: usize,
+    /// The coordinate system of the residual.
+    pub system: String,
+    /// The precision-weighted squared residual (`None` where the system cannot represent the
+    /// pose).
+    pub cost: Option<f64>,
+    /// The applied wrench (N, N m, object axes).
+    pub force: [f64; 6],
 }
 
 /// A recorded trial.
@@ -38,6 +53,8 @@ pub struct RecordedRun {
     pub perturbed: bool,
     /// Whether it succeeded.
     pub success: bool,
+    /// The object's pose in the world (robot base) frame.
+    pub world_t_object: Pose3,
     /// Its samples.
     pub samples: Vec<RunSample>,
 }
@@ -45,6 +62,9 @@ pub struct RecordedRun {
 #[derive(Deserialize)]
 struct State {
     phase: f64,
+    stage: usize,
+    system: String,
+    cost: Option<f64>,
     force: [f64; 6],
 }
 
@@ -116,14 +136,36 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
             kind: "foxglove.PoseInFrame".into(),
             found: take.poses.keys().cloned().collect(),
         })?;
+    let command = take
+        .poses
+        .get(TOPIC_REPLAY_COMMAND)
+        .ok_or_else(|| Error::NoSuchTopic {
+            path: path.to_path_buf(),
+            topic: TOPIC_REPLAY_COMMAND.into(),
+            kind: "foxglove.PoseInFrame".into(),
+            found: take.poses.keys().cloned().collect(),
+        })?;
     let samples = ee
         .iter()
-        .zip(&states)
-        .map(|(p, s)| RunSample {
+        .zip(states)
+        .zip(command)
+        .enumerate()
+        .map(|(i, ((p, s), c))| RunSample {
             t: p.time as f64 * 1e-9,
             phase: s.phase,
             ee_object: object_t_world.compose(&p.pose),
             pushed: s.force.iter().any(|f| *f != 0.0),
+            ee_world: p.pose,
+            q: take
+                .joint_states
+                .get(i)
+                .map(|(_, j)| j.position.clone())
+                .unwrap_or_default(),
+            command: c.pose,
+            stage: s.stage,
+            system: s.system,
+            cost: s.cost,
+            force: s.force,
         })
         .collect();
     Ok(RecordedRun {
@@ -132,6 +174,7 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
         trial,
         perturbed: get("perturbed")? == "true",
         success: get("success")? == "true",
+        world_t_object: object_t_world.inverse(),
         samples,
     })
 }

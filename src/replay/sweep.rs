@@ -459,7 +459,8 @@ pub fn trial_row(t: &SweepTrial, run: &str) -> String {
 }
 
 /// One strategy's column of Table 4.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SuccessCount {
     /// The strategy's name.
     pub strategy: String,

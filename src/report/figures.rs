@@ -56,7 +56,7 @@ pub(super) fn system_colour(name: &str) -> RGBColor {
     }
 }
 
-fn stage_colour(i: usize) -> RGBColor {
+pub(super) fn stage_colour(i: usize) -> RGBColor {
     [
         RGBColor(228, 26, 28),
         RGBColor(55, 126, 184),
@@ -677,7 +677,11 @@ fn shell_points(
 
 /// The one-standard-deviation shell of a 3-D stage's Gaussian in its own system, mapped back
 /// to Cartesian positions ([`shell_points`] over a 24 x 48 grid of directions).
-fn shell(system: &str, mean: &[f64], cov: &nalgebra::DMatrix<f64>) -> Vec<nalgebra::Vector3<f64>> {
+pub(super) fn shell(
+    system: &str,
+    mean: &[f64],
+    cov: &nalgebra::DMatrix<f64>,
+) -> Vec<nalgebra::Vector3<f64>> {
     let directions = (0..24).flat_map(|i| {
         let polar = std::f64::consts::PI * (i as f64 + 0.5) / 24.0;
         (0..48).map(move |j| {
@@ -758,7 +762,11 @@ fn ellipses<DB: DrawingBackend>(
 
 /// The one-standard-deviation ellipse of a planar stage's Gaussian in its own system, mapped
 /// back to poses ([`shell_points`] over 97 directions closing the circle).
-fn planar_ellipse(system: &str, mean: &[f64], cov: &nalgebra::DMatrix<f64>) -> Vec<Pose2> {
+pub(super) fn planar_ellipse(
+    system: &str,
+    mean: &[f64],
+    cov: &nalgebra::DMatrix<f64>,
+) -> Vec<Pose2> {
     let directions = (0..=96).map(|i| {
         let a = std::f64::consts::TAU * i as f64 / 96.0;
         vec![a.cos(), a.sin()]

@@ -17,9 +17,11 @@ macro_rules! render {
 }
 pub(crate) use render;
 
+pub mod bundle;
 mod figures;
 mod reaching;
 mod replay;
+pub mod rrd;
 
 pub use figures::{FigureInput, write_figures};
 pub use reaching::{ReachPanel, write_reaching_figure};

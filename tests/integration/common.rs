@@ -2,7 +2,7 @@
 
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use geomimic::coords::{Pose3, PoseSet};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -162,4 +162,45 @@ pub fn geomimic<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
         .args(args)
         .output()
         .expect("run geomimic")
+}
+
+/// Runs geomimic and returns its standard output; fails the test on a non-zero exit.
+pub fn run_ok(args: &[&str]) -> String {
+    let o = geomimic(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Runs geomimic, expecting exit code 1, no panic and each needle in standard error.
+pub fn fails(args: &[&str], needles: &[&str]) {
+    let o = geomimic(args);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+    for n in needles {
+        assert!(e.contains(n), "{args:?}: `{n}` not in {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+/// Every file under `dir`, relative, with its bytes, sorted by path.
+pub fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("read_dir") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).expect("prefix").to_path_buf();
+                out.push((rel, std::fs::read(&p).expect("read")));
+            }
+        }
+    }
+    out.sort();
+    out
 }

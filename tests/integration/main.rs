@@ -4,6 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod analyze;
+mod bundle;
 mod cli;
 mod common;
 mod control;

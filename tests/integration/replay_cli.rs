@@ -2,54 +2,15 @@
 //! commands read back, the same bytes again and across thread counts and shards, and one test
 //! per bad input.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use crate::common::{geomimic, root};
+use crate::common::{fails, geomimic, root, run_ok, tree};
 
 fn planar() -> String {
     root()
         .join("analyses/planar-grasp.toml")
         .display()
         .to_string()
-}
-
-fn run_ok(args: &[&str]) -> String {
-    let o = geomimic(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn fails(args: &[&str], needles: &[&str]) {
-    let o = geomimic(args);
-    let e = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
-    for n in needles {
-        assert!(e.contains(n), "{args:?}: `{n}` not in {e}");
-    }
-    assert!(!e.contains("panicked"), "{e}");
-}
-
-/// Every file under `dir`, relative, with its bytes, sorted by path.
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).expect("read_dir") {
-            let p = e.expect("entry").path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).expect("prefix").to_path_buf();
-                out.push((rel, std::fs::read(&p).expect("read")));
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

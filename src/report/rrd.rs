@@ -1,0 +1,589 @@
+//! The bundle's Rerun recording (`<name>.rrd`, DESIGN "Report bundles"): the object, the
+//! demonstrations coloured by stage, each stage's Gaussian, the references, and every recorded
+//! trial on the `sim_time` timeline (the robot's links, the tool centre point's trail, the
+//! command, the applied force, scalars under `plots/`).
+//!
+//! Entity paths: `world/object`, `world/robot/<link>`, `world/demos/<take>`,
+//! `world/stages/<i>`, `world/reference/<system>`, `world/trials/<strategy>/<k>`,
+//! `world/command`, `world/force`, `plots/<quantity>/<strategy>`. Timelines:
+//! - `phase`: a sequence in thousandths of the phase (Rerun's timelines are integers or
+//!   times), carrying each demonstration's and each reference's current pose;
+//! - `sim_time`: the recorded trials one after another (in the order of
+//!   [`read_runs`](crate::replay::runs::read_runs)), each starting [`GAP`] seconds after the
+//!   previous one ends, so that one robot replays them all.
+//!
+//! Demonstrations, stages and references are in the object frame; their parents
+//! (`world/object`, `world/demos`, `world/stages`, `world/reference`) carry the object's pose
+//! in the world on `sim_time` from each trial's start, so on that timeline everything is in the
+//! robot's base frame. Trails are static line strips in the world frame, one point per
+//! recorded pose.
+//!
+//! Same input, same content: every chunk and row id is a counter under a fixed time stamp, no
+//! `log_time` or `log_tick` is added, and the recording id is the bundle's name. The file's
+//! bytes still differ between two processes: Rerun 0.36's encoder writes each Arrow schema's
+//! metadata from a hash map (in a per-process order) and gives the store-info message a random
+//! row id, neither of which the SDK lets a caller set. The chunks decoded from two such files
+//! are equal (tested).
+//! Everything here is f64 until it is handed to Rerun as f32.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rerun::archetypes as ar;
+use rerun::log::{Chunk, ChunkId, RowId};
+use rerun::{AsComponents, Color, TimePoint, Timeline};
+
+use crate::coords::{Pose3, System};
+use crate::error::{Error, Result};
+use crate::replay::runs::RecordedRun;
+use crate::robot::Robot;
+use crate::skill::{Skill, TakeData};
+use crate::store::Primitive;
+
+/// Seconds between the end of one trial and the start of the next on `sim_time`.
+pub const GAP: f64 = 0.5;
+/// The fixed time stamp (2026-01-01T00:00:00Z, ns) in the upper half of every id.
+const ID_TIME: u128 = 1_767_225_600_000_000_000;
+/// Radius of the drawn robot links, metres.
+const LINK_RADIUS: f32 = 0.04;
+/// Metres of arrow per newton of applied force.
+const FORCE_SCALE: f64 = 0.01;
+
+/// Builds chunks with ids from a counter and sends them to a recording.
+struct Writer {
+    rec: rerun::RecordingStream,
+    next: u64,
+    path: PathBuf,
+}
+
+impl Writer {
+    fn id(&mut self) -> u128 {
+        self.next += 1;
+        (ID_TIME << 64) | self.next as u128
+    }
+
+    fn error(&self, e: impl std::fmt::Display) -> Error {
+        Error::Rerun {
+            path: self.path.clone(),
+            reason: e.to_string(),
+        }
+    }
+
+    /// One chunk of `entity` with one row per `(time point, data)`.
+    fn rows<A: AsComponents>(&mut self, entity: &str, rows: &[(TimePoint, A)]) -> Result<()> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let mut b = Chunk::builder_with_id(ChunkId::from_u128(self.id()), entity);
+        for (t, a) in rows {
+            b = b.with_archetype(RowId::from_u128(self.id()), t.clone(), a);
+        }
+        let chunk = b.build().map_err(|e| self.error(e))?;
+        self.rec.send_chunk(chunk);
+        Ok(())
+    }
+
+    /// Static data of `entity` (visible on every timeline at every time).
+    fn fixed<A: AsComponents>(&mut self, entity: &str, a: A) -> Result<()> {
+        self.rows(entity, &[(TimePoint::default(), a)])
+    }
+}
+
+fn v32(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn colour(c: plotters::style::RGBColor) -> Color {
+    Color::from_rgb(c.0, c.1, c.2)
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
+    let q = q.quaternion();
+    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+fn transform(p: &Pose3) -> ar::Transform3D {
+    ar::Transform3D::from_translation(v32(&p.position)).with_quaternion(quat(&p.orientation))
+}
+
+fn sim_time(t: f64) -> TimePoint {
+    TimePoint::from([(Timeline::new_duration("sim_time"), (t * 1e9).round() as i64)])
+}
+
+fn phase_time(s: f64) -> TimePoint {
+    TimePoint::from([(Timeline::new_sequence("phase"), (s * 1e3).round() as i64)])
+}
+
+/// The object's primitive in its own frame.
+fn log_object(w: &mut Writer, skill: &Skill) -> Result<()> {
+    let o = &skill.object;
+    let dim = |k: &str| o.dimensions.get(k).copied().unwrap_or(0.0) as f32;
+    let grey = Color::from_unmultiplied_rgba(150, 150, 160, 200);
+    match o.primitive {
+        Primitive::Cylinder => w.fixed(
+            "world/object",
+            ar::Cylinders3D::from_lengths_and_radii([dim("height")], [dim("radius")])
+                .with_colors([grey])
+                .with_labels([o.name.clone()]),
+        ),
+        Primitive::Sphere => w.fixed(
+            "world/object",
+            ar::Ellipsoids3D::from_radii([dim("radius")])
+                .with_colors([grey])
+                .with_labels([o.name.clone()]),
+        ),
+        Primitive::Box => w.fixed(
+            "world/object",
+            ar::Boxes3D::from_half_sizes([[0.5 * dim("x"), 0.5 * dim("y"), 0.5 * dim("z")]])
+                .with_colors([grey])
+                .with_labels([o.name.clone()]),
+        ),
+        _ => w.fixed(
+            "world/object",
+            ar::Points3D::new([[0.0f32, 0.0, 0.0]])
+                .with_radii([0.01f32])
+                .with_colors([grey])
+                .with_labels([o.name.clone()]),
+        ),
+    }
+}
+
+/// A take's stages: `(stage, first index, last index)` of each run of equal stage labels.
+fn stage_runs(stage: &[usize]) -> Vec<(usize, usize, usize)> {
+    let mut out: Vec<(usize, usize, usize)> = Vec::new();
+    for (i, &s) in stage.iter().enumerate() {
+        match out.last_mut() {
+            Some(last) if last.0 == s => last.2 = i,
+            _ => out.push((s, i, i)),
+        }
+    }
+    out
+}
+
+fn log_demos(w: &mut Writer, skill: &Skill, takes: &[TakeData]) -> Result<()> {
+    for take in takes {
+        let stage = skill
+            .assignments
+            .iter()
+            .find(|a| a.take == take.name)
+            .map(|a| a.stage.clone())
+            .unwrap_or_default();
+        let pos: Vec<[f32; 3]> = take.samples.iter().map(|(_, p)| v32(&p.position)).collect();
+        let runs = stage_runs(&stage);
+        // Each run of one stage joins the next one's first point, so the strip is unbroken.
+        let strips: Vec<Vec<[f32; 3]>> = runs
+            .iter()
+            .map(|&(_, a, b)| pos[a..=(b + 1).min(pos.len() - 1)].to_vec())
+            .collect();
+        let colours: Vec<Color> = runs
+            .iter()
+            .map(|&(s, _, _)| colour(super::figures::stage_colour(s)))
+            .collect();
+        let stem = take.name.strip_suffix(".mcap").unwrap_or(&take.name);
+        let entity = format!("world/demos/{stem}");
+        if strips.is_empty() {
+            w.fixed(&entity, ar::LineStrips3D::new([pos.clone()]))?;
+        } else {
+            w.fixed(
+                &entity,
+                ar::LineStrips3D::new(strips)
+                    .with_colors(colours)
+                    .with_radii([0.0015f32]),
+            )?;
+        }
+        let phases = take.phases();
+        let rows: Vec<(TimePoint, ar::Points3D)> = phases
+            .iter()
+            .zip(&pos)
+            .map(|(s, p)| {
+                (
+                    phase_time(*s),
+                    ar::Points3D::new([*p]).with_radii([0.006f32]),
+                )
+            })
+            .collect();
+        w.rows(&format!("{entity}/pose"), &rows)?;
+    }
+    Ok(())
+}
+
+/// The 1-sd ellipsoid of a Cartesian position covariance: half sizes and rotation from its
+/// eigen-decomposition `Sigma = V diag(l) V^T` (half sizes `sqrt(l)`, `V` made right-handed).
+fn ellipsoid(cov: &Matrix3<f64>) -> ([f32; 3], UnitQuaternion<f64>) {
+    let e = cov.symmetric_eigen();
+    let mut v = e.eigenvectors;
+    if v.determinant() < 0.0 {
+        v.set_column(2, &(-v.column(2)));
+    }
+    let half = [
+        e.eigenvalues[0].max(0.0).sqrt() as f32,
+        e.eigenvalues[1].max(0.0).sqrt() as f32,
+        e.eigenvalues[2].max(0.0).sqrt() as f32,
+    ];
+    let r = nalgebra::Rotation3::from_matrix_unchecked(v);
+    (half, UnitQuaternion::from_rotation_matrix(&r))
+}
+
+fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
+    for st in &skill.stages {
+        let Some(fit) = st.fit(st.selected) else {
+            continue;
+        };
+        let c = colour(super::figures::stage_colour(st.index));
+        let label = format!("stage {} ({})", st.index, st.selected.name());
+        let entity = format!("world/stages/{}", st.index);
+        if st.selected == System::Cartesian && skill.dimension == 3 {
+            let cov: Matrix3<f64> = fit.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+            let (half, rot) = ellipsoid(&cov);
+            let centre = [fit.mean[0] as f32, fit.mean[1] as f32, fit.mean[2] as f32];
+            w.fixed(
+                &entity,
+                ar::Ellipsoids3D::from_centers_and_half_sizes([centre], [half])
+                    .with_quaternions([quat(&rot)])
+                    .with_colors([c])
+                    .with_labels([label]),
+            )?;
+        } else {
+            let points: Vec<[f32; 3]> = if skill.dimension == 3 {
+                super::figures::shell(st.selected.name(), fit.mean.as_slice(), &fit.covariance)
+                    .iter()
+                    .map(v32)
+                    .collect()
+            } else {
+                super::figures::planar_ellipse(
+                    st.selected.name(),
+                    fit.mean.as_slice(),
+                    &fit.covariance,
+                )
+                .iter()
+                .map(|p| [p.position.x as f32, p.position.y as f32, 0.0])
+                .collect()
+            };
+            w.fixed(
+                &entity,
+                ar::Points3D::new(points)
+                    .with_radii([0.0015f32])
+                    .with_colors([c])
+                    .with_labels([label]),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// A point of a system's manifold as a position (`None` where it has none).
+fn position(skill: &Skill, system: System, point: &[f64]) -> Option<[f32; 3]> {
+    if skill.dimension == 3 {
+        system.decode3(point).ok().map(|p| v32(&p.position))
+    } else {
+        system
+            .decode2(point)
+            .ok()
+            .map(|p| [p.position.x as f32, p.position.y as f32, 0.0])
+    }
+}
+
+fn log_references(w: &mut Writer, skill: &Skill) -> Result<()> {
+    for r in &skill.references {
+        let c = colour(super::figures::system_colour(r.system.name()));
+        let points: Vec<(f64, [f32; 3])> = r
+            .phase
+            .iter()
+            .zip(&r.mean)
+            .filter_map(|(s, m)| position(skill, r.system, m.as_slice()).map(|p| (*s, p)))
+            .collect();
+        let entity = format!("world/reference/{}", r.system.name());
+        w.fixed(
+            &entity,
+            ar::LineStrips3D::new([points.iter().map(|p| p.1).collect::<Vec<_>>()])
+                .with_colors([c])
+                .with_radii([0.002f32])
+                .with_labels([r.system.name()]),
+        )?;
+        let rows: Vec<(TimePoint, ar::Points3D)> = points
+            .iter()
+            .map(|(s, p)| {
+                (
+                    phase_time(*s),
+                    ar::Points3D::new([*p])
+                        .with_radii([0.008f32])
+                        .with_colors([c]),
+                )
+            })
+            .collect();
+        w.rows(&format!("{entity}/pose"), &rows)?;
+    }
+    Ok(())
+}
+
+/// For each joint of the robot, the link it moves and how to place that link's origin from
+/// the logged joint positions (named by the chain's order `names`).
+struct LinkFrames {
+    links: Vec<Link>,
+}
+
+/// A link drawn as a capsule from its parent's origin to its own.
+struct Link {
+    /// The link's name (`world/robot/<name>`).
+    name: String,
+    /// The parent link (index into [`LinkFrames::links`]), `None` under the root.
+    parent: Option<usize>,
+    /// The chain from the root to the link.
+    chain: crate::robot::Chain,
+    /// For each of the chain's joints, its index in the logged joint positions (`None`: not
+    /// logged, placed at 0).
+    q_index: Vec<Option<usize>>,
+}
+
+impl LinkFrames {
+    fn new(robot: &Robot, names: &[String]) -> Result<Self> {
+        let mut links = Vec::new();
+        let mut index: Vec<&str> = Vec::new();
+        // Joints in file order; parents come before children in a tree written root first,
+        // and a parent found later is looked up by name.
+        for j in &robot.joints {
+            let chain = robot.chain(&j.child)?;
+            let map = chain
+                .joint_names()
+                .iter()
+                .map(|n| names.iter().position(|m| m == n))
+                .collect();
+            links.push(Link {
+                name: j.child.clone(),
+                parent: None,
+                chain,
+                q_index: map,
+            });
+            index.push(j.child.as_str());
+        }
+        let parents: Vec<Option<usize>> = robot
+            .joints
+            .iter()
+            .map(|j| index.iter().position(|c| *c == j.parent))
+            .collect();
+        for (l, p) in links.iter_mut().zip(parents) {
+            l.parent = p;
+        }
+        Ok(Self { links })
+    }
+
+    /// The origin of every link (in `links` order) for joint positions `q`.
+    fn origins(&self, q: &[f64]) -> Vec<Vector3<f64>> {
+        self.links
+            .iter()
+            .map(|l| {
+                let qc: Vec<f64> = l
+                    .q_index
+                    .iter()
+                    .map(|i| i.and_then(|i| q.get(i).copied()).unwrap_or(0.0))
+                    .collect();
+                l.chain.forward_unchecked(&qc, false).position
+            })
+            .collect()
+    }
+}
+
+/// A capsule from `a` to `b` (Rerun's capsules run along +z from their translation).
+fn capsule(a: &Vector3<f64>, b: &Vector3<f64>, c: Color) -> ar::Capsules3D {
+    let d = b - a;
+    let length = d.norm();
+    let rot = if length > 1e-12 {
+        UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        })
+    } else {
+        UnitQuaternion::identity()
+    };
+    ar::Capsules3D::from_lengths_and_radii([length as f32], [LINK_RADIUS])
+        .with_translations([v32(a)])
+        .with_quaternions([quat(&rot)])
+        .with_colors([c])
+}
+
+fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]) -> Result<()> {
+    let names: Vec<String> = robot
+        .chain(robot.default_frame())?
+        .joint_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let frames = LinkFrames::new(robot, &names)?;
+    let systems = System::candidates(skill.dimension);
+    let mut offset = 0.0;
+    for run in runs {
+        let entity = format!(
+            "world/trials/{}/{}{}",
+            run.strategy,
+            run.trial,
+            if run.perturbed
+                || !runs
+                    .iter()
+                    .any(|r| r.perturbed && r.strategy == run.strategy && r.trial == run.trial)
+            {
+                ""
+            } else {
+                "-unperturbed"
+            }
+        );
+        let start = offset;
+        let at = |t: f64| sim_time(start + t);
+        for parent in [
+            "world/object",
+            "world/demos",
+            "world/stages",
+            "world/reference",
+        ] {
+            w.rows(
+                parent,
+                &[(
+                    at(run.samples.first().map_or(0.0, |s| s.t)),
+                    transform(&run.world_t_object),
+                )],
+            )?;
+        }
+        let trail: Vec<[f32; 3]> = run
+            .samples
+            .iter()
+            .map(|s| v32(&s.ee_world.position))
+            .collect();
+        let c = if run.success {
+            Color::from_rgb(44, 160, 44)
+        } else {
+            Color::from_rgb(214, 39, 40)
+        };
+        w.fixed(
+            &entity,
+            ar::LineStrips3D::new([trail.clone()])
+                .with_colors([c])
+                .with_radii([0.002f32])
+                .with_labels([format!(
+                    "{} {} {}",
+                    run.strategy,
+                    run.trial,
+                    if run.success { "success" } else { "failure" }
+                )]),
+        )?;
+        let tcp: Vec<(TimePoint, ar::Points3D)> = run
+            .samples
+            .iter()
+            .zip(&trail)
+            .map(|(s, p)| {
+                (
+                    at(s.t),
+                    ar::Points3D::new([*p])
+                        .with_radii([0.008f32])
+                        .with_colors([c]),
+                )
+            })
+            .collect();
+        w.rows(&format!("{entity}/tcp"), &tcp)?;
+        if run.samples.iter().any(|s| !s.q.is_empty()) {
+            let origins: Vec<Vec<Vector3<f64>>> =
+                run.samples.iter().map(|s| frames.origins(&s.q)).collect();
+            let root = Vector3::zeros();
+            let grey = Color::from_rgb(200, 200, 205);
+            for (k, link) in frames.links.iter().enumerate() {
+                let rows: Vec<(TimePoint, ar::Capsules3D)> = run
+                    .samples
+                    .iter()
+                    .zip(&origins)
+                    .map(|(s, o)| {
+                        let a = link.parent.map_or(&root, |p| &o[p]);
+                        (at(s.t), capsule(a, &o[k], grey))
+                    })
+                    .collect();
+                w.rows(&format!("world/robot/{}", link.name), &rows)?;
+            }
+        }
+        let command: Vec<(TimePoint, ar::Points3D)> = run
+            .samples
+            .iter()
+            .map(|s| {
+                let p = run.world_t_object.compose(&s.command).position;
+                (
+                    at(s.t),
+                    ar::Points3D::new([v32(&p)])
+                        .with_radii([0.01f32])
+                        .with_colors([Color::from_rgb(255, 200, 0)])
+                        .with_labels(["command"]),
+                )
+            })
+            .collect();
+        w.rows("world/command", &command)?;
+        let force: Vec<(TimePoint, ar::Arrows3D)> = run
+            .samples
+            .iter()
+            .map(|s| {
+                let f = run.world_t_object.orientation
+                    * Vector3::new(s.force[0], s.force[1], s.force[2])
+                    * FORCE_SCALE;
+                (
+                    at(s.t),
+                    ar::Arrows3D::from_vectors([v32(&f)])
+                        .with_origins([v32(&s.ee_world.position)])
+                        .with_colors([Color::from_rgb(0, 190, 220)]),
+                )
+            })
+            .collect();
+        w.rows("world/force", &force)?;
+        let scalar =
+            |w: &mut Writer,
+             name: &str,
+             f: &dyn Fn(&crate::replay::runs::RunSample) -> Option<f64>| {
+                let rows: Vec<(TimePoint, ar::Scalars)> = run
+                    .samples
+                    .iter()
+                    .filter_map(|s| {
+                        f(s).filter(|v| v.is_finite())
+                            .map(|v| (at(s.t), ar::Scalars::new([v])))
+                    })
+                    .collect();
+                w.rows(&format!("plots/{name}/{}", run.strategy), &rows)
+            };
+        scalar(w, "phase", &|s| Some(s.phase))?;
+        scalar(w, "stage", &|s| Some(s.stage as f64))?;
+        scalar(w, "system", &|s| {
+            systems
+                .iter()
+                .position(|c| c.name() == s.system)
+                .map(|i| i as f64)
+        })?;
+        scalar(w, "cost", &|s| s.cost)?;
+        offset = start + run.samples.last().map_or(0.0, |s| s.t) + GAP;
+    }
+    Ok(())
+}
+
+/// The bundle's recording as `.rrd` bytes (`path` only names it in errors): the object, the
+/// demonstrations, the stages, the references and every run in `runs`.
+pub fn bundle_recording(
+    path: &Path,
+    skill: &Skill,
+    takes: &[TakeData],
+    robot: &Robot,
+    runs: &[RecordedRun],
+) -> Result<Vec<u8>> {
+    let err = |e: &dyn std::fmt::Display| Error::Rerun {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
+        .recording_id(skill.name.clone())
+        .send_properties(false)
+        .memory()
+        .map_err(|e| err(&e))?;
+    rec.set_log_time_enabled(false);
+    let mut w = Writer {
+        rec,
+        next: 0,
+        path: path.to_path_buf(),
+    };
+    w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    log_object(&mut w, skill)?;
+    log_demos(&mut w, skill, takes)?;
+    log_stages(&mut w, skill)?;
+    log_references(&mut w, skill)?;
+    log_trials(&mut w, skill, robot, runs)?;
+    w.rec.flush_blocking().map_err(|e| err(&e))?;
+    storage.drain_as_bytes().map_err(|e| err(&e))
+}

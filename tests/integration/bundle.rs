@@ -1,0 +1,415 @@
+//! `geomimic run` and `geomimic report` as a user runs them (issue 12): the bundle's layout,
+//! links that resolve, metrics that agree with the tables and the analysis, the same bytes for
+//! the same seed, a rebuild from disk, and bad input.
+
+use std::path::{Path, PathBuf};
+
+use sha2::Digest as _;
+
+use crate::common::{fails, root, run_ok, tree};
+
+fn planar() -> String {
+    root()
+        .join("analyses/planar-grasp.toml")
+        .display()
+        .to_string()
+}
+
+/// `geomimic run` of the planar grasp into `out` with `extra` options.
+fn planar_run(out: &Path, extra: &[&str]) -> String {
+    let out = out.display().to_string();
+    let mut args = vec!["run", "--out", &out];
+    let planar = planar();
+    args.push(&planar);
+    args.extend_from_slice(extra);
+    run_ok(&args)
+}
+
+/// A small bundle: the planar grasp, 3 trials per strategy, the first 2 recorded.
+fn small_run(out: &Path) -> String {
+    planar_run(
+        out,
+        &["--trials", "3", "--record", "first:2", "--seed", "7"],
+    )
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
+}
+
+fn csv(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .expect("read")
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+/// `href="..."` targets of a page.
+fn links(html: &str) -> Vec<String> {
+    html.split("href=\"")
+        .skip(1)
+        .filter_map(|s| s.split('"').next())
+        .map(|s| s.replace("&amp;", "&"))
+        .collect()
+}
+
+#[test]
+fn run_writes_the_bundle_of_design_with_links_that_resolve() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let reports = tmp.path().join("reports");
+    let text = small_run(&reports);
+    let b = reports.join("planar-grasp");
+    assert!(text.contains("planar-grasp: "), "{text}");
+    assert!(text.contains(&b.join("index.html").display().to_string()));
+    // DESIGN's layout.
+    for f in [
+        "index.html",
+        "README.md",
+        "analysis.json",
+        "metrics.json",
+        "planar-grasp.rrd",
+        "tables/determinants.csv",
+        "tables/success.csv",
+        "tables/trials.csv",
+    ] {
+        assert!(b.join(f).is_file(), "{f} missing");
+    }
+    for stem in [
+        "determinants",
+        "timelines",
+        "ellipses",
+        "demonstrations",
+        "success",
+        "replay",
+    ] {
+        for ext in ["svg", "png"] {
+            assert!(
+                b.join(format!("figures/{stem}.{ext}")).is_file(),
+                "{stem}.{ext}"
+            );
+        }
+    }
+    assert!(b.join("runs/optimal/trial-0.mcap").is_file());
+    assert!(b.join("runs/optimal/trial-1.mcap").is_file());
+    assert!(!b.join("runs/optimal/trial-2.mcap").exists());
+    assert!(reports.join("index.html").is_file());
+    // No staging folder is left behind.
+    let hidden: Vec<_> = std::fs::read_dir(&reports)
+        .expect("read_dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
+
+    // Self-contained: every figure inline, nothing fetched, every link a file of the bundle.
+    let html = std::fs::read_to_string(b.join("index.html")).expect("read");
+    assert!(!html.contains("<img"), "figures are inline");
+    let outside = html.replace("xmlns=\"http://www.w3.org/2000/svg\"", "");
+    assert!(!outside.contains("http://") && !outside.contains("https://"));
+    assert!(!html.contains("<script"));
+    let figures = html.matches("<figure id=\"fig-").count();
+    assert_eq!(figures, 6, "one figure element per figure");
+    assert_eq!(html.matches("<svg").count(), figures);
+    let targets = links(&html);
+    assert!(targets.len() > 10, "{targets:?}");
+    for t in &targets {
+        assert!(!t.contains(".."), "{t} leaves the bundle");
+        assert!(b.join(t).is_file(), "{t} does not resolve");
+    }
+    for t in [
+        "tables/success.csv",
+        "planar-grasp.rrd",
+        "runs/optimal/trial-0.mcap",
+    ] {
+        assert!(targets.iter().any(|x| x == t), "no link to {t}");
+    }
+    assert!(html.contains("rerun reports/planar-grasp/planar-grasp.rrd"));
+    // The README links the same files and images.
+    let readme = std::fs::read_to_string(b.join("README.md")).expect("read");
+    for t in readme
+        .split("](")
+        .skip(1)
+        .filter_map(|s| s.split(')').next())
+    {
+        assert!(b.join(t).exists(), "README link {t} does not resolve");
+    }
+    assert!(readme.contains("![determinants](figures/determinants.png)"));
+    // The reports index links the bundle.
+    let index = std::fs::read_to_string(reports.join("index.html")).expect("read");
+    assert!(links(&index).contains(&"planar-grasp/index.html".to_string()));
+}
+
+#[test]
+fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let reports = tmp.path().join("reports");
+    small_run(&reports);
+    let b = reports.join("planar-grasp");
+    let m = json(&b.join("metrics.json"));
+    let a = json(&b.join("analysis.json"));
+    assert_eq!(m["name"], "planar-grasp");
+    assert_eq!(m["criterion"], a["criterion"]);
+    // Stages: as analysis.json has them.
+    let stages = m["stages"].as_array().expect("stages");
+    let astages = a["stages"].as_array().expect("stages");
+    assert_eq!(stages.len(), astages.len());
+    let det = csv(&b.join("tables/determinants.csv"));
+    assert_eq!(
+        det[0],
+        [
+            "stage",
+            "phase_start",
+            "phase_end",
+            "system",
+            "determinant",
+            "metric_determinant",
+            "selected"
+        ]
+    );
+    for (s, t) in stages.iter().zip(astages) {
+        assert_eq!(s["index"], t["index"]);
+        assert_eq!(s["phase_range"], t["phase_range"]);
+        assert_eq!(s["selected"], t["selected"]);
+        assert_eq!(s["winners"], t["winners"]);
+        assert!(s["winners"]["metric"].is_string() && s["winners"]["paper"].is_string());
+        // determinants.csv: one row per candidate, the selected one marked, the values of
+        // analysis.json.
+        let i = s["index"].as_u64().expect("index").to_string();
+        let rows: Vec<&Vec<String>> = det[1..].iter().filter(|r| r[0] == i).collect();
+        let cands = t["candidates"].as_array().expect("candidates");
+        assert_eq!(rows.len(), cands.len());
+        for (r, c) in rows.iter().zip(cands) {
+            assert_eq!(r[3], c["name"].as_str().expect("system"));
+            let d: f64 = r[4].parse().expect("determinant");
+            let want = c["determinant"].as_f64().expect("determinant");
+            assert!((d - want).abs() <= 1e-12 * want.abs(), "{d} vs {want}");
+            assert_eq!(r[6] == "true", r[3] == s["selected"].as_str().expect("sel"));
+        }
+    }
+    // Success: as tables/success.csv and as counted from tables/trials.csv.
+    let success = csv(&b.join("tables/success.csv"));
+    let trials = csv(&b.join("tables/trials.csv"));
+    let ms = m["success"].as_array().expect("success");
+    assert_eq!(ms.len(), success.len() - 1);
+    for (c, row) in ms.iter().zip(&success[1..]) {
+        assert_eq!(c["strategy"], row[0].as_str());
+        assert_eq!(c["successes"].as_u64(), Some(row[1].parse().expect("n")));
+        assert_eq!(c["trials"].as_u64(), Some(3));
+        let counted = trials[1..]
+            .iter()
+            .filter(|r| r[0] == row[0] && r[3] == "true")
+            .count() as u64;
+        assert_eq!(c["successes"].as_u64(), Some(counted));
+    }
+    assert_eq!(m["trials"]["per_strategy"], 3);
+    assert_eq!(m["trials"]["seed"], 7);
+    assert_eq!(m["trials"]["controller"], "impedance");
+    assert!(m["timings_s"]["analyze"].as_f64().expect("t") > 0.0);
+    assert!(m["timings_s"]["replay"].as_f64().expect("t") > 0.0);
+    // Provenance: the version, and each recording's SHA-256 computed here.
+    assert_eq!(m["provenance"]["geomimic"], env!("CARGO_PKG_VERSION"));
+    assert!(
+        m["provenance"]["command"]
+            .as_str()
+            .expect("command")
+            .starts_with("geomimic run ")
+    );
+    let recs = m["provenance"]["recordings"].as_array().expect("recs");
+    assert_eq!(recs.len(), a["takes"].as_array().expect("takes").len());
+    for r in recs {
+        let file = r["file"].as_str().expect("file");
+        assert!(!file.contains(".."), "{file} is not normalised");
+        let bytes = std::fs::read(file).expect("recording");
+        let hex: String = sha2::Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        assert_eq!(r["sha256"], hex.as_str());
+    }
+}
+
+/// The chunks of an `.rrd`, decoded by Rerun's own decoder, and its store ids.
+fn rrd_chunks(path: &Path) -> (Vec<String>, Vec<rerun::log::Chunk>) {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::LogMsg;
+    let file = std::io::BufReader::new(std::fs::File::open(path).expect("open"));
+    let mut stores = Vec::new();
+    let mut chunks = Vec::new();
+    for m in DecoderApp::decode_lazy(file) {
+        match m.expect("decodes") {
+            LogMsg::SetStoreInfo(s) => stores.push(format!("{:?}", s.info.store_id)),
+            LogMsg::ArrowMsg(_, a) => {
+                chunks.push(rerun::log::Chunk::from_arrow_msg(&a).expect("chunk"))
+            }
+            LogMsg::BlueprintActivationCommand(_) => {}
+        }
+    }
+    (stores, chunks)
+}
+
+/// A bundle's files with the timings of `metrics.json` zeroed and each `.rrd` replaced by the
+/// text of its decoded chunks (Rerun's encoder does not write the same bytes twice; see
+/// `geomimic::report::rrd`).
+fn without_timings(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    tree(dir)
+        .into_iter()
+        .map(|(p, bytes)| {
+            if p.extension().is_some_and(|e| e == "rrd") {
+                let (stores, chunks) = rrd_chunks(&dir.join(&p));
+                assert!(
+                    chunks.len() > 20,
+                    "{}: {} chunks",
+                    p.display(),
+                    chunks.len()
+                );
+                let text = format!("{stores:?}\n{chunks:?}");
+                (p, text.into_bytes())
+            } else if p.file_name().is_some_and(|n| n == "metrics.json") {
+                let mut v: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
+                v["timings_s"]["analyze"] = 0.0.into();
+                v["timings_s"]["replay"] = 0.0.into();
+                (p, serde_json::to_vec(&v).expect("json"))
+            } else {
+                (p, bytes)
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn same_seed_gives_the_same_bytes_and_report_rebuilds_them_from_disk() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    // Two runs of one command (the command is in the provenance, so the same --out).
+    let a = tmp.path().join("a");
+    let c = tmp.path().join("c");
+    small_run(&a);
+    std::fs::rename(&a, &c).expect("rename");
+    small_run(&a);
+    let first = without_timings(&a);
+    assert!(first.len() > 20);
+    // Everything is the same bytes, the .rrd the same chunks (ids, rows and values).
+    assert_eq!(first, without_timings(&c));
+
+    // `report` rebuilds the figures and pages from disk: remove them and compare.
+    let b = a.join("planar-grasp");
+    std::fs::remove_dir_all(b.join("figures")).expect("rm");
+    std::fs::remove_file(b.join("index.html")).expect("rm");
+    std::fs::remove_file(b.join("README.md")).expect("rm");
+    std::fs::remove_file(b.join("planar-grasp.rrd")).expect("rm");
+    let text = run_ok(&["report", &b.display().to_string(), "--rerun"]);
+    assert!(text.contains("index.html"), "{text}");
+    assert_eq!(without_timings(&a), first);
+
+    // Another seed gives other trials.
+    let d = tmp.path().join("d");
+    planar_run(&d, &["--trials", "3", "--record", "first:2", "--seed", "8"]);
+    assert_ne!(
+        std::fs::read(d.join("planar-grasp/tables/trials.csv")).expect("read"),
+        std::fs::read(a.join("planar-grasp/tables/trials.csv")).expect("read")
+    );
+}
+
+#[test]
+fn run_refuses_an_existing_bundle_and_force_replaces_it_as_a_whole() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let reports = tmp.path().join("reports");
+    small_run(&reports);
+    let b = reports.join("planar-grasp");
+    let stray = b.join("runs/optimal/trial-9.mcap");
+    std::fs::copy(b.join("runs/optimal/trial-0.mcap"), &stray).expect("copy");
+    let before = std::fs::read(b.join("metrics.json")).expect("read");
+    fails(
+        &[
+            "run",
+            &planar(),
+            "--trials",
+            "3",
+            "--out",
+            &reports.display().to_string(),
+        ],
+        &["planar-grasp", "already exists", "--force"],
+    );
+    assert_eq!(std::fs::read(b.join("metrics.json")).expect("read"), before);
+    planar_run(
+        &reports,
+        &["--trials", "2", "--record", "first:1", "--force"],
+    );
+    assert!(!stray.exists(), "the old bundle's files are gone");
+    assert!(!b.join("runs/optimal/trial-1.mcap").exists());
+    assert_eq!(json(&b.join("metrics.json"))["trials"]["per_strategy"], 2);
+}
+
+#[test]
+fn report_and_run_name_what_is_wrong() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let missing = tmp.path().join("nothing");
+    fails(
+        &["report", &missing.display().to_string()],
+        &["nothing", "not a folder"],
+    );
+    let reports = tmp.path().join("reports");
+    small_run(&reports);
+    let b = reports.join("planar-grasp");
+    // A damaged metrics.json: the file and the place.
+    let m = b.join("metrics.json");
+    let text = std::fs::read_to_string(&m).expect("read");
+    std::fs::write(&m, &text[..text.len() / 2]).expect("write");
+    fails(
+        &["report", &b.display().to_string()],
+        &["metrics.json", "line"],
+    );
+    std::fs::write(&m, &text).expect("write");
+    // A recording changed since the bundle was made.
+    let v = json(&m);
+    let rec = v["provenance"]["recordings"][0]["file"]
+        .as_str()
+        .expect("file")
+        .to_string();
+    let mut edited = v.clone();
+    edited["provenance"]["recordings"][0]["sha256"] = "00".repeat(32).into();
+    std::fs::write(&m, serde_json::to_vec(&edited).expect("json")).expect("write");
+    fails(
+        &["report", &b.display().to_string()],
+        &[&rec, "sha256", "differs"],
+    );
+    std::fs::write(&m, &text).expect("write");
+    fails(&["run", "--trials", "0", &planar()], &["--trials"]);
+    fails(
+        &["run", &tmp.path().join("none.toml").display().to_string()],
+        &["none.toml"],
+    );
+}
+
+#[test]
+fn pages_need_every_figure_they_were_given() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let reports = tmp.path().join("reports");
+    small_run(&reports);
+    let b = reports.join("planar-grasp");
+    // The planar sweep has no pushes, so no perturbation figure: asking for it is an error
+    // naming the file; the figures present are read in page order.
+    let e = geomimic::report::bundle::read_bundle(&b, &["replay", "perturbation"])
+        .expect_err("no perturbation figure");
+    assert!(
+        matches!(&e, geomimic::Error::MissingFigure { path } if path.ends_with("figures/perturbation.svg")),
+        "{e}"
+    );
+    std::fs::remove_file(b.join("figures/replay.svg")).expect("rm");
+    assert!(geomimic::report::bundle::read_bundle(&b, &["replay"]).is_err());
+    let c = geomimic::report::bundle::read_bundle(&b, &[]).expect("bundle");
+    let stems: Vec<&str> = c.figures.iter().map(|(s, _)| s.as_str()).collect();
+    assert_eq!(
+        stems,
+        [
+            "determinants",
+            "timelines",
+            "ellipses",
+            "demonstrations",
+            "success"
+        ]
+    );
+    // `report` draws it again.
+    run_ok(&["report", &b.display().to_string()]);
+    assert!(b.join("figures/replay.svg").is_file());
+}
