@@ -236,14 +236,26 @@ pub(super) type PlaneChart<'a, DB> = ChartContext<
 >;
 
 /// A panel of coordinate 0 (labelled `x_label`) against coordinate `axis` (1 or 2, labelled
-/// `label`) of `points`, its range fitted to them with a 5 % margin, its mesh and axis labels
-/// drawn.
+/// `label`) of `points`, its range fitted to them with a 5 % margin (widened to one scale on
+/// both axes when both are lengths), its mesh and axis labels drawn.
 pub(super) fn plane_chart<'a, DB: DrawingBackend>(
     panel: &'a DrawingArea<DB, Shift>,
     points: impl Iterator<Item = nalgebra::Vector3<f64>>,
     axis: usize,
     x_label: &str,
     label: &str,
+) -> std::result::Result<PlaneChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let lengths = x_label.ends_with("(m)") && label.ends_with("(m)");
+    scaled_chart(panel, points, axis, x_label, label, lengths)
+}
+
+fn scaled_chart<'a, DB: DrawingBackend>(
+    panel: &'a DrawingArea<DB, Shift>,
+    points: impl Iterator<Item = nalgebra::Vector3<f64>>,
+    axis: usize,
+    x_label: &str,
+    label: &str,
+    equal: bool,
 ) -> std::result::Result<PlaneChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
     let (mut xlo, mut xhi, mut ylo, mut yhi) = (
         f64::INFINITY,
@@ -261,18 +273,55 @@ pub(super) fn plane_chart<'a, DB: DrawingBackend>(
         (xlo, xhi, ylo, yhi) = (-1.0, 1.0, -1.0, 1.0);
     }
     let pad = 0.05 * (xhi - xlo).max(yhi - ylo).max(1e-3);
+    (xlo, xhi, ylo, yhi) = (xlo - pad, xhi + pad, ylo - pad, yhi + pad);
+    // Equal scale on both axes (a circle stays a circle): widen the range that has fewer
+    // metres per pixel about its centre.
+    let (w, h) = panel.dim_in_pixel();
+    let (w, h) = ((w as f64 - 75.0).max(50.0), (h as f64 - 55.0).max(50.0));
+    let (sx, sy) = ((xhi - xlo) / w, (yhi - ylo) / h);
+    if equal && sx > sy {
+        let c = 0.5 * (ylo + yhi);
+        (ylo, yhi) = (c - 0.5 * sx * h, c + 0.5 * sx * h);
+    } else if equal {
+        let c = 0.5 * (xlo + xhi);
+        (xlo, xhi) = (c - 0.5 * sy * w, c + 0.5 * sy * w);
+    }
     let mut chart = ChartBuilder::on(panel)
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(55)
-        .build_cartesian_2d((xlo - pad)..(xhi + pad), (ylo - pad)..(yhi + pad))?;
+        .build_cartesian_2d(xlo..xhi, ylo..yhi)?;
+    let xf = tick_formatter(xhi - xlo);
+    let yf = tick_formatter(yhi - ylo);
     chart
         .configure_mesh()
+        .x_labels(6)
+        .y_labels(6)
+        .x_label_formatter(&xf)
+        .y_label_formatter(&yf)
         .x_desc(x_label)
         .y_desc(label)
         .label_style(("sans-serif", 14))
         .draw()?;
     Ok(chart)
+}
+
+/// Tick labels for an axis spanning `range`: as many decimals as a tick step of about a
+/// sixth of the range needs, and `0` never printed as `-0.00`.
+pub(super) fn tick_formatter(range: f64) -> impl Fn(&f64) -> String {
+    let step = (range / 6.0).abs().max(1e-12);
+    let decimals = (-step.log10().floor()).clamp(0.0, 6.0) as usize;
+    move |v: &f64| {
+        let t = format!("{v:.decimals$}");
+        if t.trim_start_matches('-')
+            .chars()
+            .all(|c| c == '0' || c == '.')
+        {
+            t.trim_start_matches('-').to_string()
+        } else {
+            t
+        }
+    }
 }
 
 /// Paper Fig. 9: the demonstrations in the object frame, coloured by stage, in the x-y and
@@ -286,7 +335,9 @@ fn demonstrations<DB: DrawingBackend>(
         root,
         &format!("{}: demonstrations by stage (object frame)", a.name),
     )?;
-    let panels = titled.split_evenly((1, 2));
+    let (key, body) = titled.split_vertically(KEY_HEIGHT);
+    stage_key(&key, a)?;
+    let panels = body.split_evenly((1, 2));
     // The plotted points of each take: positions; for planar analyses the second panel shows
     // the heading over phase instead of the (empty) x-z plane.
     let planar_heading = a.dimension == 2;
@@ -349,16 +400,44 @@ fn demonstrations<DB: DrawingBackend>(
                     .map(|((i, p), s)| Circle::new(at(d, i, p), 2, stage_colour(*s).filled())),
             )?;
         }
-        for s in &a.stages {
-            let colour = stage_colour(s.index);
-            chart
-                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-                .label(format!("stage {} ({})", s.index, s.selected.name()))
-                .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
-        }
-        legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 13)?;
     }
     root.present()
+}
+
+/// Height of the stage key under a figure's title, pixels.
+const KEY_HEIGHT: u32 = 30;
+
+/// The stages' colours and systems in one row, centred in `area` (above the panels, so the
+/// key never covers data).
+fn stage_key<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, a: &Skill) -> DrawResult<DB> {
+    let font = ("sans-serif", 15).into_font().color(&BLACK);
+    let labels: Vec<(usize, String)> = a
+        .stages
+        .iter()
+        .map(|s| {
+            (
+                s.index,
+                format!("stage {} ({})", s.index, s.selected.name()),
+            )
+        })
+        .collect();
+    let widths: Vec<i32> = labels
+        .iter()
+        .map(|(_, l)| {
+            area.estimate_text_size(l, &font)
+                .map_or(120, |(w, _)| w as i32)
+                + 40
+        })
+        .collect();
+    let (w, h) = area.dim_in_pixel();
+    let mut x = (w as i32 - widths.iter().sum::<i32>()).max(0) / 2;
+    let y = h as i32 / 2;
+    for ((i, label), width) in labels.iter().zip(widths) {
+        area.draw(&Circle::new((x + 8, y), 6, stage_colour(*i).filled()))?;
+        area.draw(&Text::new(label.clone(), (x + 20, y - 8), font.clone()))?;
+        x += width;
+    }
+    Ok(())
 }
 
 /// Scalar coordinates of a point of `system` for plotting. 3-D (position only): Cartesian
@@ -430,23 +509,24 @@ fn timelines<DB: DrawingBackend>(
     let a = input.analysis;
     let titled = titled(root, &format!("{}: references over phase", a.name))?;
     let (grid, strip) = titled.split_vertically(titled.dim_in_pixel().1.saturating_sub(70));
-    let cylinder = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
+    // Cartesian, every cylindrical system some stage selected (cylindrical-z when none is),
+    // spherical; polar in 2-D.
+    let selected = |c: &str| a.precision.selected.iter().any(|s| s.name() == c);
+    let mut cylinders: Vec<&str> = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
         .into_iter()
-        .max_by_key(|c| {
-            a.precision
-                .selected
-                .iter()
-                .filter(|s| s.name() == *c)
-                .count()
-                * 10
-                + usize::from(*c == "cylindrical-z")
-        })
-        .unwrap_or("cylindrical-z");
+        .filter(|c| selected(c))
+        .collect();
+    if cylinders.is_empty() {
+        cylinders.push("cylindrical-z");
+    }
     let dimension = a.dimension;
-    let shown: &[&str] = if dimension == 2 {
-        &["cartesian", "polar"]
+    let shown: Vec<&str> = if dimension == 2 {
+        vec!["cartesian", "polar"]
     } else {
-        &["cartesian", cylinder, "spherical"]
+        std::iter::once("cartesian")
+            .chain(cylinders)
+            .chain(std::iter::once("spherical"))
+            .collect()
     };
     let systems: Vec<&str> = shown
         .iter()
@@ -544,8 +624,11 @@ fn timelines<DB: DrawingBackend>(
                 .x_label_area_size(if row == 2 { 30 } else { 12 })
                 .y_label_area_size(60)
                 .build_cartesian_2d(0f64..1f64, (lo - pad)..(hi + pad))?;
+            let yf = tick_formatter(hi - lo + 2.0 * pad);
             chart
                 .configure_mesh()
+                .y_labels(7)
+                .y_label_formatter(&yf)
                 .x_desc(if row == 2 { "phase" } else { "" })
                 .y_desc(labels[row].as_str())
                 .label_style(("sans-serif", 12))
@@ -724,7 +807,9 @@ fn ellipses<DB: DrawingBackend>(
             ))
         })
         .collect();
-    for (panel, (axis, label)) in titled
+    let (key, body) = titled.split_vertically(KEY_HEIGHT);
+    stage_key(&key, a)?;
+    for (panel, (axis, label)) in body
         .split_evenly((1, 2))
         .iter()
         .zip([(1usize, "y (m)"), (2usize, "z (m)")])
@@ -745,17 +830,13 @@ fn ellipses<DB: DrawingBackend>(
                 )
             }))?;
         }
-        for (i, system, pts) in &shells {
+        for (i, _, pts) in &shells {
             let colour = stage_colour(*i);
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|p| Circle::new((p.x, p[axis]), 1, colour.mix(0.35).filled())),
-                )?
-                .label(format!("stage {i} ({system})"))
-                .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+            chart.draw_series(
+                pts.iter()
+                    .map(|p| Circle::new((p.x, p[axis]), 1, colour.mix(0.35).filled())),
+            )?;
         }
-        legend(&mut chart, SeriesLabelPosition::MiddleRight, 0.8, 13)?;
     }
     root.present()
 }

@@ -310,7 +310,15 @@ fn success_figure<DB: DrawingBackend>(
         .disable_x_mesh()
         .x_labels(0)
         .y_desc("successful trials")
-        .y_label_formatter(&|v| format!("{v:.0}"))
+        // Whole trials only: no repeated `2, 2` from rounding ticks at 1.5 and 2.
+        .y_labels((top as usize + 1).min(11))
+        .y_label_formatter(&|v| {
+            if (v - v.round()).abs() < 1e-9 {
+                format!("{v:.0}")
+            } else {
+                String::new()
+            }
+        })
         .label_style(("sans-serif", 14))
         .draw()?;
     let centred = |size: u32, v: plotters::style::text_anchor::VPos| {
