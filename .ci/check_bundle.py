@@ -221,8 +221,46 @@ def check_rrd(bundle):
         if trail_points.get(entity) != n:
             fail(f"{rrd}: {entity} has {trail_points.get(entity)} trail points, {run} has {n} "
                  f"poses")
+    # The drawn robot reaches the logged tool centre point: some link's capsule ends where
+    # the first trial's TCP is, at every logged time of that trial (capsules run along +z of
+    # their rotation from their translation).
+    first_tcp = None
+    for c in chunks:
+        e = str(c.entity_path)
+        if e.startswith("/world/trials/") and e.endswith("/tcp"):
+            b = c.to_record_batch()
+            t = b.column("sim_time").to_pylist()
+            if first_tcp is None or t[0] < first_tcp[0][0]:
+                first_tcp = (t, [p[0] for p in b.column("Points3D:positions").to_pylist()])
+    if first_tcp is None:
+        fail(f"{rrd}: no tool centre point on sim_time")
+    times, tcp = first_tcp
+    at = dict(zip(times, tcp))
+    best = None
+    for c in chunks:
+        if not str(c.entity_path).startswith("/world/robot/") or c.is_static:
+            continue
+        b = c.to_record_batch()
+        worst = 0.0
+        n = 0
+        for t, tr, q, ln in zip(b.column("sim_time").to_pylist(),
+                                b.column("Capsules3D:translations").to_pylist(),
+                                b.column("Capsules3D:quaternions").to_pylist(),
+                                b.column("Capsules3D:lengths").to_pylist()):
+            if t not in at:
+                continue
+            x, y, z, w = q[0]
+            axis = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+            end = [tr[0][i] + ln[0] * axis[i] for i in range(3)]
+            worst = max(worst, max(abs(end[i] - at[t][i]) for i in range(3)))
+            n += 1
+        if n == len(times) and (best is None or worst < best[0]):
+            best = (worst, str(c.entity_path))
+    if best is None or best[0] > 1e-4:
+        fail(f"{rrd}: no robot link ends at the logged tool centre point (best {best})")
     print(f"{rrd}: {len(entities)} entities, timelines {sorted(timelines)}, "
-          f"{len(runs)} trails match their runs")
+          f"{len(runs)} trails match their runs, {best[1]} ends at the TCP "
+          f"(max {best[0] * 1e3:.3f} mm over {len(times)} samples)")
 
 
 def main():
