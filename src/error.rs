@@ -584,4 +584,15 @@ pub enum Error {
         /// The SDK's message.
         reason: String,
     },
+
+    /// Two bundles of different analyses cannot be compared.
+    #[error("{} and {}: bundles of different analyses ({reason})", baseline.display(), candidate.display())]
+    DifferentAnalyses {
+        /// The baseline bundle.
+        baseline: PathBuf,
+        /// The candidate bundle.
+        candidate: PathBuf,
+        /// What differs.
+        reason: String,
+    },
 }

@@ -99,6 +99,7 @@
 //! monotonic per channel, provenance in the metadata record `geomimic.recording`, the URDF as an
 //! attachment; files are written under a temporary name and renamed when complete.
 
+pub mod compare;
 pub mod control;
 pub mod coords;
 pub mod error;

@@ -1,5 +1,5 @@
 //! The `geomimic` command: parses the arguments, dispatches to a subcommand and maps the
-//! outcome to an exit code (0 success, 1 error, 2 usage). Errors are printed here, once.
+//! outcome to an exit code (0 success, 1 error, 2 usage; `compare`: 1 regression, 2 error). Errors are printed here, once.
 
 mod cli;
 
@@ -9,8 +9,9 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
+    let error_status = args.error_status();
     match cli::run(args) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(status) => ExitCode::from(status),
         // A closed pipe (`geomimic ... | head`) is the reader's choice, not an error.
         Err(e)
             if e.chain().any(|c| {
@@ -22,7 +23,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {}", message(&e));
-            ExitCode::from(1)
+            ExitCode::from(error_status)
         }
     }
 }

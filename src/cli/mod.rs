@@ -1,6 +1,7 @@
 //! Command-line definitions and one module per subcommand. anyhow is used only here.
 
 mod analyze;
+mod compare;
 mod export;
 mod generate;
 mod ingest;
@@ -50,6 +51,8 @@ enum Command {
     Run(run::Args),
     /// Rebuild a bundle's figures and pages from what is on disk.
     Report(report::Args),
+    /// Compare two report bundles; exit 0 within tolerance, 1 on a regression, 2 on trouble.
+    Compare(compare::Args),
     /// Join the shards of a replay sweep (`replay --shard I/N`) into one result.
     Merge(merge::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
@@ -80,9 +83,28 @@ fn load_skill_and_takes(
     }
 }
 
-/// Runs the parsed command.
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+impl Cli {
+    /// The exit status of an error of this command: 2 for `compare` (like diff), else 1.
+    pub fn error_status(&self) -> u8 {
+        match self.command {
+            Command::Compare(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// Runs the parsed command; returns its exit status (0, or 1 for a regression found by
+/// `compare`).
+pub fn run(cli: Cli) -> anyhow::Result<u8> {
+    if let Command::Compare(args) = cli.command {
+        return compare::run(args);
+    }
+    run_other(cli).map(|()| 0)
+}
+
+fn run_other(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Compare(_) => Ok(()),
         Command::Select(args) => select::run(args),
         Command::Robot(args) => robot::run(args),
         Command::Inspect(args) => inspect::run(args),

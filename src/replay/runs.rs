@@ -49,6 +49,8 @@ pub struct RecordedRun {
     pub strategy: String,
     /// Its trial index.
     pub trial: usize,
+    /// The trial's own seed (the sweep's seed and the index drawn together).
+    pub seed: u64,
     /// Whether it was pushed (its twin is not).
     pub perturbed: bool,
     /// Whether it succeeded.
@@ -94,6 +96,10 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
     };
     let trial = get("trial")?.parse().map_err(|_| Error::InvalidSetting {
         field: "trial",
+        reason: format!("{}: not a whole number", path.display()),
+    })?;
+    let seed = get("seed")?.parse().map_err(|_| Error::InvalidSetting {
+        field: "seed",
         reason: format!("{}: not a whole number", path.display()),
     })?;
     let tf = take
@@ -172,6 +178,7 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
         path: path.to_path_buf(),
         strategy: get("strategy")?.clone(),
         trial,
+        seed,
         perturbed: get("perturbed")? == "true",
         success: get("success")? == "true",
         world_t_object: object_t_world.inverse(),

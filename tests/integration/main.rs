@@ -7,6 +7,7 @@ mod analyze;
 mod bundle;
 mod cli;
 mod common;
+mod compare;
 mod control;
 mod coords;
 mod generate;

@@ -1,0 +1,101 @@
+//! `geomimic compare BASELINE CANDIDATE [--tolerances FILE] [--json]`: compares two report
+//! bundles and exits like diff: 0 when every difference is within tolerance, 1 on a
+//! regression, 2 on trouble (a missing or damaged bundle, bundles of different analyses).
+
+use std::io::Write as _;
+use std::path::PathBuf;
+
+use geomimic::compare::{Comparison, Tolerances, Verdict, compare_bundles};
+
+/// Arguments of `geomimic compare`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = TOLERANCES_HELP)]
+pub struct Args {
+    /// The baseline bundle (`reports/<name>`).
+    baseline: PathBuf,
+    /// The candidate bundle.
+    candidate: PathBuf,
+    /// Tolerances as TOML (defaults below for anything left out).
+    #[arg(long)]
+    tolerances: Option<PathBuf>,
+    /// Print the comparison as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+const TOLERANCES_HELP: &str = "Tolerances (TOML keys and defaults):
+  determinant_log10 = 0.1   largest |log10(candidate/baseline)| of a determinant
+  alpha = 0.05              one-sided Fisher exact test: a success drop with p < alpha regresses
+  position_m = 0.01         largest tool-centre-point deviation of paired trials, m
+  orientation_deg = 5.0     largest orientation deviation of paired trials, degrees
+
+Exit status: 0 same or within tolerance, 1 regression, 2 trouble.";
+
+/// Runs `geomimic compare`; returns the exit status (0 or 1). Errors exit with 2.
+pub fn run(args: Args) -> anyhow::Result<u8> {
+    let tol = match &args.tolerances {
+        Some(p) => Tolerances::from_file(p)?,
+        None => Tolerances::default(),
+    };
+    let c = compare_bundles(&args.baseline, &args.candidate, &tol)?;
+    let mut o = std::io::stdout().lock();
+    if args.json {
+        serde_json::to_writer_pretty(&mut o, &c)?;
+        writeln!(o)?;
+    } else {
+        o.write_all(summary(&c).as_bytes())?;
+    }
+    Ok(u8::from(c.verdict == Verdict::Regression))
+}
+
+/// The readable summary: the verdict and the first differing field, then every difference
+/// and the worst trials.
+fn summary(c: &Comparison) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let _ = write!(o, "{}", c.verdict.name());
+    if let Some(f) = &c.first_difference {
+        let _ = write!(o, ": {} {} -> {}", f.field, f.baseline, f.candidate);
+    }
+    let _ = writeln!(o);
+    for d in &c.differences {
+        let _ = writeln!(
+            o,
+            "{} {:<36} {} -> {}  ({}{}{})",
+            if d.regression { "!" } else { " " },
+            d.field,
+            d.baseline,
+            d.candidate,
+            d.test,
+            d.tolerance
+                .map(|t| format!(", tolerance {t}"))
+                .unwrap_or_default(),
+            d.p_value
+                .map(|p| format!(", p = {p:.4}"))
+                .unwrap_or_default()
+        );
+    }
+    let mut worst: Vec<_> = c.trials.iter().collect();
+    worst.sort_by(|a, b| b.max_m.total_cmp(&a.max_m));
+    if !worst.is_empty() {
+        let _ = writeln!(
+            o,
+            "{} trial pairs; largest deviations (strategy trial: rms m, max m, rms deg, first exceeded s):",
+            c.trials.len()
+        );
+        for t in worst.iter().take(5) {
+            let _ = writeln!(
+                o,
+                "  {} {}: {:.4}, {:.4}, {:.2}, {}",
+                t.strategy,
+                t.trial,
+                t.rms_m,
+                t.max_m,
+                t.rms_deg,
+                t.first_exceeded_s
+                    .map_or("-".to_string(), |s| format!("{s:.2}"))
+            );
+        }
+    }
+    o
+}

@@ -1,0 +1,445 @@
+//! Regression comparison of two report bundles (DESIGN "Report bundles and comparisons"):
+//! selections per stage, determinants (log ratio), success per strategy (one-sided Fisher
+//! exact test) and every pair of recorded trials with the same strategy and trial index
+//! (phase-aligned deviation of the tool centre point and of the orientation).
+//!
+//! The verdict is `same` when nothing differs at all (two runs of an unchanged tree with the
+//! same seed), `within_tolerance` when every difference is within its tolerance, and
+//! `regression` otherwise.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::replay::runs::{RecordedRun, read_runs};
+use crate::report::bundle::Metrics;
+use crate::skill::Skill;
+
+/// What counts as a regression. Every field has a documented default; a TOML file may set
+/// any of them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Tolerances {
+    /// Largest `|log10(candidate / baseline)|` of a stage's determinant in a system
+    /// (default 0.1, a factor of 1.26).
+    pub determinant_log10: f64,
+    /// Significance level of the one-sided Fisher exact test on each strategy's success
+    /// (default 0.05): a drop with a p-value below it is a regression.
+    pub alpha: f64,
+    /// Largest deviation of the tool centre point between paired trials, metres (default
+    /// 0.01).
+    pub position_m: f64,
+    /// Largest orientation deviation between paired trials, degrees (default 5).
+    pub orientation_deg: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self {
+            determinant_log10: 0.1,
+            alpha: 0.05,
+            position_m: 0.01,
+            orientation_deg: 5.0,
+        }
+    }
+}
+
+impl Tolerances {
+    /// Checks that every tolerance is finite and positive (alpha in (0, 1)).
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &'static str, v: f64| Error::InvalidSetting {
+            field,
+            reason: format!("must be finite and positive, got {v}"),
+        };
+        for (f, v) in [
+            ("determinant_log10", self.determinant_log10),
+            ("position_m", self.position_m),
+            ("orientation_deg", self.orientation_deg),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(f, v));
+            }
+        }
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(Error::InvalidSetting {
+                field: "alpha",
+                reason: format!("must be in (0, 1), got {}", self.alpha),
+            });
+        }
+        Ok(())
+    }
+
+    /// Reads tolerances from a TOML file (defaults for anything left out).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let t: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
+            field: "tolerances",
+            reason: format!("{}: {e}", path.display()),
+        })?;
+        t.validate()?;
+        Ok(t)
+    }
+}
+
+/// The verdict of a comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Nothing differs.
+    Same,
+    /// Differences, each within its tolerance.
+    WithinTolerance,
+    /// At least one difference beyond its tolerance.
+    Regression,
+}
+
+impl Verdict {
+    /// The verdict's name as printed and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Same => "same",
+            Self::WithinTolerance => "within_tolerance",
+            Self::Regression => "regression",
+        }
+    }
+}
+
+/// One differing field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Difference {
+    /// Its path, e.g. `stages[2].selected` or `success.optimal`.
+    pub field: String,
+    /// The baseline's value.
+    pub baseline: serde_json::Value,
+    /// The candidate's value.
+    pub candidate: serde_json::Value,
+    /// The tolerance applied (`null` where any change is a regression).
+    pub tolerance: Option<f64>,
+    /// The test: `equal`, `log10_ratio`, `fisher_one_sided`, `max_deviation`.
+    pub test: String,
+    /// The test's p-value (Fisher's test only).
+    pub p_value: Option<f64>,
+    /// Whether it is a regression.
+    pub regression: bool,
+}
+
+/// The deviation between a pair of trials.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialDeviation {
+    /// The strategy.
+    pub strategy: String,
+    /// The trial index (`-unperturbed` twins are compared as `<k>-unperturbed`).
+    pub trial: String,
+    /// RMS distance of the tool centre point, metres, over the baseline's samples.
+    pub rms_m: f64,
+    /// Largest distance, metres.
+    pub max_m: f64,
+    /// RMS orientation difference, degrees.
+    pub rms_deg: f64,
+    /// Baseline time at which the distance or the orientation difference first exceeds its
+    /// tolerance, seconds (`None`: never).
+    pub first_exceeded_s: Option<f64>,
+}
+
+/// The first differing field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FirstDifference {
+    /// Its path.
+    pub field: String,
+    /// The baseline's value.
+    pub baseline: serde_json::Value,
+    /// The candidate's value.
+    pub candidate: serde_json::Value,
+}
+
+/// The result of a comparison (`geomimic compare --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The first differing field (a regression first, else any difference).
+    pub first_difference: Option<FirstDifference>,
+    /// Every difference, in comparison order.
+    pub differences: Vec<Difference>,
+    /// Every pair of trials compared.
+    pub trials: Vec<TrialDeviation>,
+}
+
+/// `ln C(n, k)` by sums of logarithms (exact to rounding for the sizes of Table 4).
+fn ln_choose(n: u64, k: u64) -> f64 {
+    let k = k.min(n - k);
+    (0..k)
+        .map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln())
+        .sum()
+}
+
+/// One-sided Fisher exact test that the candidate's success rate is below the baseline's:
+/// with `a` of `n1` baseline successes and `b` of `n2` candidate successes, the margins
+/// fixed (`K = a + b` successes of `N = n1 + n2` trials), the candidate's count is
+/// hypergeometric and
+/// `p = P(X <= b) = sum_{k = max(0, K - n1)}^{b} C(K, k) C(N - K, n2 - k) / C(N, n2)`.
+pub fn fisher_one_sided(a: u64, n1: u64, b: u64, n2: u64) -> Result<f64> {
+    if a > n1 || b > n2 {
+        return Err(Error::InvalidSetting {
+            field: "success",
+            reason: format!("{a}/{n1} or {b}/{n2}: more successes than trials"),
+        });
+    }
+    let (k_total, n) = (a + b, n1 + n2);
+    let lo = k_total.saturating_sub(n1);
+    let denom = ln_choose(n, n2);
+    let p: f64 = (lo..=b.min(k_total))
+        .map(|k| (ln_choose(k_total, k) + ln_choose(n - k_total, n2 - k) - denom).exp())
+        .sum();
+    Ok(p.min(1.0))
+}
+
+fn read_bundle(dir: &Path) -> Result<(Metrics, Skill)> {
+    if !dir.is_dir() {
+        return Err(Error::Io {
+            path: dir.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such bundle folder"),
+        });
+    }
+    Ok((
+        Metrics::read(&dir.join("metrics.json"))?,
+        Skill::read(&dir.join("analysis.json"))?,
+    ))
+}
+
+/// Compares two bundles. Bundles of different analyses are an error
+/// ([`Error::DifferentAnalyses`]).
+pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> Result<Comparison> {
+    tol.validate()?;
+    let (mb, sb) = read_bundle(baseline)?;
+    let (mc, sc) = read_bundle(candidate)?;
+    if mb.name != mc.name || sb.stages.len() != sc.stages.len() {
+        return Err(Error::DifferentAnalyses {
+            baseline: baseline.to_path_buf(),
+            candidate: candidate.to_path_buf(),
+            reason: format!(
+                "`{}` with {} stages against `{}` with {} stages",
+                mb.name,
+                sb.stages.len(),
+                mc.name,
+                sc.stages.len()
+            ),
+        });
+    }
+    let mut diffs = Vec::new();
+    let mut any = false;
+    for (i, (x, y)) in sb.stages.iter().zip(&sc.stages).enumerate() {
+        if x.selected != y.selected {
+            diffs.push(Difference {
+                field: format!("stages[{i}].selected"),
+                baseline: x.selected.name().into(),
+                candidate: y.selected.name().into(),
+                tolerance: None,
+                test: "equal".into(),
+                p_value: None,
+                regression: true,
+            });
+        }
+        for cx in &x.candidates {
+            let Some(cy) = y.candidates.iter().find(|c| c.system == cx.system) else {
+                continue;
+            };
+            let (Some(fx), Some(fy)) = (&cx.fit, &cy.fit) else {
+                continue;
+            };
+            for (name, dx, dy) in [
+                ("determinant", fx.determinant, fy.determinant),
+                (
+                    "metric_determinant",
+                    fx.metric_determinant,
+                    fy.metric_determinant,
+                ),
+            ] {
+                if dx == dy {
+                    continue;
+                }
+                let ratio = if dx > 0.0 && dy > 0.0 {
+                    (dy / dx).log10().abs()
+                } else {
+                    f64::INFINITY
+                };
+                let regression = ratio > tol.determinant_log10;
+                any = true;
+                diffs.push(Difference {
+                    field: format!("stages[{i}].{}.{name}", cx.system.name()),
+                    baseline: dx.into(),
+                    candidate: dy.into(),
+                    tolerance: Some(tol.determinant_log10),
+                    test: "log10_ratio".into(),
+                    p_value: None,
+                    regression,
+                });
+            }
+        }
+    }
+    for cb in &mb.success {
+        let Some(cc) = mc.success.iter().find(|c| c.strategy == cb.strategy) else {
+            diffs.push(Difference {
+                field: format!("success.{}", cb.strategy),
+                baseline: format!("{}/{}", cb.successes, cb.trials).into(),
+                candidate: serde_json::Value::Null,
+                tolerance: None,
+                test: "equal".into(),
+                p_value: None,
+                regression: true,
+            });
+            continue;
+        };
+        if cb.successes == cc.successes && cb.trials == cc.trials {
+            continue;
+        }
+        let p = fisher_one_sided(
+            cb.successes as u64,
+            cb.trials as u64,
+            cc.successes as u64,
+            cc.trials as u64,
+        )?;
+        any = true;
+        diffs.push(Difference {
+            field: format!("success.{}", cb.strategy),
+            baseline: format!("{}/{}", cb.successes, cb.trials).into(),
+            candidate: format!("{}/{}", cc.successes, cc.trials).into(),
+            tolerance: Some(tol.alpha),
+            test: "fisher_one_sided".into(),
+            p_value: Some(p),
+            regression: p < tol.alpha,
+        });
+    }
+    let rb = read_runs(baseline)?;
+    let rc = read_runs(candidate)?;
+    let mut trials = Vec::new();
+    for x in &rb {
+        let Some(y) = rc
+            .iter()
+            .find(|r| r.strategy == x.strategy && r.seed == x.seed && r.perturbed == x.perturbed)
+        else {
+            continue;
+        };
+        let twin = !x.perturbed
+            && rb
+                .iter()
+                .any(|r| r.perturbed && r.trial == x.trial && r.strategy == x.strategy);
+        let name = if twin {
+            format!("{}-unperturbed", x.trial)
+        } else {
+            x.trial.to_string()
+        };
+        let d = deviation(x, y, &name, tol);
+        if d.max_m > 0.0 || d.rms_deg > 0.0 {
+            any = true;
+        }
+        if d.first_exceeded_s.is_some() {
+            diffs.push(Difference {
+                field: format!("trials.{}.{}", x.strategy, name),
+                baseline: serde_json::Value::from(0.0),
+                candidate: serde_json::Value::from(d.max_m),
+                tolerance: Some(tol.position_m),
+                test: "max_deviation".into(),
+                p_value: None,
+                regression: true,
+            });
+        }
+        trials.push(d);
+    }
+    let regression = diffs.iter().any(|d| d.regression);
+    let verdict = if regression {
+        Verdict::Regression
+    } else if any || !diffs.is_empty() {
+        Verdict::WithinTolerance
+    } else {
+        Verdict::Same
+    };
+    let first = diffs
+        .iter()
+        .find(|d| d.regression)
+        .or(diffs.first())
+        .map(|d| FirstDifference {
+            field: d.field.clone(),
+            baseline: d.baseline.clone(),
+            candidate: d.candidate.clone(),
+        });
+    Ok(Comparison {
+        verdict,
+        first_difference: first,
+        differences: diffs,
+        trials,
+    })
+}
+
+/// The running maximum of a run's phase estimate (monotone; the estimate may dwell or dip).
+fn monotone_phase(r: &RecordedRun) -> Vec<f64> {
+    let mut m = f64::NEG_INFINITY;
+    r.samples
+        .iter()
+        .map(|s| {
+            m = m.max(s.phase);
+            m
+        })
+        .collect()
+}
+
+/// The phase-aligned deviation of trial `y` from trial `x`. Both phases are taken as their
+/// running maxima `m_x`, `m_y`; sample `i` of `x` is matched with `y` at the same phase: where
+/// `m_y` passes `m_x[i]` between two samples, the pose interpolated between them (linear in
+/// position, slerp in orientation); where `y` dwells at exactly that phase, the sample as far
+/// into the dwell as `i` is into `x`'s (so two equal runs match sample for sample).
+fn deviation(x: &RecordedRun, y: &RecordedRun, name: &str, tol: &Tolerances) -> TrialDeviation {
+    let mx = monotone_phase(x);
+    let my = monotone_phase(y);
+    let (mut sum, mut max, mut sum_deg, mut n) = (0.0, 0.0f64, 0.0, 0usize);
+    let mut first = None;
+    for (i, s) in x.samples.iter().enumerate() {
+        let v = mx[i];
+        let Some(last) = my.len().checked_sub(1) else {
+            break;
+        };
+        let j0 = my.partition_point(|p| *p < v).min(last);
+        let (position, orientation) = if my[j0] == v || j0 == 0 || my[j0] < v {
+            // Into the dwell: i's offset from the start of x's dwell at v.
+            let start = mx.partition_point(|p| *p < v);
+            let end = my
+                .partition_point(|p| *p <= my[j0])
+                .saturating_sub(1)
+                .max(j0);
+            let j = (j0 + (i - start)).min(end);
+            (
+                y.samples[j].ee_world.position,
+                y.samples[j].ee_world.orientation,
+            )
+        } else {
+            let w = (v - my[j0 - 1]) / (my[j0] - my[j0 - 1]);
+            let (a, b) = (&y.samples[j0 - 1].ee_world, &y.samples[j0].ee_world);
+            (
+                a.position + (b.position - a.position) * w,
+                a.orientation.slerp(&b.orientation, w),
+            )
+        };
+        let d = (s.ee_world.position - position).norm();
+        let deg = s.ee_world.orientation.angle_to(&orientation).to_degrees();
+        sum += d * d;
+        sum_deg += deg * deg;
+        max = max.max(d);
+        n += 1;
+        if first.is_none() && (d > tol.position_m || deg > tol.orientation_deg) {
+            first = Some(s.t);
+        }
+    }
+    let n = n.max(1) as f64;
+    TrialDeviation {
+        strategy: x.strategy.clone(),
+        trial: name.into(),
+        rms_m: (sum / n).sqrt(),
+        max_m: max,
+        rms_deg: (sum_deg / n).sqrt(),
+        first_exceeded_s: first,
+    }
+}

@@ -1,0 +1,283 @@
+//! `geomimic compare` (issue 13): identical bundles are `same`; an edited trial, a success
+//! drop and a changed selection are named; Fisher's p-values against exact integer sums;
+//! trouble exits 2.
+
+use std::path::Path;
+
+use geomimic::coords::Pose3;
+use geomimic::replay::record::{REPLAY_STATE, REPLAY_STATE_SCHEMA, TRIAL_METADATA};
+use geomimic::store::RecordingWriter;
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::common::{geomimic, root, run_ok};
+
+fn bundle(out: &Path) -> std::path::PathBuf {
+    run_ok(&[
+        "run",
+        &root()
+            .join("analyses/planar-grasp.toml")
+            .display()
+            .to_string(),
+        "--trials",
+        "3",
+        "--record",
+        "first:2",
+        "--seed",
+        "3",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    out.join("planar-grasp")
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for e in std::fs::read_dir(from).expect("read_dir") {
+        let e = e.expect("entry");
+        let t = to.join(e.file_name());
+        if e.path().is_dir() {
+            copy_dir(&e.path(), &t);
+        } else {
+            std::fs::copy(e.path(), t).expect("copy");
+        }
+    }
+}
+
+/// `geomimic compare` with its exit code, standard output and standard error.
+fn compare(args: &[&str]) -> (i32, String, String) {
+    let mut all = vec!["compare"];
+    all.extend_from_slice(args);
+    let o = geomimic(&all);
+    (
+        o.status.code().expect("exit code"),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn json_compare(a: &Path, b: &Path) -> (i32, serde_json::Value) {
+    let (code, out, err) = compare(&[&a.display().to_string(), &b.display().to_string(), "--json"]);
+    assert!(!err.contains("panicked"), "{err}");
+    (code, serde_json::from_str(&out).expect("json"))
+}
+
+fn edit_json(path: &Path, edit: impl FnOnce(&mut serde_json::Value)) {
+    let mut v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json");
+    edit(&mut v);
+    std::fs::write(path, serde_json::to_vec_pretty(&v).expect("json")).expect("write");
+}
+
+#[test]
+fn identical_bundles_are_the_same() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let b = tmp.path().join("b");
+    copy_dir(&a, &b);
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 0);
+    assert_eq!(v["verdict"], "same");
+    assert!(v["first_difference"].is_null());
+    assert_eq!(v["differences"].as_array().expect("diffs").len(), 0);
+    // Every recorded trial is paired (3 strategies x 2 recorded), each with zero deviation.
+    let trials = v["trials"].as_array().expect("trials");
+    assert_eq!(trials.len(), 6);
+    for t in trials {
+        assert_eq!(t["max_m"], 0.0);
+        assert!(t["first_exceeded_s"].is_null());
+    }
+    let (code, text, _) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    assert_eq!(code, 0);
+    assert!(text.starts_with("same"), "{text}");
+}
+
+/// Rewrites the run at `path` with its tool centre point moved 3 cm along the world's x from
+/// `t_edit` seconds on (what `read_run` reads: metadata, `/tf`, poses, command, state).
+fn move_trial(path: &Path, t_edit: f64) -> f64 {
+    let take = geomimic::store::read_take(path).expect("read");
+    let mut states: Vec<(u64, serde_json::Value)> = Vec::new();
+    geomimic::store::scan(path, |m| {
+        if m.channel.topic == "/replay/state" {
+            states.push((m.log_time, serde_json::from_slice(m.data).expect("json")));
+        }
+        Ok(())
+    })
+    .expect("scan");
+    let out = path.with_extension("edited");
+    let mut w = RecordingWriter::create(&out, true).expect("create");
+    if let Some(meta) = &take.meta {
+        w.write_meta(meta).expect("meta");
+    }
+    for (name, map) in &take.metadata {
+        if name == TRIAL_METADATA {
+            w.write_metadata(name, map).expect("metadata");
+        }
+    }
+    let (t0, tf) = &take.transforms[0];
+    let q = &tf.rotation;
+    let pose = Pose3 {
+        position: Vector3::new(tf.translation.x, tf.translation.y, tf.translation.z),
+        orientation: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z)),
+    };
+    w.write_transform(&tf.parent_frame_id, &tf.child_frame_id, *t0, &pose)
+        .expect("tf");
+    let ee = &take.poses["/robot/ee_pose"];
+    let cmd = &take.poses["/replay/command"];
+    let start = ee[0].time;
+    let mut period = 0.0;
+    for (i, ((p, c), (ts, s))) in ee.iter().zip(cmd).zip(&states).enumerate() {
+        let t = (p.time - start) as f64 * 1e-9;
+        if i == 1 {
+            period = t;
+        }
+        let mut moved = p.pose;
+        if t >= t_edit {
+            moved.position.x += 0.03;
+        }
+        w.write_pose("/robot/ee_pose", &p.frame_id, p.time, &moved)
+            .expect("pose");
+        w.write_pose("/replay/command", &c.frame_id, c.time, &c.pose)
+            .expect("command");
+        w.write_json_message("/replay/state", REPLAY_STATE, REPLAY_STATE_SCHEMA, *ts, s)
+            .expect("state");
+    }
+    w.finish().expect("finish");
+    std::fs::rename(&out, path).expect("rename");
+    period
+}
+
+#[test]
+fn a_trial_that_leaves_the_path_is_a_regression_named_with_its_time() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let b = tmp.path().join("b");
+    copy_dir(&a, &b);
+    let period = move_trial(&b.join("runs/optimal/trial-1.mcap"), 1.2);
+    assert!(period > 0.0 && period <= 0.011, "{period}");
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["verdict"], "regression");
+    assert_eq!(v["first_difference"]["field"], "trials.optimal.1");
+    let t = v["trials"]
+        .as_array()
+        .expect("trials")
+        .iter()
+        .find(|t| t["strategy"] == "optimal" && t["trial"] == "1")
+        .expect("the edited trial")
+        .clone();
+    let first = t["first_exceeded_s"].as_f64().expect("exceeded");
+    assert!((first - 1.2).abs() <= period + 1e-9, "{first}");
+    assert!(
+        (t["max_m"].as_f64().expect("max") - 0.03).abs() < 1e-9,
+        "{t}"
+    );
+    // The others are untouched.
+    for o in v["trials"].as_array().expect("trials") {
+        if o != &t {
+            assert_eq!(o["max_m"], 0.0, "{o}");
+        }
+    }
+    let (_, text, _) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    assert!(text.starts_with("regression: trials.optimal.1"), "{text}");
+}
+
+/// `P(X <= b)` of the hypergeometric by exact integer sums (C(100, 50) < 2^128).
+fn exact_fisher(a: u128, n1: u128, b: u128, n2: u128) -> f64 {
+    fn choose(n: u128, k: u128) -> u128 {
+        let mut c = 1u128;
+        for i in 0..k {
+            c = c * (n - i) / (i + 1);
+        }
+        c
+    }
+    let (k, n) = (a + b, n1 + n2);
+    let lo = k.saturating_sub(n1);
+    let num: u128 = (lo..=b).map(|x| choose(k, x) * choose(n - k, n2 - x)).sum();
+    num as f64 / choose(n, n2) as f64
+}
+
+#[test]
+fn fisher_p_values_match_exact_sums_and_decide_the_verdict() {
+    for (a, b) in [(45u64, 30u64), (45, 43), (50, 49), (3, 0), (20, 25)] {
+        let p = geomimic::compare::fisher_one_sided(a, 50, b, 50).expect("p");
+        let want = exact_fisher(a as u128, 50, b as u128, 50);
+        assert!(
+            (p - want).abs() <= 1e-9 * want.max(1e-300),
+            "{a} {b}: {p} vs {want}"
+        );
+    }
+    // By hand: 45/50 against 30/50 is significant, 45/50 against 43/50 is not.
+    assert!(exact_fisher(45, 50, 30, 50) < 0.05);
+    assert!(exact_fisher(45, 50, 43, 50) > 0.05);
+
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let set = |dir: &Path, ok: u64| {
+        edit_json(&dir.join("metrics.json"), |v| {
+            v["success"][0]["successes"] = ok.into();
+            v["success"][0]["trials"] = 50.into();
+        })
+    };
+    set(&a, 45);
+    let b = tmp.path().join("b");
+    copy_dir(&a, &b);
+    set(&b, 30);
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 1);
+    let d = &v["differences"][0];
+    assert_eq!(d["field"], "success.optimal");
+    assert_eq!(d["test"], "fisher_one_sided");
+    assert_eq!(d["regression"], true);
+    let p = d["p_value"].as_f64().expect("p");
+    assert!((p - exact_fisher(45, 50, 30, 50)).abs() < 1e-12, "{p}");
+    set(&b, 43);
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["verdict"], "within_tolerance");
+    assert_eq!(v["differences"][0]["regression"], false);
+}
+
+#[test]
+fn a_changed_selection_is_named() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let b = tmp.path().join("b");
+    copy_dir(&a, &b);
+    edit_json(&b.join("analysis.json"), |v| {
+        v["stages"][1]["selected"] = "cartesian".into();
+    });
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 1);
+    assert_eq!(v["first_difference"]["field"], "stages[1].selected");
+    assert_eq!(v["first_difference"]["baseline"], "polar");
+    assert_eq!(v["first_difference"]["candidate"], "cartesian");
+}
+
+#[test]
+fn trouble_exits_2_naming_it() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let missing = tmp.path().join("missing");
+    let (code, _, err) = compare(&[&a.display().to_string(), &missing.display().to_string()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("missing"), "{err}");
+    // A damaged metrics.json.
+    let b = tmp.path().join("b");
+    copy_dir(&a, &b);
+    let m = b.join("metrics.json");
+    let text = std::fs::read_to_string(&m).expect("read");
+    std::fs::write(&m, &text[..text.len() / 3]).expect("write");
+    let (code, _, err) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("metrics.json") && err.contains("line"),
+        "{err}"
+    );
+    // Two different analyses.
+    std::fs::write(&m, &text).expect("write");
+    edit_json(&m, |v| v["name"] = "another".into());
+    let (code, _, err) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("different analyses"), "{err}");
+    assert!(!err.contains("panicked"));
+}
