@@ -106,6 +106,8 @@ pub(super) struct Options<'a> {
     pub force: bool,
     /// The `--perturb` specifications as given (for the shard manifest).
     pub perturb: &'a [String],
+    /// Whether to draw the replay figures.
+    pub figures: bool,
 }
 
 /// The summary of one analysis' sweep (`--json`).
@@ -222,6 +224,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             record: args.record,
             force: args.force,
             perturb: &args.perturb,
+            figures: true,
         };
         let (summary, mut printed, _) =
             run_one(skill, takes, input, dir, plan, &options, &progress)?;
@@ -320,7 +323,11 @@ pub(super) fn run_one(
         json.push(b'\n');
         write_file_atomic(&dir.join(SHARD_MANIFEST), &json, args.force)?;
     }
-    let figures = write_figures(dir, skill, takes, &order, &counts)?;
+    let figures = if args.figures {
+        write_figures(dir, skill, takes, &order, &counts)?
+    } else {
+        Vec::new()
+    };
     if let Ok(p) = progress.lock() {
         p.clear();
     }

@@ -48,6 +48,10 @@ pub struct Args {
     /// Open `reports/index.html` in the desktop's browser when done.
     #[arg(long)]
     open: bool,
+    /// A lean bundle for a committed regression baseline: no figures and no `.rrd` (the
+    /// pages, tables, `analysis.json`, `metrics.json` and runs that `compare` reads).
+    #[arg(long)]
+    lean: bool,
 }
 
 /// The analyses of `analyses/` when none is given, sorted by file name.
@@ -238,7 +242,11 @@ fn build(job: &Job<'_>, dir: &Path) -> anyhow::Result<String> {
     let skill = analyze_takes(s, &takes)?;
     let hashes = bundle::recording_hashes(&recordings)?;
     write_file_atomic(&dir.join("analysis.json"), &skill.to_json()?, false)?;
-    let mut files = super::report::analysis_figures(dir, &skill, &takes)?;
+    let mut files = if args.lean {
+        Vec::new()
+    } else {
+        super::report::analysis_figures(dir, &skill, &takes)?
+    };
     let tables = dir.join("tables");
     std::fs::create_dir_all(&tables).with_context(|| format!("creating {}", tables.display()))?;
     write_file_atomic(
@@ -266,13 +274,16 @@ fn build(job: &Job<'_>, dir: &Path) -> anyhow::Result<String> {
         record: args.record,
         force: false,
         perturb: &[],
+        figures: !args.lean,
     };
     let (summary, _, figures) =
         super::replay::run_one(&skill, &takes, file, dir, &plan, &options, progress)?;
     files.extend(figures);
     files.sort();
     files.dedup();
-    super::report::write_rrd(dir, &skill, &takes, true, false)?;
+    if !args.lean {
+        super::report::write_rrd(dir, &skill, &takes, true, false)?;
+    }
     let replay_s = t1.elapsed().as_secs_f64();
 
     let metrics = Metrics::new(

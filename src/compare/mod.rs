@@ -424,7 +424,13 @@ fn deviation(x: &RecordedRun, y: &RecordedRun, name: &str, tol: &Tolerances) -> 
             )
         };
         let d = (s.ee_world.position - position).norm();
-        let deg = s.ee_world.orientation.angle_to(&orientation).to_degrees();
+        // Equal orientations are 0 degrees apart exactly (acos near 1 would give rounding
+        // noise, and two equal runs must compare as `same`).
+        let deg = if s.ee_world.orientation == orientation {
+            0.0
+        } else {
+            s.ee_world.orientation.angle_to(&orientation).to_degrees()
+        };
         sum += d * d;
         sum_deg += deg * deg;
         max = max.max(d);

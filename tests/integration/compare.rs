@@ -11,23 +11,24 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::common::{geomimic, root, run_ok};
 
-fn bundle(out: &Path) -> std::path::PathBuf {
-    run_ok(&[
-        "run",
-        &root()
-            .join("analyses/planar-grasp.toml")
-            .display()
-            .to_string(),
-        "--trials",
-        "3",
-        "--record",
-        "first:2",
-        "--seed",
-        "3",
-        "--out",
-        &out.display().to_string(),
-    ]);
+/// A lean planar bundle (what the committed baselines are) in `out`, with `extra` options.
+fn bundle_with(out: &Path, extra: &[&str]) -> std::path::PathBuf {
+    let analysis = root()
+        .join("analyses/planar-grasp.toml")
+        .display()
+        .to_string();
+    let out_s = out.display().to_string();
+    let mut args = vec![
+        "run", &analysis, "--trials", "3", "--record", "first:2", "--seed", "3", "--lean", "--out",
+        &out_s,
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
     out.join("planar-grasp")
+}
+
+fn bundle(out: &Path) -> std::path::PathBuf {
+    bundle_with(out, &[])
 }
 
 fn copy_dir(from: &Path, to: &Path) {
@@ -280,4 +281,35 @@ fn trouble_exits_2_naming_it() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("different analyses"), "{err}");
     assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn a_changed_controller_parameter_fails_the_baseline_comparison() {
+    // The CI gate: a baseline with the default controllers against the same reduced run with
+    // the commanded speed capped lower.
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let settings = tmp.path().join("slow.toml");
+    std::fs::write(&settings, "[tracking]\nmax_linear_speed = 0.05\n").expect("write");
+    let b = bundle_with(
+        &tmp.path().join("b"),
+        &["--settings", &settings.display().to_string()],
+    );
+    let (code, v) = json_compare(&a, &b);
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["verdict"], "regression");
+    assert!(
+        v["first_difference"]["field"]
+            .as_str()
+            .expect("field")
+            .starts_with("trials."),
+        "{v}"
+    );
+    // And the same settings again are the same.
+    let c = bundle_with(
+        &tmp.path().join("c"),
+        &["--settings", &settings.display().to_string()],
+    );
+    let (code, v) = json_compare(&b, &c);
+    assert_eq!((code, v["verdict"].as_str()), (0, Some("same")));
 }
