@@ -1,11 +1,11 @@
-//! `geomimic compare BASELINE CANDIDATE [--tolerances FILE] [--json]`: compares two report
-//! bundles and exits like diff: 0 when every difference is within tolerance, 1 on a
+//! `geomimic compare BASELINE CANDIDATE [--tolerances FILE] [--json] [--align A]`: compares two
+//! report bundles or two MCAP robot runs and exits like diff: 0 when every difference is within tolerance, 1 on a
 //! regression, 2 on trouble (a missing or damaged bundle, bundles of different analyses).
 
 use std::io::Write as _;
 use std::path::PathBuf;
 
-use geomimic::compare::{Comparison, Tolerances, Verdict, compare_bundles};
+use geomimic::compare::{Align, Comparison, Tolerances, Verdict, compare_bundles, compare_runs};
 
 /// Arguments of `geomimic compare`.
 #[derive(Debug, clap::Args)]
@@ -21,6 +21,10 @@ pub struct Args {
     /// Print the comparison as JSON.
     #[arg(long)]
     json: bool,
+    /// For two MCAP runs: align them by `time` from the first sample (default), by `phase`
+    /// (replays) or by dynamic time warping (`dtw`) of the tool centre point's path.
+    #[arg(long, default_value = "time", value_parser = super::parse_with::<Align>)]
+    align: Align,
 }
 
 const TOLERANCES_HELP: &str = "Tolerances (TOML keys and defaults):
@@ -37,7 +41,16 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         Some(p) => Tolerances::from_file(p)?,
         None => Tolerances::default(),
     };
-    let c = compare_bundles(&args.baseline, &args.candidate, &tol)?;
+    let is_run = |p: &std::path::Path| p.is_file() && p.extension().is_some_and(|e| e == "mcap");
+    let c = match (is_run(&args.baseline), is_run(&args.candidate)) {
+        (true, true) => compare_runs(&args.baseline, &args.candidate, args.align, &tol)?,
+        (false, false) => compare_bundles(&args.baseline, &args.candidate, &tol)?,
+        _ => anyhow::bail!(
+            "{} and {}: give two bundles (folders) or two MCAP runs",
+            args.baseline.display(),
+            args.candidate.display()
+        ),
+    };
     let mut o = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer_pretty(&mut o, &c)?;
@@ -95,6 +108,9 @@ fn summary(c: &Comparison) -> String {
                 t.first_exceeded_s
                     .map_or("-".to_string(), |s| format!("{s:.2}"))
             );
+            if let (Some(r), Some(m)) = (t.rms_joint_rad, t.max_joint_rad) {
+                let _ = writeln!(o, "    joints: rms {r:.5} rad, max {m:.5} rad");
+            }
         }
     }
     o

@@ -11,6 +11,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::replay::runs::{RecordedRun, read_runs};
 use crate::report::bundle::Metrics;
@@ -143,6 +144,12 @@ pub struct TrialDeviation {
     /// Baseline time at which the distance or the orientation difference first exceeds its
     /// tolerance, seconds (`None`: never).
     pub first_exceeded_s: Option<f64>,
+    /// RMS joint-position difference, rad (runs with the same joints only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rms_joint_rad: Option<f64>,
+    /// Largest joint-position difference, rad.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_joint_rad: Option<f64>,
 }
 
 /// The first differing field.
@@ -333,7 +340,12 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
         } else {
             x.trial.to_string()
         };
-        let d = deviation(x, y, &name, tol);
+        let (tx, ty) = (Track::from_run(x), Track::from_run(y));
+        let matches = phase_matches(
+            tx.phase.as_deref().unwrap_or(&[]),
+            ty.phase.as_deref().unwrap_or(&[]),
+        );
+        let d = deviation(&tx, &ty, &matches, &x.strategy, &name, tol);
         if d.max_m > 0.0 || d.rms_deg > 0.0 {
             any = true;
         }
@@ -375,77 +387,400 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
     })
 }
 
-/// The running maximum of a run's phase estimate (monotone; the estimate may dwell or dip).
-fn monotone_phase(r: &RecordedRun) -> Vec<f64> {
+/// A recorded trajectory as the comparison needs it: times from its start, the tool centre
+/// point in the world, and where the run has them the phase estimate and the joint positions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    /// Seconds from the first sample.
+    pub t: Vec<f64>,
+    /// The tool centre point in the world (robot base) frame.
+    pub pose: Vec<Pose3>,
+    /// The phase estimate of each sample (replays only).
+    pub phase: Option<Vec<f64>>,
+    /// Joint names and positions of each sample (runs with joint states).
+    pub joints: Option<(Vec<String>, Vec<Vec<f64>>)>,
+}
+
+impl Track {
+    fn from_run(r: &RecordedRun) -> Self {
+        let t0 = r.samples.first().map_or(0.0, |s| s.t);
+        Self {
+            t: r.samples.iter().map(|s| s.t - t0).collect(),
+            pose: r.samples.iter().map(|s| s.ee_world).collect(),
+            phase: Some(r.samples.iter().map(|s| s.phase).collect()),
+            joints: None,
+        }
+    }
+
+    /// A robot run or a replay run: `/robot/ee_pose`, with `/replay/state` phases and
+    /// `/robot/joint_states` where present (joint states matched to poses by log time).
+    pub fn read(path: &Path) -> Result<Self> {
+        let take = crate::store::read_take(path)?;
+        if let Some(w) = take.warnings.first() {
+            return Err(Error::Damaged {
+                path: path.to_path_buf(),
+                message: w.clone(),
+            });
+        }
+        let ee = take
+            .poses
+            .get(crate::store::schema::TOPIC_ROBOT_EE_POSE)
+            .filter(|p| !p.is_empty())
+            .ok_or_else(|| Error::NoSuchTopic {
+                path: path.to_path_buf(),
+                topic: crate::store::schema::TOPIC_ROBOT_EE_POSE.into(),
+                kind: "foxglove.PoseInFrame".into(),
+                found: take.poses.keys().cloned().collect(),
+            })?;
+        let t0 = ee[0].time;
+        let mut phases = Vec::new();
+        crate::store::scan(path, |m| {
+            if m.channel.topic == crate::replay::record::TOPIC_REPLAY_STATE {
+                #[derive(Deserialize)]
+                struct State {
+                    phase: f64,
+                }
+                let st: State =
+                    serde_json::from_slice(m.data).map_err(|source| Error::AtMessage {
+                        path: path.to_path_buf(),
+                        topic: m.channel.topic.clone(),
+                        message: phases.len() + 1,
+                        log_time: m.log_time,
+                        source: Box::new(Error::Json { source }),
+                    })?;
+                phases.push(st.phase);
+            }
+            Ok(())
+        })?;
+        let joints = if take.joint_states.len() == ee.len() {
+            let names = take.joint_states[0].1.name.clone();
+            Some((
+                names,
+                take.joint_states
+                    .iter()
+                    .map(|(_, j)| j.position.clone())
+                    .collect(),
+            ))
+        } else {
+            None
+        };
+        Ok(Self {
+            t: ee.iter().map(|p| (p.time - t0) as f64 * 1e-9).collect(),
+            pose: ee.iter().map(|p| p.pose).collect(),
+            phase: (phases.len() == ee.len()).then_some(phases),
+            joints,
+        })
+    }
+}
+
+/// How two runs are aligned in time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Align {
+    /// By the phase estimate (replays).
+    Phase,
+    /// By time from the first sample.
+    Time,
+    /// By dynamic time warping of the tool centre point's path.
+    Dtw,
+}
+
+impl std::str::FromStr for Align {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "phase" => Ok(Self::Phase),
+            "time" => Ok(Self::Time),
+            "dtw" => Ok(Self::Dtw),
+            _ => Err(Error::InvalidSetting {
+                field: "align",
+                reason: format!("`{s}`: expected phase, time or dtw"),
+            }),
+        }
+    }
+}
+
+/// A baseline sample matched with the candidate between samples `j - 1` and `j`, weight `w`
+/// on `j` (`w = 1`: exactly sample `j`).
+type Match = (usize, usize, f64);
+
+/// The running maximum of a phase estimate (monotone; the estimate may dwell or dip).
+fn monotone(phase: &[f64]) -> Vec<f64> {
     let mut m = f64::NEG_INFINITY;
-    r.samples
+    phase
         .iter()
         .map(|s| {
-            m = m.max(s.phase);
+            m = m.max(*s);
             m
         })
         .collect()
 }
 
-/// The phase-aligned deviation of trial `y` from trial `x`. Both phases are taken as their
-/// running maxima `m_x`, `m_y`; sample `i` of `x` is matched with `y` at the same phase: where
-/// `m_y` passes `m_x[i]` between two samples, the pose interpolated between them (linear in
-/// position, slerp in orientation); where `y` dwells at exactly that phase, the sample as far
-/// into the dwell as `i` is into `x`'s (so two equal runs match sample for sample).
-fn deviation(x: &RecordedRun, y: &RecordedRun, name: &str, tol: &Tolerances) -> TrialDeviation {
-    let mx = monotone_phase(x);
-    let my = monotone_phase(y);
-    let (mut sum, mut max, mut sum_deg, mut n) = (0.0, 0.0f64, 0.0, 0usize);
-    let mut first = None;
-    for (i, s) in x.samples.iter().enumerate() {
-        let v = mx[i];
-        let Some(last) = my.len().checked_sub(1) else {
+/// Phase matches: both phases as their running maxima `m_x`, `m_y`; sample `i` of `x` at
+/// `v = m_x[i]` meets `y` where `m_y` passes `v` (interpolated between the two samples), or,
+/// where `y` dwells at exactly `v`, the sample as far into the dwell as `i` is into `x`'s (so
+/// two equal runs match sample for sample).
+fn phase_matches(x: &[f64], y: &[f64]) -> Vec<Match> {
+    let (mx, my) = (monotone(x), monotone(y));
+    let Some(last) = my.len().checked_sub(1) else {
+        return Vec::new();
+    };
+    (0..mx.len())
+        .map(|i| {
+            let v = mx[i];
+            let j0 = my.partition_point(|p| *p < v).min(last);
+            if my[j0] == v || j0 == 0 || my[j0] < v {
+                let start = mx.partition_point(|p| *p < v);
+                let end = my
+                    .partition_point(|p| *p <= my[j0])
+                    .saturating_sub(1)
+                    .max(j0);
+                (i, (j0 + (i - start)).min(end), 1.0)
+            } else {
+                (i, j0, (v - my[j0 - 1]) / (my[j0] - my[j0 - 1]))
+            }
+        })
+        .collect()
+}
+
+/// Time matches: sample `i` of `x` at time `t` meets `y` interpolated at `t` (its first or
+/// last sample outside its span).
+fn time_matches(x: &[f64], y: &[f64]) -> Vec<Match> {
+    let Some(last) = y.len().checked_sub(1) else {
+        return Vec::new();
+    };
+    x.iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let j = y.partition_point(|s| s < t).min(last);
+            if j == 0 || y[j] <= *t {
+                (i, j, 1.0)
+            } else {
+                (i, j, (t - y[j - 1]) / (y[j] - y[j - 1]))
+            }
+        })
+        .collect()
+}
+
+/// Largest `n x m` dynamic time warping accepts (a 40-million-cell cost table).
+pub const DTW_MAX_CELLS: usize = 40_000_000;
+
+/// Dynamic time warping of the two paths (Euclidean distance of the positions):
+/// `D(i, j) = d(i, j) + min(D(i-1, j), D(i, j-1), D(i-1, j-1))`; each sample of `x` meets the
+/// first sample of `y` the optimal warping path pairs it with.
+fn dtw_matches(x: &[Pose3], y: &[Pose3], path: &Path) -> Result<Vec<Match>> {
+    let (n, m) = (x.len(), y.len());
+    if n == 0 || m == 0 {
+        return Ok(Vec::new());
+    }
+    if n.saturating_mul(m) > DTW_MAX_CELLS {
+        return Err(Error::InvalidSetting {
+            field: "align",
+            reason: format!(
+                "{}: dtw over {n} x {m} samples exceeds {DTW_MAX_CELLS} cells; use --align time",
+                path.display()
+            ),
+        });
+    }
+    let mut d = vec![f64::INFINITY; n * m];
+    for i in 0..n {
+        for j in 0..m {
+            let c = (x[i].position - y[j].position).norm();
+            let best = if i == 0 && j == 0 {
+                0.0
+            } else {
+                let up = if i > 0 {
+                    d[(i - 1) * m + j]
+                } else {
+                    f64::INFINITY
+                };
+                let left = if j > 0 {
+                    d[i * m + j - 1]
+                } else {
+                    f64::INFINITY
+                };
+                let diag = if i > 0 && j > 0 {
+                    d[(i - 1) * m + j - 1]
+                } else {
+                    f64::INFINITY
+                };
+                up.min(left).min(diag)
+            };
+            d[i * m + j] = c + best;
+        }
+    }
+    let mut first = vec![usize::MAX; n];
+    let (mut i, mut j) = (n - 1, m - 1);
+    loop {
+        first[i] = j;
+        if i == 0 && j == 0 {
             break;
-        };
-        let j0 = my.partition_point(|p| *p < v).min(last);
-        let (position, orientation) = if my[j0] == v || j0 == 0 || my[j0] < v {
-            // Into the dwell: i's offset from the start of x's dwell at v.
-            let start = mx.partition_point(|p| *p < v);
-            let end = my
-                .partition_point(|p| *p <= my[j0])
-                .saturating_sub(1)
-                .max(j0);
-            let j = (j0 + (i - start)).min(end);
-            (
-                y.samples[j].ee_world.position,
-                y.samples[j].ee_world.orientation,
-            )
+        }
+        let up = if i > 0 {
+            d[(i - 1) * m + j]
         } else {
-            let w = (v - my[j0 - 1]) / (my[j0] - my[j0 - 1]);
-            let (a, b) = (&y.samples[j0 - 1].ee_world, &y.samples[j0].ee_world);
+            f64::INFINITY
+        };
+        let left = if j > 0 {
+            d[i * m + j - 1]
+        } else {
+            f64::INFINITY
+        };
+        let diag = if i > 0 && j > 0 {
+            d[(i - 1) * m + j - 1]
+        } else {
+            f64::INFINITY
+        };
+        if diag <= up && diag <= left {
+            (i, j) = (i - 1, j - 1);
+        } else if up <= left {
+            i -= 1;
+        } else {
+            j -= 1;
+        }
+    }
+    Ok(first
+        .into_iter()
+        .enumerate()
+        .map(|(i, j)| (i, j, 1.0))
+        .collect())
+}
+
+/// The deviation of `y` from `x` over the matches: RMS and maximum distance of the tool
+/// centre point, RMS orientation difference, the first time of `x` either exceeds its
+/// tolerance, and the joint-space deviation when both have the same joints.
+fn deviation(
+    x: &Track,
+    y: &Track,
+    matches: &[Match],
+    strategy: &str,
+    name: &str,
+    tol: &Tolerances,
+) -> TrialDeviation {
+    let (mut sum, mut max, mut sum_deg, mut n) = (0.0, 0.0f64, 0.0, 0usize);
+    let (mut sum_q, mut max_q, mut nq) = (0.0, 0.0f64, 0usize);
+    let joints = match (&x.joints, &y.joints) {
+        (Some((nx, qx)), Some((ny, qy))) if nx == ny => Some((qx, qy)),
+        _ => None,
+    };
+    let mut first = None;
+    for &(i, j, w) in matches {
+        let (position, orientation) = if w >= 1.0 || j == 0 {
+            (y.pose[j].position, y.pose[j].orientation)
+        } else {
+            let (a, b) = (&y.pose[j - 1], &y.pose[j]);
             (
                 a.position + (b.position - a.position) * w,
                 a.orientation.slerp(&b.orientation, w),
             )
         };
-        let d = (s.ee_world.position - position).norm();
+        let p = &x.pose[i];
+        let d = (p.position - position).norm();
         // Equal orientations are 0 degrees apart exactly (acos near 1 would give rounding
         // noise, and two equal runs must compare as `same`).
-        let deg = if s.ee_world.orientation == orientation {
+        let deg = if p.orientation == orientation {
             0.0
         } else {
-            s.ee_world.orientation.angle_to(&orientation).to_degrees()
+            p.orientation.angle_to(&orientation).to_degrees()
         };
         sum += d * d;
         sum_deg += deg * deg;
         max = max.max(d);
         n += 1;
+        if let Some((qx, qy)) = joints {
+            let (a, b) = (&qx[i], &qy[j]);
+            let b0 = if w < 1.0 && j > 0 {
+                Some(&qy[j - 1])
+            } else {
+                None
+            };
+            for (k, qa) in a.iter().enumerate() {
+                let qb = match b0 {
+                    Some(p) => p[k] + (b[k] - p[k]) * w,
+                    None => b[k],
+                };
+                let e = (qa - qb).abs();
+                sum_q += e * e;
+                max_q = max_q.max(e);
+                nq += 1;
+            }
+        }
         if first.is_none() && (d > tol.position_m || deg > tol.orientation_deg) {
-            first = Some(s.t);
+            first = Some(x.t[i]);
         }
     }
     let n = n.max(1) as f64;
     TrialDeviation {
-        strategy: x.strategy.clone(),
+        strategy: strategy.into(),
         trial: name.into(),
         rms_m: (sum / n).sqrt(),
         max_m: max,
         rms_deg: (sum_deg / n).sqrt(),
         first_exceeded_s: first,
+        rms_joint_rad: joints.map(|_| (sum_q / nq.max(1) as f64).sqrt()),
+        max_joint_rad: joints.map(|_| max_q),
     }
+}
+
+/// Compares two runs (MCAP robot runs: a real run against its replay, or two replays).
+/// `Phase` needs the phase estimate in both (replays); a run without it is an error naming
+/// the file.
+pub fn compare_runs(
+    baseline: &Path,
+    candidate: &Path,
+    align: Align,
+    tol: &Tolerances,
+) -> Result<Comparison> {
+    tol.validate()?;
+    let x = Track::read(baseline)?;
+    let y = Track::read(candidate)?;
+    let matches = match align {
+        Align::Time => time_matches(&x.t, &y.t),
+        Align::Dtw => dtw_matches(&x.pose, &y.pose, candidate)?,
+        Align::Phase => {
+            let missing = |p: &Path| Error::NoSuchTopic {
+                path: p.to_path_buf(),
+                topic: crate::replay::record::TOPIC_REPLAY_STATE.into(),
+                kind: "geomimic.ReplayState (phase; use --align time or dtw)".into(),
+                found: Vec::new(),
+            };
+            let px = x.phase.as_ref().ok_or_else(|| missing(baseline))?;
+            let py = y.phase.as_ref().ok_or_else(|| missing(candidate))?;
+            phase_matches(px, py)
+        }
+    };
+    let name = candidate
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let d = deviation(&x, &y, &matches, "run", &name, tol);
+    let same = d.max_m == 0.0 && d.rms_deg == 0.0 && d.max_joint_rad.is_none_or(|q| q == 0.0);
+    let mut diffs = Vec::new();
+    if d.first_exceeded_s.is_some() {
+        diffs.push(Difference {
+            field: "run.tcp".into(),
+            baseline: 0.0.into(),
+            candidate: d.max_m.into(),
+            tolerance: Some(tol.position_m),
+            test: "max_deviation".into(),
+            p_value: None,
+            regression: true,
+        });
+    }
+    let verdict = if !diffs.is_empty() {
+        Verdict::Regression
+    } else if same {
+        Verdict::Same
+    } else {
+        Verdict::WithinTolerance
+    };
+    Ok(Comparison {
+        verdict,
+        first_difference: diffs.first().map(|d| FirstDifference {
+            field: d.field.clone(),
+            baseline: d.baseline.clone(),
+            candidate: d.candidate.clone(),
+        }),
+        differences: diffs,
+        trials: vec![d],
+    })
 }

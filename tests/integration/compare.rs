@@ -313,3 +313,91 @@ fn a_changed_controller_parameter_fails_the_baseline_comparison() {
     let (code, v) = json_compare(&b, &c);
     assert_eq!((code, v["verdict"].as_str()), (0, Some("same")));
 }
+
+#[test]
+fn a_real_robot_run_ingested_from_csv_compares_with_its_replay() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("replay");
+    run_ok(&[
+        "replay",
+        &root()
+            .join("analyses/grasp-3d-chips_can.toml")
+            .display()
+            .to_string(),
+        "--trials",
+        "1",
+        "--strategies",
+        "optimal",
+        "--record",
+        "all",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    let replay = out.join("runs/optimal/trial-0.mcap");
+    // The "robot" logged the replay's joint positions, joint 4 off by 0.01 rad from 1 s on.
+    let take = geomimic::store::read_take(&replay).expect("read");
+    let t0 = take.joint_states[0].0;
+    let mut csv = String::from("t,q1,q2,q3,q4,q5,q6,q7\n");
+    for (t, js) in &take.joint_states {
+        let s = (t - t0) as f64 * 1e-9;
+        let mut q = js.position.clone();
+        if s >= 1.0 {
+            q[3] += 0.01;
+        }
+        let cells: Vec<String> = q.iter().map(|v| format!("{v:?}")).collect();
+        csv.push_str(&format!("{s:?},{}\n", cells.join(",")));
+    }
+    let table = tmp.path().join("robot.csv");
+    std::fs::write(&table, csv).expect("write");
+    let robot = tmp.path().join("robot");
+    run_ok(&[
+        "ingest",
+        "robot",
+        &table.display().to_string(),
+        "--out",
+        &robot.display().to_string(),
+    ]);
+    let run = std::fs::read_dir(&robot)
+        .expect("read_dir")
+        .map(|e| e.expect("entry").path())
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .expect("the ingested run");
+    let (code, out, err) = compare(&[
+        &replay.display().to_string(),
+        &run.display().to_string(),
+        "--json",
+    ]);
+    assert!(code == 0 || code == 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    let t = &v["trials"][0];
+    // Aligned in time, the joints differ by exactly the 0.01 rad of joint 4 after 1 s.
+    let max_q = t["max_joint_rad"].as_f64().expect("joint deviation");
+    assert!((max_q - 0.01).abs() < 1e-9, "{t}");
+    let n = take.joint_states.len() as f64;
+    let after = take
+        .joint_states
+        .iter()
+        .filter(|(s, _)| (s - t0) as f64 * 1e-9 >= 1.0)
+        .count() as f64;
+    let rms = (0.01f64 * 0.01 * after / (7.0 * n)).sqrt();
+    assert!(
+        (t["rms_joint_rad"].as_f64().expect("rms") - rms).abs() < 1e-9,
+        "{t}"
+    );
+    // Before 1 s the tool centre points agree (both are the FK of the same joints).
+    if let Some(first) = t["first_exceeded_s"].as_f64() {
+        assert!(first >= 1.0 - 1e-9, "{t}");
+    }
+    // Phase alignment needs the replay state, which a robot run has not.
+    let (code, _, err) = compare(&[
+        &replay.display().to_string(),
+        &run.display().to_string(),
+        "--align",
+        "phase",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("/replay/state") && err.contains("--align time"),
+        "{err}"
+    );
+}
