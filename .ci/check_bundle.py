@@ -266,7 +266,7 @@ def check_rrd(bundle):
 def main():
     if len(sys.argv) != 2:
         fail("usage: check_bundle.py BUNDLE_DIR")
-    bundle = Path(sys.argv[1])
+    bundle = Path(sys.argv[1]).resolve()
     check_page(bundle)
     check_rrd(bundle)
 
