@@ -21,6 +21,12 @@ pub struct Args {
     /// Print the comparison as JSON.
     #[arg(long)]
     json: bool,
+    /// Write `compare.html` (self-contained) and `compare.rrd` into this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite an existing `compare.html` and `compare.rrd`.
+    #[arg(long)]
+    force: bool,
     /// For two MCAP runs: align them by `time` from the first sample (default), by `phase`
     /// (replays) or by dynamic time warping (`dtw`) of the tool centre point's path.
     #[arg(long, default_value = "time", value_parser = super::parse_with::<Align>)]
@@ -42,7 +48,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         None => Tolerances::default(),
     };
     let is_run = |p: &std::path::Path| p.is_file() && p.extension().is_some_and(|e| e == "mcap");
-    let c = match (is_run(&args.baseline), is_run(&args.candidate)) {
+    let runs = is_run(&args.baseline);
+    let c = match (runs, is_run(&args.candidate)) {
         (true, true) => compare_runs(&args.baseline, &args.candidate, args.align, &tol)?,
         (false, false) => compare_bundles(&args.baseline, &args.candidate, &tol)?,
         _ => anyhow::bail!(
@@ -51,6 +58,9 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
             args.candidate.display()
         ),
     };
+    if let Some(dir) = &args.out {
+        write_report(dir, &args, &c, runs)?;
+    }
     let mut o = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer_pretty(&mut o, &c)?;
@@ -59,6 +69,69 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         o.write_all(summary(&c).as_bytes())?;
     }
     Ok(u8::from(c.verdict == Verdict::Regression))
+}
+
+/// `compare.html` and `compare.rrd` in `dir`.
+fn write_report(
+    dir: &std::path::Path,
+    args: &Args,
+    c: &Comparison,
+    runs: bool,
+) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    use geomimic::report::bundle::Metrics;
+    let html = dir.join("compare.html");
+    let rrd = dir.join("compare.rrd");
+    if !args.force {
+        for p in [&html, &rrd] {
+            anyhow::ensure!(
+                !p.exists(),
+                "{}: already exists (use --force to overwrite)",
+                p.display()
+            );
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let (pairs, success) = if runs {
+        let b = geomimic::compare::Track::read(&args.baseline)?;
+        let cand = geomimic::compare::Track::read(&args.candidate)?;
+        let name = c
+            .trials
+            .first()
+            .map(|t| t.trial.clone())
+            .unwrap_or_default();
+        (
+            vec![geomimic::compare::TrialPair {
+                strategy: "run".into(),
+                name,
+                baseline: b,
+                candidate: cand,
+            }],
+            None,
+        )
+    } else {
+        let mb = Metrics::read(&args.baseline.join("metrics.json"))?;
+        let mc = Metrics::read(&args.candidate.join("metrics.json"))?;
+        (
+            geomimic::compare::paired_trials(&args.baseline, &args.candidate)?,
+            Some((mb.success, mc.success)),
+        )
+    };
+    let title = format!(
+        "{} vs {}",
+        args.baseline.display(),
+        args.candidate.display()
+    );
+    let page = geomimic::report::compare_page::compare_html(
+        &title,
+        c,
+        success.as_ref().map(|(b, c)| (b.as_slice(), c.as_slice())),
+        &pairs,
+    )?;
+    geomimic::store::write_file_atomic(&html, page.as_bytes(), args.force)?;
+    let bytes = geomimic::report::rrd::compare_recording(&rrd, &pairs)?;
+    geomimic::store::write_file_atomic(&rrd, &bytes, args.force)?;
+    Ok(())
 }
 
 /// The readable summary: the verdict and the first differing field, then every difference

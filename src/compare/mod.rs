@@ -218,6 +218,50 @@ fn read_bundle(dir: &Path) -> Result<(Metrics, Skill)> {
     ))
 }
 
+/// A recorded trial of the baseline and the candidate's trial of the same strategy and seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialPair {
+    /// The strategy.
+    pub strategy: String,
+    /// The trial's name: its index, `<k>-unperturbed` for the twin of a pushed trial.
+    pub name: String,
+    /// The baseline's trial.
+    pub baseline: Track,
+    /// The candidate's trial.
+    pub candidate: Track,
+}
+
+/// The recorded trials of two bundles paired by strategy, trial seed and push, in the
+/// baseline's order.
+pub fn paired_trials(baseline: &Path, candidate: &Path) -> Result<Vec<TrialPair>> {
+    let rb = read_runs(baseline)?;
+    let rc = read_runs(candidate)?;
+    let mut out = Vec::new();
+    for x in &rb {
+        let Some(y) = rc
+            .iter()
+            .find(|r| r.strategy == x.strategy && r.seed == x.seed && r.perturbed == x.perturbed)
+        else {
+            continue;
+        };
+        let twin = !x.perturbed
+            && rb
+                .iter()
+                .any(|r| r.perturbed && r.trial == x.trial && r.strategy == x.strategy);
+        out.push(TrialPair {
+            strategy: x.strategy.clone(),
+            name: if twin {
+                format!("{}-unperturbed", x.trial)
+            } else {
+                x.trial.to_string()
+            },
+            baseline: Track::from_run(x),
+            candidate: Track::from_run(y),
+        });
+    }
+    Ok(out)
+}
+
 /// Compares two bundles. Bundles of different analyses are an error
 /// ([`Error::DifferentAnalyses`]).
 pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> Result<Comparison> {
@@ -321,31 +365,15 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             regression: p < tol.alpha,
         });
     }
-    let rb = read_runs(baseline)?;
-    let rc = read_runs(candidate)?;
     let mut trials = Vec::new();
-    for x in &rb {
-        let Some(y) = rc
-            .iter()
-            .find(|r| r.strategy == x.strategy && r.seed == x.seed && r.perturbed == x.perturbed)
-        else {
-            continue;
-        };
-        let twin = !x.perturbed
-            && rb
-                .iter()
-                .any(|r| r.perturbed && r.trial == x.trial && r.strategy == x.strategy);
-        let name = if twin {
-            format!("{}-unperturbed", x.trial)
-        } else {
-            x.trial.to_string()
-        };
-        let (tx, ty) = (Track::from_run(x), Track::from_run(y));
+    for pair in paired_trials(baseline, candidate)? {
+        let (tx, ty, name) = (&pair.baseline, &pair.candidate, &pair.name);
+        let x = &pair;
         let matches = phase_matches(
             tx.phase.as_deref().unwrap_or(&[]),
             ty.phase.as_deref().unwrap_or(&[]),
         );
-        let d = deviation(&tx, &ty, &matches, &x.strategy, &name, tol);
+        let d = deviation(tx, ty, &matches, &x.strategy, name, tol);
         if d.max_m > 0.0 || d.rms_deg > 0.0 {
             any = true;
         }

@@ -18,6 +18,7 @@ macro_rules! render {
 pub(crate) use render;
 
 pub mod bundle;
+pub mod compare_page;
 mod figures;
 mod reaching;
 mod replay;

@@ -587,3 +587,62 @@ pub fn bundle_recording(
     w.rec.flush_blocking().map_err(|e| err(&e))?;
     storage.drain_as_bytes().map_err(|e| err(&e))
 }
+
+/// The recording of a comparison (`compare.rrd`): each trial pair under `baseline/` and
+/// `candidate/` (`<side>/trials/<strategy>/<trial>`: the tool centre point's path as a static
+/// strip, its current point under `.../tcp` on `sim_time`), the pairs one after another on
+/// `sim_time` ([`GAP`] apart), both trials of a pair from the same start.
+pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Result<Vec<u8>> {
+    let err = |e: &dyn std::fmt::Display| Error::Rerun {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
+        .recording_id("compare")
+        .send_properties(false)
+        .memory()
+        .map_err(|e| err(&e))?;
+    rec.set_log_time_enabled(false);
+    let mut w = Writer {
+        rec,
+        next: 0,
+        path: path.to_path_buf(),
+    };
+    w.fixed("baseline", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    w.fixed("candidate", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    let mut offset = 0.0;
+    for p in pairs {
+        let mut end: f64 = 0.0;
+        for (side, track, c) in [
+            ("baseline", &p.baseline, Color::from_rgb(31, 119, 180)),
+            ("candidate", &p.candidate, Color::from_rgb(255, 127, 14)),
+        ] {
+            let entity = format!("{side}/trials/{}/{}", p.strategy, p.name);
+            let trail: Vec<[f32; 3]> = track.pose.iter().map(|q| v32(&q.position)).collect();
+            w.fixed(
+                &entity,
+                ar::LineStrips3D::new([trail.clone()])
+                    .with_colors([c])
+                    .with_radii([0.002f32]),
+            )?;
+            let rows: Vec<(TimePoint, ar::Points3D)> = track
+                .t
+                .iter()
+                .zip(&trail)
+                .map(|(t, q)| {
+                    (
+                        sim_time(offset + t),
+                        ar::Points3D::new([*q])
+                            .with_radii([0.008f32])
+                            .with_colors([c]),
+                    )
+                })
+                .collect();
+            w.rows(&format!("{entity}/tcp"), &rows)?;
+            end = end.max(track.t.last().copied().unwrap_or(0.0));
+        }
+        offset += end + GAP;
+    }
+    w.rec.flush_blocking().map_err(|e| err(&e))?;
+    storage.drain_as_bytes().map_err(|e| err(&e))
+}

@@ -305,6 +305,44 @@ fn a_changed_controller_parameter_fails_the_baseline_comparison() {
             .starts_with("trials."),
         "{v}"
     );
+    // The page and the recording of the comparison.
+    let out = tmp.path().join("cmp");
+    let (code, _, err) = compare(&[
+        &a.display().to_string(),
+        &b.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    let html = std::fs::read_to_string(out.join("compare.html")).expect("page");
+    assert!(html.contains("Verdict: <strong>regression</strong>"));
+    assert!(
+        html.contains("data-figure=\"success\"") && html.contains("data-figure=\"trajectories\"")
+    );
+    assert!(!html.contains("<img") && !html.contains("<script") && !html.contains("href=\"http"));
+    let file = std::io::BufReader::new(std::fs::File::open(out.join("compare.rrd")).expect("rrd"));
+    let mut entities = std::collections::BTreeSet::new();
+    for m in rerun::external::re_log_encoding::DecoderApp::decode_lazy(file) {
+        if let rerun::log::LogMsg::ArrowMsg(_, a) = m.expect("decodes") {
+            let chunk = rerun::log::Chunk::from_arrow_msg(&a).expect("chunk");
+            entities.insert(chunk.entity_path().to_string());
+        }
+    }
+    for side in ["baseline", "candidate"] {
+        assert!(
+            entities.contains(&format!("/{side}/trials/optimal/0/tcp")),
+            "{entities:?}"
+        );
+    }
+    // An existing page is not overwritten without --force.
+    let (code, _, err) = compare(&[
+        &a.display().to_string(),
+        &b.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("already exists"), "{err}");
     // And the same settings again are the same.
     let c = bundle_with(
         &tmp.path().join("c"),
