@@ -413,3 +413,59 @@ fn pages_need_every_figure_they_were_given() {
     run_ok(&["report", &b.display().to_string()]);
     assert!(b.join("figures/replay.svg").is_file());
 }
+
+/// The entity paths of an `.rrd`, decoded by Rerun's own decoder.
+fn rrd_entities(path: &Path) -> std::collections::BTreeSet<String> {
+    rrd_chunks(path)
+        .1
+        .iter()
+        .map(|c| c.entity_path().to_string())
+        .collect()
+}
+
+#[test]
+fn analyze_and_replay_write_the_recording_with_rerun() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("reports");
+    run_ok(&[
+        "analyze",
+        &planar(),
+        "--out",
+        &out.display().to_string(),
+        "--rerun",
+    ]);
+    let b = out.join("planar-grasp");
+    let e = rrd_entities(&b.join("planar-grasp.rrd"));
+    for want in [
+        "/world/object",
+        "/world/demos/demo-1",
+        "/world/stages/0",
+        "/world/reference/polar",
+    ] {
+        assert!(e.contains(want), "{want} not in {e:?}");
+    }
+    assert!(!e.iter().any(|x| x.starts_with("/world/trials")), "{e:?}");
+    run_ok(&[
+        "replay",
+        &b.join("analysis.json").display().to_string(),
+        "--trials",
+        "1",
+        "--strategies",
+        "optimal",
+        "--out",
+        &b.display().to_string(),
+        "--rerun",
+        "--force",
+    ]);
+    let e = rrd_entities(&b.join("planar-grasp.rrd"));
+    for want in [
+        "/world/trials/optimal/0",
+        "/world/trials/optimal/0/tcp",
+        "/world/robot/planar_link1",
+        "/world/command",
+        "/world/force",
+        "/plots/phase/optimal",
+    ] {
+        assert!(e.contains(want), "{want} not in {e:?}");
+    }
+}
