@@ -44,11 +44,6 @@ impl Progress {
         self.done += 1;
     }
 
-    /// Adds `n` items to the total (work whose size is known only once earlier work is done).
-    pub fn grow(&mut self, n: usize) {
-        self.total += n;
-    }
-
     /// Erases the line (before other output is printed).
     pub fn clear(&self) {
         if self.draw {

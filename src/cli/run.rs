@@ -128,9 +128,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    // The work: one step per analysis, then one per trial of each strategy (added once the
-    // analysis knows its strategies).
-    let total = list.len();
+    // The work: one step per analysis and one per trial of each strategy (optimal and every
+    // candidate of the recordings' dimension, read from the first recording's metadata).
+    let mut total = 0;
+    for (_, s) in &list {
+        let first = geomimic::store::expand_recordings(&s.recordings)?;
+        let dimension = match first.first() {
+            Some(f) => geomimic::store::read_take(f)?
+                .meta
+                .map_or(3, |m| m.dimension()),
+            None => 3,
+        };
+        let systems = s.candidates.as_ref().map_or(
+            geomimic::coords::System::candidates(dimension).len(),
+            Vec::len,
+        );
+        total += 1 + (systems + 1) * args.trials;
+    }
     let progress = Mutex::new(super::progress::Progress::new("run", total));
     let command = command_line();
     let mut printed = String::new();
@@ -267,9 +281,6 @@ fn build(job: &Job<'_>, dir: &Path) -> anyhow::Result<String> {
         settings: job.settings.clone(),
     };
     plan.validate()?;
-    if let Ok(mut p) = progress.lock() {
-        p.grow(plan.jobs().len());
-    }
     let options = super::replay::Options {
         record: args.record,
         force: false,
