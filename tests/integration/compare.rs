@@ -439,3 +439,54 @@ fn a_real_robot_run_ingested_from_csv_compares_with_its_replay() {
         "{err}"
     );
 }
+
+#[test]
+fn dynamic_time_warping_forgives_a_wait_that_time_alignment_does_not() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let src = a.join("runs/optimal/trial-0.mcap");
+    // The same path after the robot waited 0.5 s at its start (50 extra samples at 100 Hz).
+    let take = geomimic::store::read_take(&src).expect("read");
+    let ee = &take.poses["/robot/ee_pose"];
+    let dst = tmp.path().join("waited.mcap");
+    let mut w = RecordingWriter::create(&dst, false).expect("create");
+    let wait = 50u64;
+    for k in 0..wait {
+        w.write_pose(
+            "/robot/ee_pose",
+            &ee[0].frame_id,
+            ee[0].time + k * 10_000_000,
+            &ee[0].pose,
+        )
+        .expect("pose");
+    }
+    for p in ee {
+        w.write_pose(
+            "/robot/ee_pose",
+            &p.frame_id,
+            p.time + wait * 10_000_000,
+            &p.pose,
+        )
+        .expect("pose");
+    }
+    w.finish().expect("finish");
+    let run = |align: &str| {
+        let (code, out, err) = compare(&[
+            &src.display().to_string(),
+            &dst.display().to_string(),
+            "--align",
+            align,
+            "--json",
+        ]);
+        assert!(!err.contains("panicked"), "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+        (code, v)
+    };
+    let (code, v) = run("time");
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(v["first_difference"]["field"], "run.tcp");
+    let (code, v) = run("dtw");
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["verdict"], "same", "{v}");
+    assert_eq!(v["trials"][0]["max_m"], 0.0);
+}
