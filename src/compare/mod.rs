@@ -141,6 +141,8 @@ pub struct TrialDeviation {
     pub max_m: f64,
     /// RMS orientation difference, degrees.
     pub rms_deg: f64,
+    /// Largest orientation difference, degrees.
+    pub max_deg: f64,
     /// Baseline time at which the distance or the orientation difference first exceeds its
     /// tolerance, seconds (`None`: never).
     pub first_exceeded_s: Option<f64>,
@@ -377,17 +379,11 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
         if d.max_m > 0.0 || d.rms_deg > 0.0 {
             any = true;
         }
-        if d.first_exceeded_s.is_some() {
-            diffs.push(Difference {
-                field: format!("trials.{}.{}", x.strategy, name),
-                baseline: serde_json::Value::from(0.0),
-                candidate: serde_json::Value::from(d.max_m),
-                tolerance: Some(tol.position_m),
-                test: "max_deviation".into(),
-                p_value: None,
-                regression: true,
-            });
-        }
+        diffs.extend(exceeded(
+            &format!("trials.{}.{}", x.strategy, name),
+            &d,
+            tol,
+        ));
         trials.push(d);
     }
     let regression = diffs.iter().any(|d| d.regression);
@@ -685,6 +681,7 @@ fn deviation(
     tol: &Tolerances,
 ) -> TrialDeviation {
     let (mut sum, mut max, mut sum_deg, mut n) = (0.0, 0.0f64, 0.0, 0usize);
+    let mut max_deg = 0.0f64;
     let (mut sum_q, mut max_q, mut nq) = (0.0, 0.0f64, 0usize);
     let joints = match (&x.joints, &y.joints) {
         (Some((nx, qx)), Some((ny, qy))) if nx == ny => Some((qx, qy)),
@@ -713,6 +710,7 @@ fn deviation(
         sum += d * d;
         sum_deg += deg * deg;
         max = max.max(d);
+        max_deg = max_deg.max(deg);
         n += 1;
         if let Some((qx, qy)) = joints {
             let (a, b) = (&qx[i], &qy[j]);
@@ -743,10 +741,41 @@ fn deviation(
         rms_m: (sum / n).sqrt(),
         max_m: max,
         rms_deg: (sum_deg / n).sqrt(),
+        max_deg,
         first_exceeded_s: first,
         rms_joint_rad: joints.map(|_| (sum_q / nq.max(1) as f64).sqrt()),
         max_joint_rad: joints.map(|_| max_q),
     }
+}
+
+/// The regressions of a trial pair: its largest distance beyond `position_m` (test
+/// `max_deviation`, metres) and its largest orientation difference beyond `orientation_deg`
+/// (test `max_orientation_deviation`, degrees, field `<field>.orientation`).
+fn exceeded(field: &str, d: &TrialDeviation, tol: &Tolerances) -> Vec<Difference> {
+    let mut out = Vec::new();
+    if d.max_m > tol.position_m {
+        out.push(Difference {
+            field: field.into(),
+            baseline: 0.0.into(),
+            candidate: d.max_m.into(),
+            tolerance: Some(tol.position_m),
+            test: "max_deviation".into(),
+            p_value: None,
+            regression: true,
+        });
+    }
+    if d.max_deg > tol.orientation_deg {
+        out.push(Difference {
+            field: format!("{field}.orientation"),
+            baseline: 0.0.into(),
+            candidate: d.max_deg.into(),
+            tolerance: Some(tol.orientation_deg),
+            test: "max_orientation_deviation".into(),
+            p_value: None,
+            regression: true,
+        });
+    }
+    out
 }
 
 /// Compares two runs (MCAP robot runs: a real run against its replay, or two replays).
@@ -783,17 +812,7 @@ pub fn compare_runs(
     let d = deviation(&x, &y, &matches, "run", &name, tol);
     let same = d.max_m == 0.0 && d.rms_deg == 0.0 && d.max_joint_rad.is_none_or(|q| q == 0.0);
     let mut diffs = Vec::new();
-    if d.first_exceeded_s.is_some() {
-        diffs.push(Difference {
-            field: "run.tcp".into(),
-            baseline: 0.0.into(),
-            candidate: d.max_m.into(),
-            tolerance: Some(tol.position_m),
-            test: "max_deviation".into(),
-            p_value: None,
-            regression: true,
-        });
-    }
+    diffs.extend(exceeded("run.tcp", &d, tol));
     let verdict = if !diffs.is_empty() {
         Verdict::Regression
     } else if same {

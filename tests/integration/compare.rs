@@ -172,6 +172,15 @@ fn a_trial_that_leaves_the_path_is_a_regression_named_with_its_time() {
         (t["max_m"].as_f64().expect("max") - 0.03).abs() < 1e-9,
         "{t}"
     );
+    // Only the position moved: no orientation difference is reported for it.
+    assert_eq!(t["max_deg"], 0.0, "{t}");
+    let fields: Vec<&str> = v["differences"]
+        .as_array()
+        .expect("diffs")
+        .iter()
+        .filter_map(|d| d["field"].as_str())
+        .collect();
+    assert_eq!(fields, ["trials.optimal.1"]);
     // The others are untouched.
     for o in v["trials"].as_array().expect("trials") {
         if o != &t {
