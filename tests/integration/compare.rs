@@ -499,3 +499,54 @@ fn dynamic_time_warping_forgives_a_wait_that_time_alignment_does_not() {
     assert_eq!(v["verdict"], "same", "{v}");
     assert_eq!(v["trials"][0]["max_m"], 0.0);
 }
+
+#[test]
+fn determinants_are_compared_by_their_log_ratio() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = bundle(&tmp.path().join("a"));
+    let scaled = |factor: f64| {
+        let b = tmp.path().join(format!("b{factor}"));
+        copy_dir(&a, &b);
+        edit_json(&b.join("analysis.json"), |v| {
+            let d = &mut v["stages"][0]["candidates"][0]["determinant"];
+            *d = (d.as_f64().expect("determinant") * factor).into();
+        });
+        json_compare(&a, &b)
+    };
+    // log10(1.1) = 0.041 is within the default 0.1; log10(2) = 0.301 is not.
+    let (code, v) = scaled(1.1);
+    assert_eq!(
+        (code, v["verdict"].as_str()),
+        (0, Some("within_tolerance")),
+        "{v}"
+    );
+    let d = &v["differences"][0];
+    assert_eq!(d["field"], "stages[0].cartesian.determinant");
+    assert_eq!(d["test"], "log10_ratio");
+    assert_eq!(d["regression"], false);
+    let (code, v) = scaled(2.0);
+    assert_eq!(code, 1, "{v}");
+    assert_eq!(
+        v["first_difference"]["field"],
+        "stages[0].cartesian.determinant"
+    );
+    // A tolerance file moves the line: 0.5 lets the factor of 2 pass.
+    let tol = tmp.path().join("tol.toml");
+    std::fs::write(&tol, "determinant_log10 = 0.5\n").expect("write");
+    let (code, _, err) = compare(&[
+        &a.display().to_string(),
+        &tmp.path().join("b2").display().to_string(),
+        "--tolerances",
+        &tol.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(&tol, "determinant_log10 = -1\n").expect("write");
+    let (code, _, err) = compare(&[
+        &a.display().to_string(),
+        &tmp.path().join("b2").display().to_string(),
+        "--tolerances",
+        &tol.display().to_string(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("determinant_log10"), "{err}");
+}
