@@ -96,15 +96,8 @@ impl Cli {
 /// Runs the parsed command; returns its exit status (0, or 1 for a regression found by
 /// `compare`).
 pub fn run(cli: Cli) -> anyhow::Result<u8> {
-    if let Command::Compare(args) = cli.command {
-        return compare::run(args);
-    }
-    run_other(cli).map(|()| 0)
-}
-
-fn run_other(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
-        Command::Compare(_) => Ok(()),
+    let done = match cli.command {
+        Command::Compare(args) => return compare::run(args),
         Command::Select(args) => select::run(args),
         Command::Robot(args) => robot::run(args),
         Command::Inspect(args) => inspect::run(args),
@@ -118,5 +111,6 @@ fn run_other(cli: Cli) -> anyhow::Result<()> {
         Command::Merge(args) => merge::run(args),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),
-    }
+    };
+    done.map(|()| 0)
 }
