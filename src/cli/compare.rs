@@ -5,7 +5,9 @@
 use std::io::Write as _;
 use std::path::PathBuf;
 
-use geomimic::compare::{Align, Comparison, Tolerances, Verdict, compare_bundles, compare_runs};
+use geomimic::compare::{
+    Align, Compared, Comparison, Tolerances, Verdict, compare_bundles, compare_runs,
+};
 
 /// Arguments of `geomimic compare`.
 #[derive(Debug, clap::Args)]
@@ -48,8 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         None => Tolerances::default(),
     };
     let is_run = |p: &std::path::Path| p.is_file() && p.extension().is_some_and(|e| e == "mcap");
-    let runs = is_run(&args.baseline);
-    let c = match (runs, is_run(&args.candidate)) {
+    let c = match (is_run(&args.baseline), is_run(&args.candidate)) {
         (true, true) => compare_runs(&args.baseline, &args.candidate, args.align, &tol)?,
         (false, false) => compare_bundles(&args.baseline, &args.candidate, &tol)?,
         _ => anyhow::bail!(
@@ -59,8 +60,9 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
         ),
     };
     if let Some(dir) = &args.out {
-        write_report(dir, &args, &c, runs)?;
+        write_report(dir, &args, &c)?;
     }
+    let c = c.comparison;
     let mut o = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer_pretty(&mut o, &c)?;
@@ -72,14 +74,8 @@ pub fn run(args: Args) -> anyhow::Result<u8> {
 }
 
 /// `compare.html` and `compare.rrd` in `dir`.
-fn write_report(
-    dir: &std::path::Path,
-    args: &Args,
-    c: &Comparison,
-    runs: bool,
-) -> anyhow::Result<()> {
+fn write_report(dir: &std::path::Path, args: &Args, c: &Compared) -> anyhow::Result<()> {
     use anyhow::Context as _;
-    use geomimic::report::bundle::Metrics;
     let html = dir.join("compare.html");
     let rrd = dir.join("compare.rrd");
     if !args.force {
@@ -92,31 +88,6 @@ fn write_report(
         }
     }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let (pairs, success) = if runs {
-        let b = geomimic::compare::Track::read(&args.baseline)?;
-        let cand = geomimic::compare::Track::read(&args.candidate)?;
-        let name = c
-            .trials
-            .first()
-            .map(|t| t.trial.clone())
-            .unwrap_or_default();
-        (
-            vec![geomimic::compare::TrialPair {
-                strategy: "run".into(),
-                name,
-                baseline: b,
-                candidate: cand,
-            }],
-            None,
-        )
-    } else {
-        let mb = Metrics::read(&args.baseline.join("metrics.json"))?;
-        let mc = Metrics::read(&args.candidate.join("metrics.json"))?;
-        (
-            geomimic::compare::paired_trials(&args.baseline, &args.candidate)?,
-            Some((mb.success, mc.success)),
-        )
-    };
     let title = format!(
         "{} vs {}",
         args.baseline.display(),
@@ -124,12 +95,14 @@ fn write_report(
     );
     let page = geomimic::report::compare_page::compare_html(
         &title,
-        c,
-        success.as_ref().map(|(b, c)| (b.as_slice(), c.as_slice())),
-        &pairs,
+        &c.comparison,
+        c.success
+            .as_ref()
+            .map(|(b, c)| (b.as_slice(), c.as_slice())),
+        &c.pairs,
     )?;
     geomimic::store::write_file_atomic(&html, page.as_bytes(), args.force)?;
-    let bytes = geomimic::report::rrd::compare_recording(&rrd, &pairs)?;
+    let bytes = geomimic::report::rrd::compare_recording(&rrd, &c.pairs)?;
     geomimic::store::write_file_atomic(&rrd, &bytes, args.force)?;
     Ok(())
 }

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::replay::runs::{RecordedRun, read_runs};
+use crate::replay::sweep::SuccessCount;
 use crate::report::bundle::Metrics;
 use crate::skill::Skill;
 
@@ -178,6 +179,18 @@ pub struct Comparison {
     pub trials: Vec<TrialDeviation>,
 }
 
+/// A comparison with what it was made from, for its page and recording
+/// ([`crate::report::compare_page`], [`crate::report::rrd::compare_recording`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compared {
+    /// The comparison (what `--json` prints).
+    pub comparison: Comparison,
+    /// The trial pairs compared.
+    pub pairs: Vec<TrialPair>,
+    /// `(baseline, candidate)` success counts (bundles only).
+    pub success: Option<(Vec<SuccessCount>, Vec<SuccessCount>)>,
+}
+
 /// `ln C(n, k)` by sums of logarithms (exact to rounding for the sizes of Table 4).
 fn ln_choose(n: u64, k: u64) -> f64 {
     let k = k.min(n - k);
@@ -246,17 +259,9 @@ pub fn paired_trials(baseline: &Path, candidate: &Path) -> Result<Vec<TrialPair>
         else {
             continue;
         };
-        let twin = !x.perturbed
-            && rb
-                .iter()
-                .any(|r| r.perturbed && r.trial == x.trial && r.strategy == x.strategy);
         out.push(TrialPair {
             strategy: x.strategy.clone(),
-            name: if twin {
-                format!("{}-unperturbed", x.trial)
-            } else {
-                x.trial.to_string()
-            },
+            name: x.name(),
             baseline: Track::from_run(x),
             candidate: Track::from_run(y),
         });
@@ -266,7 +271,7 @@ pub fn paired_trials(baseline: &Path, candidate: &Path) -> Result<Vec<TrialPair>
 
 /// Compares two bundles. Bundles of different analyses are an error
 /// ([`Error::DifferentAnalyses`]).
-pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> Result<Comparison> {
+pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> Result<Compared> {
     tol.validate()?;
     let (mb, sb) = read_bundle(baseline)?;
     let (mc, sc) = read_bundle(candidate)?;
@@ -368,7 +373,8 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
         });
     }
     let mut trials = Vec::new();
-    for pair in paired_trials(baseline, candidate)? {
+    let pairs = paired_trials(baseline, candidate)?;
+    for pair in &pairs {
         let (tx, ty, name) = (&pair.baseline, &pair.candidate, &pair.name);
         let x = &pair;
         let matches = phase_matches(
@@ -403,11 +409,15 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             baseline: d.baseline.clone(),
             candidate: d.candidate.clone(),
         });
-    Ok(Comparison {
-        verdict,
-        first_difference: first,
-        differences: diffs,
-        trials,
+    Ok(Compared {
+        comparison: Comparison {
+            verdict,
+            first_difference: first,
+            differences: diffs,
+            trials,
+        },
+        pairs,
+        success: Some((mb.success, mc.success)),
     })
 }
 
@@ -605,6 +615,18 @@ fn dtw_matches(x: &[Pose3], y: &[Pose3], path: &Path) -> Result<Vec<Match>> {
             ),
         });
     }
+    // The cumulative costs of the cells before (i, j): above, to the left, diagonal.
+    let before = |d: &[f64], i: usize, j: usize| {
+        let at = |i: Option<usize>, j: Option<usize>| match (i, j) {
+            (Some(i), Some(j)) => d[i * m + j],
+            _ => f64::INFINITY,
+        };
+        (
+            at(i.checked_sub(1), Some(j)),
+            at(Some(i), j.checked_sub(1)),
+            at(i.checked_sub(1), j.checked_sub(1)),
+        )
+    };
     let mut d = vec![f64::INFINITY; n * m];
     for i in 0..n {
         for j in 0..m {
@@ -612,21 +634,7 @@ fn dtw_matches(x: &[Pose3], y: &[Pose3], path: &Path) -> Result<Vec<Match>> {
             let best = if i == 0 && j == 0 {
                 0.0
             } else {
-                let up = if i > 0 {
-                    d[(i - 1) * m + j]
-                } else {
-                    f64::INFINITY
-                };
-                let left = if j > 0 {
-                    d[i * m + j - 1]
-                } else {
-                    f64::INFINITY
-                };
-                let diag = if i > 0 && j > 0 {
-                    d[(i - 1) * m + j - 1]
-                } else {
-                    f64::INFINITY
-                };
+                let (up, left, diag) = before(&d, i, j);
                 up.min(left).min(diag)
             };
             d[i * m + j] = c + best;
@@ -639,21 +647,7 @@ fn dtw_matches(x: &[Pose3], y: &[Pose3], path: &Path) -> Result<Vec<Match>> {
         if i == 0 && j == 0 {
             break;
         }
-        let up = if i > 0 {
-            d[(i - 1) * m + j]
-        } else {
-            f64::INFINITY
-        };
-        let left = if j > 0 {
-            d[i * m + j - 1]
-        } else {
-            f64::INFINITY
-        };
-        let diag = if i > 0 && j > 0 {
-            d[(i - 1) * m + j - 1]
-        } else {
-            f64::INFINITY
-        };
+        let (up, left, diag) = before(&d, i, j);
         if diag <= up && diag <= left {
             (i, j) = (i - 1, j - 1);
         } else if up <= left {
@@ -786,7 +780,7 @@ pub fn compare_runs(
     candidate: &Path,
     align: Align,
     tol: &Tolerances,
-) -> Result<Comparison> {
+) -> Result<Compared> {
     tol.validate()?;
     let x = Track::read(baseline)?;
     let y = Track::read(candidate)?;
@@ -811,8 +805,7 @@ pub fn compare_runs(
         .unwrap_or_default();
     let d = deviation(&x, &y, &matches, "run", &name, tol);
     let same = d.max_m == 0.0 && d.rms_deg == 0.0 && d.max_joint_rad.is_none_or(|q| q == 0.0);
-    let mut diffs = Vec::new();
-    diffs.extend(exceeded("run.tcp", &d, tol));
+    let diffs = exceeded("run.tcp", &d, tol);
     let verdict = if !diffs.is_empty() {
         Verdict::Regression
     } else if same {
@@ -820,14 +813,23 @@ pub fn compare_runs(
     } else {
         Verdict::WithinTolerance
     };
-    Ok(Comparison {
-        verdict,
-        first_difference: diffs.first().map(|d| FirstDifference {
-            field: d.field.clone(),
-            baseline: d.baseline.clone(),
-            candidate: d.candidate.clone(),
-        }),
-        differences: diffs,
-        trials: vec![d],
+    Ok(Compared {
+        comparison: Comparison {
+            verdict,
+            first_difference: diffs.first().map(|d| FirstDifference {
+                field: d.field.clone(),
+                baseline: d.baseline.clone(),
+                candidate: d.candidate.clone(),
+            }),
+            differences: diffs,
+            trials: vec![d.clone()],
+        },
+        pairs: vec![TrialPair {
+            strategy: d.strategy,
+            name: d.trial,
+            baseline: x,
+            candidate: y,
+        }],
+        success: None,
     })
 }

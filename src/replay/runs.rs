@@ -70,6 +70,18 @@ struct State {
     force: [f64; 6],
 }
 
+impl RecordedRun {
+    /// The trial's name as its file carries it ([`run_path`](crate::replay::sweep::run_path)):
+    /// `<k>`, or `<k>-unperturbed` for the unpushed twin of a pushed trial.
+    pub fn name(&self) -> String {
+        self.path
+            .file_stem()
+            .map(|s| s.to_string_lossy())
+            .and_then(|s| s.strip_prefix("trial-").map(str::to_string))
+            .unwrap_or_else(|| self.trial.to_string())
+    }
+}
+
 /// Reads one recorded trial.
 pub fn read_run(path: &Path) -> Result<RecordedRun> {
     let take = read_take(path)?;

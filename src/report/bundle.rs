@@ -365,7 +365,7 @@ pub fn read_bundle(dir: &Path, required: &[&str]) -> Result<BundleContents> {
 }
 
 /// Text with `&`, `<`, `>` and `"` escaped for HTML.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -449,7 +449,8 @@ fn rate(c: &SuccessCount) -> String {
     }
 }
 
-const STYLE: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;\
+/// The pages' style sheet (bundles, the reports index, comparisons).
+pub(crate) const STYLE: &str = "body{font-family:system-ui,-apple-system,'DejaVu Sans',sans-serif;\
 max-width:1200px;margin:2em auto;padding:0 1em;color:#222;line-height:1.45}\
 h1{margin-bottom:.2em}h2{margin-top:1.8em;border-bottom:1px solid #ddd}\
 table{border-collapse:collapse;margin:.6em 0}th,td{border:1px solid #ccc;padding:.25em .6em;\

@@ -7,6 +7,7 @@ use std::fmt::Write as _;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::bundle::{STYLE, esc};
 use super::figures::{DrawResult, legend, plane_chart, register_font, titled};
 use crate::compare::{Comparison, TrialPair};
 use crate::error::{Error, Result};
@@ -138,13 +139,6 @@ where
     Ok(text)
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
 /// `compare.html`: the verdict, the differences, success bars (bundles) and the worst three
 /// trial pairs overlaid. `success` is `(baseline, candidate)` for bundles.
 pub fn compare_html(
@@ -157,11 +151,8 @@ pub fn compare_html(
     let _ = write!(
         o,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
-         <title>geomimic compare: {t}</title>\n<style>body{{font-family:system-ui,'DejaVu Sans',\
-         sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}}table{{\
-         border-collapse:collapse}}th,td{{border:1px solid #ccc;padding:.25em .6em;text-align:\
-         left}}th{{background:#f4f4f4}}.bad{{color:#b00;font-weight:600}}figure svg{{max-width:\
-         100%;height:auto}}</style>\n</head>\n<body>\n<h1>{t}</h1>\n",
+         <title>geomimic compare: {t}</title>\n<style>{STYLE}.bad{{color:#b00;font-weight:600}}\
+         </style>\n</head>\n<body>\n<h1>{t}</h1>\n",
         t = esc(title)
     );
     let _ = write!(

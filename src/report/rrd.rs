@@ -49,14 +49,42 @@ const LINK_RADIUS: f32 = 0.04;
 /// Metres of arrow per newton of applied force.
 const FORCE_SCALE: f64 = 0.01;
 
-/// Builds chunks with ids from a counter and sends them to a recording.
+/// Builds chunks with ids from a counter and sends them to a recording held in memory.
 struct Writer {
     rec: rerun::RecordingStream,
+    storage: rerun::sink::MemorySinkStorage,
     next: u64,
     path: PathBuf,
 }
 
 impl Writer {
+    /// A recording with id `recording_id`, without properties or `log_time` (same content
+    /// for the same input); `path` names it in errors.
+    fn new(path: &Path, recording_id: &str) -> Result<Self> {
+        let err = |e: rerun::RecordingStreamError| Error::Rerun {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
+            .recording_id(recording_id.to_string())
+            .send_properties(false)
+            .memory()
+            .map_err(err)?;
+        rec.set_log_time_enabled(false);
+        Ok(Self {
+            rec,
+            storage,
+            next: 0,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The recording as `.rrd` bytes.
+    fn finish(self) -> Result<Vec<u8>> {
+        self.rec.flush_blocking().map_err(|e| self.error(e))?;
+        self.storage.drain_as_bytes().map_err(|e| self.error(e))
+    }
+
     fn id(&mut self) -> u128 {
         self.next += 1;
         (ID_TIME << 64) | self.next as u128
@@ -411,20 +439,7 @@ fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]
     let systems = System::candidates(skill.dimension);
     let mut offset = 0.0;
     for run in runs {
-        let entity = format!(
-            "world/trials/{}/{}{}",
-            run.strategy,
-            run.trial,
-            if run.perturbed
-                || !runs
-                    .iter()
-                    .any(|r| r.perturbed && r.strategy == run.strategy && r.trial == run.trial)
-            {
-                ""
-            } else {
-                "-unperturbed"
-            }
-        );
+        let entity = format!("world/trials/{}/{}", run.strategy, run.name());
         let start = offset;
         let at = |t: f64| sim_time(start + t);
         for parent in [
@@ -563,29 +578,14 @@ pub fn bundle_recording(
     robot: &Robot,
     runs: &[RecordedRun],
 ) -> Result<Vec<u8>> {
-    let err = |e: &dyn std::fmt::Display| Error::Rerun {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    };
-    let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
-        .recording_id(skill.name.clone())
-        .send_properties(false)
-        .memory()
-        .map_err(|e| err(&e))?;
-    rec.set_log_time_enabled(false);
-    let mut w = Writer {
-        rec,
-        next: 0,
-        path: path.to_path_buf(),
-    };
+    let mut w = Writer::new(path, &skill.name)?;
     w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     log_object(&mut w, skill)?;
     log_demos(&mut w, skill, takes)?;
     log_stages(&mut w, skill)?;
     log_references(&mut w, skill)?;
     log_trials(&mut w, skill, robot, runs)?;
-    w.rec.flush_blocking().map_err(|e| err(&e))?;
-    storage.drain_as_bytes().map_err(|e| err(&e))
+    w.finish()
 }
 
 /// The recording of a comparison (`compare.rrd`): each trial pair under `baseline/` and
@@ -593,21 +593,7 @@ pub fn bundle_recording(
 /// strip, its current point under `.../tcp` on `sim_time`), the pairs one after another on
 /// `sim_time` ([`GAP`] apart), both trials of a pair from the same start.
 pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Result<Vec<u8>> {
-    let err = |e: &dyn std::fmt::Display| Error::Rerun {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    };
-    let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
-        .recording_id("compare")
-        .send_properties(false)
-        .memory()
-        .map_err(|e| err(&e))?;
-    rec.set_log_time_enabled(false);
-    let mut w = Writer {
-        rec,
-        next: 0,
-        path: path.to_path_buf(),
-    };
+    let mut w = Writer::new(path, "compare")?;
     w.fixed("baseline", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     w.fixed("candidate", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     let mut offset = 0.0;
@@ -643,6 +629,5 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
         }
         offset += end + GAP;
     }
-    w.rec.flush_blocking().map_err(|e| err(&e))?;
-    storage.drain_as_bytes().map_err(|e| err(&e))
+    w.finish()
 }
