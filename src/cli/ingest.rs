@@ -42,7 +42,7 @@ struct MarkerArgs {
     #[arg(long)]
     out: PathBuf,
     /// The end effector in the hand marker's frame, x,y,z,qw,qx,qy,qz.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',')]
     hand_offset: Option<Vec<f64>>,
     /// The task.
     #[arg(long, default_value = "")]
@@ -106,7 +106,7 @@ struct DemoArgs {
     #[arg(long, default_value = "object")]
     frame: String,
     /// The object's pose in the world, x,y,z,qw,qx,qy,qz (with --frame world).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',')]
     object_pose: Option<Vec<f64>>,
     /// Unit of the position columns: m, cm or mm.
     #[arg(long, default_value = "m")]

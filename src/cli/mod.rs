@@ -16,7 +16,7 @@ mod robot;
 mod run;
 mod select;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// geomimic: learn manipulation skills that respect the task's geometry from a few
 /// demonstrations.
@@ -59,6 +59,32 @@ enum Command {
     Robot(robot::Args),
 }
 
+/// Lets every numeric option of `cmd` and its subcommands take values that start with `-`.
+/// clap's `allow_negative_numbers` is not enough: `-1.2,0.3` (a list) is not a number.
+fn negative_values(cmd: clap::Command) -> clap::Command {
+    use std::any::TypeId;
+    let numeric = [
+        TypeId::of::<f64>(),
+        TypeId::of::<f32>(),
+        TypeId::of::<i64>(),
+        TypeId::of::<i32>(),
+        TypeId::of::<u64>(),
+        TypeId::of::<u32>(),
+        TypeId::of::<usize>(),
+    ];
+    cmd.mut_args(|a| {
+        let takes_number = !a.is_positional()
+            && a.get_action().takes_values()
+            && numeric.iter().any(|t| a.get_value_parser().type_id() == *t);
+        if takes_number {
+            a.allow_hyphen_values(true)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(negative_values)
+}
+
 /// A clap value parser for the library's `FromStr` types: their error's message.
 fn parse_with<T: std::str::FromStr<Err = geomimic::Error>>(s: &str) -> Result<T, String> {
     s.parse().map_err(|e: geomimic::Error| e.to_string())
@@ -84,6 +110,14 @@ fn load_skill_and_takes(
 }
 
 impl Cli {
+    /// Parses the process's arguments (exiting with clap's message and status 2 on a usage
+    /// error). Every option whose value is a number or a list of numbers also takes a value
+    /// that starts with `-`, in both spellings: `--q -1.2,0.3` and `--q=-1.2,0.3`.
+    pub fn parse_args() -> Self {
+        let matches = negative_values(Self::command()).get_matches();
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    }
+
     /// The exit status of an error of this command: 2 for `compare` (like diff), else 1.
     pub fn error_status(&self) -> u8 {
         match self.command {

@@ -30,7 +30,7 @@ pub struct Args {
     #[arg(long, default_value_t = 100)]
     knots: usize,
     /// Control weight per joint (R = r I).
-    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1e-3)]
     r: f64,
     /// Print JSON.
     #[arg(long)]

@@ -35,20 +35,20 @@ pub struct Args {
     seed: u64,
     /// Half-width of the box around the target in which starts are drawn (m); their
     /// orientations are the target's turned by up to 60 degrees (sd 30).
-    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.3)]
     spread: f64,
     /// Duration (s).
-    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 2.0)]
     duration: f64,
     /// Time step (s).
-    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.01)]
     dt: f64,
     /// Diagonal of the final precision, 6 values (position coordinates of the system, then
     /// orientation). Repeat for several weightings (paper Fig. 5).
     #[arg(long, allow_hyphen_values = true)]
     q: Vec<String>,
     /// Control weight: R = r I.
-    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.01)]
     r: f64,
     /// Write the figure `reaching.svg`/`.png` into this folder.
     #[arg(long)]

@@ -24,12 +24,7 @@ enum Command {
 #[derive(Debug, clap::Args)]
 struct FkArgs {
     /// Joint values, comma-separated, in the chain's joint order (rad or m).
-    #[arg(
-        long,
-        value_delimiter = ',',
-        allow_negative_numbers = true,
-        required = true
-    )]
+    #[arg(long, value_delimiter = ',', required = true)]
     q: Vec<f64>,
     /// The frame (link); default `panda_hand_tcp` where the robot has it.
     #[arg(long)]

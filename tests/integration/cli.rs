@@ -394,3 +394,68 @@ fn inspect_reports_channels_and_damage() {
         assert_eq!(e.matches("No such file").count(), 1, "{e}");
     }
 }
+
+/// Every list or number option takes a value starting with `-` both as `--opt -1,2` and as
+/// `--opt=-1,2`, and the two spellings mean the same.
+#[test]
+fn negative_numbers_are_values_in_both_spellings() {
+    let q = "-1.2,0.3,0,-2,0,1.6,0.8";
+    let apart = geomimic(&["robot", "fk", "--q", q, "--json"]);
+    let joined = geomimic(&["robot", "fk", &format!("--q={q}"), "--json"]);
+    assert!(apart.status.success(), "{}", stderr(&apart));
+    assert_eq!(apart.stdout, joined.stdout);
+    assert_eq!(
+        json(&apart)["q"][0].as_f64(),
+        Some(-1.2),
+        "the first joint value is read as -1.2"
+    );
+
+    // A scalar: the command's own check answers, not the argument parser.
+    for spread in [vec!["--spread", "-0.1"], vec!["--spread=-0.1"]] {
+        let mut args = vec!["reach", "--target", "-0.1,0.2,-0.3,1,0,0,0"];
+        args.extend(spread);
+        let o = geomimic(&args);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("--spread must be positive, got -0.1"),
+            "{}",
+            stderr(&o)
+        );
+    }
+
+    // A pose list of `ingest demos`.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("two.csv");
+    std::fs::write(
+        &src,
+        "demo,t,x,y,z,qw,qx,qy,qz\na,0,1,2,0,1,0,0,0\na,1,1,2.1,0,1,0,0,0\n",
+    )
+    .expect("write");
+    let pose = "-0.1,2,-0.5,1,0,0,0";
+    let mut outputs = Vec::new();
+    for (k, spelling) in [
+        vec!["--object-pose", pose],
+        vec![&*format!("--object-pose={pose}")],
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let out = dir.path().join(format!("rec{k}"));
+        let mut args = vec![
+            "ingest".to_string(),
+            "demos".into(),
+            src.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--demo-column".into(),
+            "demo".into(),
+            "--frame".into(),
+            "world".into(),
+        ];
+        args.extend(spelling.iter().map(|s| s.to_string()));
+        let o = geomimic(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        outputs.push(std::fs::read(out.join("two-a.mcap")).expect("recording"));
+    }
+    assert_eq!(outputs[0], outputs[1]);
+}
