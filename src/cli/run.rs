@@ -210,9 +210,7 @@ fn run_one(job: &Job<'_>) -> anyhow::Result<String> {
         p.step(&s.name);
     }
     let dest = args.out.join(&s.name);
-    let staging = args
-        .out
-        .join(format!(".{}.{}.tmp", s.name, std::process::id()));
+    let staging = geomimic::store::temporary(&dest);
     if staging.exists() {
         std::fs::remove_dir_all(&staging)
             .with_context(|| format!("removing {}", staging.display()))?;

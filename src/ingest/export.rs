@@ -151,13 +151,7 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
             .map(String::from)
             .to_vec();
     }
-    let tmp = out.with_file_name(format!(
-        ".{}.{}.tmp",
-        out.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        std::process::id()
-    ));
+    let tmp = crate::store::temporary(out);
     let io = |path: &PathBuf| {
         let path = path.clone();
         move |source| Error::Io { path, source }

@@ -8,10 +8,12 @@ mod mcap_write;
 pub mod meta;
 pub mod reader;
 pub mod schema;
+pub mod stale;
 pub mod take;
 pub mod writer;
 
 pub use meta::{Hinge, ObjectSpec, Primitive, RecordingKind, RecordingMeta};
 pub use reader::{Scan, scan};
+pub use stale::temporary;
 pub use take::{StampedPose, Take, expand_recordings, read_take, recording_files};
 pub use writer::{METADATA_NAME, RecordingWriter, write_file_atomic};

@@ -15,6 +15,7 @@ use nalgebra::UnitQuaternion;
 use super::mcap_write::{McapEncoder, MessageError};
 use super::meta::RecordingMeta;
 use super::schema::*;
+use super::stale::temporary;
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 
@@ -86,19 +87,6 @@ pub fn pose_in_frame_json(buf: &mut Vec<u8>, time: Time, frame_id: &str, pose: &
     number(buf, b",\"z\":", q.k);
     number(buf, b",\"w\":", q.w);
     buf.extend_from_slice(b"}}}");
-}
-
-/// The temporary name a file bound for `dest` is written under: `.NAME.PID.tmp` beside it.
-fn temporary(dest: &Path) -> PathBuf {
-    let dir = dest
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = dest
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "file".into());
-    dir.join(format!(".{name}.{}.tmp", std::process::id()))
 }
 
 /// Writes `bytes` to `dest` under a temporary name, flushed to disk, then renamed: a reader

@@ -459,3 +459,58 @@ fn negative_numbers_are_values_in_both_spellings() {
     }
     assert_eq!(outputs[0], outputs[1]);
 }
+
+/// A temporary file of a killed writer is removed by the next write into its folder (and the
+/// removal is reported); one of a running process stays.
+#[test]
+fn stale_temporary_files_are_removed_by_a_later_write() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let src = dir.path().join("two.csv");
+    std::fs::write(
+        &src,
+        "demo,t,x,y,z,qw,qx,qy,qz\na,0,1,2,0,1,0,0,0\na,1,1,2.1,0,1,0,0,0\n",
+    )
+    .expect("write");
+    let out = dir.path().join("rec");
+    std::fs::create_dir(&out).expect("mkdir");
+    // A process that has ended, and one that runs for the length of the test.
+    let mut ended = std::process::Command::new("true").spawn().expect("true");
+    let dead = ended.id();
+    ended.wait().expect("wait");
+    let mut alive = std::process::Command::new("sleep")
+        .arg("60")
+        .spawn()
+        .expect("sleep");
+    let stale = out.join(format!(".big.mcap.{dead}.tmp"));
+    let stale_dir = out.join(format!(".bundle.{dead}.tmp"));
+    let live = out.join(format!(".other.mcap.{}.tmp", alive.id()));
+    let unrelated = out.join(".notes.tmp");
+    std::fs::write(&stale, b"partial").expect("write");
+    std::fs::create_dir(&stale_dir).expect("mkdir");
+    std::fs::write(stale_dir.join("x"), b"partial").expect("write");
+    std::fs::write(&live, b"being written").expect("write");
+    std::fs::write(&unrelated, b"mine").expect("write");
+    let o = geomimic(&[
+        "ingest",
+        "demos",
+        &src.display().to_string(),
+        "--out",
+        &out.display().to_string(),
+        "--demo-column",
+        "demo",
+    ]);
+    let _ = alive.kill();
+    let _ = alive.wait();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stale.exists() && !stale_dir.exists());
+    assert!(live.exists() && unrelated.exists());
+    let e = stderr(&o);
+    for p in [&stale, &stale_dir] {
+        let line = format!(
+            "removed {}, left by process {dead} which no longer runs",
+            p.display()
+        );
+        assert!(e.contains(&line), "{e}");
+    }
+    assert!(out.join("two-a.mcap").exists());
+}
