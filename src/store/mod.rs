@@ -13,7 +13,7 @@ pub mod take;
 pub mod writer;
 
 pub use meta::{Hinge, ObjectSpec, Primitive, RecordingKind, RecordingMeta};
-pub use reader::{Scan, scan};
+pub use reader::{Scan, scan, scan_bytes};
 pub use stale::temporary;
 pub use take::{StampedPose, Take, expand_recordings, read_take, recording_files};
 pub use writer::{METADATA_NAME, RecordingWriter, write_file_atomic};

@@ -2,7 +2,8 @@
 //!
 //! The top-level framing of MCAP (magic, then records of `opcode: u8, length: u64 LE, body`) is
 //! walked here directly, so that the byte offset of every record is known; records are parsed
-//! and chunks decompressed by the `mcap` crate. Memory use is bounded by the largest record
+//! here too, every length checked against the bytes that remain before anything is allocated,
+//! and chunks are decompressed as a stream that stops at the size they claim. Memory use is bounded by the largest record
 //! (a chunk), not the file. On a damaged or truncated file everything before the damage is
 //! returned, with a warning that names the offset.
 
@@ -10,8 +11,6 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
-
-use mcap::records::{Record, op};
 
 use crate::error::{Error, Result};
 
@@ -115,6 +114,28 @@ pub struct RawMessage<'a> {
     pub data: &'a [u8],
 }
 
+/// MCAP's opcodes (the specification's table).
+mod op {
+    pub const HEADER: u8 = 0x01;
+    pub const FOOTER: u8 = 0x02;
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+    pub const CHUNK: u8 = 0x06;
+    pub const MESSAGE_INDEX: u8 = 0x07;
+    pub const CHUNK_INDEX: u8 = 0x08;
+    pub const ATTACHMENT: u8 = 0x09;
+    pub const ATTACHMENT_INDEX: u8 = 0x0A;
+    pub const STATISTICS: u8 = 0x0B;
+    pub const METADATA: u8 = 0x0C;
+    pub const METADATA_INDEX: u8 = 0x0D;
+    pub const SUMMARY_OFFSET: u8 = 0x0E;
+    pub const DATA_END: u8 = 0x0F;
+}
+
+/// The 8 bytes an MCAP file starts and ends with.
+pub const MAGIC: [u8; 8] = *b"\x89MCAP0\r\n";
+
 fn opcode_name(opcode: u8) -> &'static str {
     match opcode {
         op::HEADER => "Header",
@@ -150,93 +171,367 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     Ok(n)
 }
 
+/// A bounds-checked little-endian cursor over one record's body. Every length read from the
+/// file is checked against the bytes that remain before anything is allocated for it.
+struct Body<'a> {
+    data: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Body<'a> {
+    fn take(&mut self, n: usize, field: &str) -> std::result::Result<&'a [u8], String> {
+        let left = self.data.len() - self.pos;
+        if n > left {
+            return Err(format!(
+                "`{field}` needs {n} bytes at byte {} of the record, {left} remain",
+                self.pos
+            ));
+        }
+        let s = &self.data[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+
+    fn array<const N: usize>(&mut self, field: &str) -> std::result::Result<[u8; N], String> {
+        let mut a = [0u8; N];
+        a.copy_from_slice(self.take(N, field)?);
+        Ok(a)
+    }
+
+    fn u16(&mut self, field: &str) -> std::result::Result<u16, String> {
+        self.array(field).map(u16::from_le_bytes)
+    }
+
+    fn u32(&mut self, field: &str) -> std::result::Result<u32, String> {
+        self.array(field).map(u32::from_le_bytes)
+    }
+
+    fn u64(&mut self, field: &str) -> std::result::Result<u64, String> {
+        self.array(field).map(u64::from_le_bytes)
+    }
+
+    /// A length read from the file, as `usize` (it is checked against the bytes left by
+    /// [`Body::take`] before use).
+    fn len(&mut self, wide: bool, field: &str) -> std::result::Result<usize, String> {
+        let n = if wide {
+            self.u64(field)?
+        } else {
+            u64::from(self.u32(field)?)
+        };
+        usize::try_from(n).map_err(|_| format!("`{field}`: length {n} does not fit in memory"))
+    }
+
+    /// `u32` length-prefixed bytes (`wide`: `u64`).
+    fn bytes(&mut self, wide: bool, field: &str) -> std::result::Result<&'a [u8], String> {
+        let n = self.len(wide, field)?;
+        self.take(n, field)
+    }
+
+    fn string(&mut self, field: &str) -> std::result::Result<String, String> {
+        let b = self.bytes(false, field)?;
+        String::from_utf8(b.to_vec()).map_err(|_| format!("`{field}` is not UTF-8"))
+    }
+
+    /// A map: its length in bytes (u32), then key-value pairs read by `pair` within them.
+    fn map<K: Ord, V>(
+        &mut self,
+        field: &str,
+        mut pair: impl FnMut(&mut Body<'a>) -> std::result::Result<(K, V), String>,
+    ) -> std::result::Result<BTreeMap<K, V>, String> {
+        let mut inner = Body {
+            data: self.bytes(false, field)?,
+            pos: 0,
+        };
+        let mut map = BTreeMap::new();
+        while inner.pos < inner.data.len() {
+            let (k, v) = pair(&mut inner)?;
+            if map.insert(k, v).is_some() {
+                return Err(format!("`{field}` has a key twice"));
+            }
+        }
+        Ok(map)
+    }
+
+    fn string_map(&mut self, field: &str) -> std::result::Result<BTreeMap<String, String>, String> {
+        self.map(field, |b| Ok((b.string(field)?, b.string(field)?)))
+    }
+
+    fn rest(&mut self) -> &'a [u8] {
+        let s = &self.data[self.pos..];
+        self.pos = self.data.len();
+        s
+    }
+}
+
+/// The decompressed records of a chunk, at most `uncompressed_size` bytes grown as they are
+/// produced (never allocated up front from the size the file claims), checked against that size
+/// and, when it is not zero, the CRC-32.
+fn chunk_records(
+    compression: &str,
+    compressed: &[u8],
+    uncompressed_size: u64,
+    crc: u32,
+) -> std::result::Result<Vec<u8>, String> {
+    let limit = uncompressed_size.saturating_add(1);
+    let mut out = Vec::new();
+    let read = match compression {
+        "" => {
+            out.extend_from_slice(compressed);
+            Ok(out.len())
+        }
+        "zstd" => {
+            // The decoder's window (its largest allocation) need not exceed what the chunk
+            // claims to hold; 16 MiB is allowed whatever it claims, which covers every
+            // compression level's default window.
+            let log = (64 - uncompressed_size.max(1).leading_zeros()).clamp(24, 27);
+            zstd::stream::read::Decoder::with_buffer(compressed)
+                .and_then(|mut d| {
+                    d.window_log_max(log)?;
+                    d.take(limit).read_to_end(&mut out)
+                })
+                .map_err(|e| format!("zstd: {e}"))
+        }
+        "lz4" => lz4::Decoder::new(compressed)
+            .and_then(|d| d.take(limit).read_to_end(&mut out))
+            .map_err(|e| format!("lz4: {e}")),
+        other => return Err(format!("unknown compression `{other}`")),
+    };
+    read?;
+    if out.len() as u64 != uncompressed_size {
+        return Err(format!(
+            "holds {}{} bytes, its header says {uncompressed_size}",
+            out.len(),
+            if out.len() as u64 > uncompressed_size {
+                " or more"
+            } else {
+                ""
+            }
+        ));
+    }
+    if crc != 0 {
+        let got = crc32fast::hash(&out);
+        if got != crc {
+            return Err(format!(
+                "CRC-32 {got:08x} of its records, its header says {crc:08x}"
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// What [`Scan::on_record`] tells the loop.
+enum Flow {
+    Go,
+    /// Damage: stop reading here.
+    Stop,
+}
+
 impl Scan {
-    fn on_record<F>(&mut self, record: Record<'_>, offset: u64, on_message: &mut F) -> Result<()>
+    /// Parses one record and folds it in; damage is a warning naming `offset` and stops.
+    fn on_record<F>(
+        &mut self,
+        opcode: u8,
+        body: &[u8],
+        offset: u64,
+        in_chunk: bool,
+        on_message: &mut F,
+    ) -> Result<Flow>
     where
         F: FnMut(RawMessage<'_>) -> Result<()>,
     {
-        match record {
-            Record::Header(h) => self.header = Some((h.profile, h.library)),
-            Record::Schema { header, data } => {
-                self.schemas.entry(header.id).or_insert(SchemaInfo {
-                    id: header.id,
-                    name: header.name,
-                    encoding: header.encoding,
-                    data: data.into_owned(),
+        let mut b = Body { data: body, pos: 0 };
+        match self.fold(opcode, &mut b, offset, in_chunk, on_message) {
+            Ok(flow) => Ok(flow),
+            Err(Damage::Caller(e)) => Err(e),
+            Err(Damage::Record(why)) => {
+                self.warnings.push(format!(
+                    "offset {offset}: {}{} record: {why}",
+                    if in_chunk { "chunk: " } else { "" },
+                    opcode_name(opcode)
+                ));
+                Ok(Flow::Stop)
+            }
+        }
+    }
+
+    fn fold<F>(
+        &mut self,
+        opcode: u8,
+        b: &mut Body<'_>,
+        offset: u64,
+        in_chunk: bool,
+        on_message: &mut F,
+    ) -> std::result::Result<Flow, Damage>
+    where
+        F: FnMut(RawMessage<'_>) -> Result<()>,
+    {
+        if in_chunk && !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+            return Err(Damage::Record(
+                "only schemas, channels and messages belong in a chunk".into(),
+            ));
+        }
+        match opcode {
+            op::HEADER => {
+                let profile = b.string("profile")?;
+                let library = b.string("library")?;
+                self.header = Some((profile, library));
+            }
+            op::SCHEMA => {
+                let id = b.u16("id")?;
+                let name = b.string("name")?;
+                let encoding = b.string("encoding")?;
+                let data = b.bytes(false, "data")?;
+                self.schemas.entry(id).or_insert_with(|| SchemaInfo {
+                    id,
+                    name,
+                    encoding,
+                    data: data.to_vec(),
                 });
             }
-            Record::Channel(c) => {
-                self.channels.entry(c.id).or_insert(ChannelInfo {
-                    id: c.id,
-                    topic: c.topic,
-                    message_encoding: c.message_encoding,
-                    schema_id: c.schema_id,
-                    metadata: c.metadata,
+            op::CHANNEL => {
+                let id = b.u16("id")?;
+                let schema_id = b.u16("schema_id")?;
+                let topic = b.string("topic")?;
+                let message_encoding = b.string("message_encoding")?;
+                let metadata = b.string_map("metadata")?;
+                self.channels.entry(id).or_insert(ChannelInfo {
+                    id,
+                    topic,
+                    message_encoding,
+                    schema_id,
+                    metadata,
                 });
             }
-            Record::Message { header, data } => match self.channels.get(&header.channel_id) {
-                Some(channel) => {
-                    let schema = self.schemas.get(&channel.schema_id);
-                    on_message(RawMessage {
-                        channel,
-                        schema,
-                        log_time: header.log_time,
-                        sequence: header.sequence,
-                        data: &data,
-                    })?;
-                }
-                None => self.warnings.push(format!(
-                    "offset {offset}: message on unknown channel {}",
-                    header.channel_id
-                )),
-            },
-            Record::Chunk { header, data } => {
-                *self.chunks.entry(header.compression.clone()).or_default() += 1;
-                match mcap::read::ChunkReader::new(header, &data) {
-                    Ok(reader) => {
-                        for inner in reader {
-                            match inner {
-                                Ok(r) => self.on_record(r, offset, on_message)?,
-                                Err(e) => {
-                                    self.warnings
-                                        .push(format!("offset {offset}: damaged chunk: {e}"));
-                                    break;
-                                }
-                            }
-                        }
-                    }
-                    Err(e) => self
-                        .warnings
-                        .push(format!("offset {offset}: unreadable chunk: {e}")),
-                }
-            }
-            Record::Attachment { header, data, .. } => self.attachments.push(AttachmentInfo {
-                name: header.name,
-                media_type: header.media_type,
-                data: data.into_owned(),
-            }),
-            Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
-            Record::Statistics(s) => {
-                self.statistics = Some(StatisticsInfo {
-                    message_count: s.message_count,
-                    chunk_count: s.chunk_count,
-                    message_start_time: s.message_start_time,
-                    message_end_time: s.message_end_time,
-                    channel_message_counts: s.channel_message_counts,
+            op::MESSAGE => {
+                let channel_id = b.u16("channel_id")?;
+                let sequence = b.u32("sequence")?;
+                let log_time = b.u64("log_time")?;
+                let _publish_time = b.u64("publish_time")?;
+                let data = b.rest();
+                let Some(channel) = self.channels.get(&channel_id) else {
+                    return Err(Damage::Record(format!(
+                        "message on channel {channel_id}, which no channel record declares"
+                    )));
+                };
+                let schema = self.schemas.get(&channel.schema_id);
+                on_message(RawMessage {
+                    channel,
+                    schema,
+                    log_time,
+                    sequence,
+                    data,
                 })
+                .map_err(Damage::Caller)?;
             }
-            Record::ChunkIndex(_) => self.chunk_indexes += 1,
-            Record::DataEnd(_) => {}
+            op::CHUNK => {
+                let _start = b.u64("message_start_time")?;
+                let _end = b.u64("message_end_time")?;
+                let uncompressed_size = b.u64("uncompressed_size")?;
+                let crc = b.u32("uncompressed_crc")?;
+                let compression = b.string("compression")?;
+                let compressed = b.bytes(true, "records")?;
+                *self.chunks.entry(compression.clone()).or_default() += 1;
+                let records = chunk_records(&compression, compressed, uncompressed_size, crc)?;
+                let mut pos = 0usize;
+                while pos < records.len() {
+                    let mut head = Body {
+                        data: &records[pos..],
+                        pos: 0,
+                    };
+                    let inner_opcode = head.array::<1>("opcode")?[0];
+                    let len = head.len(true, "record length")?;
+                    let inner = head.take(len, opcode_name(inner_opcode))?;
+                    pos += 9 + len;
+                    if let Flow::Stop = self
+                        .on_record(inner_opcode, inner, offset, true, on_message)
+                        .map_err(Damage::Caller)?
+                    {
+                        return Ok(Flow::Stop);
+                    }
+                }
+            }
+            op::ATTACHMENT => {
+                let _log_time = b.u64("log_time")?;
+                let _create_time = b.u64("create_time")?;
+                let name = b.string("name")?;
+                let media_type = b.string("media_type")?;
+                let data = b.bytes(true, "data")?;
+                let end = b.pos;
+                let crc = b.u32("crc")?;
+                if crc != 0 {
+                    let got = crc32fast::hash(&b.data[..end]);
+                    if got != crc {
+                        return Err(Damage::Record(format!(
+                            "CRC-32 {got:08x}, the record says {crc:08x}"
+                        )));
+                    }
+                }
+                self.attachments.push(AttachmentInfo {
+                    name,
+                    media_type,
+                    data: data.to_vec(),
+                });
+            }
+            op::METADATA => {
+                let name = b.string("name")?;
+                let map = b.string_map("metadata")?;
+                self.metadata.push((name, map));
+            }
+            op::STATISTICS => {
+                let message_count = b.u64("message_count")?;
+                let _schemas = b.u16("schema_count")?;
+                let _channels = b.u32("channel_count")?;
+                let _attachments = b.u32("attachment_count")?;
+                let _metadata = b.u32("metadata_count")?;
+                let chunk_count = b.u32("chunk_count")?;
+                let message_start_time = b.u64("message_start_time")?;
+                let message_end_time = b.u64("message_end_time")?;
+                let channel_message_counts = b.map("channel_message_counts", |m| {
+                    Ok((
+                        m.u16("channel_message_counts")?,
+                        m.u64("channel_message_counts")?,
+                    ))
+                })?;
+                self.statistics = Some(StatisticsInfo {
+                    message_count,
+                    chunk_count,
+                    message_start_time,
+                    message_end_time,
+                    channel_message_counts,
+                });
+            }
+            op::CHUNK_INDEX => self.chunk_indexes += 1,
+            op::FOOTER => {
+                let _summary_start = b.u64("summary_start")?;
+                let _summary_offset_start = b.u64("summary_offset_start")?;
+                let _summary_crc = b.u32("summary_crc")?;
+            }
+            // Indexes, offsets, the data end and records of later versions of the format are
+            // skipped, as the specification asks of readers.
             _ => {}
         }
-        Ok(())
+        Ok(Flow::Go)
+    }
+}
+
+/// Why a record could not be folded in.
+enum Damage {
+    /// The record is damaged.
+    Record(String),
+    /// The caller's `on_message` failed.
+    Caller(Error),
+}
+
+impl From<String> for Damage {
+    fn from(s: String) -> Self {
+        Self::Record(s)
     }
 }
 
 /// Streams through an MCAP file: `on_message` sees every message in file order; the returned
 /// [`Scan`] holds the rest. Errors only if the file cannot be opened or is not MCAP at all (or
 /// if `on_message` errs); damage past the magic is reported in [`Scan::warnings`].
-pub fn scan<F>(path: &Path, mut on_message: F) -> Result<Scan>
+pub fn scan<F>(path: &Path, on_message: F) -> Result<Scan>
 where
     F: FnMut(RawMessage<'_>) -> Result<()>,
 {
@@ -246,10 +541,33 @@ where
     };
     let file = File::open(path).map_err(io)?;
     let file_size = file.metadata().map_err(io)?.len();
-    let mut r = BufReader::with_capacity(1 << 16, file);
+    scan_from(
+        path,
+        file_size,
+        BufReader::with_capacity(1 << 16, file),
+        on_message,
+    )
+}
+
+/// [`scan`] over bytes in memory; `path` only names them in errors and warnings.
+pub fn scan_bytes<F>(path: &Path, bytes: &[u8], on_message: F) -> Result<Scan>
+where
+    F: FnMut(RawMessage<'_>) -> Result<()>,
+{
+    scan_from(path, bytes.len() as u64, bytes, on_message)
+}
+
+fn scan_from<F>(path: &Path, file_size: u64, mut r: impl Read, mut on_message: F) -> Result<Scan>
+where
+    F: FnMut(RawMessage<'_>) -> Result<()>,
+{
+    let io = |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let mut magic = [0u8; 8];
     let n = read_full(&mut r, &mut magic).map_err(io)?;
-    if n < 8 || magic != mcap::MAGIC {
+    if n < 8 || magic != MAGIC {
         return Err(Error::NotMcap {
             path: path.to_path_buf(),
             reason: if n < 8 {
@@ -305,36 +623,26 @@ where
             ));
             break;
         }
-        match mcap::parse_record(opcode, &body) {
-            Ok(record) => {
-                if opcode == op::DATA_END {
-                    after_data_end = true;
-                } else if after_data_end && opcode != op::FOOTER {
-                    s.has_summary = true;
-                }
-                let is_footer = opcode == op::FOOTER;
-                s.on_record(record, offset, &mut on_message)?;
-                if is_footer {
-                    let mut end = [0u8; 8];
-                    let n = read_full(&mut r, &mut end).map_err(io)?;
-                    if n == 8 && end == mcap::MAGIC {
-                        s.complete = true;
-                    } else {
-                        s.warnings.push(format!(
-                            "offset {}: missing closing magic",
-                            offset + 9 + len as u64
-                        ));
-                    }
-                    break;
-                }
-            }
-            Err(e) => {
+        if opcode == op::DATA_END {
+            after_data_end = true;
+        } else if after_data_end && opcode != op::FOOTER {
+            s.has_summary = true;
+        }
+        if let Flow::Stop = s.on_record(opcode, &body, offset, false, &mut on_message)? {
+            break;
+        }
+        if opcode == op::FOOTER {
+            let mut end = [0u8; 8];
+            let n = read_full(&mut r, &mut end).map_err(io)?;
+            if n == 8 && end == MAGIC {
+                s.complete = true;
+            } else {
                 s.warnings.push(format!(
-                    "offset {offset}: cannot parse {} record: {e}",
-                    opcode_name(opcode)
+                    "offset {}: missing closing magic",
+                    offset + 9 + len as u64
                 ));
-                break;
             }
+            break;
         }
         offset += 9 + len as u64;
     }

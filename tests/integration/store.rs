@@ -522,3 +522,174 @@ fn a_damaged_table_keeps_the_polars_error_as_source() {
     );
     assert!(e.to_string().contains("broken.parquet"), "{e}");
 }
+
+/// The reference file (413 zstd chunks of other tools), its top-level record starts walked
+/// from MCAP's framing, and its messages in file order with the end offset of the record that
+/// holds them, read by foxglove's `mcap` crate.
+struct Framed {
+    bytes: Vec<u8>,
+    starts: Vec<u64>,
+    /// (topic, log time, data, end of the enclosing top-level record).
+    messages: Vec<(String, u64, Vec<u8>, u64)>,
+}
+
+fn framed_reference() -> &'static Framed {
+    static F: std::sync::OnceLock<Framed> = std::sync::OnceLock::new();
+    F.get_or_init(|| {
+        let bytes = std::fs::read(fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap"))
+            .expect("reference");
+        let mut starts = Vec::new();
+        let mut channels = BTreeMap::new();
+        let mut messages = Vec::new();
+        let mut pos = 8usize;
+        while pos + 9 <= bytes.len() - 8 {
+            starts.push(pos as u64);
+            let opcode = bytes[pos];
+            let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().expect("len")) as usize;
+            let body = &bytes[pos + 9..pos + 9 + len];
+            let end = (pos + 9 + len) as u64;
+            let mut fold = |r: mcap::records::Record<'_>| match r {
+                mcap::records::Record::Channel(c) => {
+                    channels.insert(c.id, c.topic);
+                }
+                mcap::records::Record::Message { header, data } => messages.push((
+                    channels[&header.channel_id].clone(),
+                    header.log_time,
+                    data.to_vec(),
+                    end,
+                )),
+                _ => {}
+            };
+            match mcap::parse_record(opcode, body).expect("record") {
+                mcap::records::Record::Chunk { header, data } => {
+                    for r in mcap::read::ChunkReader::new(header, &data).expect("chunk") {
+                        fold(r.expect("chunk record"));
+                    }
+                }
+                r => fold(r),
+            }
+            pos += 9 + len;
+        }
+        assert_eq!(pos, bytes.len() - 8, "the closing magic follows the footer");
+        starts.push(pos as u64);
+        Framed {
+            bytes,
+            starts,
+            messages,
+        }
+    })
+}
+
+/// Any prefix of a valid recording is read exactly up to the damage: the messages of the
+/// records that end within it, in order, and one warning naming the offset of the first record
+/// it cuts (or where it ends, on a record boundary).
+fn check_prefix(f: &Framed, len: usize) {
+    let mut got = Vec::new();
+    let s =
+        geomimic::store::scan_bytes(std::path::Path::new("prefix.mcap"), &f.bytes[..len], |m| {
+            got.push((m.channel.topic.clone(), m.log_time, m.data.to_vec()));
+            Ok(())
+        });
+    if len < 8 {
+        assert!(matches!(s, Err(Error::NotMcap { .. })), "{len}: {s:?}");
+        return;
+    }
+    let s = s.expect("scan");
+    let expected: Vec<_> = f
+        .messages
+        .iter()
+        .filter(|m| m.3 <= len as u64)
+        .map(|m| (m.0.clone(), m.1, m.2.clone()))
+        .collect();
+    assert_eq!(got.len(), expected.len(), "prefix of {len} bytes");
+    assert!(got == expected, "prefix of {len} bytes: other messages");
+    assert!(!s.complete);
+    assert_eq!(s.warnings.len(), 1, "{len}: {:?}", s.warnings);
+    let damage = *f
+        .starts
+        .iter()
+        .filter(|&&o| o <= len as u64)
+        .max()
+        .expect("a record start");
+    assert!(
+        s.warnings[0].starts_with(&format!("offset {damage}:")),
+        "{len}: expected the damage at {damage}: {}",
+        s.warnings[0]
+    );
+}
+
+#[test]
+fn every_prefix_around_a_record_boundary_is_read_up_to_the_damage() {
+    let f = framed_reference();
+    assert_eq!(f.messages.len(), 826);
+    check_prefix(f, f.bytes.len() - 1);
+    // Every 16th record and the last ones (scanning a prefix reads all of it).
+    let n = f.starts.len();
+    for (i, &o) in f.starts.iter().enumerate() {
+        if i % 16 != 0 && i + 4 < n {
+            continue;
+        }
+        for len in [o.saturating_sub(1), o, o + 1, o + 9] {
+            if len < f.bytes.len() as u64 {
+                check_prefix(f, len as usize);
+            }
+        }
+    }
+    // The whole file reads completely and gives every message.
+    let mut n = 0;
+    let s = geomimic::store::scan_bytes(std::path::Path::new("whole.mcap"), &f.bytes, |_| {
+        n += 1;
+        Ok(())
+    })
+    .expect("scan");
+    assert!(s.complete && s.warnings.is_empty() && n == 826);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(100))]
+    #[test]
+    fn any_prefix_is_read_up_to_the_damage(frac in 0.0f64..1.0) {
+        let f = framed_reference();
+        check_prefix(f, (frac * f.bytes.len() as f64) as usize);
+    }
+}
+
+/// A chunk damaged in the middle of a file: `inspect` lists what comes before it, then the
+/// damage with its offset, and exits 1.
+#[test]
+fn inspect_lists_what_precedes_a_damaged_chunk() {
+    let f = framed_reference();
+    // The 200th chunk: flip a byte in the middle of its compressed records.
+    let chunk = f
+        .starts
+        .iter()
+        .copied()
+        .filter(|&o| f.bytes[o as usize] == 0x06)
+        .nth(199)
+        .expect("chunk");
+    let end = f.starts[f.starts.iter().position(|&o| o == chunk).expect("start") + 1];
+    let mut bytes = f.bytes.clone();
+    let mid = ((chunk + end) / 2) as usize;
+    bytes[mid] ^= 0x5a;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("damaged.mcap");
+    std::fs::write(&path, &bytes).expect("write");
+    let before = f.messages.iter().filter(|m| m.3 <= chunk).count();
+    let o = crate::common::geomimic(&["inspect", &path.display().to_string(), "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("listing before the error");
+    assert_eq!(v[0]["message_count"].as_u64(), Some(before as u64));
+    let w = v[0]["warnings"][0].as_str().expect("warning");
+    assert!(
+        w.starts_with(&format!("offset {chunk}: Chunk record")),
+        "{w}"
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("damaged") && e.contains("damaged.mcap"), "{e}");
+    // The text listing too.
+    let o = crate::common::geomimic(&["inspect", &path.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains(&format!("{before} messages")), "{text}");
+    assert!(text.contains(&format!("damaged: offset {chunk}")), "{text}");
+}
