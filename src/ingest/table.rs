@@ -52,6 +52,43 @@ impl TableFormat {
     }
 }
 
+/// Polars reads in progress, during which a panic inside polars is not printed (it becomes
+/// the error of [`guard_polars`]).
+static POLARS_READS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Runs a polars read; a panic inside it (polars panics on some damaged Parquet files instead
+/// of returning an error) becomes a [`PolarsError`] naming it, and is not printed.
+fn guard_polars<T>(path: &Path, read: impl FnOnce() -> PolarsResult<T>) -> PolarsResult<T> {
+    use std::sync::atomic::Ordering;
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let in_polars = info.location().is_some_and(|l| l.file().contains("polars"));
+            if !(in_polars && POLARS_READS.load(Ordering::SeqCst) > 0) {
+                previous(info);
+            }
+        }));
+    });
+    POLARS_READS.fetch_add(1, Ordering::SeqCst);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(read));
+    POLARS_READS.fetch_sub(1, Ordering::SeqCst);
+    r.unwrap_or_else(|p| {
+        let what = p
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default();
+        Err(PolarsError::ComputeError(
+            format!(
+                "{} is damaged: the table reader stopped on it ({what})",
+                path.display()
+            )
+            .into(),
+        ))
+    })
+}
+
 fn table_error(path: &Path, e: PolarsError) -> Error {
     Error::Table {
         path: path.to_path_buf(),
@@ -124,7 +161,7 @@ impl Table {
         };
         let bytes = bytes.as_ref();
         let sha256 = sha256_hex(bytes);
-        let df = match format {
+        let df = guard_polars(path, || match format {
             TableFormat::Csv => {
                 let text_read = || {
                     CsvReadOptions::default()
@@ -149,7 +186,7 @@ impl Table {
                 }
             }
             TableFormat::Parquet => ParquetReader::new(std::io::Cursor::new(bytes)).finish(),
-        }
+        })
         .map_err(|e| match format {
             TableFormat::Csv => ragged_row(path, bytes).unwrap_or_else(|| table_error(path, e)),
             TableFormat::Parquet => table_error(path, e),
@@ -433,7 +470,14 @@ fn unit_quaternion(q: Quaternion<f64>) -> Option<UnitQuaternion<f64>> {
     } else if (norm - 1.0).abs() <= 4.0 * f64::EPSILON {
         Some(UnitQuaternion::new_unchecked(q))
     } else {
-        Some(UnitQuaternion::from_quaternion(q))
+        // Scaled by the largest component first, so that components near f64::MAX (whose
+        // squares overflow) normalise instead of turning into NaN.
+        let m = q.coords.amax();
+        if !m.is_finite() {
+            return None;
+        }
+        let u = q / m;
+        Some(UnitQuaternion::new_unchecked(u / u.norm()))
     }
 }
 

@@ -163,6 +163,27 @@ impl Robot {
                 }
             };
             let axis = Vector3::from(j.axis.xyz.0);
+            let numbers = j
+                .origin
+                .xyz
+                .0
+                .iter()
+                .chain(&j.origin.rpy.0)
+                .chain(&j.axis.xyz.0)
+                .chain([&j.limit.lower, &j.limit.upper, &j.limit.velocity]);
+            if numbers.clone().any(|v| v.is_nan())
+                || j.origin
+                    .xyz
+                    .0
+                    .iter()
+                    .chain(&j.origin.rpy.0)
+                    .any(|v| !v.is_finite())
+            {
+                return Err(bad(format!(
+                    "joint `{}`: an origin, axis or limit that is not a finite number",
+                    j.name
+                )));
+            }
             let norm = axis.norm();
             if kind != JointKind::Fixed && !(norm.is_finite() && norm > 1e-12) {
                 return Err(bad(format!("joint `{}`: zero axis", j.name)));
@@ -219,6 +240,20 @@ impl Robot {
                 )));
             }
         };
+        // Every link must reach the root: a cycle beside the tree would leave some without.
+        for start in &links {
+            let mut link = start;
+            let mut steps = 0;
+            while let Some(&j) = parent_joint.get(link) {
+                steps += 1;
+                if steps > joints.len() {
+                    return Err(bad(format!(
+                        "the joints form a cycle through link `{start}`"
+                    )));
+                }
+                link = &joints[j].parent;
+            }
+        }
         Ok(Self {
             name: urdf.name,
             urdf: text.to_string(),

@@ -440,7 +440,7 @@ impl Scan {
                     };
                     let inner_opcode = head.array::<1>("opcode")?[0];
                     let len = head.len(true, "record length")?;
-                    let inner = head.take(len, opcode_name(inner_opcode))?;
+                    let inner = head.take(len, &format!("{} record", opcode_name(inner_opcode)))?;
                     pos += 9 + len;
                     if let Flow::Stop = self
                         .on_record(inner_opcode, inner, offset, true, on_message)

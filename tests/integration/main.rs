@@ -10,6 +10,7 @@ mod common;
 mod compare;
 mod control;
 mod coords;
+mod fuzz;
 mod generate;
 mod gmm;
 mod gmr;
