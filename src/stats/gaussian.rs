@@ -163,7 +163,9 @@ pub fn frechet_mean<M: Manifold>(
     })
 }
 
-/// [`frechet_mean`] for the known manifolds. On a product `sum_n |Log_mu(x_n)|^2` separates
+/// [`frechet_mean`] for the known manifolds: on S^1, S^2, S^3 and unit quaternions by
+/// Newton's method with the same fixed point, stopping rule and history (see
+/// [`super::sphere_mean`]), on Euclidean spaces by eq. (10) (one step). On a product `sum_n |Log_mu(x_n)|^2` separates
 /// into one sum per factor (eq. 17), and the product iteration of eq. (10) moves every factor
 /// exactly as that factor's own iteration would; so each factor is iterated on its own with the
 /// same rule and stops when its own step is below the tolerance (a Euclidean factor after one
@@ -177,6 +179,17 @@ pub fn frechet_mean_known(
     settings: &MeanSettings,
 ) -> Result<FrechetMean> {
     let KnownManifold::Product(p) = m else {
+        if matches!(m, KnownManifold::Sphere(_) | KnownManifold::Quaternion(_)) {
+            settings.validate()?;
+            let total = check_data(m, points, weights)?;
+            let mut start = vec![0.0; m.ambient_dim()];
+            m.extrinsic_mean_into(points.as_slice(), m.ambient_dim(), 0, weights, &mut start);
+            if let Some(fm) =
+                super::sphere_mean::newton_mean(m, points, weights, total, &start, settings)
+            {
+                return Ok(fm);
+            }
+        }
         return frechet_mean(m, points, weights, settings);
     };
     settings.validate()?;

@@ -5,6 +5,7 @@ mod gmm;
 mod gmr;
 pub mod linalg;
 mod search;
+pub mod sphere_mean;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,

@@ -357,3 +357,86 @@ fn golden_section_finds_the_minimum_of_a_parabola_and_of_a_cosine() {
     let x = golden_section(|x| x, 0.0, 1.0, 60);
     assert!(x < 1e-9, "{x}");
 }
+
+/// Points around `centre` on S^(a-1): tangent offsets of standard deviation `sd` (rad), mapped
+/// by Exp.
+fn cloud(m: &KnownManifold, centre: &[f64], n: usize, sd: f64, rng: &mut Rng) -> Points {
+    let a = centre.len();
+    let mut p = Points::new(a);
+    let mut v = vec![0.0; a];
+    let mut x = vec![0.0; a];
+    for _ in 0..n {
+        let r: Vec<f64> = (0..a).map(|_| rng.normal(sd)).collect();
+        let c: f64 = r.iter().zip(centre).map(|(r, c)| r * c).sum();
+        for k in 0..a {
+            v[k] = r[k] - c * centre[k];
+        }
+        m.exp_into(centre, &v, &mut x);
+        p.push(&x).expect("length");
+    }
+    p
+}
+
+/// The fit's mean on spheres and quaternions (Newton's method, `sphere_mean`) is eq. (10)'s
+/// fixed point: the same mean as eq. (10) run to convergence, in fewer steps, for narrow and
+/// wide clouds, weighted or not, and the same bits with one thread or two.
+#[test]
+fn the_newton_mean_is_the_fixed_point_of_eq_10() {
+    let mut rng = Rng::new(11);
+    let cases = [
+        (KnownManifold::sphere(1), 0.3),
+        (KnownManifold::sphere(2), 0.05),
+        (KnownManifold::sphere(2), 0.9),
+        (KnownManifold::sphere(3), 0.5),
+        (KnownManifold::quaternion(), 0.02),
+        (KnownManifold::quaternion(), 0.6),
+    ];
+    let long = MeanSettings {
+        max_iterations: 100_000,
+        ..MeanSettings::default()
+    };
+    for (m, sd) in cases {
+        let centre = normalized(
+            &(0..m.ambient_dim())
+                .map(|k| 1.0 + k as f64)
+                .collect::<Vec<_>>(),
+        );
+        let pts = cloud(&m, &centre, 9_000, sd, &mut rng);
+        let w: Vec<f64> = (0..pts.len()).map(|i| 0.5 + (i % 7) as f64).collect();
+        for weights in [None, Some(w.as_slice())] {
+            let newton = RiemannianGaussian::fit(&m, &pts, weights, &MeanSettings::default())
+                .expect("fit")
+                .mean;
+            let eq10 = frechet_mean(&m, &pts, weights, &long).expect("mean");
+            assert_eq!(eq10.status, MeanStatus::Converged, "{m:?} sd {sd}");
+            assert_eq!(newton.status, MeanStatus::Converged, "{m:?} sd {sd}");
+            assert!(
+                m.dist(&newton.mean, &eq10.mean) < 1e-11,
+                "{m:?} sd {sd}: {:?} vs {:?}",
+                newton.mean,
+                eq10.mean
+            );
+            assert!(newton.iterations <= eq10.iterations, "{m:?} sd {sd}");
+            assert!(newton.final_step < 1e-12);
+            if sd >= 0.5 {
+                assert!(
+                    newton.iterations < eq10.iterations,
+                    "{m:?} sd {sd}: {} Newton steps, {} of eq. (10)",
+                    newton.iterations,
+                    eq10.iterations
+                );
+            }
+            let fit_in = |threads: usize| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("pool")
+                    .install(|| {
+                        RiemannianGaussian::fit(&m, &pts, weights, &MeanSettings::default())
+                            .expect("fit")
+                    })
+            };
+            assert_eq!(fit_in(1), fit_in(2));
+        }
+    }
+}
