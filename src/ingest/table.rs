@@ -520,6 +520,86 @@ impl PoseColumns<'_> {
     }
 }
 
+/// The 3-D poses of a plain CSV file, parsed in parallel without polars: a header, then rows
+/// of exactly as many comma-separated fields, no quotes, the pose columns finite numbers that
+/// Rust's `f64` parser reads whole (correctly rounded, as polars' is), unit-normable
+/// quaternions. Anything else (a planar table, a bad cell, Parquet) gives `None`, and
+/// [`read_poses`] reads the file with polars, whose errors name the row and column. The poses
+/// are the same either way.
+fn plain_csv_poses(path: &Path) -> Option<PoseSet> {
+    use rayon::prelude::*;
+    if TableFormat::from_path(path).ok()? != TableFormat::Csv {
+        return None;
+    }
+    let bytes = std::fs::read(path).ok()?;
+    if memchr::memchr(b'"', &bytes).is_some() {
+        return None;
+    }
+    let text = std::str::from_utf8(&bytes).ok()?;
+    let (header, body) = text.split_once('\n')?;
+    let names: Vec<&str> = header
+        .trim_end_matches('\r')
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let index = |n: &str| {
+        let mut found = names
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c == n)
+            .map(|(i, _)| i);
+        let i = found.next()?;
+        found.next().is_none().then_some(i)
+    };
+    let cols: Vec<usize> = COLUMNS_3D.iter().map(|c| index(c)).collect::<Option<_>>()?;
+    let width = names.len();
+    // Rows, split at line ends into pieces for the threads.
+    let body = body.strip_suffix('\n').unwrap_or(body);
+    if body.is_empty() {
+        return None;
+    }
+    let mut pieces = Vec::new();
+    let mut rest = body;
+    let target = (body.len() / 64).max(1 << 16);
+    while rest.len() > target {
+        let cut = memchr::memchr(b'\n', &rest.as_bytes()[target..]).map(|k| target + k)?;
+        pieces.push(&rest[..cut]);
+        rest = &rest[cut + 1..];
+    }
+    pieces.push(rest);
+    let parsed: Vec<Vec<Pose3>> = pieces
+        .par_iter()
+        .map(|piece| {
+            let mut out = Vec::with_capacity(piece.len() / 60);
+            for line in piece.split('\n') {
+                let line = line.strip_suffix('\r').unwrap_or(line);
+                let mut v = [0.0f64; 7];
+                let mut fields = 0;
+                for (k, f) in line.split(',').enumerate() {
+                    fields += 1;
+                    if let Some(j) = cols.iter().position(|&c| c == k) {
+                        let x: f64 = f.parse().ok()?;
+                        if !x.is_finite() {
+                            return None;
+                        }
+                        v[j] = x;
+                    }
+                }
+                if fields != width {
+                    return None;
+                }
+                let q = unit_quaternion(Quaternion::new(v[3], v[4], v[5], v[6]))?;
+                out.push(Pose3 {
+                    position: Vector3::new(v[0], v[1], v[2]),
+                    orientation: q,
+                });
+            }
+            Some(out)
+        })
+        .collect::<Option<_>>()?;
+    Some(PoseSet::Spatial(parsed.concat()))
+}
+
 /// Lower-case hex SHA-256 of `bytes`.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
@@ -650,6 +730,9 @@ pub fn format_seconds(ns: u64) -> String {
 /// a finite number; quaternions are normalised and a (near-)zero one is an error. Errors name
 /// the file, the 1-based data row and the column.
 pub fn read_poses(path: &Path) -> Result<PoseSet> {
+    if let Some(poses) = plain_csv_poses(path) {
+        return Ok(poses);
+    }
     let mut numeric = COLUMNS_3D.to_vec();
     numeric.push("theta");
     let table = Table::read_with_numbers(path, &numeric)?;

@@ -24,7 +24,7 @@ mod sphere;
 pub use euclidean::Euclidean;
 pub use product::Product;
 pub use quaternion::UnitQuaternions;
-pub use sphere::Sphere;
+pub use sphere::{Sphere, atan2_branchless, atan2_nonnegative};
 
 use crate::error::{Error, Result};
 

@@ -81,11 +81,76 @@ fn log_fixed<const N: usize>(base: &[f64], x: &[f64], out: &mut [f64]) -> bool {
     if s <= f64::MIN_POSITIVE {
         return false;
     }
-    let f = s.atan2(c) / s;
+    let f = atan2_nonnegative(s, c) / s;
     for i in 0..N {
         o[i] = w[i] * f;
     }
     true
+}
+
+/// Cephes' rational approximation of `atan` (numerator, highest power first).
+const ATAN_P: [f64; 5] = [
+    -8.750_608_600_031_904e-1,
+    -1.615_753_718_733_365e1,
+    -7.500_855_792_314_705e1,
+    -1.228_866_684_490_136_2e2,
+    -6.485_021_904_942_025e1,
+];
+/// Its denominator (after a leading 1, highest power first).
+const ATAN_Q: [f64; 5] = [
+    2.485_846_490_142_306_3e1,
+    1.650_270_098_316_988_6e2,
+    4.328_810_604_912_903e2,
+    4.853_903_996_359_137e2,
+    1.945_506_571_482_614e2,
+];
+/// `pi/4` minus its `f64` rounding, to add back.
+const PI_4_LOW: f64 = 3.061_616_997_868_383e-17;
+
+/// `atan2(y, x)` for `y >= 0` (an angle in `[0, pi]`), without branches, so that a loop of
+/// them vectorises: with `t = min(y, |x|) / max(y, |x|)` in `[0, 1]`, Cephes' `atan(t)`
+/// (`t` itself, or `pi/4 + atan((t - 1)/(t + 1))` above 0.66, then
+/// `z + z^3 P(z^2)/Q(z^2)`), then `pi/2 - a` where `y > |x|` and `pi - a` where `x < 0`.
+/// Within 2 ulp of the correctly rounded value (tested against the standard library's).
+#[inline(always)]
+pub fn atan2_nonnegative(y: f64, x: f64) -> f64 {
+    let ax = x.abs();
+    let swap = y > ax;
+    let (num, den) = if swap { (ax, y) } else { (y, ax) };
+    // t = num/den in [0, 1]; above 0.66, z = (t - 1)/(t + 1) = (num - den)/(num + den).
+    let big = num > 0.66 * den;
+    let (zn, zd) = if big {
+        (num - den, num + den)
+    } else {
+        (num, den)
+    };
+    let z = if zd > 0.0 { zn / zd } else { 0.0 };
+    let z2 = z * z;
+    let p = (((ATAN_P[0] * z2 + ATAN_P[1]) * z2 + ATAN_P[2]) * z2 + ATAN_P[3]) * z2 + ATAN_P[4];
+    let q =
+        ((((z2 + ATAN_Q[0]) * z2 + ATAN_Q[1]) * z2 + ATAN_Q[2]) * z2 + ATAN_Q[3]) * z2 + ATAN_Q[4];
+    let r = z + z * (z2 * p / q);
+    let a = if big {
+        std::f64::consts::FRAC_PI_4 + (r + PI_4_LOW)
+    } else {
+        r
+    };
+    let a = if swap {
+        std::f64::consts::FRAC_PI_2 - a + 2.0 * PI_4_LOW
+    } else {
+        a
+    };
+    if x < 0.0 {
+        std::f64::consts::PI - a + 4.0 * PI_4_LOW
+    } else {
+        a
+    }
+}
+
+/// `atan2(y, x)` for any `y`: [`atan2_nonnegative`] of `|y|` with the sign of `y`.
+#[inline(always)]
+pub fn atan2_branchless(y: f64, x: f64) -> f64 {
+    atan2_nonnegative(y.abs(), x).copysign(y)
 }
 
 /// `sin(t) / t`, accurate near 0.
@@ -121,7 +186,7 @@ pub(super) fn sphere_log_jacobian(b: &[f64], y: &[f64], out: &mut [f64]) {
         }
         return;
     }
-    let theta = s.atan2(c);
+    let theta = atan2_nonnegative(s, c);
     let f = theta / s;
     let r2 = s * s + c * c;
     for i in 0..n {
@@ -193,7 +258,7 @@ impl Manifold for Sphere {
             }
             return;
         }
-        let theta = s.atan2(c);
+        let theta = atan2_nonnegative(s, c);
         let f = theta / s;
         for o in out.iter_mut() {
             *o *= f;
@@ -229,7 +294,7 @@ impl Manifold for Sphere {
             .map(|(x, y)| (y - c * x) * (y - c * x))
             .sum::<f64>()
             .sqrt();
-        s.atan2(c)
+        atan2_nonnegative(s, c)
     }
 
     /// The coordinates of each column of `sphere_log_jacobian` (the Jacobian of `Log`).

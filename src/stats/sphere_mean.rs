@@ -22,6 +22,11 @@
 //! For unit quaternions each `x_n` is first brought into mu's hemisphere (the Log of
 //! [`crate::manifold::UnitQuaternions`]); locally this is S^3, so the Hessian is the same.
 //!
+//! The Hessian of the first two steps is kept for the later ones (a chord method: the same
+//! fixed point; near it the Hessian hardly changes), so that a later step costs one Log per
+//! point. On the circle S^1 the Newton step is eq. (10)'s, and each point's angle is found once
+//! ([`circle`]). The arc tangents are [`atan2_nonnegative`], whose loop vectorises.
+//!
 //! The sums run over fixed chunks of points, in parallel, and are added in chunk order: the
 //! result does not depend on the number of threads.
 
@@ -29,6 +34,7 @@ use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 use super::gaussian::{FrechetMean, MeanSettings, MeanStatus};
+pub use crate::manifold::atan2_nonnegative;
 use crate::manifold::{KnownManifold, Manifold, Points, weight};
 
 /// Points per chunk of the parallel sums.
@@ -66,7 +72,8 @@ impl<const A: usize> Sums<A> {
     }
 }
 
-/// The sums over `data[rows]` (rows of `A` coordinates) at `mu`.
+/// The sums over `data[rows]` (rows of `A` coordinates) at `mu`, in three passes: the cosines
+/// and sines of the angles to `mu`, their angles (a loop that vectorises), then the sums.
 fn chunk_sums<const A: usize>(
     manifold: &KnownManifold,
     mu: &SVector<f64, A>,
@@ -74,21 +81,41 @@ fn chunk_sums<const A: usize>(
     first_row: usize,
     weights: Option<&[f64]>,
     antipodal: bool,
+    hessian: bool,
 ) -> Sums<A> {
+    let rows = data.len() / A;
+    let mut cos = vec![0.0; rows];
+    let mut sin = vec![0.0; rows];
+    let mut sign = vec![1.0; rows];
+    for (k, row) in data.chunks_exact(A).enumerate() {
+        let mut c = 0.0;
+        for i in 0..A {
+            c += mu[i] * row[i];
+        }
+        // Brought into mu's hemisphere (quaternions): y = -x, c = -c.
+        let flip = if antipodal && c < 0.0 { -1.0 } else { 1.0 };
+        let c = c * flip;
+        let mut s2 = 0.0;
+        for i in 0..A {
+            let v = flip * row[i] - c * mu[i];
+            s2 += v * v;
+        }
+        cos[k] = c;
+        sin[k] = s2.sqrt();
+        sign[k] = flip;
+    }
+    let theta: Vec<f64> = sin
+        .iter()
+        .zip(&cos)
+        .map(|(&s, &c)| atan2_nonnegative(s, c))
+        .collect();
     let mut s = Sums::zero();
     for (k, row) in data.chunks_exact(A).enumerate() {
         let w = weight(weights, first_row + k);
         if w == 0.0 {
             continue;
         }
-        let mut y = SVector::<f64, A>::from_column_slice(row);
-        let mut c = mu.dot(&y);
-        if antipodal && c < 0.0 {
-            y = -y;
-            c = -c;
-        }
-        let v = y - mu * c;
-        let sn = v.norm();
+        let (c, sn) = (cos[k], sin[k]);
         if sn <= f64::MIN_POSITIVE {
             if c >= 0.0 {
                 // At the mean: Log 0, Hessian P.
@@ -102,12 +129,16 @@ fn chunk_sums<const A: usize>(
             }
             continue;
         }
-        let theta = sn.atan2(c);
-        s.e += v * (w * theta / sn);
-        let g = theta * c / sn;
-        s.g += w * g;
-        let u = v / sn;
-        s.m += (u * u.transpose()) * (w * (1.0 - g));
+        let y = SVector::<f64, A>::from_column_slice(row) * sign[k];
+        let inv = 1.0 / sn;
+        let u = (y - mu * c) * inv;
+        let th = theta[k];
+        s.e += u * (w * th);
+        if hessian {
+            let g = th * c * inv;
+            s.g += w * g;
+            s.m += (u * u.transpose()) * (w * (1.0 - g));
+        }
     }
     s
 }
@@ -119,14 +150,17 @@ fn sums<const A: usize>(
     points: &Points,
     weights: Option<&[f64]>,
     antipodal: bool,
+    hessian: bool,
 ) -> Sums<A> {
     let data = points.as_slice();
     let parts: Vec<Sums<A>> = if points.len() <= CHUNK {
-        vec![chunk_sums(manifold, mu, data, 0, weights, antipodal)]
+        vec![chunk_sums(
+            manifold, mu, data, 0, weights, antipodal, hessian,
+        )]
     } else {
         data.par_chunks(CHUNK * A)
             .enumerate()
-            .map(|(k, d)| chunk_sums(manifold, mu, d, k * CHUNK, weights, antipodal))
+            .map(|(k, d)| chunk_sums(manifold, mu, d, k * CHUNK, weights, antipodal, hessian))
             .collect()
     };
     parts.iter().fold(Sums::zero(), |a, p| a.add(p))
@@ -147,18 +181,29 @@ fn newton<const A: usize>(
     let mut history = Vec::new();
     let mut status = MeanStatus::MaxIterations;
     let mut next = [0.0; A];
-    for _ in 0..settings.max_iterations {
-        let s = sums(manifold, &mu, points, weights, antipodal);
+    // The Hessian of the first two steps is kept for the rest (a chord method: the same fixed
+    // point, and the Hessian changes little once the mean is close).
+    let mut kept: Option<Option<nalgebra::Cholesky<f64, nalgebra::Const<A>>>> = None;
+    for iteration in 0..settings.max_iterations {
+        let fresh = iteration < 2 || kept.is_none();
+        let s = sums(manifold, &mu, points, weights, antipodal, fresh);
         let e = s.e / total;
         let size = e.norm();
-        let newton_step = (!s.antipode)
-            .then(|| {
+        if fresh {
+            kept = Some(if s.antipode {
+                None
+            } else {
                 let h = (SMatrix::<f64, A, A>::identity() - mu * mu.transpose()) * (s.g / total)
                     + s.m / total
                     + mu * mu.transpose();
-                h.cholesky().map(|c| c.solve(&e))
-            })
-            .flatten()
+                h.cholesky()
+            });
+        }
+        let newton_step = kept
+            .as_ref()
+            .and_then(|c| c.as_ref())
+            .filter(|_| !s.antipode)
+            .map(|c| c.solve(&e))
             .filter(|d| d.iter().all(|v| v.is_finite()) && d.norm() <= std::f64::consts::FRAC_PI_2);
         let step = newton_step.unwrap_or(e);
         manifold.exp_into(mu.as_slice(), step.as_slice(), &mut next);
@@ -171,6 +216,65 @@ fn newton<const A: usize>(
     }
     FrechetMean {
         mean: mu.as_slice().to_vec(),
+        status,
+        iterations: history.len(),
+        final_step: history.last().copied().unwrap_or(0.0),
+        history,
+    }
+}
+
+/// Eq. (10) on the circle S^1, where Newton's step is eq. (10)'s (the tangent space is the
+/// direction of every Log, so `H = 1`): each point's angle `phi_n = atan2(y_n, x_n)` is found
+/// once, and `Log_mu(x_n) = phi_n - phi_mu` wrapped into `(-pi, pi]`, so that a step costs a
+/// subtraction per point instead of an arc tangent (points all around the circle take many
+/// steps). The mean is `(cos phi, sin phi)`.
+fn circle(
+    points: &Points,
+    weights: Option<&[f64]>,
+    total: f64,
+    start: &[f64],
+    settings: &MeanSettings,
+) -> FrechetMean {
+    use std::f64::consts::{PI, TAU};
+    let angles: Vec<f64> = points
+        .iter()
+        .map(|x| crate::manifold::atan2_branchless(x[1], x[0]))
+        .collect();
+    let mut phi = crate::manifold::atan2_branchless(start[1], start[0]);
+    let mut history = Vec::new();
+    let mut status = MeanStatus::MaxIterations;
+    for _ in 0..settings.max_iterations {
+        // Branch-free wrapping (random angles would mispredict every other branch), four
+        // running sums so that the additions pipeline.
+        let part = |first: usize, a: &[f64]| {
+            let mut sums = [0.0; 4];
+            for (k, t) in a.iter().enumerate() {
+                let d = t - phi;
+                let d = d - TAU * f64::from(u8::from(d > PI)) + TAU * f64::from(u8::from(d <= -PI));
+                sums[k % 4] += weight(weights, first + k) * d;
+            }
+            (sums[0] + sums[1]) + (sums[2] + sums[3])
+        };
+        let parts: Vec<f64> = angles
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(k, a)| part(k * CHUNK, a))
+            .collect();
+        let e = parts.iter().sum::<f64>() / total;
+        phi += e;
+        if phi > PI {
+            phi -= TAU;
+        } else if phi <= -PI {
+            phi += TAU;
+        }
+        history.push(e.abs());
+        if e.abs() < settings.tolerance {
+            status = MeanStatus::Converged;
+            break;
+        }
+    }
+    FrechetMean {
+        mean: vec![phi.cos(), phi.sin()],
         status,
         iterations: history.len(),
         final_step: history.last().copied().unwrap_or(0.0),
@@ -194,7 +298,7 @@ pub(super) fn newton_mean(
         _ => return None,
     };
     Some(match a {
-        2 => newton::<2>(manifold, points, weights, total, start, settings, antipodal),
+        2 if !antipodal => circle(points, weights, total, start, settings),
         3 => newton::<3>(manifold, points, weights, total, start, settings, antipodal),
         4 => newton::<4>(manifold, points, weights, total, start, settings, antipodal),
         _ => return None,

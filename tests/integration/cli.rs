@@ -514,3 +514,29 @@ fn stale_temporary_files_are_removed_by_a_later_write() {
     }
     assert!(out.join("two-a.mcap").exists());
 }
+
+/// The plain-CSV fast path of `select` and the polars reader give the same poses: the same
+/// file with CRLF line ends, an extra text column and a quoted cell (polars) selects alike.
+#[test]
+fn plain_and_quoted_csv_select_alike() {
+    let src = crate::common::fixture("conventions/can_side_grasps.csv");
+    let text = std::fs::read_to_string(&src).expect("read");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut variant = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let extra = if k == 0 {
+            "note".to_string()
+        } else if k == 3 {
+            "\"a, b\"".into()
+        } else {
+            format!("n{k}")
+        };
+        variant.push_str(&format!("{line},{extra}\r\n"));
+    }
+    let other = dir.path().join("variant.csv");
+    std::fs::write(&other, variant).expect("write");
+    let a = geomimic(&["select", &src.display().to_string(), "--json"]);
+    let b = geomimic(&["select", &other.display().to_string(), "--json"]);
+    assert!(a.status.success() && b.status.success(), "{}", stderr(&b));
+    assert_eq!(json(&a)["candidates"], json(&b)["candidates"]);
+}

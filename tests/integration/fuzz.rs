@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use targets::{Outcome, Scratch, not_finite, targets};
 
 /// Inputs per target in `cargo test` (the README gives the command for a million).
-const SHORT_RUN: u64 = 2_000;
+const SHORT_RUN: u64 = 3_000;
 
 #[test]
 fn every_seed_input_is_read() {

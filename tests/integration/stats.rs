@@ -440,3 +440,48 @@ fn the_newton_mean_is_the_fixed_point_of_eq_10() {
         }
     }
 }
+
+proptest::proptest! {
+    /// The branch-free arc tangent of the sphere means agrees with the standard library's to
+    /// 2 ulp of the angle (and of pi/2 for tiny angles).
+    #[test]
+    fn the_branch_free_atan2_is_the_standard_one(y in 0.0f64..10.0, x in -10.0f64..10.0, e in -300i32..300) {
+        let scale = 10f64.powi(e / 10);
+        let (y, x) = (y * scale, x * scale);
+        let a = geomimic::stats::sphere_mean::atan2_nonnegative(y, x);
+        let b = y.atan2(x);
+        proptest::prop_assert!((a - b).abs() <= 2.0 * f64::EPSILON * b.abs().max(f64::MIN_POSITIVE), "{y} {x}: {a} vs {b}");
+    }
+}
+
+#[test]
+fn the_branch_free_atan2_at_the_edges() {
+    use geomimic::stats::sphere_mean::atan2_nonnegative as f;
+    for (y, x) in [
+        (0.0, 1.0),
+        (0.0, -1.0),
+        (1.0, 0.0),
+        (1.0, 1.0),
+        (1.0, -1.0),
+        (0.0, 0.0),
+        (1e-300, 1.0),
+        (1.0, 1e-300),
+        (0.66, 1.0),
+        (0.6600001, 1.0),
+    ] {
+        let (a, b) = (f(y, x), f64::atan2(y, x));
+        assert!(
+            (a - b).abs() <= 2.0 * f64::EPSILON * b.abs(),
+            "{y} {x}: {a} vs {b}"
+        );
+    }
+}
+
+proptest::proptest! {
+    #[test]
+    fn the_signed_branch_free_atan2_is_the_standard_one(y in -10.0f64..10.0, x in -10.0f64..10.0) {
+        let a = geomimic::manifold::atan2_branchless(y, x);
+        let b = y.atan2(x);
+        proptest::prop_assert!((a - b).abs() <= 2.0 * f64::EPSILON * b.abs().max(f64::MIN_POSITIVE), "{y} {x}: {a} vs {b}");
+    }
+}
