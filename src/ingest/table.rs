@@ -268,6 +268,20 @@ impl Table {
         mut f: impl FnMut(usize, Cell<'_>) -> Result<()>,
     ) -> Result<()> {
         let series = self.series(name, expected)?;
+        // A damaged Parquet file can give a column fewer values than the table has rows.
+        if series.len() != self.height() {
+            return Err(table_error(
+                &self.path,
+                PolarsError::ComputeError(
+                    format!(
+                        "column `{name}` has {} values, the table has {} rows (damaged)",
+                        series.len(),
+                        self.height()
+                    )
+                    .into(),
+                ),
+            ));
+        }
         if series.dtype() == &DataType::String {
             let ca = series.str().map_err(|e| table_error(&self.path, e))?;
             for (row, cell) in ca.iter().enumerate() {
@@ -320,6 +334,20 @@ impl Table {
                     Cow::Owned(all)
                 }
             };
+            // A damaged Parquet file can give a column fewer values than the table has rows.
+            if values.len() != self.height() {
+                return Err(table_error(
+                    &self.path,
+                    PolarsError::ComputeError(
+                        format!(
+                            "column `{name}` has {} values, the table has {} rows (damaged)",
+                            values.len(),
+                            self.height()
+                        )
+                        .into(),
+                    ),
+                ));
+            }
             // Only finiteness is left to check (a fold without early exit, which vectorises;
             // the position only when one is not).
             if !values.iter().fold(true, |all, v| all & v.is_finite())

@@ -142,6 +142,11 @@ fn inputs_that_once_crashed_are_refused_with_a_message() {
             "quaternion-whose-square-overflows.parquet",
             "read",
         ),
+        (
+            "parquet",
+            "polars-asserts-on-a-value-count.parquet",
+            "is damaged",
+        ),
     ];
     let all = targets();
     let scratch = Scratch::new();
