@@ -5,6 +5,7 @@ mod cdr;
 mod demos;
 mod export;
 mod markers;
+mod parquet_check;
 mod robot;
 mod synthetic;
 mod table;

@@ -185,7 +185,12 @@ impl Table {
                     None => text_read(),
                 }
             }
-            TableFormat::Parquet => ParquetReader::new(std::io::Cursor::new(bytes)).finish(),
+            TableFormat::Parquet => match super::parquet_check::check(bytes) {
+                Ok(()) => ParquetReader::new(std::io::Cursor::new(bytes)).finish(),
+                Err(why) => Err(PolarsError::ComputeError(
+                    format!("{} is damaged: {why}", path.display()).into(),
+                )),
+            },
         })
         .map_err(|e| match format {
             TableFormat::Csv => ragged_row(path, bytes).unwrap_or_else(|| table_error(path, e)),

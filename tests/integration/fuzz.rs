@@ -135,7 +135,7 @@ fn inputs_that_once_crashed_are_refused_with_a_message() {
         (
             "parquet",
             "polars-asserts-on-a-page-offset.parquet",
-            "is damaged: the table reader stopped on it",
+            "is damaged",
         ),
         (
             "parquet",
@@ -146,6 +146,11 @@ fn inputs_that_once_crashed_are_refused_with_a_message() {
             "parquet",
             "polars-asserts-on-a-value-count.parquet",
             "is damaged",
+        ),
+        (
+            "parquet",
+            "page-claims-negative-values.parquet",
+            "page at 4: -58 values in 102 bytes",
         ),
     ];
     let all = targets();
