@@ -304,23 +304,7 @@ pub fn targets() -> Vec<Target> {
             about: "ROS 2 bags (MCAP, CDR sensor_msgs/JointState) ingested as robot runs",
             corpus: vec![bag.clone()],
             kind: Kind::Binary,
-            run: |s, b| {
-                let input = s.file("bag.mcap", b);
-                let out = s.out();
-                let opts = geomimic::ingest::RobotOptions {
-                    urdf: None,
-                    frame: None,
-                    topic: None,
-                    task: String::new(),
-                    object: None,
-                    sort: false,
-                    force: true,
-                };
-                match geomimic::ingest::ingest_robot(&input, &out, &opts) {
-                    Ok(rec) => check(geomimic::store::read_take(&rec)),
-                    Err(e) => Err(e.to_string()),
-                }
-            },
+            run: |s, b| robot(s, &s.file("bag.mcap", b)),
         },
         Target {
             name: "cdr",
@@ -353,23 +337,7 @@ pub fn targets() -> Vec<Target> {
             about: "robot runs as joint tables (CSV), forward kinematics to recordings",
             corpus: vec![corpus("robot.csv")],
             kind: Kind::Text,
-            run: |s, b| {
-                let input = s.file("run.csv", b);
-                let out = s.out();
-                let opts = geomimic::ingest::RobotOptions {
-                    urdf: None,
-                    frame: None,
-                    topic: None,
-                    task: String::new(),
-                    object: None,
-                    sort: false,
-                    force: true,
-                };
-                match geomimic::ingest::ingest_robot(&input, &out, &opts) {
-                    Ok(rec) => check(geomimic::store::read_take(&rec)),
-                    Err(e) => Err(e.to_string()),
-                }
-            },
+            run: |s, b| robot(s, &s.file("run.csv", b)),
         },
         Target {
             name: "aruco",
@@ -464,6 +432,23 @@ pub fn targets() -> Vec<Target> {
             },
         },
     ]
+}
+
+/// A robot run (ROS 2 bag or joint table) ingested with the built-in Panda, then read back.
+fn robot(s: &Scratch, input: &Path) -> Result<Option<String>, String> {
+    let opts = geomimic::ingest::RobotOptions {
+        urdf: None,
+        frame: None,
+        topic: None,
+        task: String::new(),
+        object: None,
+        sort: false,
+        force: true,
+    };
+    match geomimic::ingest::ingest_robot(input, &s.out(), &opts) {
+        Ok(rec) => check(geomimic::store::read_take(&rec)),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 fn demos(s: &Scratch, name: &str, b: &[u8]) -> Result<Option<String>, String> {

@@ -266,6 +266,21 @@ impl Table {
     }
 
     /// Calls `f(row, cell)` for every cell of a column.
+    /// A column with another number of values than the table has rows (a damaged Parquet
+    /// file can give one).
+    fn short_column(&self, name: &str, values: usize) -> Error {
+        table_error(
+            &self.path,
+            PolarsError::ComputeError(
+                format!(
+                    "column `{name}` has {values} values, the table has {} rows (damaged)",
+                    self.height()
+                )
+                .into(),
+            ),
+        )
+    }
+
     fn cells(
         &self,
         name: &str,
@@ -273,19 +288,8 @@ impl Table {
         mut f: impl FnMut(usize, Cell<'_>) -> Result<()>,
     ) -> Result<()> {
         let series = self.series(name, expected)?;
-        // A damaged Parquet file can give a column fewer values than the table has rows.
         if series.len() != self.height() {
-            return Err(table_error(
-                &self.path,
-                PolarsError::ComputeError(
-                    format!(
-                        "column `{name}` has {} values, the table has {} rows (damaged)",
-                        series.len(),
-                        self.height()
-                    )
-                    .into(),
-                ),
-            ));
+            return Err(self.short_column(name, series.len()));
         }
         if series.dtype() == &DataType::String {
             let ca = series.str().map_err(|e| table_error(&self.path, e))?;
@@ -339,19 +343,8 @@ impl Table {
                     Cow::Owned(all)
                 }
             };
-            // A damaged Parquet file can give a column fewer values than the table has rows.
             if values.len() != self.height() {
-                return Err(table_error(
-                    &self.path,
-                    PolarsError::ComputeError(
-                        format!(
-                            "column `{name}` has {} values, the table has {} rows (damaged)",
-                            values.len(),
-                            self.height()
-                        )
-                        .into(),
-                    ),
-                ));
+                return Err(self.short_column(name, values.len()));
             }
             // Only finiteness is left to check (a fold without early exit, which vectorises;
             // the position only when one is not).
