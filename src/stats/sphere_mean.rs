@@ -84,10 +84,15 @@ fn chunk_sums<const A: usize>(
     hessian: bool,
 ) -> Sums<A> {
     let rows = data.len() / A;
+    // Per point: w = y - c mu (y in mu's hemisphere for quaternions), c = mu . y, s = |w|.
+    let mut tangent = vec![0.0; data.len()];
     let mut cos = vec![0.0; rows];
     let mut sin = vec![0.0; rows];
-    let mut sign = vec![1.0; rows];
-    for (k, row) in data.chunks_exact(A).enumerate() {
+    for (k, (row, v)) in data
+        .chunks_exact(A)
+        .zip(tangent.chunks_exact_mut(A))
+        .enumerate()
+    {
         let mut c = 0.0;
         for i in 0..A {
             c += mu[i] * row[i];
@@ -97,20 +102,27 @@ fn chunk_sums<const A: usize>(
         let c = c * flip;
         let mut s2 = 0.0;
         for i in 0..A {
-            let v = flip * row[i] - c * mu[i];
-            s2 += v * v;
+            v[i] = flip * row[i] - c * mu[i];
+            s2 += v[i] * v[i];
         }
         cos[k] = c;
         sin[k] = s2.sqrt();
-        sign[k] = flip;
     }
-    let theta: Vec<f64> = sin
+    // theta = atan2(s, c) and Log = (theta / s) w, in a loop without branches.
+    let scale: Vec<f64> = sin
         .iter()
         .zip(&cos)
-        .map(|(&s, &c)| atan2_nonnegative(s, c))
+        .map(|(&s, &c)| {
+            let t = atan2_nonnegative(s, c);
+            if s > f64::MIN_POSITIVE { t / s } else { 0.0 }
+        })
         .collect();
     let mut s = Sums::zero();
-    for (k, row) in data.chunks_exact(A).enumerate() {
+    for (k, (row, v)) in data
+        .chunks_exact(A)
+        .zip(tangent.chunks_exact(A))
+        .enumerate()
+    {
         let w = weight(weights, first_row + k);
         if w == 0.0 {
             continue;
@@ -129,14 +141,14 @@ fn chunk_sums<const A: usize>(
             }
             continue;
         }
-        let y = SVector::<f64, A>::from_column_slice(row) * sign[k];
-        let inv = 1.0 / sn;
-        let u = (y - mu * c) * inv;
-        let th = theta[k];
-        s.e += u * (w * th);
+        let v = SVector::<f64, A>::from_column_slice(v);
+        let f = scale[k];
+        s.e += v * (w * f);
         if hessian {
-            let g = th * c * inv;
+            // theta cot theta = (theta / s) c; u = w / s.
+            let g = f * c;
             s.g += w * g;
+            let u = v / sn;
             s.m += (u * u.transpose()) * (w * (1.0 - g));
         }
     }
