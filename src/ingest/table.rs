@@ -247,12 +247,16 @@ impl Table {
         let Some(actual) = self.names.iter().find(|c| c.trim() == name) else {
             return Err(self.missing(name, expected));
         };
-        Ok(self
+        let series = self
             .df
             .column(actual)
             .map_err(|e| table_error(&self.path, e))?
             .as_materialized_series()
-            .clone())
+            .clone();
+        if series.len() != self.height() {
+            return Err(self.short_column(name, series.len()));
+        }
+        Ok(series)
     }
 
     fn bad(&self, row: usize, column: &str, value: String, reason: &'static str) -> Error {
@@ -288,9 +292,6 @@ impl Table {
         mut f: impl FnMut(usize, Cell<'_>) -> Result<()>,
     ) -> Result<()> {
         let series = self.series(name, expected)?;
-        if series.len() != self.height() {
-            return Err(self.short_column(name, series.len()));
-        }
         if series.dtype() == &DataType::String {
             let ca = series.str().map_err(|e| table_error(&self.path, e))?;
             for (row, cell) in ca.iter().enumerate() {

@@ -149,6 +149,11 @@ fn inputs_that_once_crashed_are_refused_with_a_message() {
         ),
         (
             "parquet",
+            "time-column-shorter-than-the-table.parquet",
+            "damaged",
+        ),
+        (
+            "parquet",
             "page-claims-negative-values.parquet",
             "page at 4: -58 values in 102 bytes",
         ),
