@@ -269,11 +269,7 @@ pub fn targets() -> Vec<Target> {
             corpus: [mcap_variants(demo.clone()), mcap_variants(run.clone())].concat(),
             kind: Kind::Binary,
             run: |_, b| {
-                let mut n = 0usize;
-                let s = geomimic::store::scan_bytes(Path::new("fuzz.mcap"), b, |m| {
-                    n += m.data.len().min(1);
-                    Ok(())
-                });
+                let s = geomimic::store::scan_bytes(Path::new("fuzz.mcap"), b, |_| Ok(()));
                 // Damage is reported as warnings on what was read before it.
                 match s {
                     Ok(s) if !s.warnings.is_empty() => Err(s.warnings.join("; ")),

@@ -163,22 +163,21 @@ impl Robot {
                 }
             };
             let axis = Vector3::from(j.axis.xyz.0);
-            let numbers = j
+            let origin_finite = j
                 .origin
                 .xyz
                 .0
                 .iter()
                 .chain(&j.origin.rpy.0)
-                .chain(&j.axis.xyz.0)
-                .chain([&j.limit.lower, &j.limit.upper, &j.limit.velocity]);
-            if numbers.clone().any(|v| v.is_nan())
-                || j.origin
-                    .xyz
-                    .0
-                    .iter()
-                    .chain(&j.origin.rpy.0)
-                    .any(|v| !v.is_finite())
-            {
+                .all(|v| v.is_finite());
+            let other_nan = j
+                .axis
+                .xyz
+                .0
+                .iter()
+                .chain([&j.limit.lower, &j.limit.upper, &j.limit.velocity])
+                .any(|v| v.is_nan());
+            if !origin_finite || other_nan {
                 return Err(bad(format!(
                     "joint `{}`: an origin, axis or limit that is not a finite number",
                     j.name
