@@ -24,7 +24,7 @@ mod sphere;
 pub use euclidean::Euclidean;
 pub use product::Product;
 pub use quaternion::UnitQuaternions;
-pub use sphere::{Sphere, atan2_branchless, atan2_nonnegative};
+pub use sphere::{Sphere, atan2_branchless, atan2_nonnegative, atan2_over_y_block};
 
 use crate::error::{Error, Result};
 

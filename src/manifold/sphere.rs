@@ -89,7 +89,7 @@ fn log_fixed<const N: usize>(base: &[f64], x: &[f64], out: &mut [f64]) -> bool {
 }
 
 /// Cephes' rational approximation of `atan` (numerator, highest power first).
-const ATAN_P: [f64; 5] = [
+pub(crate) const ATAN_P: [f64; 5] = [
     -8.750_608_600_031_904e-1,
     -1.615_753_718_733_365e1,
     -7.500_855_792_314_705e1,
@@ -97,7 +97,7 @@ const ATAN_P: [f64; 5] = [
     -6.485_021_904_942_025e1,
 ];
 /// Its denominator (after a leading 1, highest power first).
-const ATAN_Q: [f64; 5] = [
+pub(crate) const ATAN_Q: [f64; 5] = [
     2.485_846_490_142_306_3e1,
     1.650_270_098_316_988_6e2,
     4.328_810_604_912_903e2,
@@ -105,7 +105,7 @@ const ATAN_Q: [f64; 5] = [
     1.945_506_571_482_614e2,
 ];
 /// `pi/4` minus its `f64` rounding, to add back.
-const PI_4_LOW: f64 = 3.061_616_997_868_383e-17;
+pub(crate) const PI_4_LOW: f64 = 3.061_616_997_868_383e-17;
 
 /// `atan2(y, x)` for `y >= 0` (an angle in `[0, pi]`), without branches, so that a loop of
 /// them vectorises: with `t = min(y, |x|) / max(y, |x|)` in `[0, 1]`, Cephes' `atan(t)`
@@ -144,6 +144,67 @@ pub fn atan2_nonnegative(y: f64, x: f64) -> f64 {
         std::f64::consts::PI - a + 4.0 * PI_4_LOW
     } else {
         a
+    }
+}
+
+/// `atan2(y_k, x_k) / y_k` for a block of `y_k >= 0` (and `one` where `y_k` is 0 or
+/// subnormal): [`atan2_nonnegative`]'s arithmetic, bit for bit, split into passes with one
+/// division each, so that the divisions of many points are in flight at once instead of
+/// three dependent ones per point.
+#[inline(always)]
+pub fn atan2_over_y_block<const B: usize>(
+    y: &[f64; B],
+    x: &[f64; B],
+    one: f64,
+    out: &mut [f64; B],
+) {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let mut z = [0.0; B];
+    for k in 0..B {
+        let ax = x[k].abs();
+        let swap = y[k] > ax;
+        let (num, den) = if swap { (ax, y[k]) } else { (y[k], ax) };
+        let big = num > 0.66 * den;
+        let (zn, zd) = if big {
+            (num - den, num + den)
+        } else {
+            (num, den)
+        };
+        z[k] = if zd > 0.0 { zn / zd } else { 0.0 };
+    }
+    let mut r = [0.0; B];
+    for k in 0..B {
+        let z2 = z[k] * z[k];
+        let p = (((ATAN_P[0] * z2 + ATAN_P[1]) * z2 + ATAN_P[2]) * z2 + ATAN_P[3]) * z2 + ATAN_P[4];
+        let q = ((((z2 + ATAN_Q[0]) * z2 + ATAN_Q[1]) * z2 + ATAN_Q[2]) * z2 + ATAN_Q[3]) * z2
+            + ATAN_Q[4];
+        r[k] = z[k] + z[k] * (z2 * p / q);
+    }
+    for k in 0..B {
+        let ax = x[k].abs();
+        let swap = y[k] > ax;
+        let (num, den) = if swap { (ax, y[k]) } else { (y[k], ax) };
+        let big = num > 0.66 * den;
+        let a = if big {
+            FRAC_PI_4 + (r[k] + PI_4_LOW)
+        } else {
+            r[k]
+        };
+        let a = if swap {
+            FRAC_PI_2 - a + 2.0 * PI_4_LOW
+        } else {
+            a
+        };
+        let t = if x[k] < 0.0 {
+            PI - a + 4.0 * PI_4_LOW
+        } else {
+            a
+        };
+        out[k] = if y[k] > f64::MIN_POSITIVE {
+            t / y[k]
+        } else {
+            one
+        };
     }
 }
 

@@ -70,7 +70,11 @@ pub struct FrechetMean {
     pub history: Vec<f64>,
 }
 
-fn check_data<M: Manifold>(m: &M, points: &Points, weights: Option<&[f64]>) -> Result<f64> {
+pub(super) fn check_data<M: Manifold>(
+    m: &M,
+    points: &Points,
+    weights: Option<&[f64]>,
+) -> Result<f64> {
     if points.ambient_dim() != m.ambient_dim() {
         return Err(Error::Length {
             what: "points",
@@ -185,7 +189,7 @@ pub fn frechet_mean_known(
             let mut start = vec![0.0; m.ambient_dim()];
             m.extrinsic_mean_into(points.as_slice(), m.ambient_dim(), 0, weights, &mut start);
             if let Some(fm) =
-                super::sphere_mean::newton_mean(m, points, weights, total, &start, settings)
+                super::sphere_mean::newton_mean(m, points, weights, total, &start, settings, false)
             {
                 return Ok(fm);
             }

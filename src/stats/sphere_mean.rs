@@ -25,7 +25,14 @@
 //! The Hessian of the first two steps is kept for the later ones (a chord method: the same
 //! fixed point; near it the Hessian hardly changes), so that a later step costs one Log per
 //! point. On the circle S^1 the Newton step is eq. (10)'s, and each point's angle is found once
-//! ([`circle`]). The arc tangents are [`atan2_nonnegative`], whose loop vectorises.
+//! ([`circle`]).
+//!
+//! The points are stored as columns (one array per coordinate) and visited in blocks of
+//! [`BLOCK`]: the cosines, sines and arc tangents ([`atan2_over_y_block`], one division per
+//! pass) of a block are loops that vectorise, and a step without the Hessian adds
+//! `w (theta / s) (y - c mu)` into [`LANES`] running sums without storing the tangents. The
+//! loops are compiled for AVX2 too and chosen at run time (pulp); no multiply-add is fused,
+//! so the instruction set does not change a bit ([`portable_mean`] is the baseline).
 //!
 //! The sums run over fixed chunks of points, in parallel, and are added in chunk order: the
 //! result does not depend on the number of threads.
@@ -34,8 +41,8 @@ use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 use super::gaussian::{FrechetMean, MeanSettings, MeanStatus};
-pub use crate::manifold::atan2_nonnegative;
 use crate::manifold::{KnownManifold, Manifold, Points, weight};
+pub use crate::manifold::{atan2_nonnegative, atan2_over_y_block};
 
 /// Points per chunk of the parallel sums.
 const CHUNK: usize = 4096;
@@ -72,114 +79,349 @@ impl<const A: usize> Sums<A> {
     }
 }
 
-/// The sums over `data[rows]` (rows of `A` coordinates) at `mu`, in three passes: the cosines
-/// and sines of the angles to `mu`, their angles (a loop that vectorises), then the sums.
+/// Points per block of the inner loops: the block's cosines, sines, tangents and scales live
+/// on the stack, so that an iteration allocates nothing.
+const BLOCK: usize = 128;
+
+/// The points' coordinates as columns (structure of arrays), so that the loops over points
+/// vectorise: `cols[i][n]` is coordinate `i` of point `n`.
+struct Columns<const A: usize> {
+    cols: [Vec<f64>; A],
+}
+
+impl<const A: usize> Columns<A> {
+    fn new(points: &Points) -> Self {
+        let n = points.len();
+        let mut cols: [Vec<f64>; A] = std::array::from_fn(|_| Vec::with_capacity(n));
+        for row in points.as_slice().chunks_exact(A) {
+            for (col, &x) in cols.iter_mut().zip(row) {
+                col.push(x);
+            }
+        }
+        Self { cols }
+    }
+
+    fn len(&self) -> usize {
+        self.cols[0].len()
+    }
+
+    /// The points `first..first + len` into `x`, zero-padded to a full block.
+    fn copy_block(&self, first: usize, len: usize, x: &mut [[f64; BLOCK]; A]) {
+        for (xi, col) in x.iter_mut().zip(&self.cols) {
+            xi[..len].copy_from_slice(&col[first..first + len]);
+            xi[len..].fill(0.0);
+        }
+    }
+}
+
+/// The sums over the points `first_row..first_row + rows` at `mu`, block by block, each in
+/// three passes: the cosines and sines of the angles to `mu` and the tangents, their angles
+/// (a loop that vectorises), then the sums (in point order).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn chunk_sums<const A: usize>(
     manifold: &KnownManifold,
     mu: &SVector<f64, A>,
-    data: &[f64],
+    columns: &Columns<A>,
     first_row: usize,
+    rows: usize,
     weights: Option<&[f64]>,
     antipodal: bool,
     hessian: bool,
 ) -> Sums<A> {
-    let rows = data.len() / A;
-    // Per point: w = y - c mu (y in mu's hemisphere for quaternions), c = mu . y, s = |w|.
-    let mut tangent = vec![0.0; data.len()];
-    let mut cos = vec![0.0; rows];
-    let mut sin = vec![0.0; rows];
-    for (k, (row, v)) in data
-        .chunks_exact(A)
-        .zip(tangent.chunks_exact_mut(A))
-        .enumerate()
-    {
-        let mut c = 0.0;
-        for i in 0..A {
-            c += mu[i] * row[i];
-        }
-        // Brought into mu's hemisphere (quaternions): y = -x, c = -c.
-        let flip = if antipodal && c < 0.0 { -1.0 } else { 1.0 };
-        let c = c * flip;
-        let mut s2 = 0.0;
-        for i in 0..A {
-            v[i] = flip * row[i] - c * mu[i];
-            s2 += v[i] * v[i];
-        }
-        cos[k] = c;
-        sin[k] = s2.sqrt();
-    }
-    // theta = atan2(s, c) and Log = (theta / s) w, in a loop without branches.
-    let scale: Vec<f64> = sin
-        .iter()
-        .zip(&cos)
-        .map(|(&s, &c)| {
-            let t = atan2_nonnegative(s, c);
-            if s > f64::MIN_POSITIVE { t / s } else { 0.0 }
-        })
-        .collect();
     let mut s = Sums::zero();
-    for (k, (row, v)) in data
-        .chunks_exact(A)
-        .zip(tangent.chunks_exact(A))
-        .enumerate()
-    {
-        let w = weight(weights, first_row + k);
-        if w == 0.0 {
-            continue;
-        }
-        let (c, sn) = (cos[k], sin[k]);
-        if sn <= f64::MIN_POSITIVE {
-            if c >= 0.0 {
-                // At the mean: Log 0, Hessian P.
-                s.g += w;
-            } else {
-                // The antipode: its Log as the manifold defines it; no Hessian.
-                let mut log = [0.0; A];
-                manifold.log_into(mu.as_slice(), row, &mut log);
-                s.e += SVector::<f64, A>::from(log) * w;
-                s.antipode = true;
+    let mut cos = [0.0; BLOCK];
+    let mut sin = [0.0; BLOCK];
+    let mut scale = [0.0; BLOCK];
+    let mut tangent = [[0.0; BLOCK]; A];
+    let mut x = [[0.0; BLOCK]; A];
+    let mut block = first_row;
+    let last = first_row + rows;
+    while block < last {
+        let len = BLOCK.min(last - block);
+        // The block's coordinates, zero-padded to a full block (padding is never summed).
+        columns.copy_block(block, len, &mut x);
+        // Per point: w = y - c mu (y in mu's hemisphere for quaternions), c = mu . y, s = |w|.
+        for k in 0..BLOCK {
+            let mut c = 0.0;
+            for i in 0..A {
+                c += mu[i] * x[i][k];
             }
-            continue;
+            // Brought into mu's hemisphere (quaternions): y = -x, c = -c.
+            let flip = if antipodal && c < 0.0 { -1.0 } else { 1.0 };
+            let c = c * flip;
+            let mut s2 = 0.0;
+            for i in 0..A {
+                let v = flip * x[i][k] - c * mu[i];
+                tangent[i][k] = v;
+                s2 += v * v;
+            }
+            cos[k] = c;
+            sin[k] = s2.sqrt();
         }
-        let v = SVector::<f64, A>::from_column_slice(v);
-        let f = scale[k];
-        s.e += v * (w * f);
-        if hessian {
-            // theta cot theta = (theta / s) c; u = w / s.
-            let g = f * c;
-            s.g += w * g;
-            let u = v / sn;
-            s.m += (u * u.transpose()) * (w * (1.0 - g));
+        // theta = atan2(s, c) and Log = (theta / s) w, in a loop without branches.
+        for k in 0..BLOCK {
+            let (sn, c) = (sin[k], cos[k]);
+            let t = atan2_nonnegative(sn, c);
+            scale[k] = if sn > f64::MIN_POSITIVE { t / sn } else { 0.0 };
         }
+        for k in 0..len {
+            let w = weight(weights, block + k);
+            if w == 0.0 {
+                continue;
+            }
+            let (c, sn) = (cos[k], sin[k]);
+            if sn <= f64::MIN_POSITIVE {
+                if c >= 0.0 {
+                    // At the mean: Log 0, Hessian P.
+                    s.g += w;
+                } else {
+                    // The antipode: its Log as the manifold defines it; no Hessian.
+                    let row: [f64; A] = std::array::from_fn(|i| x[i][k]);
+                    let mut log = [0.0; A];
+                    manifold.log_into(mu.as_slice(), &row, &mut log);
+                    s.e += SVector::<f64, A>::from(log) * w;
+                    s.antipode = true;
+                }
+                continue;
+            }
+            let v = SVector::<f64, A>::from_fn(|i, _| tangent[i][k]);
+            let f = scale[k];
+            s.e += v * (w * f);
+            if hessian {
+                // theta cot theta = (theta / s) c; u = w / s.
+                let g = f * c;
+                s.g += w * g;
+                let u = v / sn;
+                s.m += (u * u.transpose()) * (w * (1.0 - g));
+            }
+        }
+        block += len;
     }
     s
+}
+
+/// Lanes of the running sums in [`chunk_step`] (independent additions that vectorise).
+const LANES: usize = 4;
+
+/// Eq. (10)'s `sum w Log_mu(x)` over the points `first_row..first_row + rows`, without the
+/// Hessian: with `y = flip x` in mu's hemisphere, `c = mu . y`, `s = |y - c mu|` and
+/// `f = atan2(s, c) / s`, the sum of `w f (y - c mu)`, block by block in passes that vectorise
+/// (the tangents are recomputed, not stored), the sums in [`LANES`] lanes. `None` if a point
+/// is antipodal to the mean (a sphere, not quaternions), where the Log is the manifold's
+/// convention: the caller then sums with [`chunk_sums`].
+#[inline(always)]
+fn chunk_step<const A: usize>(
+    mu: &SVector<f64, A>,
+    columns: &Columns<A>,
+    first_row: usize,
+    rows: usize,
+    weights: Option<&[f64]>,
+    antipodal: bool,
+) -> Option<SVector<f64, A>> {
+    static ZEROS: [f64; BLOCK] = [0.0; BLOCK];
+    static ONES: [f64; BLOCK] = [1.0; BLOCK];
+    let mut acc = Lanes {
+        x: [[0.0; LANES]; A],
+    };
+    let mut xbuf = [[0.0; BLOCK]; A];
+    let mut wbuf = [0.0; BLOCK];
+    let mut antipode = false;
+    let mut block = first_row;
+    let last = first_row + rows;
+    while block < last {
+        let len = BLOCK.min(last - block);
+        let end = block + len;
+        // A full block is read in place; the last, short one is copied and zero-padded
+        // (weight 0, never summed).
+        let mut x: [&[f64; BLOCK]; A] = [&ZEROS; A];
+        let mut full = len == BLOCK;
+        for (xi, col) in x.iter_mut().zip(&columns.cols) {
+            match <&[f64; BLOCK]>::try_from(&col[block..end]) {
+                Ok(v) => *xi = v,
+                Err(_) => full = false,
+            }
+        }
+        let w: Option<&[f64; BLOCK]> = match weights {
+            Some(ws) => ws[block..end].try_into().ok(),
+            None => Some(&ONES),
+        };
+        antipode |= match (full, w) {
+            (true, Some(w)) => block_step(mu, x, w, antipodal, &mut acc),
+            _ => {
+                columns.copy_block(block, len, &mut xbuf);
+                match weights {
+                    Some(ws) => wbuf[..len].copy_from_slice(&ws[block..end]),
+                    None => wbuf[..len].fill(1.0),
+                }
+                wbuf[len..].fill(0.0);
+                let x: [&[f64; BLOCK]; A] = std::array::from_fn(|i| &xbuf[i]);
+                block_step(mu, x, &wbuf, antipodal, &mut acc)
+            }
+        };
+        block = end;
+    }
+    if antipode {
+        return None;
+    }
+    let sum = |l: &[f64; LANES]| (l[0] + l[1]) + (l[2] + l[3]);
+    Some(SVector::<f64, A>::from_fn(|i, _| sum(&acc.x[i])))
+}
+
+/// The running sum `sum w Log_mu(x)` of [`chunk_step`], in [`LANES`] lanes.
+struct Lanes<const A: usize> {
+    x: [[f64; LANES]; A],
+}
+
+/// One block of [`chunk_step`]: adds its points to `acc`; true if a point with weight is
+/// antipodal to `mu` (spheres only).
+// Index loops over fixed blocks: the shape that LLVM vectorises across points.
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn block_step<const A: usize>(
+    mu: &SVector<f64, A>,
+    x: [&[f64; BLOCK]; A],
+    w: &[f64; BLOCK],
+    antipodal: bool,
+    acc: &mut Lanes<A>,
+) -> bool {
+    let mut cos = [0.0; BLOCK];
+    let mut sin = [0.0; BLOCK];
+    let mut scale = [0.0; BLOCK];
+    for k in 0..BLOCK {
+        let mut c = 0.0;
+        for i in 0..A {
+            c += mu[i] * x[i][k];
+        }
+        // Quaternions: the sign of c is carried in cos and undone below (|c| is the cosine to
+        // the point brought into mu's hemisphere, y = flip x).
+        cos[k] = c;
+        let flip = if antipodal && c < 0.0 { -1.0 } else { 1.0 };
+        let c = c * flip;
+        // s = |y - c mu| from the tangent itself: sqrt(|x|^2 - c^2) would lose the sine of
+        // points near the antipode of a sphere's mean, where f = theta / s is large.
+        let mut s2 = 0.0;
+        for i in 0..A {
+            let v = flip * x[i][k] - c * mu[i];
+            s2 += v * v;
+        }
+        sin[k] = s2.sqrt();
+    }
+    let mut angle_cos = [0.0; BLOCK];
+    for k in 0..BLOCK {
+        angle_cos[k] = if antipodal { cos[k].abs() } else { cos[k] };
+    }
+    // f = theta / s; at the mean (s = 0) the term y - c mu vanishes whatever f is.
+    atan2_over_y_block(&sin, &angle_cos, 1.0, &mut scale);
+    // Log_mu(x) w = (w f) (flip x - |c| mu), recomputed from x: the tangents are not stored.
+    let mut wf = [0.0; BLOCK];
+    let mut wfc = [0.0; BLOCK];
+    for k in 0..BLOCK {
+        let flip = if antipodal && cos[k] < 0.0 { -1.0 } else { 1.0 };
+        wf[k] = w[k] * scale[k] * flip;
+        wfc[k] = w[k] * scale[k] * angle_cos[k];
+    }
+    // Lane l sums the points l, l + LANES, ...; the lanes are local, so that they stay in
+    // registers.
+    let mut sx = acc.x;
+    for g in 0..BLOCK / LANES {
+        for l in 0..LANES {
+            let k = g * LANES + l;
+            for i in 0..A {
+                sx[i][l] += wf[k] * x[i][k] - wfc[k] * mu[i];
+            }
+        }
+    }
+    acc.x = sx;
+    !antipodal && (0..BLOCK).any(|k| sin[k] <= f64::MIN_POSITIVE && cos[k] < 0.0 && w[k] != 0.0)
+}
+
+/// One chunk's sums, as an operation that pulp compiles once per instruction set: every
+/// function it calls is inlined into it, so that the loops vectorise with that set.
+struct Chunk<'a, const A: usize> {
+    manifold: &'a KnownManifold,
+    mu: &'a SVector<f64, A>,
+    columns: &'a Columns<A>,
+    first: usize,
+    rows: usize,
+    weights: Option<&'a [f64]>,
+    antipodal: bool,
+    hessian: bool,
+}
+
+impl<const A: usize> pulp::WithSimd for Chunk<'_, A> {
+    type Output = Sums<A>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Sums<A> {
+        if !self.hessian
+            && let Some(e) = chunk_step(
+                self.mu,
+                self.columns,
+                self.first,
+                self.rows,
+                self.weights,
+                self.antipodal,
+            )
+        {
+            return Sums { e, ..Sums::zero() };
+        }
+        chunk_sums(
+            self.manifold,
+            self.mu,
+            self.columns,
+            self.first,
+            self.rows,
+            self.weights,
+            self.antipodal,
+            self.hessian,
+        )
+    }
 }
 
 /// The sums over all points: fixed chunks, in parallel, added in order.
 fn sums<const A: usize>(
     manifold: &KnownManifold,
     mu: &SVector<f64, A>,
-    points: &Points,
+    columns: &Columns<A>,
     weights: Option<&[f64]>,
     antipodal: bool,
     hessian: bool,
+    portable: bool,
 ) -> Sums<A> {
-    let data = points.as_slice();
-    let parts: Vec<Sums<A>> = if points.len() <= CHUNK {
-        vec![chunk_sums(
-            manifold, mu, data, 0, weights, antipodal, hessian,
-        )]
+    let n = columns.len();
+    // Each chunk runs with the widest vector instructions the CPU has (pulp's runtime
+    // dispatch), or with the baseline set (`portable`); the arithmetic is the same,
+    // operation for operation.
+    let arch = if portable {
+        pulp::Arch::Scalar
     } else {
-        data.par_chunks(CHUNK * A)
-            .enumerate()
-            .map(|(k, d)| chunk_sums(manifold, mu, d, k * CHUNK, weights, antipodal, hessian))
-            .collect()
+        pulp::Arch::new()
+    };
+    let chunk = |k: usize| {
+        let first = k * CHUNK;
+        arch.dispatch(Chunk {
+            manifold,
+            mu,
+            columns,
+            first,
+            rows: CHUNK.min(n - first),
+            weights,
+            antipodal,
+            hessian,
+        })
+    };
+    let parts: Vec<Sums<A>> = if n <= CHUNK {
+        vec![chunk(0)]
+    } else {
+        (0..n.div_ceil(CHUNK)).into_par_iter().map(chunk).collect()
     };
     parts.iter().fold(Sums::zero(), |a, p| a.add(p))
 }
 
 /// Newton's method for the weighted Fréchet mean of `points` on S^(A-1) (`antipodal`: unit
 /// quaternions, q and -q one point), from `start`; `total` is the weight sum.
+#[allow(clippy::too_many_arguments)]
 fn newton<const A: usize>(
     manifold: &KnownManifold,
     points: &Points,
@@ -188,7 +430,9 @@ fn newton<const A: usize>(
     start: &[f64],
     settings: &MeanSettings,
     antipodal: bool,
+    portable: bool,
 ) -> FrechetMean {
+    let columns = Columns::<A>::new(points);
     let mut mu = SVector::<f64, A>::from_column_slice(start);
     let mut history = Vec::new();
     let mut status = MeanStatus::MaxIterations;
@@ -198,7 +442,7 @@ fn newton<const A: usize>(
     let mut kept: Option<Option<nalgebra::Cholesky<f64, nalgebra::Const<A>>>> = None;
     for iteration in 0..settings.max_iterations {
         let fresh = iteration < 2 || kept.is_none();
-        let s = sums(manifold, &mu, points, weights, antipodal, fresh);
+        let s = sums(manifold, &mu, &columns, weights, antipodal, fresh, portable);
         let e = s.e / total;
         let size = e.norm();
         if fresh {
@@ -294,7 +538,32 @@ fn circle(
     }
 }
 
+/// The Newton mean of a sphere or unit quaternions (the fit's mean there) computed with the
+/// CPU's baseline instruction set only, without pulp's runtime dispatch: the reference that
+/// the dispatched mean must equal bit for bit. `None` for other manifolds.
+pub fn portable_mean(
+    manifold: &KnownManifold,
+    points: &Points,
+    weights: Option<&[f64]>,
+    settings: &MeanSettings,
+) -> crate::Result<Option<FrechetMean>> {
+    settings.validate()?;
+    let total = super::gaussian::check_data(manifold, points, weights)?;
+    let mut start = vec![0.0; manifold.ambient_dim()];
+    manifold.extrinsic_mean_into(
+        points.as_slice(),
+        manifold.ambient_dim(),
+        0,
+        weights,
+        &mut start,
+    );
+    Ok(newton_mean(
+        manifold, points, weights, total, &start, settings, true,
+    ))
+}
+
 /// The Newton mean for S^1, S^2, S^3 and unit quaternions; `None` for other manifolds.
+/// `portable`: without runtime SIMD dispatch.
 pub(super) fn newton_mean(
     manifold: &KnownManifold,
     points: &Points,
@@ -302,6 +571,7 @@ pub(super) fn newton_mean(
     total: f64,
     start: &[f64],
     settings: &MeanSettings,
+    portable: bool,
 ) -> Option<FrechetMean> {
     let a = manifold.ambient_dim();
     let antipodal = match manifold {
@@ -311,8 +581,12 @@ pub(super) fn newton_mean(
     };
     Some(match a {
         2 if !antipodal => circle(points, weights, total, start, settings),
-        3 => newton::<3>(manifold, points, weights, total, start, settings, antipodal),
-        4 => newton::<4>(manifold, points, weights, total, start, settings, antipodal),
+        3 => newton::<3>(
+            manifold, points, weights, total, start, settings, antipodal, portable,
+        ),
+        4 => newton::<4>(
+            manifold, points, weights, total, start, settings, antipodal, portable,
+        ),
         _ => return None,
     })
 }

@@ -441,6 +441,90 @@ fn the_newton_mean_is_the_fixed_point_of_eq_10() {
     }
 }
 
+/// The dispatched mean (AVX2 where the CPU has it) is the baseline instruction set's, bit for
+/// bit: no multiply-add is fused, so the wider vectors change nothing but the speed.
+#[test]
+fn the_sphere_mean_has_the_same_bits_with_and_without_simd_dispatch() {
+    use geomimic::stats::sphere_mean::portable_mean;
+    let mut rng = Rng::new(12);
+    for (m, sd) in [
+        (KnownManifold::sphere(2), 0.4),
+        (KnownManifold::sphere(3), 0.9),
+        (KnownManifold::quaternion(), 0.7),
+    ] {
+        let centre = normalized(&vec![1.0; m.ambient_dim()]);
+        // 9,000 points: two full chunks and a short one with a short last block.
+        let pts = cloud(&m, &centre, 9_000, sd, &mut rng);
+        let w: Vec<f64> = (0..pts.len()).map(|i| 0.25 + (i % 5) as f64).collect();
+        for weights in [None, Some(w.as_slice())] {
+            let fit = RiemannianGaussian::fit(&m, &pts, weights, &MeanSettings::default())
+                .expect("fit")
+                .mean;
+            let portable = portable_mean(&m, &pts, weights, &MeanSettings::default())
+                .expect("valid")
+                .expect("a sphere");
+            assert!(fit.iterations > 2, "{m:?}: the chord steps are exercised");
+            assert_eq!(fit, portable, "{m:?}");
+        }
+    }
+}
+
+/// Points next to the antipode of a sphere's mean have a large `theta / s`: their Log must come
+/// from the tangent itself (the sine from `sqrt(1 - c^2)` would be off by orders of magnitude
+/// there). Eq. (10) with the manifold's own Log is the second method.
+#[test]
+fn the_sphere_mean_is_exact_with_points_next_to_the_antipode() {
+    let mut rng = Rng::new(13);
+    let m = KnownManifold::sphere(2);
+    let centre = normalized(&[0.2, -0.3, 1.0]);
+    let mut pts = cloud(&m, &centre, 6_000, 0.3, &mut rng);
+    let anti: Vec<f64> = centre.iter().map(|c| -c).collect();
+    for p in cloud(&m, &anti, 40, 1e-7, &mut rng).iter() {
+        pts.push(p).expect("length");
+    }
+    let long = MeanSettings {
+        max_iterations: 100_000,
+        ..MeanSettings::default()
+    };
+    let newton = RiemannianGaussian::fit(&m, &pts, None, &MeanSettings::default())
+        .expect("fit")
+        .mean;
+    let eq10 = frechet_mean(&m, &pts, None, &long).expect("mean");
+    assert_eq!(newton.status, MeanStatus::Converged);
+    assert!(
+        m.dist(&newton.mean, &eq10.mean) < 1e-11,
+        "{:?} vs {:?}",
+        newton.mean,
+        eq10.mean
+    );
+}
+
+proptest::proptest! {
+    /// The block arc tangent over the sine is the scalar one divided by the sine, bit for bit
+    /// (and the given value where the sine is 0).
+    #[test]
+    fn the_block_atan2_over_y_is_the_scalar_one(
+        ys in proptest::collection::vec(0.0f64..4.0, 8),
+        xs in proptest::collection::vec(-4.0f64..4.0, 8),
+        e in -30i32..30,
+    ) {
+        let scale = 10f64.powi(e);
+        let mut y: [f64; 8] = std::array::from_fn(|k| ys[k] * scale);
+        let x: [f64; 8] = std::array::from_fn(|k| xs[k] * scale);
+        y[3] = 0.0;
+        let mut out = [0.0; 8];
+        geomimic::stats::sphere_mean::atan2_over_y_block(&y, &x, 7.0, &mut out);
+        for k in 0..8 {
+            let expected = if y[k] > f64::MIN_POSITIVE {
+                geomimic::stats::sphere_mean::atan2_nonnegative(y[k], x[k]) / y[k]
+            } else {
+                7.0
+            };
+            proptest::prop_assert_eq!(out[k].to_bits(), expected.to_bits(), "{} {}", y[k], x[k]);
+        }
+    }
+}
+
 proptest::proptest! {
     /// The branch-free arc tangent of the sphere means agrees with the standard library's to
     /// 2 ulp of the angle (and of pi/2 for tiny angles).
