@@ -4,6 +4,7 @@ mod analyze;
 mod compare;
 mod export;
 mod generate;
+mod guide;
 mod ingest;
 mod inspect;
 mod merge;
@@ -47,6 +48,9 @@ enum Command {
     Plan(plan::Args),
     /// Closed-loop trials of a skill's strategies on the robot, judged for success (Table 4).
     Replay(replay::Args),
+    /// Shared control with adaptive virtual guides: a simulated operator drags the arm between
+    /// objects (paper Sec. 5.6, Fig. 19).
+    Guide(guide::Args),
     /// The main job: analyse, replay every strategy and write the report bundles.
     Run(run::Args),
     /// Rebuild a bundle's figures and pages from what is on disk.
@@ -142,6 +146,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Reach(args) => reach::run(args),
         Command::Plan(args) => plan::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Guide(args) => guide::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Run(args) => run::run(args),
         Command::Report(args) => report::run(args),

@@ -151,11 +151,17 @@ pub fn impedance_step(
 ) -> EndEffector {
     let e = pose_error(command, &ee.pose);
     let kv = settings.damping_gains();
+    let total: [f64; 6] =
+        std::array::from_fn(|i| settings.stiffness[i] * e[i] - kv[i] * ee.twist[i] + wrench[i]);
+    integrate(ee, &total, settings)
+}
+
+/// Semi-implicit Euler under the total wrench `w` (world axes): `v <- v + dt Lambda^-1 w`,
+/// then the pose moves by `dt v` (the orientation by `Exp(dt omega) R`).
+pub fn integrate(ee: &EndEffector, w: &[f64; 6], settings: &ImpedanceSettings) -> EndEffector {
     let mut twist = ee.twist;
     for i in 0..6 {
-        let a =
-            (settings.stiffness[i] * e[i] - kv[i] * ee.twist[i] + wrench[i]) / settings.inertia[i];
-        twist[i] += settings.dt * a;
+        twist[i] += settings.dt * (w[i] / settings.inertia[i]);
     }
     let lin = Vector3::new(twist[0], twist[1], twist[2]);
     let ang = Vector3::new(twist[3], twist[4], twist[5]);

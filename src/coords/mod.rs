@@ -54,6 +54,11 @@ impl Pose3 {
         }
     }
 
+    /// The point `x` (given in this pose's frame) in the parent frame: `p + q x`.
+    pub fn transform(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.position + self.orientation * x
+    }
+
     /// The inverse transform `(-q^-1 p, q^-1)`.
     pub fn inverse(&self) -> Pose3 {
         let r = self.orientation.inverse();

@@ -20,10 +20,12 @@ pub(crate) use render;
 pub mod bundle;
 pub mod compare_page;
 mod figures;
+mod guide;
 mod reaching;
 mod replay;
 pub mod rrd;
 
 pub use figures::{FigureInput, write_figures};
+pub use guide::write_guide_figure;
 pub use reaching::{ReachPanel, write_reaching_figure};
 pub use replay::{write_replay_figures, write_success_figure};

@@ -135,6 +135,18 @@ pub fn chips_can_skill() -> &'static geomimic::skill::Skill {
     })
 }
 
+/// The bundled baseball's Skill (`analyses/grasp-3d-baseball.toml`), analysed once per test run
+/// and shared.
+pub fn baseball_skill() -> &'static geomimic::skill::Skill {
+    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
+    SKILL.get_or_init(|| {
+        let path =
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("analyses/grasp-3d-baseball.toml");
+        let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
+        geomimic::skill::analyze(&settings).expect("analysis").0
+    })
+}
+
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));

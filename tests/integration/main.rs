@@ -14,6 +14,7 @@ mod fuzz;
 mod generate;
 mod gmm;
 mod gmr;
+mod guide;
 mod ingest;
 mod manifold;
 mod replay;

@@ -1,0 +1,304 @@
+//! The shared-control figure (paper Fig. 19): the first switching trial's path seen from above with the
+//! objects, their references and the guides' stiffness directions, and its recognised object
+//! and distance over time.
+
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::figures::{DrawResult, figure_error, legend, prepare, titled};
+use crate::error::Result;
+use crate::replay::Shape;
+use crate::replay::guide::{GuideObject, GuideRun, Stiffness};
+
+/// One colour per object.
+fn object_colour(i: usize) -> RGBColor {
+    [
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(148, 103, 189),
+    ][i % 4]
+}
+
+const NONE: RGBColor = RGBColor(150, 150, 150);
+/// A stiffness of this many N/cm is drawn this long (m).
+const STIFFNESS_SCALE: f64 = 0.004;
+
+/// The footprint outline of an object (world x-y).
+fn footprint(o: &GuideObject<'_>) -> Vec<(f64, f64)> {
+    let c = o.world_t_object.position;
+    let local: Vec<nalgebra::Vector3<f64>> = match o.shape {
+        Shape::Sphere { radius } | Shape::Cylinder { radius, .. } => (0..=72)
+            .map(|i| {
+                let t = i as f64 / 72.0 * std::f64::consts::TAU;
+                nalgebra::Vector3::new(radius * t.cos(), radius * t.sin(), 0.0)
+            })
+            .collect(),
+        Shape::Box { half } => [
+            (-1.0, -1.0),
+            (1.0, -1.0),
+            (1.0, 1.0),
+            (-1.0, 1.0),
+            (-1.0, -1.0),
+        ]
+        .iter()
+        .map(|(a, b)| nalgebra::Vector3::new(a * half[0], b * half[1], 0.0))
+        .collect(),
+        Shape::None => Vec::new(),
+    };
+    local
+        .iter()
+        .map(|p| {
+            let w = o.world_t_object.orientation * p;
+            (c.x + w.x, c.y + w.y)
+        })
+        .collect()
+}
+
+fn guide_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    objects: &[GuideObject<'_>],
+    frames: &[String],
+    index: usize,
+    run: &GuideRun,
+    twin: &GuideRun,
+    stiffness: &[Stiffness],
+) -> DrawResult<DB> {
+    let area = titled(
+        root,
+        &format!(
+            "Shared control, trial {index}: the operator heads to {}",
+            run.plan
+                .goals
+                .iter()
+                .map(|g| frames[g.object].as_str())
+                .collect::<Vec<_>>()
+                .join(", then ")
+        ),
+    )?;
+    let (left, right) = area.split_horizontally(560);
+    // Top view.
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for s in run.samples.iter().chain(&twin.samples) {
+        xs.push(s.ee_world.position.x);
+        ys.push(s.ee_world.position.y);
+    }
+    for o in objects {
+        for (_, p) in &o.path {
+            let w = o.world_t_object.transform(p);
+            xs.push(w.x);
+            ys.push(w.y);
+        }
+    }
+    let lo = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (x0, x1, y0, y1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
+    let span = (x1 - x0).max(y1 - y0).max(0.1) * 1.1;
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let mut chart = ChartBuilder::on(&left)
+        .caption("From above (robot frame)", ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(
+            (cx - span / 2.0)..(cx + span / 2.0),
+            (cy - span / 2.0)..(cy + span / 2.0),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for (i, o) in objects.iter().enumerate() {
+        let colour = object_colour(i);
+        chart
+            .draw_series(LineSeries::new(footprint(o), colour.stroke_width(2)))?
+            .label(format!("{} (reference thin)", frames[i]))
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], colour.stroke_width(2))
+            });
+        let path: Vec<(f64, f64)> = o
+            .path
+            .iter()
+            .map(|(_, p)| {
+                let w = o.world_t_object.transform(p);
+                (w.x, w.y)
+            })
+            .collect();
+        chart.draw_series(LineSeries::new(path, colour.mix(0.5).stroke_width(1)))?;
+    }
+    // The compliant twin, dashed grey.
+    let twin_path: Vec<(f64, f64)> = twin
+        .samples
+        .iter()
+        .map(|s| (s.ee_world.position.x, s.ee_world.position.y))
+        .collect();
+    chart
+        .draw_series(DashedLineSeries::new(twin_path, 4, 4, NONE.stroke_width(1)))?
+        .label("without guides")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], NONE.stroke_width(1)));
+    // The guided path, coloured by the recognised object.
+    for w in run.samples.windows(2) {
+        let colour = w[0].intention.object.map_or(NONE, object_colour);
+        chart.draw_series(LineSeries::new(
+            [
+                (w[0].ee_world.position.x, w[0].ee_world.position.y),
+                (w[1].ee_world.position.x, w[1].ee_world.position.y),
+            ],
+            colour.stroke_width(3),
+        ))?;
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            Vec::<(f64, f64)>::new(),
+            BLACK.stroke_width(3),
+        )))?
+        .label("with guides (colour: recognised object)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(3)));
+    for g in &run.plan.goals {
+        chart.draw_series(std::iter::once(Cross::new(
+            (g.position[0], g.position[1]),
+            6,
+            object_colour(g.object).stroke_width(2),
+        )))?;
+    }
+    // Stiffness directions: a segment along each probed direction, its length the stiffness.
+    for st in stiffness {
+        let Some(i) = objects.iter().position(|o| o.skill.name == st.object) else {
+            continue;
+        };
+        let o = &objects[i];
+        let at = o.world_t_object.transform(&nalgebra::Vector3::from(st.at));
+        let u = o.world_t_object.orientation * nalgebra::Vector3::from(st.axis);
+        let half = 0.5 * STIFFNESS_SCALE * st.newton_per_cm.max(0.0);
+        chart.draw_series(LineSeries::new(
+            [
+                (at.x - u.x * half, at.y - u.y * half),
+                (at.x + u.x * half, at.y + u.y * half),
+            ],
+            BLACK.stroke_width(2),
+        ))?;
+    }
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 0.8, 12)?;
+    // Timelines.
+    let (upper, lower) = right.split_vertically(240);
+    let t1 = run.samples.last().map_or(1.0, |s| s.t).max(1e-3);
+    let n = objects.len();
+    let mut chart = ChartBuilder::on(&upper)
+        .caption(
+            "Recognised object (dots) and operator's goal (line)",
+            ("sans-serif", 14),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(90)
+        .build_cartesian_2d(0.0..t1, -1.5..(n as f64 - 0.5))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_labels(n + 1)
+        .y_label_formatter(&|v: &f64| {
+            let k = v.round();
+            if (v - k).abs() > 0.01 {
+                String::new()
+            } else if k < 0.0 {
+                "none".into()
+            } else {
+                frames.get(k as usize).cloned().unwrap_or_default()
+            }
+        })
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    chart.draw_series(LineSeries::new(
+        run.samples.iter().map(|s| (s.t, s.heading_to as f64)),
+        BLACK.stroke_width(1),
+    ))?;
+    chart.draw_series(run.samples.iter().step_by(5).map(|s| {
+        let (y, c) = s
+            .intention
+            .object
+            .map_or((-1.0, NONE), |i| (i as f64, object_colour(i)));
+        Circle::new((s.t, y), 2, c.filled())
+    }))?;
+    let dmax = run
+        .samples
+        .iter()
+        .map(|s| s.intention.distance)
+        .fold(0.0f64, f64::max)
+        .max(0.2);
+    let mut chart = ChartBuilder::on(&lower)
+        .caption(
+            "Distance to the nearest reference (eq. 18)",
+            ("sans-serif", 14),
+        )
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(90)
+        .build_cartesian_2d(0.0..t1, 0.0..dmax * 1.05)?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("m")
+        .label_style(("sans-serif", 12))
+        .draw()?;
+    for w in run.samples.windows(2) {
+        let colour = w[0].intention.object.map_or(NONE, object_colour);
+        chart.draw_series(LineSeries::new(
+            [
+                (w[0].t, w[0].intention.distance),
+                (w[1].t, w[1].intention.distance),
+            ],
+            colour.stroke_width(2),
+        ))?;
+    }
+    {
+        let th = run.threshold;
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.0, th), (t1, th)],
+                4,
+                4,
+                BLACK.stroke_width(1),
+            ))?
+            .label("threshold")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(1)));
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8, 12)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Writes `guide.svg` and `guide.png` into `dir`: the first trial in which the operator
+/// switches objects (else the first) with the guides, and its compliant twin. Nothing for no
+/// trials.
+pub fn write_guide_figure(
+    dir: &Path,
+    objects: &[GuideObject<'_>],
+    frames: &[String],
+    runs: &[(GuideRun, GuideRun)],
+    stiffness: &[Stiffness],
+) -> Result<Vec<PathBuf>> {
+    // The first trial in which the operator switches objects (as in the paper), else the first.
+    let Some((index, (run, twin))) = runs
+        .iter()
+        .enumerate()
+        .find(|(_, (g, _))| g.plan.goals.len() > 1)
+        .or_else(|| runs.iter().enumerate().next())
+    else {
+        return Ok(Vec::new());
+    };
+    prepare(dir)?;
+    let mut files = Vec::new();
+    super::render!(
+        files,
+        dir,
+        "guide",
+        (1180, 600),
+        guide_figure(objects, frames, index, run, twin, stiffness)
+    );
+    Ok(files)
+}
