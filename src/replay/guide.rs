@@ -642,7 +642,8 @@ pub fn run_guided_trial(
     let mut target = start.position;
     let mut goal_index = 0usize;
     let mut goal_times = vec![0.0];
-    let mut approach_start = (start.position, 0.0);
+    // Where the target's current leg began (the heading error shrinks with the way left).
+    let mut approach_start = start.position;
     // 0: towards the goal's pre-grasp point; 1: in to the grasp.
     let mut leg = 0u8;
     let mut noise = Vector3::zeros();
@@ -663,7 +664,7 @@ pub fn run_guided_trial(
         if goal_index + 1 < plan.goals.len() && (ee_pose.position - pre).norm() < SWITCH_DISTANCE {
             goal_index += 1;
             goal_times.push(t);
-            approach_start = (target, t);
+            approach_start = target;
             leg = 0;
         }
         let goal = plan.goals[goal_index];
@@ -683,7 +684,7 @@ pub fn run_guided_trial(
         let to_goal = waypoint - target;
         let remaining = to_goal.norm();
         if remaining > 0.0 {
-            let initial = (waypoint - approach_start.0).norm().max(1e-9);
+            let initial = (waypoint - approach_start).norm().max(1e-9);
             let error = if leg == 0 { goal.heading_error } else { 0.0 };
             let turn = UnitQuaternion::from_axis_angle(
                 &Vector3::z_axis(),
@@ -699,7 +700,7 @@ pub fn run_guided_trial(
             }
         } else if leg == 0 && last {
             leg = 1;
-            approach_start = (target, t);
+            approach_start = target;
         }
         noise = noise * decay
             + Vector3::new(
