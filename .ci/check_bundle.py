@@ -2,6 +2,7 @@
 """A report bundle as a user sees it, with tools outside Rust (issue 12).
 
     check_bundle.py BUNDLE_DIR
+    check_bundle.py --guide GUIDE_DIR     (`geomimic guide`'s folder, issue 15)
 
 1. The page in a real browser: headless Chromium renders `index.html`; the screenshot must not
    be blank, and every figure of `figures/*.svg` must be on the page and laid out with a size
@@ -133,10 +134,10 @@ def page_problems(page, expected):
     return problems
 
 
-def check_page(bundle):
+def check_page(bundle, minimum=5):
     page = bundle / "index.html"
     expected = sorted(p.stem for p in (bundle / "figures").glob("*.svg"))
-    if len(expected) < 5:
+    if len(expected) < minimum:
         fail(f"{bundle}/figures: only {expected}")
     problems = page_problems(page, expected)
     if problems:
@@ -264,11 +265,61 @@ def check_rrd(bundle):
 
 
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--guide":
+        check_guide(Path(sys.argv[2]).resolve())
+        return
     if len(sys.argv) != 2:
-        fail("usage: check_bundle.py BUNDLE_DIR")
+        fail("usage: check_bundle.py [--guide] DIR")
     bundle = Path(sys.argv[1]).resolve()
     check_page(bundle)
     check_rrd(bundle)
+
+
+def check_guide(bundle):
+    """`geomimic guide`'s folder: its page (one figure) and `guide.rrd` (every object's shape
+    and reference, one trail segment per step of each recorded run, `sim_time`, the plots)."""
+    check_page(bundle, minimum=1)
+    try:
+        import pyarrow  # noqa: F401
+        from rerun.experimental import RrdReader
+    except ImportError as e:
+        fail(f"rerun-sdk not installed ({e})")
+    summary = json.loads((bundle / "guide.json").read_text())
+    rrd = bundle / "guide.rrd"
+    chunks = RrdReader(str(rrd)).stream().to_chunks()
+    entities, timelines, segments = set(), set(), {}
+    for c in chunks:
+        e = str(c.entity_path)
+        entities.add(e)
+        timelines.update(c.timeline_names)
+        if re.fullmatch(r"/world/trials/[^/]+/[^/]+", e) and c.is_static:
+            batch = c.to_record_batch()
+            for name in batch.schema.names:
+                if name.endswith("LineStrips3D:strips"):
+                    strips = batch.column(name).to_pylist()
+                    segments[e] = sum(len(row or []) for row in strips)
+    if "sim_time" not in timelines:
+        fail(f"{rrd}: no `sim_time` timeline (have {sorted(timelines)})")
+    for o in summary["objects"]:
+        for sub in ("shape", "reference"):
+            e = f"/world/objects/{o['frame']}/{sub}"
+            if e not in entities:
+                fail(f"{rrd}: no entity {e}")
+    for r in ("/world/command", "/world/operator_force"):
+        if r not in entities:
+            fail(f"{rrd}: no entity {r}")
+    if not any(e.startswith("/plots/recognised/") for e in entities):
+        fail(f"{rrd}: no /plots/recognised/")
+    runs = sorted((bundle / "runs").glob("*/*.mcap"))
+    if not runs:
+        fail(f"{bundle}: no recorded runs")
+    for run in runs:
+        entity = f"/world/trials/{run.parent.name}/{run.stem.replace('trial-', '')}"
+        n = mcap_poses(run)
+        if segments.get(entity) != n - 1:
+            fail(f"{rrd}: {entity} has {segments.get(entity)} trail segments, {run} has {n} "
+                 f"poses")
+    print(f"{rrd}: {len(entities)} entities, {len(runs)} trails match their runs")
 
 
 if __name__ == "__main__":

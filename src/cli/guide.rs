@@ -239,6 +239,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         dir.join("runs"),
         dir.join("figures/guide.svg"),
         dir.join("guide.json"),
+        dir.join("guide.rrd"),
+        dir.join("index.html"),
     ];
     if !args.force {
         for p in &outputs {
@@ -376,6 +378,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut json = serde_json::to_vec_pretty(&summary)?;
     json.push(b'\n');
     write_file_atomic(&dir.join("guide.json"), &json, args.force)?;
+    // The Rerun recording of the recorded trials, and the page.
+    let recorded: Vec<(String, &GuideRun)> = runs
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| args.record.includes(*k))
+        .flat_map(|(k, (g, f))| [(format!("guided/{k}"), g), (format!("compliant/{k}"), f)])
+        .collect();
+    let rrd = dir.join("guide.rrd");
+    let bytes = geomimic::report::rrd::guide_recording(&rrd, &objects, &frames, &robot, &recorded)?;
+    write_file_atomic(&rrd, &bytes, args.force)?;
+    let svg = std::fs::read_to_string(dir.join("figures/guide.svg"))
+        .with_context(|| format!("reading {}", dir.join("figures/guide.svg").display()))?;
+    let mut files: Vec<String> = recorded
+        .iter()
+        .map(|(label, _)| {
+            let (kind, k) = label.split_once('/').unwrap_or((label.as_str(), ""));
+            format!("runs/{kind}/trial-{k}.mcap")
+        })
+        .collect();
+    files.extend(
+        [
+            "guide.rrd",
+            "guide.json",
+            "tables/guide.csv",
+            "tables/stiffness.csv",
+            "figures/guide.png",
+        ]
+        .map(String::from),
+    );
+    let page = geomimic::report::guide_page(
+        &format!("Shared control: {}", frames.join(", ")),
+        &facts(&summary),
+        &svg,
+        &[
+            ("Trials", &guide_csv(&summary.per_trial)),
+            (
+                "Stiffness of the guides",
+                &stiffness_csv(&summary.stiffness, &summary.pointing_error_deg),
+            ),
+        ],
+        &files,
+    );
+    write_file_atomic(&dir.join("index.html"), page.as_bytes(), args.force)?;
     let mut o = std::io::stdout().lock();
     if args.json {
         o.write_all(&json)?;
@@ -429,6 +474,64 @@ fn stiffness_csv(rows: &[Stiffness], pointing: &[(String, f64)]) -> String {
     s
 }
 
+/// The page's summary lines.
+fn facts(s: &Summary) -> Vec<(String, String)> {
+    let mut f = vec![
+        (
+            "Objects".to_string(),
+            s.objects
+                .iter()
+                .map(|x| {
+                    format!(
+                        "{} ({}) at ({:.3}, {:.3}, {:.3}) m",
+                        x.frame, x.analysis, x.position[0], x.position[1], x.position[2]
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        ),
+        (
+            "Trials".into(),
+            format!(
+                "{}, seed {}, lookahead {}, threshold {} m",
+                s.trials, s.seed, s.lookahead, s.threshold
+            ),
+        ),
+        (
+            "Operator".into(),
+            serde_json::to_string(&s.operator).unwrap_or_default(),
+        ),
+        (
+            "Success".into(),
+            format!(
+                "with the guides {}/{}, without {}/{}",
+                s.guided_successes, s.trials, s.compliant_successes, s.trials
+            ),
+        ),
+        (
+            "Operator's effort".into(),
+            format!(
+                "{:.1} N s with the guides, {:.1} N s without (mean integral of |f| dt)",
+                s.mean_guided_effort_ns, s.mean_compliant_effort_ns
+            ),
+        ),
+    ];
+    if let Some(share) = s.mean_intention_share {
+        f.push((
+            "Intention".into(),
+            format!(
+                "the recognised object is the operator's {:.1} % of the time after the first \
+                 20 % of each approach{}",
+                100.0 * share,
+                s.largest_switch_delay_s
+                    .map(|d| format!("; switches recognised within {d:.2} s"))
+                    .unwrap_or_default()
+            ),
+        ));
+    }
+    f
+}
+
 fn text(s: &Summary, dir: &Path, figures: &[PathBuf]) -> String {
     use std::fmt::Write as _;
     let mut o = String::new();
@@ -479,6 +582,8 @@ fn text(s: &Summary, dir: &Path, figures: &[PathBuf]) -> String {
             "pointing {f}: {p:.1} deg off the axis after a 30 deg turn"
         );
     }
+    let _ = writeln!(o, "{}", dir.join("index.html").display());
+    let _ = writeln!(o, "{}", dir.join("guide.rrd").display());
     let _ = writeln!(o, "{}", dir.join("tables/guide.csv").display());
     let _ = writeln!(o, "{}", dir.join("tables/stiffness.csv").display());
     for f in figures {

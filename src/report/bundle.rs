@@ -613,7 +613,7 @@ pub fn index_html(b: &BundleContents) -> String {
 }
 
 /// An SVG file's text for inlining: without an XML declaration, trimmed.
-fn svg_body(svg: &str) -> &str {
+pub(crate) fn svg_body(svg: &str) -> &str {
     let t = svg.trim();
     match t.strip_prefix("<?xml") {
         Some(rest) => rest.split_once("?>").map_or(t, |(_, r)| r.trim_start()),

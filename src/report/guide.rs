@@ -302,3 +302,76 @@ pub fn write_guide_figure(
     );
     Ok(files)
 }
+
+/// The guided trials' page (`index.html`, self-contained): `facts` as a definition list, the
+/// figure `svg` inline, each `(title, csv)` table, and links to `files` (relative paths).
+pub fn guide_page(
+    title: &str,
+    facts: &[(String, String)],
+    svg: &str,
+    tables: &[(&str, &str)],
+    files: &[String],
+) -> String {
+    use super::bundle::{STYLE, esc, svg_body};
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let _ = write!(
+        o,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
+         <title>geomimic: {t}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{t}</h1>\n",
+        t = esc(title)
+    );
+    let _ = writeln!(o, "<dl id=\"summary\">");
+    for (k, v) in facts {
+        let _ = writeln!(o, "<dt>{}</dt><dd>{}</dd>", esc(k), esc(v));
+    }
+    let _ = writeln!(o, "</dl>");
+    let _ = writeln!(
+        o,
+        "<figure id=\"fig-guide\" data-figure=\"guide\">{}<figcaption>Shared control (paper Fig. 19): the path from \
+         above coloured by the recognised object, its twin without guides dashed, the \
+         references thin, the guides' stiffness directions black; the recognised object and the \
+         distance over time.</figcaption></figure>",
+        svg_body(svg)
+    );
+    for (name, csv) in tables {
+        let _ = writeln!(o, "<h2>{}</h2>\n<table>", esc(name));
+        for (k, line) in csv.lines().enumerate() {
+            let cell = if k == 0 { "th" } else { "td" };
+            let _ = write!(o, "<tr>");
+            for c in split_csv(line) {
+                let _ = write!(o, "<{cell}>{}</{cell}>", esc(&c));
+            }
+            let _ = writeln!(o, "</tr>");
+        }
+        let _ = writeln!(o, "</table>");
+    }
+    let _ = writeln!(o, "<h2>Files</h2>\n<ul>");
+    for f in files {
+        let _ = writeln!(o, "<li><a href=\"{0}\">{0}</a></li>", esc(f));
+    }
+    let _ = writeln!(o, "</ul>\n</body>\n</html>");
+    o
+}
+
+/// The fields of a CSV line (double quotes around a field that holds commas, `""` for a quote).
+fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}

@@ -144,30 +144,35 @@ fn phase_time(s: f64) -> TimePoint {
 
 /// The object's primitive in its own frame.
 fn log_object(w: &mut Writer, skill: &Skill) -> Result<()> {
+    log_object_at(w, "world/object", skill)
+}
+
+/// The object's primitive at `entity` (in that entity's frame).
+fn log_object_at(w: &mut Writer, entity: &str, skill: &Skill) -> Result<()> {
     let o = &skill.object;
     let dim = |k: &str| o.dimensions.get(k).copied().unwrap_or(0.0) as f32;
     let grey = Color::from_unmultiplied_rgba(150, 150, 160, 200);
     match o.primitive {
         Primitive::Cylinder => w.fixed(
-            "world/object",
+            entity,
             ar::Cylinders3D::from_lengths_and_radii([dim("height")], [dim("radius")])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
         Primitive::Sphere => w.fixed(
-            "world/object",
+            entity,
             ar::Ellipsoids3D::from_radii([dim("radius")])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
         Primitive::Box => w.fixed(
-            "world/object",
+            entity,
             ar::Boxes3D::from_half_sizes([[0.5 * dim("x"), 0.5 * dim("y"), 0.5 * dim("z")]])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
         _ => w.fixed(
-            "world/object",
+            entity,
             ar::Points3D::new([[0.0f32, 0.0, 0.0]])
                 .with_radii([0.01f32])
                 .with_colors([grey])
@@ -628,6 +633,154 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
             end = end.max(track.t.last().copied().unwrap_or(0.0));
         }
         offset += end + GAP;
+    }
+    w.finish()
+}
+
+/// The recording of guided trials (`geomimic guide`, `guide.rrd`): each object under
+/// `world/objects/<frame>` (its pose, its primitive under `.../shape`, its reference path under
+/// `.../reference`), and each run in `runs` (label, run) one after another on `sim_time`
+/// ([`GAP`] apart) under `world/trials/<label>`: the tool centre point's trail (static, grey
+/// where no object is recognised, else the object's colour), its current point, the robot's
+/// links, the command, the operator's force (`world/operator_force`), and the scalars
+/// `plots/distance`, `plots/phase`, `plots/recognised` (object index, -1 for none) and
+/// `plots/stiffness` (the translational `Kp`).
+pub fn guide_recording(
+    path: &Path,
+    objects: &[crate::replay::guide::GuideObject<'_>],
+    frames: &[String],
+    robot: &Robot,
+    runs: &[(String, &crate::replay::guide::GuideRun)],
+) -> Result<Vec<u8>> {
+    let palette = [
+        Color::from_rgb(214, 39, 40),
+        Color::from_rgb(31, 119, 180),
+        Color::from_rgb(44, 160, 44),
+        Color::from_rgb(148, 103, 189),
+    ];
+    let grey = Color::from_rgb(150, 150, 150);
+    let colour = |o: Option<usize>| o.map_or(grey, |i| palette[i % palette.len()]);
+    let mut w = Writer::new(path, "guide")?;
+    w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    for (i, (o, frame)) in objects.iter().zip(frames).enumerate() {
+        let entity = format!("world/objects/{frame}");
+        w.fixed(&entity, transform(&o.world_t_object))?;
+        log_object_at(&mut w, &format!("{entity}/shape"), o.skill)?;
+        let path: Vec<[f32; 3]> = o.path.iter().map(|(_, p)| v32(p)).collect();
+        w.fixed(
+            &format!("{entity}/reference"),
+            ar::LineStrips3D::new([path])
+                .with_colors([palette[i % palette.len()]])
+                .with_radii([0.001f32]),
+        )?;
+    }
+    let names: Vec<String> = robot
+        .chain(robot.default_frame())?
+        .joint_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let links = LinkFrames::new(robot, &names)?;
+    let mut offset = 0.0;
+    for (label, run) in runs {
+        let entity = format!("world/trials/{label}");
+        let start = offset;
+        let at = |t: f64| sim_time(start + t);
+        let trail: Vec<Vec<[f32; 3]>> = run
+            .samples
+            .windows(2)
+            .map(|p| vec![v32(&p[0].ee_world.position), v32(&p[1].ee_world.position)])
+            .collect();
+        let colours: Vec<Color> = run
+            .samples
+            .iter()
+            .take(trail.len())
+            .map(|s| colour(s.intention.object))
+            .collect();
+        w.fixed(
+            &entity,
+            ar::LineStrips3D::new(trail)
+                .with_colors(colours)
+                .with_radii([0.002f32]),
+        )?;
+        let tcp: Vec<(TimePoint, ar::Points3D)> = run
+            .samples
+            .iter()
+            .map(|s| {
+                (
+                    at(s.t),
+                    ar::Points3D::new([v32(&s.ee_world.position)])
+                        .with_radii([0.008f32])
+                        .with_colors([colour(s.intention.object)]),
+                )
+            })
+            .collect();
+        w.rows(&format!("{entity}/tcp"), &tcp)?;
+        let origins: Vec<Vec<Vector3<f64>>> =
+            run.samples.iter().map(|s| links.origins(&s.q)).collect();
+        let root = Vector3::zeros();
+        let link_grey = Color::from_rgb(200, 200, 205);
+        for (k, link) in links.links.iter().enumerate() {
+            let rows: Vec<(TimePoint, ar::Capsules3D)> = run
+                .samples
+                .iter()
+                .zip(&origins)
+                .map(|(s, o)| {
+                    let a = link.parent.map_or(&root, |p| &o[p]);
+                    (at(s.t), capsule(a, &o[k], link_grey))
+                })
+                .collect();
+            w.rows(&format!("world/robot/{}", link.name), &rows)?;
+        }
+        let command: Vec<(TimePoint, ar::Points3D)> = run
+            .samples
+            .iter()
+            .map(|s| {
+                (
+                    at(s.t),
+                    ar::Points3D::new([v32(&s.command.position)])
+                        .with_radii([0.01f32])
+                        .with_colors([Color::from_rgb(255, 200, 0)])
+                        .with_labels(["command"]),
+                )
+            })
+            .collect();
+        w.rows("world/command", &command)?;
+        let force: Vec<(TimePoint, ar::Arrows3D)> = run
+            .samples
+            .iter()
+            .map(|s| {
+                let f = Vector3::from(s.operator_force) * FORCE_SCALE;
+                (
+                    at(s.t),
+                    ar::Arrows3D::from_vectors([v32(&f)])
+                        .with_origins([v32(&s.ee_world.position)])
+                        .with_colors([Color::from_rgb(0, 190, 220)]),
+                )
+            })
+            .collect();
+        w.rows("world/operator_force", &force)?;
+        type Of = dyn Fn(&crate::replay::guide::GuideSample) -> f64;
+        let scalars: [(&str, &Of); 4] = [
+            ("distance", &|s| s.intention.distance),
+            ("phase", &|s| s.intention.phase),
+            ("recognised", &|s| {
+                s.intention.object.map_or(-1.0, |i| i as f64)
+            }),
+            ("stiffness", &|s| s.stiffness[0]),
+        ];
+        for (name, f) in scalars {
+            let rows: Vec<(TimePoint, ar::Scalars)> = run
+                .samples
+                .iter()
+                .map(f)
+                .zip(&run.samples)
+                .filter(|(v, _)| v.is_finite())
+                .map(|(v, s)| (at(s.t), ar::Scalars::new([v])))
+                .collect();
+            w.rows(&format!("plots/{name}/{label}"), &rows)?;
+        }
+        offset = start + run.samples.last().map_or(0.0, |s| s.t) + GAP;
     }
     w.finish()
 }

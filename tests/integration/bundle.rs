@@ -230,7 +230,7 @@ fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
 }
 
 /// The chunks of an `.rrd`, decoded by Rerun's own decoder, and its store ids.
-fn rrd_chunks(path: &Path) -> (Vec<String>, Vec<rerun::log::Chunk>) {
+pub fn rrd_chunks(path: &Path) -> (Vec<String>, Vec<rerun::log::Chunk>) {
     use rerun::external::re_log_encoding::DecoderApp;
     use rerun::log::LogMsg;
     let file = std::io::BufReader::new(std::fs::File::open(path).expect("open"));

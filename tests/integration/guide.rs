@@ -192,7 +192,8 @@ fn analyses(dir: &std::path::Path) -> (String, String) {
     (can.display().to_string(), ball.display().to_string())
 }
 
-/// The same seed gives the same bytes: tables, runs, figures and summary.
+/// The same seed gives the same bytes: tables, runs, figures, page and summary (the `.rrd` the
+/// same chunks).
 #[test]
 fn the_same_seed_gives_the_same_bytes() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -214,13 +215,36 @@ fn the_same_seed_gives_the_same_bytes() {
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
-    let a = tree(&dir.path().join("a"));
-    assert!(
-        a.iter()
-            .any(|(p, _)| p.ends_with("runs/guided/trial-1.mcap"))
-    );
-    assert!(a.iter().any(|(p, _)| p.ends_with("figures/guide.png")));
-    let b = tree(&dir.path().join("b"));
+    // Each `.rrd` as its decoded chunks: Rerun's encoder does not write the same bytes twice
+    // (see `geomimic::report::rrd`).
+    let files = |d: &str| -> Vec<(std::path::PathBuf, Vec<u8>)> {
+        let root = dir.path().join(d);
+        tree(&root)
+            .into_iter()
+            .map(|(p, bytes)| {
+                if p.extension().is_some_and(|e| e == "rrd") {
+                    let (stores, chunks) = crate::bundle::rrd_chunks(&root.join(&p));
+                    assert!(chunks.len() > 20, "{} chunks", chunks.len());
+                    (p, format!("{stores:?}\n{chunks:?}").into_bytes())
+                } else {
+                    (p, bytes)
+                }
+            })
+            .collect()
+    };
+    let a = files("a");
+    for f in [
+        "runs/guided/trial-1.mcap",
+        "runs/compliant/trial-1.mcap",
+        "figures/guide.png",
+        "guide.rrd",
+        "index.html",
+        "tables/guide.csv",
+        "tables/stiffness.csv",
+    ] {
+        assert!(a.iter().any(|(p, _)| p.ends_with(f)), "{f} written");
+    }
+    let b = files("b");
     let names =
         |t: &[(std::path::PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b));
