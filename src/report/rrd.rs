@@ -416,6 +416,64 @@ impl LinkFrames {
     }
 }
 
+/// The robot's links at each `(time, q)`: a capsule from each link's parent origin to its own,
+/// under `world/robot/<link>`.
+fn log_robot(w: &mut Writer, links: &LinkFrames, rows: &[(TimePoint, &[f64])]) -> Result<()> {
+    let origins: Vec<Vec<Vector3<f64>>> = rows.iter().map(|(_, q)| links.origins(q)).collect();
+    let root = Vector3::zeros();
+    let grey = Color::from_rgb(200, 200, 205);
+    for (k, link) in links.links.iter().enumerate() {
+        let caps: Vec<(TimePoint, ar::Capsules3D)> = rows
+            .iter()
+            .zip(&origins)
+            .map(|((t, _), o)| {
+                let a = link.parent.map_or(&root, |p| &o[p]);
+                (t.clone(), capsule(a, &o[k], grey))
+            })
+            .collect();
+        w.rows(&format!("world/robot/{}", link.name), &caps)?;
+    }
+    Ok(())
+}
+
+/// The command's position (world frame) at each time, under `world/command`.
+fn log_command(w: &mut Writer, rows: &[(TimePoint, Vector3<f64>)]) -> Result<()> {
+    let points: Vec<(TimePoint, ar::Points3D)> = rows
+        .iter()
+        .map(|(t, p)| {
+            (
+                t.clone(),
+                ar::Points3D::new([v32(p)])
+                    .with_radii([0.01f32])
+                    .with_colors([Color::from_rgb(255, 200, 0)])
+                    .with_labels(["command"]),
+            )
+        })
+        .collect();
+    w.rows("world/command", &points)
+}
+
+/// A force (N, world axes) drawn from a point at each time, [`FORCE_SCALE`] m per N, under
+/// `entity`.
+fn log_force(
+    w: &mut Writer,
+    entity: &str,
+    rows: &[(TimePoint, Vector3<f64>, Vector3<f64>)],
+) -> Result<()> {
+    let arrows: Vec<(TimePoint, ar::Arrows3D)> = rows
+        .iter()
+        .map(|(t, at, f)| {
+            (
+                t.clone(),
+                ar::Arrows3D::from_vectors([v32(&(f * FORCE_SCALE))])
+                    .with_origins([v32(at)])
+                    .with_colors([Color::from_rgb(0, 190, 220)]),
+            )
+        })
+        .collect();
+    w.rows(entity, &arrows)
+}
+
 /// A capsule from `a` to `b` (Rerun's capsules run along +z from their translation).
 fn capsule(a: &Vector3<f64>, b: &Vector3<f64>, c: Color) -> ar::Capsules3D {
     let d = b - a;
@@ -498,54 +556,29 @@ fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]
             .collect();
         w.rows(&format!("{entity}/tcp"), &tcp)?;
         if run.samples.iter().any(|s| !s.q.is_empty()) {
-            let origins: Vec<Vec<Vector3<f64>>> =
-                run.samples.iter().map(|s| frames.origins(&s.q)).collect();
-            let root = Vector3::zeros();
-            let grey = Color::from_rgb(200, 200, 205);
-            for (k, link) in frames.links.iter().enumerate() {
-                let rows: Vec<(TimePoint, ar::Capsules3D)> = run
-                    .samples
-                    .iter()
-                    .zip(&origins)
-                    .map(|(s, o)| {
-                        let a = link.parent.map_or(&root, |p| &o[p]);
-                        (at(s.t), capsule(a, &o[k], grey))
-                    })
-                    .collect();
-                w.rows(&format!("world/robot/{}", link.name), &rows)?;
-            }
+            let rows: Vec<(TimePoint, &[f64])> = run
+                .samples
+                .iter()
+                .map(|s| (at(s.t), s.q.as_slice()))
+                .collect();
+            log_robot(w, &frames, &rows)?;
         }
-        let command: Vec<(TimePoint, ar::Points3D)> = run
+        let command: Vec<(TimePoint, Vector3<f64>)> = run
             .samples
             .iter()
-            .map(|s| {
-                let p = run.world_t_object.compose(&s.command).position;
-                (
-                    at(s.t),
-                    ar::Points3D::new([v32(&p)])
-                        .with_radii([0.01f32])
-                        .with_colors([Color::from_rgb(255, 200, 0)])
-                        .with_labels(["command"]),
-                )
-            })
+            .map(|s| (at(s.t), run.world_t_object.compose(&s.command).position))
             .collect();
-        w.rows("world/command", &command)?;
-        let force: Vec<(TimePoint, ar::Arrows3D)> = run
+        log_command(w, &command)?;
+        let force: Vec<_> = run
             .samples
             .iter()
             .map(|s| {
                 let f = run.world_t_object.orientation
-                    * Vector3::new(s.force[0], s.force[1], s.force[2])
-                    * FORCE_SCALE;
-                (
-                    at(s.t),
-                    ar::Arrows3D::from_vectors([v32(&f)])
-                        .with_origins([v32(&s.ee_world.position)])
-                        .with_colors([Color::from_rgb(0, 190, 220)]),
-                )
+                    * Vector3::new(s.force[0], s.force[1], s.force[2]);
+                (at(s.t), s.ee_world.position, f)
             })
             .collect();
-        w.rows("world/force", &force)?;
+        log_force(w, "world/force", &force)?;
         let scalar =
             |w: &mut Writer,
              name: &str,
@@ -716,50 +749,30 @@ pub fn guide_recording(
             })
             .collect();
         w.rows(&format!("{entity}/tcp"), &tcp)?;
-        let origins: Vec<Vec<Vector3<f64>>> =
-            run.samples.iter().map(|s| links.origins(&s.q)).collect();
-        let root = Vector3::zeros();
-        let link_grey = Color::from_rgb(200, 200, 205);
-        for (k, link) in links.links.iter().enumerate() {
-            let rows: Vec<(TimePoint, ar::Capsules3D)> = run
-                .samples
-                .iter()
-                .zip(&origins)
-                .map(|(s, o)| {
-                    let a = link.parent.map_or(&root, |p| &o[p]);
-                    (at(s.t), capsule(a, &o[k], link_grey))
-                })
-                .collect();
-            w.rows(&format!("world/robot/{}", link.name), &rows)?;
-        }
-        let command: Vec<(TimePoint, ar::Points3D)> = run
+        let rows: Vec<(TimePoint, &[f64])> = run
+            .samples
+            .iter()
+            .map(|s| (at(s.t), s.q.as_slice()))
+            .collect();
+        log_robot(&mut w, &links, &rows)?;
+        let command: Vec<(TimePoint, Vector3<f64>)> = run
+            .samples
+            .iter()
+            .map(|s| (at(s.t), s.command.position))
+            .collect();
+        log_command(&mut w, &command)?;
+        let force: Vec<_> = run
             .samples
             .iter()
             .map(|s| {
                 (
                     at(s.t),
-                    ar::Points3D::new([v32(&s.command.position)])
-                        .with_radii([0.01f32])
-                        .with_colors([Color::from_rgb(255, 200, 0)])
-                        .with_labels(["command"]),
+                    s.ee_world.position,
+                    Vector3::from(s.operator_force),
                 )
             })
             .collect();
-        w.rows("world/command", &command)?;
-        let force: Vec<(TimePoint, ar::Arrows3D)> = run
-            .samples
-            .iter()
-            .map(|s| {
-                let f = Vector3::from(s.operator_force) * FORCE_SCALE;
-                (
-                    at(s.t),
-                    ar::Arrows3D::from_vectors([v32(&f)])
-                        .with_origins([v32(&s.ee_world.position)])
-                        .with_colors([Color::from_rgb(0, 190, 220)]),
-                )
-            })
-            .collect();
-        w.rows("world/operator_force", &force)?;
+        log_force(&mut w, "world/operator_force", &force)?;
         type Of = dyn Fn(&crate::replay::guide::GuideSample) -> f64;
         let scalars: [(&str, &Of); 4] = [
             ("distance", &|s| s.intention.distance),
