@@ -267,6 +267,26 @@ pub struct GuideObject<'a> {
     pub path: Vec<(f64, Vector3<f64>)>,
 }
 
+/// A reference path: positions (object frame) at the knots, with their phases.
+type Path = Vec<(f64, Vector3<f64>)>;
+
+/// A track's reference positions (object frame) at its knots, with their phases.
+fn reference_path(track: &Track) -> Result<Path> {
+    track
+        .knots
+        .iter()
+        .map(|k| Ok((k.phase, track.knot_pose(k)?.position)))
+        .collect()
+}
+
+/// The reference path of each skill's optimal strategy ([`reference_path`]).
+fn reference_paths(skills: &[&Skill]) -> Result<Vec<Path>> {
+    skills
+        .iter()
+        .map(|s| reference_path(&Track::from_skill(s, Strategy::Optimal)?))
+        .collect()
+}
+
 /// The horizontal radius of a primitive's footprint (m).
 fn footprint(shape: &Shape) -> f64 {
     match *shape {
@@ -289,11 +309,7 @@ impl<'a> GuideObject<'a> {
             });
         }
         let track = Track::from_skill(skill, Strategy::Optimal)?;
-        let path = track
-            .knots
-            .iter()
-            .map(|k| Ok((k.phase, track.knot_pose(k)?.position)))
-            .collect::<Result<Vec<_>>>()?;
+        let path = reference_path(&track)?;
         let lqr = ManifoldLqr::new(track, skill.duration, settings.trial.tracking)?;
         Ok(Self {
             skill,
@@ -795,6 +811,7 @@ pub fn place_objects(
     rng: &mut Rng,
 ) -> Result<Vec<Pose3>> {
     let home_pose = frame_pose(chain, home);
+    let paths = reference_paths(skills)?;
     let bases: Vec<Pose3> = skills
         .iter()
         .map(|s| place_object(&home_pose, &s.start_pose))
@@ -808,7 +825,7 @@ pub fn place_objects(
                 orientation: b.orientation,
             })
             .collect();
-        if check_placements(skills, &placed, &home_pose.position, settings).is_ok() {
+        if check_with_paths(skills, &paths, &placed, &home_pose.position, settings).is_ok() {
             return Ok(placed);
         }
     }
@@ -827,6 +844,17 @@ pub fn place_objects(
 /// the arm's `start` (the operator starts where the arm is fully compliant).
 pub fn check_placements(
     skills: &[&Skill],
+    placed: &[Pose3],
+    start: &Vector3<f64>,
+    settings: &GuideSettings,
+) -> Result<()> {
+    check_with_paths(skills, &reference_paths(skills)?, placed, start, settings)
+}
+
+/// [`check_placements`] with the skills' reference paths computed once.
+fn check_with_paths(
+    skills: &[&Skill],
+    paths: &[Path],
     placed: &[Pose3],
     start: &Vector3<f64>,
     settings: &GuideSettings,
@@ -863,10 +891,9 @@ pub fn check_placements(
         }
     }
     let shoulder = Vector3::from(SHOULDER);
-    for (skill, wo) in skills.iter().zip(placed) {
-        let track = Track::from_skill(skill, Strategy::Optimal)?;
-        for k in &track.knots {
-            let p = wo.transform(&track.knot_pose(k)?.position);
+    for ((skill, wo), path) in skills.iter().zip(placed).zip(paths) {
+        for (phase, local) in path {
+            let p = wo.transform(local);
             if (p - start).norm() <= settings.threshold {
                 return Err(Error::InvalidSetting {
                     field: "placements",
@@ -878,7 +905,7 @@ pub fn check_placements(
                         wo.position.x,
                         wo.position.y,
                         wo.position.z,
-                        k.phase,
+                        phase,
                         (p - start).norm(),
                         settings.threshold
                     ),
@@ -894,7 +921,7 @@ pub fn check_placements(
                         wo.position.x,
                         wo.position.y,
                         wo.position.z,
-                        k.phase,
+                        phase,
                         p.x,
                         p.y,
                         p.z
