@@ -174,6 +174,24 @@ def mcap_poses(path):
         return sum(1 for _ in make_reader(f).iter_messages(topics=["/robot/ee_pose"]))
 
 
+def read_rrd(rrd):
+    """The chunks of `rrd`, its entities, its timelines and, for each static trial entity
+    (`/world/trials/<a>/<b>`), the rows of its line strips."""
+    from rerun.experimental import RrdReader
+    chunks = RrdReader(str(rrd)).stream().to_chunks()
+    entities, timelines, strips = set(), set(), {}
+    for c in chunks:
+        e = str(c.entity_path)
+        entities.add(e)
+        timelines.update(c.timeline_names)
+        if re.fullmatch(r"/world/trials/[^/]+/[^/]+", e) and c.is_static:
+            batch = c.to_record_batch()
+            for name in batch.schema.names:
+                if name.endswith("LineStrips3D:strips"):
+                    strips[e] = batch.column(name).to_pylist()
+    return chunks, entities, timelines, strips
+
+
 def check_rrd(bundle):
     try:
         import pyarrow  # noqa: F401
@@ -185,18 +203,10 @@ def check_rrd(bundle):
         fail(f"rerun-sdk {rr.__version__}, expected 0.36.3")
     metrics = json.loads((bundle / "metrics.json").read_text())
     rrd = bundle / f"{metrics['name']}.rrd"
-    chunks = RrdReader(str(rrd)).stream().to_chunks()
-    entities, timelines, trail_points = set(), set(), {}
-    for c in chunks:
-        e = str(c.entity_path)
-        entities.add(e)
-        timelines.update(c.timeline_names)
-        if re.fullmatch(r"/world/trials/[^/]+/[^/]+", e) and c.is_static:
-            batch = c.to_record_batch()
-            for name in batch.schema.names:
-                if name.endswith("LineStrips3D:strips"):
-                    strips = batch.column(name).to_pylist()
-                    trail_points[e] = sum(len(s) for row in strips for s in (row or []))
+    chunks, entities, timelines, strips = read_rrd(rrd)
+    # One strip per trail: its points.
+    trail_points = {e: sum(len(s) for row in rows for s in (row or []))
+                    for e, rows in strips.items()}
     for t in ("phase", "sim_time"):
         if t not in timelines:
             fail(f"{rrd}: no `{t}` timeline (have {sorted(timelines)})")
@@ -281,23 +291,14 @@ def check_guide(bundle):
     check_page(bundle, minimum=1)
     try:
         import pyarrow  # noqa: F401
-        from rerun.experimental import RrdReader
+        import rerun.experimental  # noqa: F401
     except ImportError as e:
         fail(f"rerun-sdk not installed ({e})")
     summary = json.loads((bundle / "guide.json").read_text())
     rrd = bundle / "guide.rrd"
-    chunks = RrdReader(str(rrd)).stream().to_chunks()
-    entities, timelines, segments = set(), set(), {}
-    for c in chunks:
-        e = str(c.entity_path)
-        entities.add(e)
-        timelines.update(c.timeline_names)
-        if re.fullmatch(r"/world/trials/[^/]+/[^/]+", e) and c.is_static:
-            batch = c.to_record_batch()
-            for name in batch.schema.names:
-                if name.endswith("LineStrips3D:strips"):
-                    strips = batch.column(name).to_pylist()
-                    segments[e] = sum(len(row or []) for row in strips)
+    _, entities, timelines, strips = read_rrd(rrd)
+    # One two-point strip per step of the trail: the number of strips.
+    segments = {e: sum(len(row or []) for row in rows) for e, rows in strips.items()}
     if "sim_time" not in timelines:
         fail(f"{rrd}: no `sim_time` timeline (have {sorted(timelines)})")
     for o in summary["objects"]:

@@ -29,6 +29,20 @@ fn start(chain: &geomimic::robot::Chain) -> nalgebra::Vector3<f64> {
     geomimic::control::frame_pose(chain, &PANDA_HOME).position
 }
 
+/// Plans trial `trial` of `operator` (its stream seeded `seed`) and runs it with the guides.
+fn guided_trial(
+    chain: &geomimic::robot::Chain,
+    objects: &[GuideObject<'_>],
+    settings: &GuideSettings,
+    operator: &OperatorSpec,
+    trial: usize,
+    seed: u64,
+) -> geomimic::replay::guide::GuideRun {
+    let plan =
+        plan_operator(objects, &start(chain), operator, trial, &mut Rng::new(seed)).expect("plan");
+    run_guided_trial(objects, chain, &PANDA_HOME, settings, operator, &plan, true).expect("trial")
+}
+
 /// An operator who switches from the baseball to the chips can: the recognised object follows
 /// within the stated delay, the time the operator's target needs to cover the way between the
 /// two pre-grasp points at its speed plus 1 s of the arm's lag behind the target. Before the
@@ -42,22 +56,12 @@ fn intention_switches_from_one_object_to_the_other_when_the_operator_does() {
         ..OperatorSpec::default()
     };
     // Trial 1 starts with object 1, the baseball.
-    let plan =
-        plan_operator(&objects, &start(&chain), &operator, 1, &mut Rng::new(5)).expect("plan");
+    let run = guided_trial(&chain, &objects, &settings, &operator, 1, 5);
+    let plan = &run.plan;
     assert_eq!(
         plan.goals.iter().map(|g| g.object).collect::<Vec<_>>(),
         [1, 0]
     );
-    let run = run_guided_trial(
-        &objects,
-        &chain,
-        &PANDA_HOME,
-        &settings,
-        &operator,
-        &plan,
-        true,
-    )
-    .expect("trial");
     assert_eq!(run.goal_times.len(), 2, "the operator switched");
     let t_switch = run.goal_times[1];
     let at_switch = run
@@ -97,18 +101,7 @@ fn beyond_the_threshold_the_commanded_force_is_damping_only() {
     let settings = GuideSettings::default();
     let (chain, objects) = setup(&settings);
     let operator = OperatorSpec::default();
-    let plan =
-        plan_operator(&objects, &start(&chain), &operator, 0, &mut Rng::new(3)).expect("plan");
-    let run = run_guided_trial(
-        &objects,
-        &chain,
-        &PANDA_HOME,
-        &settings,
-        &operator,
-        &plan,
-        true,
-    )
-    .expect("trial");
+    let run = guided_trial(&chain, &objects, &settings, &operator, 0, 3);
     let kv = [24.494_897_427_831_78; 3]
         .into_iter()
         .chain([7.071_067_811_865_475; 3])
