@@ -156,20 +156,22 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool, rerun: bool) -> anyhow
     )?;
     writeln!(
         o,
-        "{:<6} {:>13} {:>8}  {:<15} {:<15} {:<15}",
+        "{:<6} {:>13} {:>8}  {:<15} {:<15} {:<15} unreliable (mean not converged)",
         "stage", "phase", "samples", "selected", "metric", "paper"
     )?;
     for st in &analysis.stages {
+        let cells = geomimic::report::bundle::stage_cells(st);
         writeln!(
             o,
-            "{:<6} {:>5.2}..{:<5.2} {:>8}  {:<15} {:<15} {:<15}",
+            "{:<6} {:>5.2}..{:<5.2} {:>8}  {:<15} {:<15} {:<15} {}",
             st.index,
             st.phase_range[0],
             st.phase_range[1],
             st.samples,
             st.selected.name(),
             st.metric_winner.name(),
-            st.paper_winner.name()
+            st.paper_winner.name(),
+            cells[6]
         )?;
     }
     writeln!(o, "{}", out.display())?;

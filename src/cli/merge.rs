@@ -59,7 +59,12 @@ fn rows(dir: &Path, m: &ShardManifest, shard: Shard) -> anyhow::Result<Vec<Row>>
     for (i, line) in lines.enumerate() {
         let at = || format!("{}: line {}", path.display(), i + 2);
         let cells: Vec<&str> = line.split(',').collect();
-        anyhow::ensure!(cells.len() == 10, "{}: expected 10 fields", at());
+        anyhow::ensure!(
+            cells.len() == TRIALS_HEADER.split(',').count(),
+            "{}: expected {} fields",
+            at(),
+            TRIALS_HEADER.split(',').count()
+        );
         let strategy = m
             .strategies
             .iter()

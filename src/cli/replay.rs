@@ -13,7 +13,7 @@ use geomimic::replay::sweep::{
     Controller, Record, Shard, SuccessCount, SweepPlan, SweepTrial, parse_perturbation, run_path,
     run_sweep, strategies, success_counts, success_csv, trial_row, trials_csv,
 };
-use geomimic::replay::{Perturbation, TrialSettings};
+use geomimic::replay::{Perturbation, Placement, TrialSettings};
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
 use geomimic::skill::{Skill, TakeData};
 use geomimic::store::write_file_atomic;
@@ -53,6 +53,12 @@ pub struct Args {
     /// anything left out; see `TrialSettings`).
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// Where the object stands and where the robot starts: `upright` (upright in reach, the
+    /// robot at the IK solution of the drawn start; the default of the settings), `home` (the
+    /// robot at home, the object at `FK(home) start^-1`) or `workspace` (the robot at home,
+    /// the object upright anywhere in the workspace; the paper's real-robot protocol).
+    #[arg(long, value_parser = super::parse_with::<Placement>)]
+    placement: Option<Placement>,
     /// The bundle folder (default `reports/<name>`); with several analyses, `DIR/<name>`.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -145,10 +151,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .map(|p| super::load_skill_and_takes(p).with_context(|| p.display().to_string()))
         .collect::<anyhow::Result<_>>()?;
     let skills: Vec<&Skill> = loaded.iter().map(|(s, _)| s).collect();
-    let settings = match &args.settings {
+    let mut settings = match &args.settings {
         Some(p) => TrialSettings::from_file(p)?,
         None => TrialSettings::default(),
     };
+    if let Some(p) = args.placement {
+        settings.placement = p;
+    }
     let several = skills.len() > 1;
     let dirs: Vec<PathBuf> = skills
         .iter()

@@ -12,8 +12,8 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::Context;
-use geomimic::replay::TrialSettings;
 use geomimic::replay::sweep::{Controller, Record, SweepPlan, strategies};
+use geomimic::replay::{Placement, TrialSettings};
 use geomimic::report::bundle::{self, Metrics, Provenance, Timings, TrialMetrics};
 use geomimic::skill::{AnalysisSettings, analyze_takes};
 use geomimic::store::write_file_atomic;
@@ -39,6 +39,12 @@ pub struct Args {
     /// The controllers' settings as TOML (see `geomimic replay --settings`).
     #[arg(long)]
     settings: Option<PathBuf>,
+    /// Where the object stands and where the robot starts: `upright` (upright in reach, the
+    /// robot at the IK solution of the drawn start; the default of the settings), `home` (the
+    /// robot at home, the object at `FK(home) start^-1`) or `workspace` (the robot at home,
+    /// the object upright anywhere in the workspace; the paper's real-robot protocol).
+    #[arg(long, value_parser = super::parse_with::<Placement>)]
+    placement: Option<Placement>,
     /// The reports folder.
     #[arg(long, default_value = "reports")]
     out: PathBuf,
@@ -122,10 +128,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             d.display()
         );
     }
-    let settings = match &args.settings {
+    let mut settings = match &args.settings {
         Some(p) => TrialSettings::from_file(p)?,
         None => TrialSettings::default(),
     };
+    if let Some(p) = args.placement {
+        settings.placement = p;
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     // The work: one step per analysis and one per trial of each strategy (optimal and every

@@ -72,13 +72,19 @@ fn write_table(out: &mut impl Write, path: &std::path::Path, s: &Selection) -> s
                 if f.system == s.paper_winner {
                     marks.push("paper");
                 }
-                let mark = if f.system == s.selected {
+                let mut mark = if f.system == s.selected {
                     format!("<= selected ({})", marks.join(", "))
                 } else if marks.is_empty() {
                     String::new()
                 } else {
                     format!("({})", marks.join(", "))
                 };
+                if f.mean_report.status != geomimic::stats::MeanStatus::Converged {
+                    mark.push_str(&format!(
+                        " [unreliable: the mean did not converge in {} iterations]",
+                        f.mean_report.iterations
+                    ));
+                }
                 let ln = f
                     .paper
                     .log_determinant

@@ -49,6 +49,19 @@ pub enum Damping {
     Libfranka,
 }
 
+/// The null-space attractor of the damped least squares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum NullSpace {
+    /// The home configuration (DESIGN). The default.
+    #[default]
+    Home,
+    /// The configuration of the kinematic iLQR plan from the trial's start at the current
+    /// phase (App. A.6-A.7; [`ImpedanceSettings::plan_period`] between its knots), so that a
+    /// redundant arm keeps the plan's posture.
+    Plan,
+}
+
 /// Settings of the impedance model and of the damped least squares.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -64,8 +77,13 @@ pub struct ImpedanceSettings {
     pub dt: f64,
     /// DLS damping `mu`. Default 0.05.
     pub dls_damping: f64,
-    /// Null-space gain `k_null` (1/s) towards the home configuration. Default 1.
+    /// Null-space gain `k_null` (1/s) towards the attractor. Default 1.
     pub null_space_gain: f64,
+    /// The null-space attractor. Default [`NullSpace::Home`].
+    pub null_space: NullSpace,
+    /// The time between the knots of the posture plan of [`NullSpace::Plan`], s. Default 0.1
+    /// (a tenth of the knots of one per command period: the posture changes slowly).
+    pub plan_period: f64,
 }
 
 impl Default for ImpedanceSettings {
@@ -77,6 +95,8 @@ impl Default for ImpedanceSettings {
             dt: 0.001,
             dls_damping: 0.05,
             null_space_gain: 1.0,
+            null_space: NullSpace::Home,
+            plan_period: 0.1,
         }
     }
 }
@@ -115,6 +135,12 @@ impl ImpedanceSettings {
                 format!("must be positive, got {}", self.dls_damping),
             );
         }
+        if !(self.plan_period.is_finite() && self.plan_period > 0.0) {
+            return bad(
+                "impedance.plan_period",
+                format!("must be positive, got {}", self.plan_period),
+            );
+        }
         if !(self.null_space_gain.is_finite() && self.null_space_gain >= 0.0) {
             return bad(
                 "impedance.null_space_gain",
@@ -141,6 +167,20 @@ pub fn pose_error(command: &Pose3, pose: &Pose3) -> Vector6<f64> {
     Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
 }
 
+/// `Kp e - Kv v`: the wrench the impedance commands towards `command` (world axes) with the
+/// stiffness `kp`, and the damping `Kv` of the settings' own stiffness whatever `kp` is (so a
+/// stiffness faded to zero leaves damping only).
+pub fn commanded_wrench(
+    command: &Pose3,
+    ee: &EndEffector,
+    kp: &[f64; 6],
+    settings: &ImpedanceSettings,
+) -> [f64; 6] {
+    let e = pose_error(command, &ee.pose);
+    let kv = settings.damping_gains();
+    std::array::from_fn(|i| kp[i] * e[i] - kv[i] * ee.twist[i])
+}
+
 /// One step of the mass-spring-damper towards `command` under `wrench` (module docs):
 /// semi-implicit Euler.
 pub fn impedance_step(
@@ -149,11 +189,66 @@ pub fn impedance_step(
     wrench: &Vector6<f64>,
     settings: &ImpedanceSettings,
 ) -> EndEffector {
-    let e = pose_error(command, &ee.pose);
-    let kv = settings.damping_gains();
-    let total: [f64; 6] =
-        std::array::from_fn(|i| settings.stiffness[i] * e[i] - kv[i] * ee.twist[i] + wrench[i]);
+    impedance_step_with(ee, command, &settings.stiffness, wrench, settings)
+}
+
+/// [`impedance_step`] with the stiffness `kp` in place of the settings' (`Kv` stays theirs).
+pub fn impedance_step_with(
+    ee: &EndEffector,
+    command: &Pose3,
+    kp: &[f64; 6],
+    wrench: &Vector6<f64>,
+    settings: &ImpedanceSettings,
+) -> EndEffector {
+    let w = commanded_wrench(command, ee, kp, settings);
+    let total: [f64; 6] = std::array::from_fn(|i| w[i] + wrench[i]);
     integrate(ee, &total, settings)
+}
+
+/// A kinematic arm under the impedance: its joint values and the simulated end effector's
+/// twist (world axes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Arm {
+    /// Joint values.
+    pub q: Vec<f64>,
+    /// `[v_lin; omega]`, world axes.
+    pub twist: Vector6<f64>,
+}
+
+impl Arm {
+    /// The arm at rest at `q`.
+    pub fn at_rest(q: &[f64]) -> Self {
+        Self {
+            q: q.to_vec(),
+            twist: Vector6::zeros(),
+        }
+    }
+}
+
+/// One command period of the closed loop, shared by the replays and the guided trials:
+/// `steps` impedance steps of `settings.dt` towards `command` (the chain's root frame) with
+/// the stiffness `kp` under the external `wrench` (world axes), the joints following each
+/// step's twist by damped least squares within their limits ([`dls_step`]), `null_target`
+/// the null-space attractor.
+pub fn follow_command(
+    chain: &Chain,
+    arm: &mut Arm,
+    command: &Pose3,
+    kp: &[f64; 6],
+    wrench: &Vector6<f64>,
+    null_target: Option<&[f64]>,
+    settings: &ImpedanceSettings,
+    steps: usize,
+) {
+    for _ in 0..steps {
+        let ee = EndEffector {
+            pose: frame_pose(chain, &arm.q),
+            twist: arm.twist,
+        };
+        let next = impedance_step_with(&ee, command, kp, wrench, settings);
+        arm.q = dls_step(chain, &arm.q, &next.twist, null_target, settings);
+        arm.twist = next.twist;
+    }
 }
 
 /// Semi-implicit Euler under the total wrench `w` (world axes): `v <- v + dt Lambda^-1 w`,

@@ -12,6 +12,7 @@
 //! so the reference's own motion moves the point mass.
 
 mod dense;
+pub mod ik;
 pub mod ilqr;
 pub mod impedance;
 pub mod lqr;
@@ -19,12 +20,14 @@ pub mod phase;
 pub mod reach;
 pub mod tracking;
 
+pub use ik::{IkSettings, IkSolution, IkStatus, inverse_kinematics};
 pub use ilqr::{BackwardPass, Cost, IlqrProblem, IlqrResult, IlqrSettings, IlqrStatus, solve_ilqr};
 pub use impedance::{
-    Damping, EndEffector, ImpedanceSettings, NULL_SPACE_EPS, dls_step, dls_velocities, frame_pose,
-    impedance_step, pose_error,
+    Arm, Damping, EndEffector, ImpedanceSettings, NULL_SPACE_EPS, NullSpace, commanded_wrench,
+    dls_step, dls_velocities, follow_command, frame_pose, impedance_step, impedance_step_with,
+    pose_error,
 };
 pub use lqr::{LqrProblem, LqrSolution, LqrStatus, Rollout};
 pub use phase::{Knot, PhaseEstimate, PhaseSettings, Track, estimate_phase};
 pub use reach::{ReachSettings, Reaching, reach};
-pub use tracking::{Command, ManifoldLqr, TrackingSettings};
+pub use tracking::{Command, ManifoldLqr, TrackingSettings, impedance_offset_limits};

@@ -12,9 +12,18 @@
 //!
 //! the error carried to the next reference point so that the reference's own motion moves the
 //! point mass, and the system `n` the one of the track at `s` (the state is re-expressed in the
-//! new system at a switch, so the command does not jump). The command is rate-limited: its
-//! displacement from `x` is scaled down to at most `max_linear_speed dt` and
-//! `max_angular_speed dt`. A direction of zero precision (a do-not-matter direction) has zero
+//! new system at a switch, so the command does not jump).
+//!
+//! **Speed limits on the arm.** The command's offset from `x` is limited, position and rotation
+//! each on its own. For a point mass that reaches its command every period (the reaching
+//! demos) the limits are `max_linear_speed dt` and `max_angular_speed dt`. Under an impedance
+//! ([`ManifoldLqr::under_impedance`]) the arm moves at about `Kp / Kv` times the offset, so the
+//! rotation's offset is limited to `omega_max Kv / Kp` ([`impedance_offset_limits`]; with the
+//! paper's gains `2.5 * 7.07 / 100 = 0.177` rad). Limiting it to `omega_max dt` = 0.025 rad
+//! there capped the arm's turning at about 0.35 rad/s, a seventh of the limit (the baseball's
+//! closed loop crept through its 136 degree turn at the switch and succeeded in 3 of 50
+//! trials). The translation keeps `v_max dt` (see [`ManifoldLqr::under_impedance`] for why).
+//! A direction of zero precision (a do-not-matter direction) has zero
 //! gain: a push along it is kept. Nor does the reference's own motion move the command along
 //! such a direction: within one system the error is carried to
 //! `mu~ = Exp_{mu(s)}(P Log_{mu(s)}(mu(s + dt/T)))` instead of `mu(s + dt/T)`, `P` the projector
@@ -25,6 +34,7 @@
 use nalgebra::{DMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
+use crate::control::impedance::ImpedanceSettings;
 use crate::control::lqr::{LqrProblem, LqrStatus};
 use crate::control::phase::Track;
 use crate::coords::Pose3;
@@ -64,6 +74,8 @@ pub struct ManifoldLqr {
     precise: Vec<[[f64; 6]; 6]>,
     duration: f64,
     settings: TrackingSettings,
+    /// The largest offset of the command from the measured pose: position (m), rotation (rad).
+    offset_limits: [f64; 2],
     /// How the Riccati recursion ended.
     pub status: LqrStatus,
 }
@@ -133,9 +145,33 @@ impl ManifoldLqr {
             gains: solution.gains,
             precise,
             duration,
+            offset_limits: [
+                settings.max_linear_speed * settings.dt,
+                settings.max_angular_speed * settings.dt,
+            ],
             settings,
             status: solution.status,
         })
+    }
+
+    /// The controller whose command an impedance follows ([`ImpedanceSettings`]): the
+    /// rotation of the command from the measured pose limited to what the impedance turns into
+    /// the angular speed limit (module docs), `omega_max min_i(Kv_i / Kp_i)` over the
+    /// rotational axes (no limit where every rotational `Kp_i` is zero). The translation keeps
+    /// `v_max dt`: limited to `v_max Kv / Kp` (0.035 m with the paper's gains) the arm reaches
+    /// the object at up to 1.7 m/s, and the paper's damping ratio of 0.35 overshoots by about
+    /// 30 % of the offset (measured on `planar-box-opening`, 50 trials: optimal 31 -> 27 of 50,
+    /// one trial entering the lid by 1.1 cm, three ending more than 2 cm from their command).
+    /// A 1.7 cm offset already gives `1.7 cm * Kp / Kv` = 0.83 m/s.
+    pub fn under_impedance(mut self, impedance: &ImpedanceSettings) -> Self {
+        self.offset_limits[1] = impedance_offset_limits(&self.settings, impedance)[1];
+        self
+    }
+
+    /// The largest offsets of the command from the measured pose: position (m), rotation
+    /// (rad).
+    pub fn offset_limits(&self) -> [f64; 2] {
+        self.offset_limits
     }
 
     /// The track.
@@ -209,30 +245,55 @@ impl ManifoldLqr {
         } else {
             next.system.decode3(point)?
         };
-        // Rate limit.
+        Ok(self.limited(x, target, cost))
+    }
+
+    /// The command `target` with its offset from the measured pose `x` limited (the speed
+    /// limits, module docs), each part on its own.
+    fn limited(&self, x: &Pose3, target: Pose3, cost: f64) -> Command {
         let dp = target.position - x.position;
         let dr = (target.orientation * x.orientation.inverse()).scaled_axis();
-        let scale = 1f64
-            .min(
-                self.settings.max_linear_speed * self.settings.dt
-                    / dp.norm().max(f64::MIN_POSITIVE),
-            )
-            .min(
-                self.settings.max_angular_speed * self.settings.dt
-                    / dr.norm().max(f64::MIN_POSITIVE),
-            );
-        let pose = if scale < 1.0 {
-            Pose3 {
-                position: x.position + dp * scale,
-                orientation: UnitQuaternion::from_scaled_axis(dr * scale) * x.orientation,
-            }
-        } else {
-            target
+        let [lin, ang] = self.offset_limits;
+        let scale_p = (lin / dp.norm().max(f64::MIN_POSITIVE)).min(1.0);
+        let scale_r = (ang / dr.norm().max(f64::MIN_POSITIVE)).min(1.0);
+        let pose = Pose3 {
+            position: if scale_p < 1.0 {
+                x.position + dp * scale_p
+            } else {
+                target.position
+            },
+            orientation: if scale_r < 1.0 {
+                UnitQuaternion::from_scaled_axis(dr * scale_r) * x.orientation
+            } else {
+                target.orientation
+            },
         };
-        Ok(Command {
+        Command {
             pose,
             cost,
-            limited: scale < 1.0,
-        })
+            limited: scale_p < 1.0 || scale_r < 1.0,
+        }
     }
+}
+
+/// The offset limits of a command an impedance follows (see [`ManifoldLqr::under_impedance`]).
+///
+/// At a steady speed `v` the impedance's spring balances its damper, `Kp x = Kv v`, so the arm
+/// moves at `(Kp / Kv)` times the command's offset `x`; the offset that gives the speed limit
+/// is `v_max Kv / Kp` (rotation with the default gains: `2.5 * 7.07 / 100 = 0.177` rad). The
+/// tightest axis of each part sets its limit.
+pub fn impedance_offset_limits(
+    tracking: &TrackingSettings,
+    impedance: &ImpedanceSettings,
+) -> [f64; 2] {
+    let kv = impedance.damping_gains();
+    let ratio = |axes: std::ops::Range<usize>| {
+        axes.filter(|&i| impedance.stiffness[i] > 0.0)
+            .map(|i| kv[i] / impedance.stiffness[i])
+            .fold(f64::INFINITY, f64::min)
+    };
+    [
+        tracking.max_linear_speed * ratio(0..3),
+        tracking.max_angular_speed * ratio(3..6),
+    ]
 }

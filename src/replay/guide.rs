@@ -43,9 +43,8 @@
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-use crate::control::impedance::integrate;
 use crate::control::{
-    EndEffector, ImpedanceSettings, ManifoldLqr, Track, dls_step, frame_pose, pose_error,
+    Arm, EndEffector, ManifoldLqr, Track, commanded_wrench, follow_command, frame_pose, pose_error,
 };
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
@@ -310,7 +309,8 @@ impl<'a> GuideObject<'a> {
         }
         let track = Track::from_skill(skill, Strategy::Optimal)?;
         let path = reference_path(&track)?;
-        let lqr = ManifoldLqr::new(track, skill.duration, settings.trial.tracking)?;
+        let lqr = ManifoldLqr::new(track, skill.duration, settings.trial.tracking)?
+            .under_impedance(&settings.trial.impedance);
         Ok(Self {
             skill,
             shape: Shape::from_spec(&skill.object)?,
@@ -423,33 +423,6 @@ pub fn guide_command(
         }
         _ => Ok((*ee, [0.0; 6])),
     }
-}
-
-/// `Kp e - Kv v`: the wrench the impedance commands (world axes), `Kv` of the default
-/// stiffness whatever `kp` is (damping only where `kp` is zero).
-pub fn commanded_wrench(
-    command: &Pose3,
-    ee: &EndEffector,
-    kp: &[f64; 6],
-    impedance: &ImpedanceSettings,
-) -> [f64; 6] {
-    let e = pose_error(command, &ee.pose);
-    let kv = impedance.damping_gains();
-    std::array::from_fn(|i| kp[i] * e[i] - kv[i] * ee.twist[i])
-}
-
-/// One semi-implicit Euler step of the impedance with the stiffness `kp` (module docs of
-/// [`crate::control::impedance`]; `Kv` of the settings' own stiffness).
-fn impedance_step_with(
-    ee: &EndEffector,
-    command: &Pose3,
-    kp: &[f64; 6],
-    force: &Vector6<f64>,
-    impedance: &ImpedanceSettings,
-) -> EndEffector {
-    let w = commanded_wrench(command, ee, kp, impedance);
-    let total: [f64; 6] = std::array::from_fn(|i| w[i] + force[i]);
-    integrate(ee, &total, impedance)
 }
 
 /// Where the operator goes.
@@ -652,9 +625,8 @@ pub fn run_guided_trial(
     let inner = (dt / imp.dt).round() as usize;
     let periods = (settings.time_limit / dt).ceil() as usize;
     let mut noise_rng = Rng::new(plan.noise_seed);
-    let mut q = home.to_vec();
-    let mut twist = Vector6::zeros();
-    let start = frame_pose(chain, &q);
+    let mut arm = Arm::at_rest(home);
+    let start = frame_pose(chain, &arm.q);
     let mut target = start.position;
     let mut goal_index = 0usize;
     let mut goal_times = vec![0.0];
@@ -670,10 +642,10 @@ pub fn run_guided_trial(
     let mut effort = 0.0;
     for k in 0..=periods {
         let t = k as f64 * dt;
-        let ee_pose = frame_pose(chain, &q);
+        let ee_pose = frame_pose(chain, &arm.q);
         let ee = EndEffector {
             pose: ee_pose,
-            twist,
+            twist: arm.twist,
         };
         // The switch: near the first goal's pre-grasp point the operator turns to the next.
         let pre = Vector3::from(plan.goals[goal_index].pre_grasp);
@@ -724,12 +696,13 @@ pub fn run_guided_trial(
                 noise_rng.normal(kick),
                 noise_rng.normal(kick),
             );
+        let twist = arm.twist;
         let v = Vector3::new(twist[0], twist[1], twist[2]);
         let f = (target - ee_pose.position) * operator.stiffness - v * operator.damping + noise;
         let operator_force = [f.x, f.y, f.z];
         samples.push(GuideSample {
             t,
-            q: q.clone(),
+            q: arm.q.clone(),
             ee_world: ee_pose,
             intention,
             heading_to: goal.object,
@@ -757,15 +730,16 @@ pub fn run_guided_trial(
         }
         effort += f.norm() * dt;
         let force = Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
-        for _ in 0..inner {
-            let now = EndEffector {
-                pose: frame_pose(chain, &q),
-                twist,
-            };
-            let next = impedance_step_with(&now, &command, &kp, &force, imp);
-            q = dls_step(chain, &q, &next.twist, Some(home), imp);
-            twist = next.twist;
-        }
+        follow_command(
+            chain,
+            &mut arm,
+            &command,
+            &kp,
+            &force,
+            Some(home),
+            imp,
+            inner,
+        );
     }
     let fin = &objects[last_goal.object];
     let ow = fin.world_t_object.inverse();

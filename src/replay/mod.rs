@@ -11,7 +11,9 @@ pub mod success;
 pub mod sweep;
 pub mod trial;
 
-pub use protocol::{StartDraw, StartSampler, place_object};
+pub use protocol::{
+    PLACEMENT_BOX, Placement, StartDraw, StartSampler, TrialStart, place_object, place_trial,
+};
 pub use trial::{
     Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_ilqr_trial, run_trial,
 };

@@ -74,6 +74,10 @@ fn trial_map(info: &TrialInfo<'_>, run: &TrialRun) -> BTreeMap<String, String> {
     m.insert("perturbed".into(), info.perturbed.to_string());
     m.insert("start_pose".into(), seven(&run.start.pose));
     m.insert("start_redraws".into(), run.start.redraws.to_string());
+    m.insert(
+        "placement_redraws".into(),
+        run.placement_redraws.to_string(),
+    );
     m.insert("world_T_object".into(), seven(&run.world_t_object));
     m.insert("success".into(), v.success.to_string());
     m.insert(

@@ -430,7 +430,7 @@ pub fn parse_perturbation(spec: &str) -> Result<Perturbation> {
 }
 
 /// The header of `tables/trials.csv`.
-pub const TRIALS_HEADER: &str = "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,run";
+pub const TRIALS_HEADER: &str = "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,start_redraws,placement_redraws,run";
 
 /// One row of `tables/trials.csv` (without its newline); `run` is the recorded file relative
 /// to the bundle, or empty. Numbers in Rust's shortest round-trip form.
@@ -439,7 +439,7 @@ pub fn trial_row(t: &SweepTrial, run: &str) -> String {
     let mut o = String::new();
     let _ = write!(
         o,
-        "{},{},{},{},{},{},{},{},{},{}",
+        "{},{},{},{},{},{},{},{},{},{},{},{}",
         t.strategy.name(),
         t.trial,
         t.seed,
@@ -453,6 +453,8 @@ pub fn trial_row(t: &SweepTrial, run: &str) -> String {
             .map(|d| d.to_string())
             .unwrap_or_default(),
         t.duration_s(),
+        t.run.start.redraws,
+        t.run.placement_redraws,
         run
     );
     o

@@ -1,13 +1,16 @@
 //! One closed-loop trial on a kinematic arm (paper Sec. 5.4, Table 4): phase estimate (eq. 19),
 //! manifold LQR command (eqs. 12-16) and Cartesian impedance with damped least squares.
 //!
-//! The object is placed at `world_T_object = FK(q_home) start^-1` ([`place_object`]). Every
-//! command period (`tracking.dt`, 100 Hz by default) the measured pose `x = T_wo^-1 FK(q)`
+//! The object's placement and the robot's first configuration come from the settings'
+//! [`Placement`] ([`place_trial`]; by default upright in reach, the robot at the inverse
+//! kinematics solution of the drawn start). Every command period (`tracking.dt`, 100 Hz by default) the measured pose `x = T_wo^-1 FK(q)`
 //! gives the phase `s = argmin ...` (predicted `s_prev + dt/T`; unregularised at the first
 //! step), the LQR the command `x_c`, and for the `tracking.dt / impedance.dt` impedance steps
 //! that follow (1 kHz) the end effector moves towards `T_wo x_c` under the external wrench of
 //! any active [`Perturbation`], the joints following its twist by damped least squares
-//! (null space towards home, clamped to the limits). One [`TrialSample`] is logged per command
+//! (null space towards home, or with `[impedance] null_space = "plan"` towards the posture of
+//! the iLQR plan from the start at the current phase; clamped to the limits), the one
+//! closed-loop stepper [`follow_command`] that the guided trials share. One [`TrialSample`] is logged per command
 //! period. The trial ends when the phase has reached 1 and the arm has settled (twist below
 //! [`TrialSettings::settle_linear_speed`] and [`TrialSettings::settle_angular_speed`]), or after
 //! [`TrialSettings::timeout`] `T`; then the four criteria of [`crate::replay::success`] judge it.
@@ -16,12 +19,14 @@ use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{
-    EndEffector, IlqrProblem, IlqrSettings, ImpedanceSettings, ManifoldLqr, PhaseSettings, Track,
-    TrackingSettings, dls_step, estimate_phase, frame_pose, impedance_step, solve_ilqr,
+    Arm, IlqrProblem, IlqrSettings, ImpedanceSettings, ManifoldLqr, NullSpace, PhaseSettings,
+    Track, TrackingSettings, estimate_phase, follow_command, frame_pose, solve_ilqr,
 };
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
-use crate::replay::{Shape, StartDraw, StartSampler, TrialPath, Verdict, judge, place_object};
+use crate::replay::{
+    Placement, Shape, StartDraw, StartSampler, TrialPath, TrialStart, Verdict, judge, place_trial,
+};
 use crate::rng::Rng;
 use crate::robot::Chain;
 use crate::skill::{Skill, Strategy};
@@ -37,6 +42,9 @@ pub struct TrialSettings {
     pub impedance: ImpedanceSettings,
     /// The phase estimate.
     pub phase: PhaseSettings,
+    /// Where the object stands and where the robot starts. Default
+    /// [`Placement::Upright`].
+    pub placement: Placement,
     /// The trial's time limit in units of the skill's duration `T`. Default 1.5.
     pub timeout: f64,
     /// Settled below this end-effector speed, m/s. Default 0.01.
@@ -51,6 +59,7 @@ impl Default for TrialSettings {
             tracking: TrackingSettings::default(),
             impedance: ImpedanceSettings::default(),
             phase: PhaseSettings::default(),
+            placement: Placement::default(),
             timeout: 1.5,
             settle_linear_speed: 0.01,
             settle_angular_speed: 0.05,
@@ -146,6 +155,8 @@ pub struct TrialRun {
     pub start: StartDraw,
     /// The object's pose in the world.
     pub world_t_object: Pose3,
+    /// Placements drawn again because they were out of reach.
+    pub placement_redraws: usize,
     /// The log.
     pub samples: Vec<TrialSample>,
     /// Whether the phase reached 1 and the arm settled before the time limit.
@@ -176,22 +187,30 @@ pub fn run_trial(
     perturbations: &[Perturbation],
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    let (start, wo) = begin(setup, settings, rng)?;
+    let placed = begin(setup, settings, rng)?;
+    let wo = placed.world_t_object;
     let skill = setup.skill;
     let ow = wo.inverse();
     let track = Track::from_skill(skill, setup.strategy)?;
-    let lqr = ManifoldLqr::new(track.clone(), skill.duration, settings.tracking)?;
+    let lqr = ManifoldLqr::new(track.clone(), skill.duration, settings.tracking)?
+        .under_impedance(&settings.impedance);
+    let posture = match settings.impedance.null_space {
+        NullSpace::Home => None,
+        NullSpace::Plan => {
+            let knots = knots_every(skill.duration, settings.impedance.plan_period);
+            Some(plan(setup, settings, &placed, knots)?.1)
+        }
+    };
     let dt = settings.tracking.dt;
     let inner = (dt / settings.impedance.dt).round() as usize;
     let periods = (settings.timeout * skill.duration / dt).ceil() as usize;
-    let mut q = setup.home.to_vec();
-    let mut twist = Vector6::zeros();
+    let mut arm = Arm::at_rest(&placed.q);
     let mut phase: Option<f64> = None;
     let mut samples = Vec::with_capacity(periods + 1);
     let mut settled = false;
     for k in 0..=periods {
         let t = k as f64 * dt;
-        let ee_world = frame_pose(setup.chain, &q);
+        let ee_world = frame_pose(setup.chain, &arm.q);
         let ee_object = ow.compose(&ee_world);
         let predicted = phase.map(|s| (s + dt / skill.duration).min(1.0));
         let est = estimate_phase(&track, &ee_object, predicted, &settings.phase)?;
@@ -209,7 +228,7 @@ pub fn run_trial(
             });
         samples.push(TrialSample {
             t,
-            q: q.clone(),
+            q: arm.q.clone(),
             ee_world,
             ee_object,
             command: command.pose,
@@ -218,8 +237,8 @@ pub fn run_trial(
             cost: command.cost,
             wrench,
         });
-        let speed = Vector3::new(twist[0], twist[1], twist[2]).norm();
-        let spin = Vector3::new(twist[3], twist[4], twist[5]).norm();
+        let speed = arm.twist.fixed_rows::<3>(0).norm();
+        let spin = arm.twist.fixed_rows::<3>(3).norm();
         if s >= 1.0 - 1e-9
             && k > 0
             && speed < settings.settle_linear_speed
@@ -235,53 +254,47 @@ pub fn run_trial(
         let f = wo.orientation * Vector3::new(wrench[0], wrench[1], wrench[2]);
         let tau = wo.orientation * Vector3::new(wrench[3], wrench[4], wrench[5]);
         let wrench_world = Vector6::new(f.x, f.y, f.z, tau.x, tau.y, tau.z);
-        let target = wo.compose(&command.pose);
-        for _ in 0..inner {
-            let ee = EndEffector {
-                pose: frame_pose(setup.chain, &q),
-                twist,
-            };
-            let next = impedance_step(&ee, &target, &wrench_world, &settings.impedance);
-            q = dls_step(
-                setup.chain,
-                &q,
-                &next.twist,
-                Some(setup.home),
-                &settings.impedance,
-            );
-            twist = next.twist;
-        }
+        follow_command(
+            setup.chain,
+            &mut arm,
+            &wo.compose(&command.pose),
+            &settings.impedance.stiffness,
+            &wrench_world,
+            Some(posture.as_ref().map_or(setup.home, |p| p.at(s))),
+            &settings.impedance,
+            inner,
+        );
     }
-    finish(setup, start, wo, samples, settled, None)
+    finish(setup, placed, samples, settled, None)
 }
 
-/// The start draw and the object's placement of a trial (after checking the settings and the
-/// home configuration).
-fn begin(
-    setup: &TrialSetup<'_>,
-    settings: &TrialSettings,
-    rng: &mut Rng,
-) -> Result<(StartDraw, Pose3)> {
+/// The start draw and the placement of a trial (after checking the settings and the home
+/// configuration).
+fn begin(setup: &TrialSetup<'_>, settings: &TrialSettings, rng: &mut Rng) -> Result<TrialStart> {
     settings.validate()?;
     setup.chain.check(setup.home)?;
     let shape = Shape::from_spec(setup.object)?;
-    let start = StartSampler::new(setup.skill, shape)?.draw(rng)?;
-    let home_pose = frame_pose(setup.chain, setup.home);
-    let wo = place_object(&home_pose, &start.pose);
-    Ok((start, wo))
+    let sampler = StartSampler::new(setup.skill, shape)?;
+    place_trial(
+        settings.placement,
+        &sampler,
+        &setup.skill.end_poses,
+        setup.chain,
+        setup.home,
+        rng,
+    )
 }
 
 /// Judges the logged samples and assembles the trial.
 fn finish(
     setup: &TrialSetup<'_>,
-    start: StartDraw,
-    world_t_object: Pose3,
+    placed: TrialStart,
     samples: Vec<TrialSample>,
     settled: bool,
     limit_violation: Option<(String, f64, f64, f64)>,
 ) -> Result<TrialRun> {
     let poses: Vec<Pose3> = samples.iter().map(|s| s.ee_object).collect();
-    let final_command = samples.last().map_or(start.pose, |s| s.command);
+    let final_command = samples.last().map_or(placed.start.pose, |s| s.command);
     let verdict = judge(
         setup.object,
         setup.skill.dimension,
@@ -293,8 +306,9 @@ fn finish(
         },
     )?;
     Ok(TrialRun {
-        start,
-        world_t_object,
+        start: placed.start,
+        world_t_object: placed.world_t_object,
+        placement_redraws: placed.placement_redraws,
         samples,
         settled,
         verdict,
@@ -311,34 +325,22 @@ pub fn run_ilqr_trial(
     settings: &TrialSettings,
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    let (start, wo) = begin(setup, settings, rng)?;
-    let skill = setup.skill;
-    let ow = wo.inverse();
-    let dt = settings.tracking.dt;
-    let knots = ((skill.duration / dt).round() as usize).max(1) + 1;
-    let phases: Vec<f64> = (0..knots).map(|k| k as f64 / (knots - 1) as f64).collect();
-    let track = Track::from_skill_at(skill, setup.strategy, &phases)?;
-    let problem = IlqrProblem {
-        chain: setup.chain,
-        track: &track,
-        world_t_object: wo,
-        dt: skill.duration / (knots - 1) as f64,
-        r: vec![settings.tracking.r; setup.chain.dof()],
-        q0: setup.home.to_vec(),
-    };
-    let plan = solve_ilqr(&problem, &IlqrSettings::default())?;
+    let placed = begin(setup, settings, rng)?;
+    let ow = placed.world_t_object.inverse();
+    let knots = knots_every(setup.skill.duration, settings.tracking.dt);
+    let (track, plan) = plan(setup, settings, &placed, knots)?;
+    let plan_dt = setup.skill.duration / (knots - 1) as f64;
     let mut samples = Vec::with_capacity(knots);
     for (k, (q, knot)) in plan.q.iter().zip(&track.knots).enumerate() {
-        let q: Vec<f64> = q.iter().copied().collect();
         let ee_world = frame_pose(setup.chain, &q);
         let ee_object = ow.compose(&ee_world);
         samples.push(TrialSample {
-            t: k as f64 * problem.dt,
+            t: k as f64 * plan_dt,
             cost: track.tracking_cost(knot, &ee_object),
             // The plan is the command, executed exactly (a knot's reference pose is not one:
             // along a do-not-matter direction it holds the demonstrations' mean).
             command: ee_object,
-            q,
+            q: q.clone(),
             ee_world,
             ee_object,
             phase: knot.phase,
@@ -351,5 +353,55 @@ pub fn run_ilqr_trial(
         Err(Error::JointOutOfLimit { joint, q, lo, hi }) => Some((joint, q, lo, hi)),
         _ => None,
     });
-    finish(setup, start, wo, samples, true, limit_violation)
+    finish(setup, placed, samples, true, limit_violation)
+}
+
+/// The number of knots of a plan over `duration` with one every `period` seconds (at least
+/// two).
+fn knots_every(duration: f64, period: f64) -> usize {
+    ((duration / period).round() as usize).max(1) + 1
+}
+
+/// A kinematic plan's configurations over phase: knot `k` at phase `k / (N - 1)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Posture {
+    /// `q` at each knot.
+    pub q: Vec<Vec<f64>>,
+}
+
+impl Posture {
+    /// The configuration of the knot nearest to phase `s` (clamped to [0, 1]): the posture is
+    /// an attractor, not a reference, and the DLS pulls towards it at `k_null` per second.
+    pub fn at(&self, s: f64) -> &[f64] {
+        let n = self.q.len() - 1;
+        &self.q[((s.clamp(0.0, 1.0) * n as f64).round() as usize).min(n)]
+    }
+}
+
+/// The iLQR plan (App. A.6-A.7) of the trial's strategy from its first configuration with
+/// `knots` knots evenly over `T` and `R = tracking.r I`: its track and its configurations.
+fn plan(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    placed: &TrialStart,
+    knots: usize,
+) -> Result<(Track, Posture)> {
+    let skill = setup.skill;
+    let phases: Vec<f64> = (0..knots).map(|k| k as f64 / (knots - 1) as f64).collect();
+    let track = Track::from_skill_at(skill, setup.strategy, &phases)?;
+    let problem = IlqrProblem {
+        chain: setup.chain,
+        track: &track,
+        world_t_object: placed.world_t_object,
+        dt: skill.duration / (knots - 1) as f64,
+        r: vec![settings.tracking.r; setup.chain.dof()],
+        q0: placed.q.clone(),
+    };
+    let result = solve_ilqr(&problem, &IlqrSettings::default())?;
+    let q = result
+        .q
+        .iter()
+        .map(|q| q.iter().copied().collect())
+        .collect();
+    Ok((track, Posture { q }))
 }

@@ -209,29 +209,38 @@ pub fn recording_hashes(files: &[PathBuf]) -> Result<Vec<RecordingHash>> {
 }
 
 /// `tables/determinants.csv`: one row per stage and candidate system,
-/// `stage,phase_start,phase_end,system,determinant,metric_determinant,selected`: the
+/// `stage,phase_start,phase_end,system,determinant,metric_determinant,selected,reliable`: the
 /// determinant of the stage's covariance in that system (eq. 11), the same with angular
-/// position coordinates scaled by the mean radius, and whether it was selected. A candidate
-/// whose fit failed has empty determinant cells.
+/// position coordinates scaled by the mean radius, whether it was selected, and whether the
+/// determinant is reliable (its Fréchet mean converged, [`crate::skill::StageFit::reliable`]).
+/// A candidate whose fit failed has empty determinant and reliability cells.
 pub fn determinants_csv(skill: &Skill) -> String {
     let mut o = String::from(
-        "stage,phase_start,phase_end,system,determinant,metric_determinant,selected\n",
+        "stage,phase_start,phase_end,system,determinant,metric_determinant,selected,reliable\n",
     );
     for s in &skill.stages {
         for c in &s.candidates {
-            let (d, m) = c.fit.as_ref().map_or((String::new(), String::new()), |f| {
-                (number(f.determinant), number(f.metric_determinant))
-            });
+            let (d, m, r) =
+                c.fit
+                    .as_ref()
+                    .map_or((String::new(), String::new(), String::new()), |f| {
+                        (
+                            number(f.determinant),
+                            number(f.metric_determinant),
+                            f.reliable().to_string(),
+                        )
+                    });
             let _ = writeln!(
                 o,
-                "{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{}",
                 s.index,
                 s.phase_range[0],
                 s.phase_range[1],
                 c.system.name(),
                 d,
                 m,
-                c.system == s.selected
+                c.system == s.selected,
+                r
             );
         }
     }
@@ -418,19 +427,26 @@ fn object_text(skill: &Skill) -> String {
 }
 
 /// The stage table's columns and one row per stage: index, phase range, samples, selected
-/// system and both criteria's winners (the same table in the page, the README and
-/// `geomimic analyze`'s output).
-pub const STAGE_COLUMNS: [&str; 6] = [
+/// system, both criteria's winners and the candidates whose Fréchet mean did not converge (their
+/// determinants are unreliable; the same table in the page and the README).
+pub const STAGE_COLUMNS: [&str; 7] = [
     "stage",
     "phase",
     "samples",
     "selected",
     "metric winner",
     "paper winner",
+    "unreliable (mean not converged)",
 ];
 
 /// One row of the stage table ([`STAGE_COLUMNS`]).
-pub fn stage_cells(st: &crate::skill::Stage) -> [String; 6] {
+pub fn stage_cells(st: &crate::skill::Stage) -> [String; 7] {
+    let unreliable: Vec<&str> = st
+        .candidates
+        .iter()
+        .filter(|c| c.fit.as_ref().is_some_and(|f| !f.reliable()))
+        .map(|c| c.system.name())
+        .collect();
     [
         st.index.to_string(),
         format!("{:.2} - {:.2}", st.phase_range[0], st.phase_range[1]),
@@ -438,6 +454,11 @@ pub fn stage_cells(st: &crate::skill::Stage) -> [String; 6] {
         st.selected.name().into(),
         st.metric_winner.name().into(),
         st.paper_winner.name().into(),
+        if unreliable.is_empty() {
+            "-".into()
+        } else {
+            unreliable.join(", ")
+        },
     ]
 }
 
@@ -533,8 +554,8 @@ pub fn index_html(b: &BundleContents) -> String {
         let _ = writeln!(
             o,
             "<tr><td class=\"num\">{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
-             <td class=\"selected\">{}</td><td>{}</td><td>{}</td></tr>",
-            c[0], c[1], c[2], c[3], c[4], c[5]
+             <td class=\"selected\">{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            c[0], c[1], c[2], c[3], c[4], c[5], c[6]
         );
     }
     let _ = writeln!(o, "</table>");
@@ -650,7 +671,7 @@ pub fn readme_md(b: &BundleContents) -> String {
     }
     let _ = writeln!(
         o,
-        "\n## Stages and selected systems\n\n| {} |\n|---:|---:|---:|---|---|---|",
+        "\n## Stages and selected systems\n\n| {} |\n|---:|---:|---:|---|---|---|---|",
         STAGE_COLUMNS.join(" | ")
     );
     for st in &s.stages {

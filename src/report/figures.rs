@@ -208,7 +208,24 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
                     BLACK.stroke_width(3),
                 )))?;
             }
+            // A determinant whose mean did not converge is marked `?` above its bar.
+            if c.fit.as_ref().is_some_and(|f| !f.reliable()) {
+                let (x, y) = chart.backend_coord(&(0.5 * (x0 + x1), top));
+                root.draw(&Text::new("?", (x, y - 18), style.clone()))?;
+            }
         }
+    }
+    if a.stages
+        .iter()
+        .flat_map(|s| &s.candidates)
+        .any(|c| c.fit.as_ref().is_some_and(|f| !f.reliable()))
+    {
+        let (x, y) = chart.backend_coord(&(0.0, hi));
+        root.draw(&Text::new(
+            "? the Frechet mean did not converge: determinant unreliable",
+            (x + 8, y + 6),
+            ("sans-serif", 14).into_font().into_text_style(root),
+        ))?;
     }
     // Legend: one entry per candidate.
     if let Some(first) = a.stages.first() {

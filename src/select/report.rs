@@ -83,6 +83,10 @@ pub struct FitReport {
     pub iterations: usize,
     /// `converged` or `max_iterations`.
     pub status: crate::stats::MeanStatus,
+    /// Whether the determinants can be trusted: `false` when the mean did not converge
+    /// (orientations spread towards the cut locus have many local means, and the covariance
+    /// about a point that is not one of them overstates the spread).
+    pub reliable: bool,
     /// Norm of the last Fréchet-mean step.
     pub final_step: f64,
 }
@@ -200,6 +204,7 @@ impl From<&Selection> for SelectionReport {
                         mean: mean_report(f.system, s.dimension, f),
                         iterations: f.mean_report.iterations,
                         status: f.mean_report.status,
+                        reliable: f.mean_report.status == crate::stats::MeanStatus::Converged,
                         final_step: f.mean_report.final_step,
                     }),
                 },

@@ -13,7 +13,7 @@ use super::model::{
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::select::Criterion;
-use crate::stats::{EmStatus, Gmm};
+use crate::stats::{EmStatus, Gmm, MeanStatus};
 
 type Rows = Vec<Vec<f64>>;
 
@@ -27,6 +27,8 @@ struct CandidateJson {
     mean: Option<Vec<f64>>,
     covariance: Option<Rows>,
     precision: Option<Rows>,
+    /// `converged` or `max_iterations` (a fitted candidate's Fréchet mean).
+    mean_status: Option<MeanStatus>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -204,6 +206,7 @@ impl Skill {
                             mean: c.fit.as_ref().map(|f| f.mean.iter().copied().collect()),
                             covariance: c.fit.as_ref().map(|f| rows(&f.covariance)),
                             precision: c.fit.as_ref().map(|f| rows(&f.precision)),
+                            mean_status: c.fit.as_ref().map(|f| f.mean_status),
                         })
                         .collect(),
                 })
@@ -272,16 +275,17 @@ impl Skill {
             let mut candidates = Vec::with_capacity(s.candidates.len());
             for (k, c) in s.candidates.into_iter().enumerate() {
                 let field = format!("stages[{i}].candidates[{k}]");
-                let fit = match (c.excluded, c.determinant, c.metric_determinant, c.mean, c.covariance, c.precision) {
+                let fit = match (c.excluded, c.determinant, c.metric_determinant, c.mean, c.covariance, c.precision, c.mean_status) {
                     (true, ..) => None,
-                    (false, Some(d), Some(md), Some(mean), Some(cov), Some(q)) => Some(StageFit {
+                    (false, Some(d), Some(md), Some(mean), Some(cov), Some(q), Some(mean_status)) => Some(StageFit {
                         determinant: d,
                         metric_determinant: md,
                         mean: vector(&format!("{field}.mean"), &mean)?,
                         covariance: matrix(&format!("{field}.covariance"), &cov)?,
                         precision: matrix(&format!("{field}.precision"), &q)?,
+                        mean_status,
                     }),
-                    _ => return Err(malformed(&field, "a fitted candidate needs determinant, metric_determinant, mean, covariance and precision".into())),
+                    _ => return Err(malformed(&field, "a fitted candidate needs determinant, metric_determinant, mean, covariance, precision and mean_status".into())),
                 };
                 candidates.push(StageCandidate {
                     system: c.name,

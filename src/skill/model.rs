@@ -33,6 +33,17 @@ pub struct StageFit {
     /// `Q_{n,i}`: `(Sigma + lambda I)^-1` with the do-not-matter directions freed
     /// ([`stage_precision`]).
     pub precision: DMatrix<f64>,
+    /// How the Fréchet mean's iteration ended. A mean that did not converge (orientations
+    /// spread towards the cut locus have many local means) makes its determinant unreliable:
+    /// see [`StageFit::reliable`].
+    pub mean_status: crate::stats::MeanStatus,
+}
+
+impl StageFit {
+    /// Whether the determinant can be trusted: the mean converged.
+    pub fn reliable(&self) -> bool {
+        self.mean_status == crate::stats::MeanStatus::Converged
+    }
 }
 
 /// One stage.

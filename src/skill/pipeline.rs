@@ -12,11 +12,11 @@ use super::model::{
 use super::settings::{AnalysisSettings, Staging};
 use crate::coords::{Pose2, Pose3, PoseSet, System};
 use crate::error::{Error, Result};
-use crate::manifold::Manifold;
+use crate::manifold::{Manifold, Points};
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
 use crate::stats::{
     Gmm, GmmFit, GmmSettings, MeanSettings, fit_gmm, fit_gmm_to_labels, fit_riemannian_gmm,
-    time_based,
+    frechet_mean_known, time_based,
 };
 use crate::store::read_take;
 
@@ -247,6 +247,7 @@ fn stage(
                         &f.gaussian.covariance,
                         settings.regularization,
                     )?,
+                    mean_status: f.mean_report.status,
                 }),
             },
             Candidate::Excluded(e) => StageCandidate {
@@ -370,29 +371,38 @@ fn start_covariance(takes: &[TakeData], start: &Pose3, dimension: usize) -> Resu
     Ok(cov / firsts.len().max(1) as f64)
 }
 
-/// The mean of the takes' first poses: arithmetic mean of the positions, normalised mean of the
-/// quaternions aligned to the first take's hemisphere (the extrinsic mean that starts the
-/// Fréchet iteration).
-fn start_pose(takes: &[TakeData]) -> Pose3 {
-    let firsts: Vec<Pose3> = takes
-        .iter()
-        .filter_map(|t| t.samples.first().map(|s| s.1))
-        .collect();
-    let n = firsts.len().max(1) as f64;
-    let position = firsts
-        .iter()
-        .map(|p| p.position)
-        .sum::<nalgebra::Vector3<f64>>()
-        / n;
-    let reference = firsts[0].orientation.into_inner();
-    let mut q = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
-    for p in &firsts {
-        let o = p.orientation.into_inner();
-        q += if o.dot(&reference) < 0.0 { -o } else { o };
+/// The mean of the takes' first poses: the Fréchet mean (eqs. 9-10) on the Cartesian manifold
+/// (R^3 x S^3, planar R^2 x S^1) like every Gaussian of the skill, by
+/// [`crate::stats::frechet_mean_known`] from the extrinsic mean (quaternions aligned to the first
+/// take's hemisphere).
+fn start_pose(takes: &[TakeData], dimension: usize) -> Result<Pose3> {
+    let system = System::Cartesian;
+    let m = system.manifold(dimension)?;
+    let encode = |p: &Pose3| {
+        if dimension == 2 {
+            system.encode2(&planar(p))
+        } else {
+            system.encode3(p)
+        }
+    };
+    let mut points = Points::with_capacity(m.ambient_dim(), takes.len());
+    for t in takes {
+        if let Some(first) = t.samples.first() {
+            points.push(&encode(&first.1)?)?;
+        }
     }
-    Pose3 {
-        position,
-        orientation: nalgebra::UnitQuaternion::from_quaternion(q),
+    let mean = frechet_mean_known(&m, &points, None, &MeanSettings::default())?;
+    if dimension == 2 {
+        let p = system.decode2(&mean.mean)?;
+        Ok(Pose3 {
+            position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
+            orientation: nalgebra::UnitQuaternion::from_axis_angle(
+                &nalgebra::Vector3::z_axis(),
+                p.heading,
+            ),
+        })
+    } else {
+        system.decode3(&mean.mean)
     }
 }
 
@@ -418,7 +428,7 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
     let systems = select_settings.candidate_list(s.dimension);
     let references = references(settings, &systems, &s, &grid)?;
     let precision = precision(&stages, &fit.gmm, &grid)?;
-    let start = start_pose(takes);
+    let start = start_pose(takes, s.dimension)?;
     let (task, object) = common_object(takes)?;
     let assignments = s
         .names

@@ -9,7 +9,7 @@ pub mod sphere_mean;
 
 pub use gaussian::{
     FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
-    spectrum, tangent_covariance,
+    frechet_mean_known, spectrum, tangent_covariance,
 };
 pub use gmm::{
     EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels, log_sum_exp,

@@ -4,8 +4,13 @@
 //! Eq. (10)'s iteration `mu <- Exp_mu(e)`, `e = sum_n w_n Log_mu(x_n) / W`, is a gradient step
 //! on `F(mu) = sum_n w_n d(mu, x_n)^2 / (2W)` (`grad F = -e`). It converges linearly, slowly
 //! for spread data (poses all around a ball take all 100 steps). Newton's method has the same
-//! fixed points and converges quadratically: with `v_n = Log_mu(x_n)`, `theta_n = |v_n|`,
-//! `u_n = v_n / theta_n` and `P = I - mu mu^T`, the Hessian of `d(mu, x_n)^2 / 2` on the round
+//! fixed points and converges quadratically near a mean whose Hessian is positive definite,
+//! that is away from the cut locus: when points lie near the antipode of the iterate
+//! (orientations spread towards pi from each other), `F` has several local minima and flat
+//! directions, the Hessian is indefinite, the iteration falls back to eq. (10)'s step and may
+//! end with status `max_iterations` (the selection then marks the candidate unreliable). With
+//! `v_n = Log_mu(x_n)`, `theta_n = |v_n|`, `u_n = v_n / theta_n` and `P = I - mu mu^T`, the
+//! Hessian of `d(mu, x_n)^2 / 2` on the round
 //! sphere is
 //!
 //! `H_n = u_n u_n^T + theta_n cot(theta_n) (P - u_n u_n^T)`,

@@ -324,3 +324,58 @@ fn references_end_where_the_demonstrations_end() {
     let e = settings.validate().unwrap_err().to_string();
     assert!(e.contains("reference_components"), "{e}");
 }
+
+/// The start Gaussian's mean is the Fréchet mean of the takes' first poses (eq. 10): the mean
+/// tangent vector `sum_k Log_mu(x_k)` on the Cartesian manifold vanishes at it (computed here
+/// with the manifold's own Log), while at the normalised arithmetic quaternion mean it does
+/// not (on the chips can the two are degrees apart).
+#[test]
+fn the_start_mean_is_the_frechet_mean_of_the_first_poses() {
+    use geomimic::coords::System;
+    use geomimic::manifold::Manifold;
+    use geomimic::skill::TakeData;
+    let skill = crate::common::chips_can_skill();
+    let root = crate::common::root();
+    let firsts: Vec<geomimic::coords::Pose3> = skill
+        .takes
+        .iter()
+        .map(|t| {
+            let take = TakeData::read(&root.join("recordings/grasp-3d").join(t)).expect("take");
+            take.samples[0].1
+        })
+        .collect();
+    let m = System::Cartesian.manifold(3).expect("manifold");
+    let mean_step = |mu: &geomimic::coords::Pose3| -> f64 {
+        let base = System::Cartesian.encode3(mu).expect("base");
+        let mut sum = [0.0; 6];
+        for p in &firsts {
+            let x = System::Cartesian.encode3(p).expect("x");
+            for (s, c) in sum.iter_mut().zip(m.log_coords(&base, &x)) {
+                *s += c / firsts.len() as f64;
+            }
+        }
+        sum.iter().map(|v| v * v).sum::<f64>().sqrt()
+    };
+    assert!(
+        mean_step(&skill.start_pose) < 1e-10,
+        "{}",
+        mean_step(&skill.start_pose)
+    );
+    // The arithmetic quaternion mean (aligned to the first take's hemisphere), as before.
+    let q0 = firsts[0].orientation.into_inner();
+    let mut q = nalgebra::Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    for p in &firsts {
+        let o = p.orientation.into_inner();
+        q += if o.dot(&q0) < 0.0 { -o } else { o };
+    }
+    let extrinsic = geomimic::coords::Pose3 {
+        position: skill.start_pose.position,
+        orientation: nalgebra::UnitQuaternion::from_quaternion(q),
+    };
+    let apart = extrinsic
+        .orientation
+        .angle_to(&skill.start_pose.orientation)
+        .to_degrees();
+    assert!(apart > 1.0, "{apart} degrees");
+    assert!(mean_step(&extrinsic) > 1e-3);
+}

@@ -17,6 +17,7 @@ mod gmr;
 mod guide;
 mod ingest;
 mod manifold;
+mod placement;
 mod replay;
 mod replay_cli;
 mod robot;

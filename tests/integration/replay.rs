@@ -455,8 +455,15 @@ mod trial {
             run_trial(&setup, &TrialSettings::default(), &[], &mut Rng::new(7)).expect("trial");
         assert!(run.samples.len() > 10);
         let first = &run.samples[0];
-        assert_eq!(first.q, PANDA_HOME.to_vec());
-        assert!((first.ee_object.position - run.start.pose.position).norm() < 1e-9);
+        // The recorded start is the first configuration's FK in the object frame, exactly.
+        assert_eq!(first.ee_object, run.start.pose);
+        // With the earlier placement the robot starts at home.
+        let home = TrialSettings {
+            placement: geomimic::replay::Placement::Home,
+            ..TrialSettings::default()
+        };
+        let at_home = run_trial(&setup, &home, &[], &mut Rng::new(7)).expect("trial");
+        assert_eq!(at_home.samples[0].q, PANDA_HOME.to_vec());
         let wo = run.world_t_object;
         for s in run.samples.iter().step_by(25) {
             let fk = frame_pose(&chain, &s.q);
@@ -534,10 +541,11 @@ fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
     assert_eq!(cartesian, 0, "cartesian: {cartesian} of 10");
 }
 
-/// The paper's perturbation experiment (Fig. 7b, 14): a 20 N push for 0.3 s along the can's
-/// circumference half-way through the approach is kept under `cylindrical-z` (the grasp ends
-/// elsewhere on the circle and still succeeds), one along the radius is rejected, and under
-/// `cartesian` the circumferential push is pulled back.
+/// The paper's perturbation experiment (Fig. 7b, 14), on five seeded placements: a 20 N push
+/// for 0.3 s along the can's circumference half-way through the approach is kept under
+/// `cylindrical-z` (the grasp ends at least half the push further round the circle and still
+/// succeeds), one along the radius is rejected (the grasp ends where the unpushed twin's
+/// does), and under `cartesian` the circumferential push is pulled back.
 #[test]
 fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartesian() {
     use geomimic::coords::{Axis, System};
@@ -551,11 +559,11 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
         (q.y.atan2(q.x), q.x.hypot(q.y))
     };
     let t_push = 2.5;
-    // (strategy, base run, tangential push run, radial push run)
-    let runs = |strategy: Strategy| -> (TrialRun, TrialRun, TrialRun) {
+    // (base run, tangential push run, radial push run) of a strategy and seed.
+    let runs = |strategy: Strategy, seed: u64| -> (TrialRun, TrialRun, TrialRun) {
         let setup = crate::replay::can_setup(&chain, &spec, strategy);
         let run = |push: &[Perturbation]| {
-            run_trial(&setup, &settings, push, &mut geomimic::rng::Rng::new(100)).expect("trial")
+            run_trial(&setup, &settings, push, &mut geomimic::rng::Rng::new(seed)).expect("trial")
         };
         let base = run(&[]);
         let at = base.samples.iter().find(|x| x.t >= t_push).expect("sample");
@@ -586,34 +594,55 @@ fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartes
         };
         at(pushed) - at(base)
     };
-    let (base, tangential, radial) = runs(Strategy::System(System::Cylindrical(Axis::Z)));
-    assert!(base.verdict.success, "{:?}", base.verdict);
-    let (a0, r0) = end(&base);
-    let (a1, r1) = end(&tangential);
-    assert!(tangential.verdict.success, "{:?}", tangential.verdict);
-    let pushed = moved(&base, &tangential);
-    assert!(pushed.abs() > 0.1, "the push moved the hand {pushed} rad");
-    // Kept: the grasp ends at least half the push further round the can.
-    assert!(
-        (a1 - a0) * pushed.signum() > 0.5 * pushed.abs(),
-        "kept: {a0} -> {a1} after a push of {pushed} rad"
-    );
-    assert!((r1 - r0).abs() < 0.005);
-    let (a2, r2) = end(&radial);
-    assert!(radial.verdict.success, "{:?}", radial.verdict);
-    assert!(
-        (a2 - a0).abs() < 0.05 && (r2 - r0).abs() < 0.005,
-        "rejected: {a0} -> {a2}"
-    );
-    let (base, tangential, _) = runs(Strategy::System(System::Cartesian));
-    let (a0, _) = end(&base);
-    let (a1, _) = end(&tangential);
-    let pushed = moved(&base, &tangential);
-    assert!(pushed.abs() > 0.02, "the push moved the hand {pushed} rad");
-    assert!(
-        (a1 - a0).abs() < 0.05 && (a1 - a0).abs() < 0.25 * pushed.abs(),
-        "pulled back: {a0} -> {a1} after a push of {pushed} rad"
-    );
+    // The angle between two angles, in (-pi, pi].
+    let turn = |a: f64, b: f64| {
+        let d = (b - a).rem_euclid(std::f64::consts::TAU);
+        if d > std::f64::consts::PI {
+            d - std::f64::consts::TAU
+        } else {
+            d
+        }
+    };
+    for seed in 100..105 {
+        let (base, tangential, radial) = runs(Strategy::System(System::Cylindrical(Axis::Z)), seed);
+        assert!(base.verdict.success, "seed {seed}: {:?}", base.verdict);
+        let (a0, r0) = end(&base);
+        let (a1, r1) = end(&tangential);
+        assert!(
+            tangential.verdict.success,
+            "seed {seed}: {:?}",
+            tangential.verdict
+        );
+        let pushed = turn(0.0, moved(&base, &tangential));
+        assert!(
+            pushed.abs() > 0.1,
+            "seed {seed}: the push moved the hand {pushed} rad"
+        );
+        // Kept: the grasp ends at least half the push further round the can.
+        assert!(
+            turn(a0, a1) * pushed.signum() > 0.5 * pushed.abs(),
+            "seed {seed}: kept: {a0} -> {a1} after a push of {pushed} rad"
+        );
+        assert!((r1 - r0).abs() < 0.005, "seed {seed}: {r0} -> {r1}");
+        let (a2, r2) = end(&radial);
+        assert!(radial.verdict.success, "seed {seed}: {:?}", radial.verdict);
+        assert!(
+            turn(a0, a2).abs() < 0.05 && (r2 - r0).abs() < 0.005,
+            "seed {seed}: rejected: {a0} -> {a2}"
+        );
+        let (base, tangential, _) = runs(Strategy::System(System::Cartesian), seed);
+        let (a0, _) = end(&base);
+        let (a1, _) = end(&tangential);
+        let pushed = turn(0.0, moved(&base, &tangential));
+        assert!(
+            pushed.abs() > 0.02,
+            "seed {seed}: the push moved the hand {pushed} rad"
+        );
+        assert!(
+            turn(a0, a1).abs() < 0.05 && turn(a0, a1).abs() < 0.25 * pushed.abs(),
+            "seed {seed}: pulled back: {a0} -> {a1} after a push of {pushed} rad"
+        );
+    }
 }
 
 /// The bundled bowl grasps straddle the rim at every angle: held out one at a time, each

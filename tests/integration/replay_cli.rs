@@ -50,7 +50,7 @@ fn replay_writes_tables_and_runs_that_other_commands_read() {
     assert_eq!(
         trials.lines().next(),
         Some(
-            "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,run"
+            "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,start_redraws,placement_redraws,run"
         )
     );
     assert_eq!(rows.len(), 6);
@@ -84,10 +84,10 @@ fn replay_writes_tables_and_runs_that_other_commands_read() {
     );
 
     // The first two trials of each strategy are recorded, the third is not.
-    assert_eq!(rows[0][9], "runs/optimal/trial-0.mcap");
-    assert_eq!(rows[2][9], "");
+    assert_eq!(rows[0][11], "runs/optimal/trial-0.mcap");
+    assert_eq!(rows[2][11], "");
     assert!(!out.join("runs/optimal/trial-2.mcap").exists());
-    let run = out.join(rows[1][9]);
+    let run = out.join(rows[1][11]);
     let take = geomimic::store::read_take(&run).expect("run");
     assert!(take.warnings.is_empty(), "{:?}", take.warnings);
     let meta = take.meta.as_ref().expect("meta");

@@ -218,3 +218,73 @@ fn candidates_are_compared_in_design_order_and_ties_go_to_the_first() {
     };
     assert!(select(&poses, &wrong).is_err());
 }
+
+/// A mean that did not converge makes its determinant unreliable, and every output that shows
+/// the determinant says so: the selection's JSON, the bundle's stage table and
+/// `determinants.csv`. (One iteration cannot converge on a spread set.)
+#[test]
+fn a_mean_that_did_not_converge_is_marked_unreliable_wherever_its_determinant_is_shown() {
+    use geomimic::stats::{MeanSettings, MeanStatus};
+    let poses = PoseSet::Spatial(crate::common::can_grasps(200, 0.04, 0.1, 5));
+    let cut = SelectSettings {
+        mean: MeanSettings {
+            max_iterations: 1,
+            ..MeanSettings::default()
+        },
+        ..metric()
+    };
+    for (settings, reliable) in [(metric(), true), (cut, false)] {
+        let s = select(&poses, &settings).expect("select");
+        let report = geomimic::select::report::SelectionReport::from(&s);
+        let json = serde_json::to_value(&report).expect("json");
+        for c in json["candidates"].as_array().expect("candidates") {
+            assert_eq!(c["reliable"], reliable, "{c}");
+            let converged = c["status"] == "converged";
+            assert_eq!(converged, reliable, "{c}");
+        }
+    }
+    // The bundle's outputs, from a skill one of whose candidates did not converge.
+    let mut skill = crate::common::chips_can_skill().clone();
+    let fit = skill.stages[1].candidates[0]
+        .fit
+        .as_mut()
+        .expect("cartesian fit");
+    assert!(fit.reliable());
+    fit.mean_status = MeanStatus::MaxIterations;
+    let cells = geomimic::report::bundle::stage_cells(&skill.stages[1]);
+    assert_eq!(cells[6], "cartesian");
+    assert_eq!(
+        geomimic::report::bundle::stage_cells(&skill.stages[0])[6],
+        "-"
+    );
+    let csv = geomimic::report::bundle::determinants_csv(&skill);
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    assert_eq!(header.last(), Some(&"reliable"));
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    for r in &rows {
+        let expected = if r[0] == "1" && r[3] == "cartesian" {
+            "false"
+        } else {
+            "true"
+        };
+        assert_eq!(r[7], expected, "{r:?}");
+    }
+    // It survives the round trip through analysis.json.
+    let back = geomimic::skill::Skill::from_json(
+        &skill.to_json().expect("json"),
+        std::path::Path::new("analysis.json"),
+    )
+    .expect("read");
+    assert_eq!(
+        back.stages[1].candidates[0]
+            .fit
+            .as_ref()
+            .expect("fit")
+            .mean_status,
+        MeanStatus::MaxIterations
+    );
+}
