@@ -225,28 +225,44 @@ impl Arm {
     }
 }
 
+/// What the arm follows during one command period of the closed loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Period<'a> {
+    /// The commanded pose (the chain's root frame).
+    pub command: Pose3,
+    /// The stiffness `Kp` (`Kv` stays the settings').
+    pub stiffness: [f64; 6],
+    /// The external wrench, world axes.
+    pub wrench: Vector6<f64>,
+    /// The null-space attractor of the damped least squares.
+    pub null_target: Option<&'a [f64]>,
+    /// Impedance steps of `settings.dt` in the period.
+    pub steps: usize,
+}
+
 /// One command period of the closed loop, shared by the replays and the guided trials:
-/// `steps` impedance steps of `settings.dt` towards `command` (the chain's root frame) with
-/// the stiffness `kp` under the external `wrench` (world axes), the joints following each
-/// step's twist by damped least squares within their limits ([`dls_step`]), `null_target`
-/// the null-space attractor.
+/// `period.steps` impedance steps of `settings.dt` towards the command with its stiffness under
+/// its external wrench, the joints following each step's twist by damped least squares within
+/// their limits ([`dls_step`]) with the period's null-space attractor.
 pub fn follow_command(
     chain: &Chain,
     arm: &mut Arm,
-    command: &Pose3,
-    kp: &[f64; 6],
-    wrench: &Vector6<f64>,
-    null_target: Option<&[f64]>,
+    period: &Period<'_>,
     settings: &ImpedanceSettings,
-    steps: usize,
 ) {
-    for _ in 0..steps {
+    for _ in 0..period.steps {
         let ee = EndEffector {
             pose: frame_pose(chain, &arm.q),
             twist: arm.twist,
         };
-        let next = impedance_step_with(&ee, command, kp, wrench, settings);
-        arm.q = dls_step(chain, &arm.q, &next.twist, null_target, settings);
+        let next = impedance_step_with(
+            &ee,
+            &period.command,
+            &period.stiffness,
+            &period.wrench,
+            settings,
+        );
+        arm.q = dls_step(chain, &arm.q, &next.twist, period.null_target, settings);
         arm.twist = next.twist;
     }
 }

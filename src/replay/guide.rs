@@ -44,7 +44,8 @@ use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{
-    Arm, EndEffector, ManifoldLqr, Track, commanded_wrench, follow_command, frame_pose, pose_error,
+    Arm, EndEffector, ManifoldLqr, Period, Track, commanded_wrench, follow_command, frame_pose,
+    pose_error,
 };
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
@@ -733,12 +734,14 @@ pub fn run_guided_trial(
         follow_command(
             chain,
             &mut arm,
-            &command,
-            &kp,
-            &force,
-            Some(home),
+            &Period {
+                command,
+                stiffness: kp,
+                wrench: force,
+                null_target: Some(home),
+                steps: inner,
+            },
             imp,
-            inner,
         );
     }
     let fin = &objects[last_goal.object];

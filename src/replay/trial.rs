@@ -19,8 +19,8 @@ use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{
-    Arm, IlqrProblem, IlqrSettings, ImpedanceSettings, ManifoldLqr, NullSpace, PhaseSettings,
-    Track, TrackingSettings, estimate_phase, follow_command, frame_pose, solve_ilqr,
+    Arm, IlqrProblem, IlqrSettings, ImpedanceSettings, ManifoldLqr, NullSpace, Period,
+    PhaseSettings, Track, TrackingSettings, estimate_phase, follow_command, frame_pose, solve_ilqr,
 };
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
@@ -257,12 +257,14 @@ pub fn run_trial(
         follow_command(
             setup.chain,
             &mut arm,
-            &wo.compose(&command.pose),
-            &settings.impedance.stiffness,
-            &wrench_world,
-            Some(posture.as_ref().map_or(setup.home, |p| p.at(s))),
+            &Period {
+                command: wo.compose(&command.pose),
+                stiffness: settings.impedance.stiffness,
+                wrench: wrench_world,
+                null_target: Some(posture.as_ref().map_or(setup.home, |p| p.at(s))),
+                steps: inner,
+            },
             &settings.impedance,
-            inner,
         );
     }
     finish(setup, placed, samples, settled, None)
@@ -332,7 +334,7 @@ pub fn run_ilqr_trial(
     let plan_dt = setup.skill.duration / (knots - 1) as f64;
     let mut samples = Vec::with_capacity(knots);
     for (k, (q, knot)) in plan.q.iter().zip(&track.knots).enumerate() {
-        let ee_world = frame_pose(setup.chain, &q);
+        let ee_world = frame_pose(setup.chain, q);
         let ee_object = ow.compose(&ee_world);
         samples.push(TrialSample {
             t: k as f64 * plan_dt,

@@ -164,7 +164,8 @@ fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
             "system",
             "determinant",
             "metric_determinant",
-            "selected"
+            "selected",
+            "reliable"
         ]
     );
     for (s, t) in stages.iter().zip(astages) {

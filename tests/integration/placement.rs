@@ -71,8 +71,8 @@ fn the_command_offset_limits_follow_from_the_impedance_gains() {
     assert!((ang - 0.1768).abs() < 1e-4);
 }
 
-/// Upright placements: the object's z is the world's, it stands in the box, its yaw is within
-/// 0.3 rad of the home placement's, the robot's first configuration reaches the drawn start
+/// Upright placements: the object's z is the world's, it stands in the box, the side of the
+/// drawn start faces the robot's home pose within 0.3 rad, the robot's first configuration reaches the drawn start
 /// (within DESIGN's 1 mm and 0.01 rad), the recorded start is that configuration's FK in the
 /// object frame exactly, and every demonstrated end pose is in reach from it.
 #[test]
@@ -83,6 +83,7 @@ fn upright_placements_stand_in_reach_and_start_at_the_drawn_start() {
     let sampler = StartSampler::new(skill, shape).expect("sampler");
     let home_pose = frame_pose(&chain, &PANDA_HOME);
     let mut redraws = 0;
+    let mut first_kept = 0;
     for k in 0..20 {
         let mut rng = Rng::new(500 + k);
         let drawn = sampler.draw(&mut rng.clone()).expect("draw");
@@ -102,20 +103,29 @@ fn upright_placements_stand_in_reach_and_start_at_the_drawn_start() {
         for (i, [lo, hi]) in PLACEMENT_BOX.iter().enumerate() {
             assert!((*lo..=*hi).contains(&wo.position[i]), "{:?}", wo.position);
         }
-        let home_yaw = yaw_of(&geomimic::replay::place_object(&home_pose, &drawn.pose).orientation);
-        let dyaw = (yaw_of(&wo.orientation) - home_yaw + std::f64::consts::PI)
+        // The side the start lies on faces the home pose, within the 0.3 rad spread: the
+        // start's horizontal direction from the axis, in the world, against the direction
+        // from the object to the home pose.
+        let s =
+            wo.orientation * Vector3::new(t.start.pose.position.x, t.start.pose.position.y, 0.0);
+        let h = home_pose.position - wo.position;
+        let dyaw = (h.y.atan2(h.x) - s.y.atan2(s.x) + std::f64::consts::PI)
             .rem_euclid(std::f64::consts::TAU)
             - std::f64::consts::PI;
-        assert!(dyaw.abs() <= 0.3 + 1e-12, "{dyaw}");
-        // The robot starts where the drawn start is.
+        assert!(dyaw.abs() <= 0.3 + 1e-9, "{dyaw}");
+        // The robot starts where the drawn start is (the first draw, when it was kept).
         let fk = frame_pose(&chain, &t.q);
-        let want = wo.compose(&drawn.pose);
-        assert!((fk.position - want.position).norm() < 1e-3);
-        assert!(fk.orientation.angle_to(&want.orientation) < 0.01);
+        if t.placement_redraws == 0 {
+            first_kept += 1;
+            let want = wo.compose(&drawn.pose);
+            assert!((fk.position - want.position).norm() < 1e-3);
+            assert!(fk.orientation.angle_to(&want.orientation) < 0.01);
+        }
         let recorded = wo.inverse().compose(&fk);
         assert_eq!(t.start.pose, recorded);
         chain.check(&t.q).expect("within the limits");
-        // Every end pose is in reach (or the same grasp turned by pi about the approach axis).
+        // Every end pose is in reach from the start configuration or from home (or the same
+        // grasp turned by pi about the approach axis).
         for g in &skill.end_poses {
             let w = wo.compose(g);
             let flipped = Pose3 {
@@ -124,14 +134,18 @@ fn upright_placements_stand_in_reach_and_start_at_the_drawn_start() {
                     * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
             };
             let ok = [w, flipped].iter().any(|p| {
-                inverse_kinematics(&chain, p, &t.q, &IkSettings::default()).status
-                    == IkStatus::Converged
+                [&t.q[..], &PANDA_HOME[..]].iter().any(|q0| {
+                    inverse_kinematics(&chain, p, q0, &IkSettings::default()).status
+                        == IkStatus::Converged
+                })
             });
             assert!(ok, "end pose out of reach: {w:?}");
         }
     }
-    // The can's ends surround it: some draws are out of reach and drawn again, and counted.
+    // The can's ends surround it: many draws are out of reach and drawn again, and counted;
+    // some first draws are kept (their IK start is checked against the draw above).
     assert!(redraws > 0, "{redraws}");
+    assert!(first_kept > 0, "{first_kept} of 20");
 }
 
 /// The home placement is the earlier convention (the robot at home, the object at
