@@ -88,6 +88,16 @@ pub struct Pose2 {
     pub heading: f64,
 }
 
+impl Pose2 {
+    /// The planar pose as a pose in the x-y plane (z = 0), turned by its heading about z.
+    pub fn lifted(&self) -> Pose3 {
+        Pose3 {
+            position: Vector3::new(self.position.x, self.position.y, 0.0),
+            orientation: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.heading),
+        }
+    }
+}
+
 /// A set of poses of one dimension.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PoseSet {

@@ -44,7 +44,7 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{IkSettings, frame_pose, inverse_kinematics};
-use crate::coords::{Pose2, Pose3, System};
+use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::replay::Shape;
@@ -161,11 +161,7 @@ fn encode(dimension: usize, pose: &Pose3) -> Result<Vec<f64>> {
 
 fn decode(dimension: usize, point: &[f64]) -> Result<Pose3> {
     if dimension == 2 {
-        let p: Pose2 = System::Cartesian.decode2(point)?;
-        Ok(Pose3 {
-            position: Vector3::new(p.position.x, p.position.y, 0.0),
-            orientation: UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p.heading),
-        })
+        Ok(System::Cartesian.decode2(point)?.lifted())
     } else {
         System::Cartesian.decode3(point)
     }

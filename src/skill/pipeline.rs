@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm, argmax,
@@ -16,7 +16,7 @@ use crate::manifold::{Manifold, Points};
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
 use crate::stats::{
     Gmm, GmmFit, GmmSettings, MeanSettings, fit_gmm, fit_gmm_to_labels, fit_riemannian_gmm,
-    frechet_mean_known, time_based,
+    frechet_mean_known, tangent_covariance, time_based,
 };
 use crate::store::read_take;
 
@@ -345,65 +345,32 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
     Ok(p)
 }
 
-/// The covariance of the takes' first poses about `start` in the tangent coordinates of the
-/// Cartesian manifold at it: `1/N sum_i c_i c_i^T`, `c_i = Log_start(x_i)`.
-fn start_covariance(takes: &[TakeData], start: &Pose3, dimension: usize) -> Result<DMatrix<f64>> {
+/// The Gaussian of the takes' first poses on the Cartesian manifold (R^3 x S^3, planar
+/// R^2 x S^1), the trials' start distribution: its mean is the Fréchet mean (eqs. 9-10), like
+/// every Gaussian of the skill ([`frechet_mean_known`], from the extrinsic mean with the
+/// quaternions aligned to the first take's hemisphere), and its covariance
+/// `1/N sum_i c_i c_i^T`, `c_i = Log_mu(x_i)` in tangent coordinates at the mean.
+fn start_gaussian(takes: &[TakeData], dimension: usize) -> Result<(Pose3, DMatrix<f64>)> {
     let system = System::Cartesian;
     let m = system.manifold(dimension)?;
-    let encode = |p: &Pose3| {
-        if dimension == 2 {
-            system.encode2(&planar(p))
-        } else {
-            system.encode3(p)
-        }
-    };
-    let base = encode(start)?;
-    let d = m.dim();
-    let mut cov = DMatrix::zeros(d, d);
-    let firsts: Vec<Pose3> = takes
-        .iter()
-        .filter_map(|t| t.samples.first().map(|s| s.1))
-        .collect();
-    for p in &firsts {
-        let c = DVector::from_vec(m.log_coords(&base, &encode(p)?));
-        cov += &c * c.transpose();
-    }
-    Ok(cov / firsts.len().max(1) as f64)
-}
-
-/// The mean of the takes' first poses: the Fréchet mean (eqs. 9-10) on the Cartesian manifold
-/// (R^3 x S^3, planar R^2 x S^1) like every Gaussian of the skill, by
-/// [`crate::stats::frechet_mean_known`] from the extrinsic mean (quaternions aligned to the first
-/// take's hemisphere).
-fn start_pose(takes: &[TakeData], dimension: usize) -> Result<Pose3> {
-    let system = System::Cartesian;
-    let m = system.manifold(dimension)?;
-    let encode = |p: &Pose3| {
-        if dimension == 2 {
-            system.encode2(&planar(p))
-        } else {
-            system.encode3(p)
-        }
-    };
     let mut points = Points::with_capacity(m.ambient_dim(), takes.len());
     for t in takes {
-        if let Some(first) = t.samples.first() {
-            points.push(&encode(&first.1)?)?;
+        if let Some(&(_, p)) = t.samples.first() {
+            points.push(&if dimension == 2 {
+                system.encode2(&planar(&p))?
+            } else {
+                system.encode3(&p)?
+            })?;
         }
     }
     let mean = frechet_mean_known(&m, &points, None, &MeanSettings::default())?;
-    if dimension == 2 {
-        let p = system.decode2(&mean.mean)?;
-        Ok(Pose3 {
-            position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
-            orientation: nalgebra::UnitQuaternion::from_axis_angle(
-                &nalgebra::Vector3::z_axis(),
-                p.heading,
-            ),
-        })
+    let covariance = tangent_covariance(&m, &mean.mean, &points, None)?;
+    let pose = if dimension == 2 {
+        system.decode2(&mean.mean)?.lifted()
     } else {
-        system.decode3(&mean.mean)
-    }
+        system.decode3(&mean.mean)?
+    };
+    Ok((pose, covariance))
 }
 
 /// Runs an analysis on takes already read: the five steps above, in order.
@@ -428,7 +395,7 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
     let systems = select_settings.candidate_list(s.dimension);
     let references = references(settings, &systems, &s, &grid)?;
     let precision = precision(&stages, &fit.gmm, &grid)?;
-    let start = start_pose(takes, s.dimension)?;
+    let (start, start_covariance) = start_gaussian(takes, s.dimension)?;
     let (task, object) = common_object(takes)?;
     let assignments = s
         .names
@@ -450,7 +417,7 @@ pub fn analyze_takes(settings: &AnalysisSettings, takes: &[TakeData]) -> Result<
         object,
         regularization: settings.regularization,
         start_pose: start,
-        start_covariance: start_covariance(takes, &start, s.dimension)?,
+        start_covariance,
         end_poses: takes
             .iter()
             .filter_map(|t| t.samples.last().map(|s| s.1))
