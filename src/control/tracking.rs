@@ -168,12 +168,6 @@ impl ManifoldLqr {
         self
     }
 
-    /// The largest offsets of the command from the measured pose: position (m), rotation
-    /// (rad).
-    pub fn offset_limits(&self) -> [f64; 2] {
-        self.offset_limits
-    }
-
     /// The track.
     pub fn track(&self) -> &Track {
         &self.track

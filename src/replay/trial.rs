@@ -3,14 +3,15 @@
 //!
 //! The object's placement and the robot's first configuration come from the settings'
 //! [`Placement`] ([`place_trial`]; by default upright in reach, the robot at the inverse
-//! kinematics solution of the drawn start). Every command period (`tracking.dt`, 100 Hz by default) the measured pose `x = T_wo^-1 FK(q)`
-//! gives the phase `s = argmin ...` (predicted `s_prev + dt/T`; unregularised at the first
-//! step), the LQR the command `x_c`, and for the `tracking.dt / impedance.dt` impedance steps
-//! that follow (1 kHz) the end effector moves towards `T_wo x_c` under the external wrench of
-//! any active [`Perturbation`], the joints following its twist by damped least squares
-//! (null space towards home, or with `[impedance] null_space = "plan"` towards the posture of
-//! the iLQR plan from the start at the current phase; clamped to the limits), the one
-//! closed-loop stepper [`follow_command`] that the guided trials share. One [`TrialSample`] is logged per command
+//! kinematics solution of the drawn start). Every command period (`tracking.dt`, 100 Hz by
+//! default) the measured pose `x = T_wo^-1 FK(q)` gives the phase `s = argmin ...` (predicted
+//! `s_prev + dt/T`; unregularised at the first step), the LQR the command `x_c`, and for the
+//! `tracking.dt / impedance.dt` impedance steps that follow (1 kHz) the end effector moves
+//! towards `T_wo x_c` under the external wrench of any active [`Perturbation`], the joints
+//! following its twist by damped least squares (null space towards home, or with
+//! `[impedance] null_space = "plan"` towards the posture of the iLQR plan from the start at the
+//! current phase; clamped to the limits): the one closed-loop stepper [`follow_command`] that
+//! the guided trials share. One [`TrialSample`] is logged per command
 //! period. The trial ends when the phase has reached 1 and the arm has settled (twist below
 //! [`TrialSettings::settle_linear_speed`] and [`TrialSettings::settle_angular_speed`]), or after
 //! [`TrialSettings::timeout`] `T`; then the four criteria of [`crate::replay::success`] judge it.

@@ -12,6 +12,19 @@ use geomimic::rng::Rng;
 use geomimic::robot::{PANDA_HOME, Robot};
 use nalgebra::{UnitQuaternion, Vector3};
 
+/// The Panda, the bundled chips can's skill, its shape and its start sampler.
+fn can_trials() -> (
+    geomimic::robot::Chain,
+    &'static geomimic::skill::Skill,
+    Shape,
+    StartSampler,
+) {
+    let skill = crate::common::chips_can_skill();
+    let shape = Shape::from_spec(&skill.object).expect("shape");
+    let sampler = StartSampler::new(skill, shape).expect("sampler");
+    (panda(), skill, shape, sampler)
+}
+
 fn panda() -> geomimic::robot::Chain {
     let robot = Robot::panda().expect("panda");
     robot.chain(robot.default_frame()).expect("chain")
@@ -72,15 +85,13 @@ fn the_command_offset_limits_follow_from_the_impedance_gains() {
 }
 
 /// Upright placements: the object's z is the world's, it stands in the box, the side of the
-/// drawn start faces the robot's home pose within 0.3 rad, the robot's first configuration reaches the drawn start
-/// (within DESIGN's 1 mm and 0.01 rad), the recorded start is that configuration's FK in the
-/// object frame exactly, and every demonstrated end pose is in reach from it.
+/// drawn start faces the robot's home pose within 0.3 rad, the robot's first configuration
+/// reaches the drawn start (within DESIGN's 1 mm and 0.01 rad), the recorded start is that
+/// configuration's FK in the object frame exactly, and every demonstrated end pose is in reach
+/// from it.
 #[test]
 fn upright_placements_stand_in_reach_and_start_at_the_drawn_start() {
-    let chain = panda();
-    let skill = crate::common::chips_can_skill();
-    let shape = Shape::from_spec(&skill.object).expect("shape");
-    let sampler = StartSampler::new(skill, shape).expect("sampler");
+    let (chain, skill, _, sampler) = can_trials();
     let home_pose = frame_pose(&chain, &PANDA_HOME);
     let mut redraws = 0;
     let mut first_kept = 0;
@@ -153,10 +164,7 @@ fn upright_placements_stand_in_reach_and_start_at_the_drawn_start() {
 /// upright at any yaw.
 #[test]
 fn home_and_workspace_placements_start_the_robot_at_home() {
-    let chain = panda();
-    let skill = crate::common::chips_can_skill();
-    let shape = Shape::from_spec(&skill.object).expect("shape");
-    let sampler = StartSampler::new(skill, shape).expect("sampler");
+    let (chain, skill, shape, sampler) = can_trials();
     let home_pose = frame_pose(&chain, &PANDA_HOME);
     let mut rng = Rng::new(3);
     let drawn = sampler.draw(&mut rng.clone()).expect("draw");
