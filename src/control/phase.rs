@@ -25,6 +25,11 @@
 //!   `s_prev` (eq. 19 as printed): centred on `s_prev` it stalls the phase wherever the reference
 //!   moves slowly. With `lambda = 0` (or no prediction) this is eq. (18), precision-weighted.
 //!
+//! Where the optimal strategy hands over between systems, the track has one part per selected
+//! system ([`Track::parts`]) and the tracking cost is the sum of the parts' costs at the same
+//! phase, each in its own system with its own stages' precisions (eq. 20 kept per system); the
+//! scan and the refinement above run on that sum.
+//!
 //! The regulariser keeps the estimate on the current branch of a reference that passes the same
 //! place twice (a loop), where the unregularised argmin may jump to the other branch.
 
@@ -109,7 +114,15 @@ pub struct Track {
     forward: Vec<Option<Tangent>>,
     /// `Log_{k_j}(k_{j-1})` (`None` across a change of system or at the first knot).
     backward: Vec<Option<Tangent>>,
+    /// Where the strategy's cost is a sum of terms in different systems (the hand-over at a
+    /// switch, [`Skill::handover_terms`](crate::skill::Skill::handover_terms)): one
+    /// single-system track per term, on this track's phases; see [`Track::parts`]. Empty
+    /// otherwise.
+    parts: Vec<Track>,
 }
+
+/// The most terms a track's cost has (one per candidate system).
+const MAX_PARTS: usize = 6;
 
 /// A point of the reference between knots (see [`Track::reference`]).
 #[derive(Debug, Clone, Copy)]
@@ -134,7 +147,7 @@ const MAX_AMBIENT: usize = 8;
 const MAX_TANGENT: usize = 6;
 
 /// A point of a system's manifold on the stack (the first `ambient_dim` values are used).
-type Ambient = [f64; MAX_AMBIENT];
+pub(crate) type Ambient = [f64; MAX_AMBIENT];
 /// Tangent coordinates on the stack (the first `dim` values are used).
 type Tangent = [f64; MAX_TANGENT];
 
@@ -179,6 +192,7 @@ impl Track {
             manifolds,
             forward: Vec::new(),
             backward: Vec::new(),
+            parts: Vec::new(),
         };
         let n = track.knots.len();
         // Across a change of system the neighbour's pose is expressed in this knot's system
@@ -230,7 +244,41 @@ impl Track {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        Self::new(skill.dimension, knots)
+        let mut track = Self::new(skill.dimension, knots)?;
+        let systems = skill.selected_systems();
+        if strategy == Strategy::Optimal && systems.len() > 1 {
+            let mut parts: Vec<Vec<Knot>> = vec![Vec::with_capacity(phases.len()); systems.len()];
+            for &s in phases {
+                for (part, term) in parts.iter_mut().zip(skill.handover_terms(s)?) {
+                    part.push(Knot {
+                        phase: s,
+                        system: term.system,
+                        point: term.point,
+                        precision: term.precision,
+                    });
+                }
+            }
+            track.parts = parts
+                .into_iter()
+                .map(|knots| Self::new(skill.dimension, knots))
+                .collect::<Result<_>>()?;
+        }
+        Ok(track)
+    }
+
+    /// The terms of the track's cost: `|Log_{x_d(s)}(phi_n(x))|^2_{Q(s)}` is summed over these
+    /// single-system tracks, which share this track's phases. For the `optimal` strategy of a
+    /// skill whose stages select several systems, one per selected system
+    /// ([`Skill::handover_terms`](crate::skill::Skill::handover_terms)): the phase estimate
+    /// and the manifold LQR combine them, so that a switch is a hand-over. Otherwise the track
+    /// itself, whose knots (one system each, switching at `argmax_i h_i`) are also what the
+    /// figures draw and the records name.
+    pub fn parts(&self) -> &[Track] {
+        if self.parts.is_empty() {
+            std::slice::from_ref(self)
+        } else {
+            &self.parts
+        }
     }
 
     fn manifold(&self, system: System) -> &KnownManifold {
@@ -396,14 +444,25 @@ impl Track {
         knot: &Knot,
         pose: &Pose3,
     ) -> Option<(Tangent, [[f64; 6]; MAX_TANGENT])> {
-        let system = knot.system;
+        self.residual_jacobian_at(knot.system, knot.point.as_slice(), pose)
+    }
+
+    /// [`Track::residual_jacobian`] about any point `base` of `system` (its first
+    /// `ambient_dim` values).
+    pub(crate) fn residual_jacobian_at(
+        &self,
+        system: System,
+        base: &[f64],
+        pose: &Pose3,
+    ) -> Option<(Tangent, [[f64; 6]; MAX_TANGENT])> {
         let y = self.encode(system, pose)?;
-        let r = self.log_coords(system, knot.point.as_slice(), &y);
         let m = self.manifold(system);
         let (n, d) = (m.ambient_dim(), m.dim());
+        let base = &base[..n];
+        let r = self.log_coords(system, base, &y);
         // L: d x n, row-major.
         let mut l = [0.0; MAX_TANGENT * MAX_AMBIENT];
-        m.log_coords_jacobian_into(knot.point.as_slice(), &y[..n], &mut l[..d * n]);
+        m.log_coords_jacobian_into(base, &y[..n], &mut l[..d * n]);
         // E: n x 6, e[i][k].
         let mut e = [[0.0; 6]; MAX_AMBIENT];
         if self.dimension == 3 && system == System::Cartesian {
@@ -504,8 +563,9 @@ pub struct PhaseEstimate {
 }
 
 /// Estimates the phase of `pose` on `track` (module docs). `predicted` is `s_prev + dt/T`;
-/// `None` (or `lambda = 0`) gives the unregularised estimate of eq. (18). Errors when no knot's
-/// system can represent the pose.
+/// `None` (or `lambda = 0`) gives the unregularised estimate of eq. (18). The tracking cost is
+/// summed over the track's [`Track::parts`] (the hand-over's terms, each in its own system).
+/// Errors when no knot's system can represent the pose.
 pub fn estimate_phase(
     track: &Track,
     pose: &Pose3,
@@ -513,32 +573,29 @@ pub fn estimate_phase(
     settings: &PhaseSettings,
 ) -> Result<PhaseEstimate> {
     settings.validate()?;
+    let parts = track.parts();
     let lambda = settings.lambda;
     let regulariser = |s: f64| predicted.map_or(0.0, |p| lambda * (s - p).powi(2));
-    // The pose in each of the track's systems, once.
-    // The pose in each of the track's systems, once, on the stack (a track has at most one
-    // knot system per candidate, six in all).
-    let mut encoded: [(Option<System>, Option<Ambient>); 6] = [(None, None); 6];
-    for (slot, (system, _)) in encoded.iter_mut().zip(&track.manifolds) {
-        *slot = (Some(*system), track.encode(*system, pose));
-    }
-    let residual = |j: usize| -> Option<Tangent> {
-        let knot = &track.knots[j];
-        let x = encoded
-            .iter()
-            .find(|(s, _)| *s == Some(knot.system))?
-            .1
-            .as_ref()?;
-        Some(track.log_coords(knot.system, knot.point.as_slice(), x))
+    let encoded = PartEncodings::new(parts, pose);
+    let residuals = |j: usize| -> Option<[Tangent; MAX_PARTS]> {
+        let mut out = [[0.0; MAX_TANGENT]; MAX_PARTS];
+        for (p, part) in parts.iter().enumerate() {
+            out[p] = encoded.residual(p, part, j)?;
+        }
+        Some(out)
     };
-    // (index, objective, tracking cost, residual) of the best knot so far; ties keep the
-    // lower index, as a scan from the first knot would.
-    let mut best: Option<(usize, f64, f64, Tangent)> = None;
-    let visit = |j: usize, best: &mut Option<(usize, f64, f64, Tangent)>| {
-        let Some(e) = residual(j) else { return };
-        let knot = &track.knots[j];
-        let c = quadratic_form(&knot.precision, &e);
-        let v = c + regulariser(knot.phase);
+    // (index, objective, tracking cost, residuals per part) of the best knot so far; ties
+    // keep the lower index, as a scan from the first knot would.
+    type Best = Option<(usize, f64, f64, [Tangent; MAX_PARTS])>;
+    let mut best: Best = None;
+    let visit = |j: usize, best: &mut Best| {
+        let Some(e) = residuals(j) else { return };
+        let c: f64 = parts
+            .iter()
+            .zip(&e)
+            .map(|(part, e)| quadratic_form(&part.knots[j].precision, e))
+            .sum();
+        let v = c + regulariser(track.knots[j].phase);
         let better = match best {
             None => v.is_finite(),
             Some((bj, bv, ..)) => v < *bv || (v == *bv && j < *bj),
@@ -548,7 +605,7 @@ pub fn estimate_phase(
         }
     };
     let n = track.knots.len();
-    let bound = |best: &Option<(usize, f64, f64, Tangent)>| best.map_or(f64::INFINITY, |b| b.1);
+    let bound = |best: &Best| best.map_or(f64::INFINITY, |b| b.1);
     match predicted {
         Some(p) if lambda > 0.0 => {
             // Outwards from the prediction, nearest knot first (the regulariser grows
@@ -587,64 +644,123 @@ pub fn estimate_phase(
             reason: "the pose cannot be expressed in any system of the track".into(),
         });
     };
-    let a = &track.knots[j];
     let mut out = PhaseEstimate {
-        phase: a.phase,
+        phase: track.knots[j].phase,
         cost: value,
         tracking_cost: tracking,
     };
-    // Refinement on the interval either side (module docs): each side as its base knot, the
-    // neighbour, the chord from the base and the residual at the base. An interval across a
-    // change of system is refined from its earlier knot, whose system its reference is in.
-    let mut sides: Vec<(usize, usize, &Tangent, Tangent)> = Vec::with_capacity(2);
-    if let Some(v) = &track.forward[j] {
-        sides.push((j, j + 1, v, e));
-    }
-    if let Some(v) = &track.backward[j] {
-        sides.push((j, j - 1, v, e));
-    } else if j > 0
-        && track.knots[j - 1].system != a.system
-        && let (Some(v), Some(e0)) = (&track.forward[j - 1], residual(j - 1))
-    {
-        sides.push((j - 1, j, v, e0));
-    }
-    for (base, nb, v, e) in sides {
-        let a = &track.knots[base];
-        let b = &track.knots[nb];
-        // Across a change of system the chord is in `a`'s system, and so is the precision.
-        let qb = if b.system == a.system {
-            &b.precision
-        } else {
-            &a.precision
-        };
-        let qa = &a.precision;
-        let (aa, ba, ca) = (
-            quadratic_form(qa, &e),
-            bilinear_form(qa, v, &e),
-            quadratic_form(qa, v),
+    for (base, nb, forward) in refinement_sides(parts, j) {
+        let e_base = if base == j { Some(e) } else { residuals(base) };
+        let Some(e_base) = e_base else { continue };
+        // The cubic's six quadratic forms, summed over the parts (module docs).
+        let mut coef = [0.0; 6];
+        let mut complete = true;
+        for (part, e) in parts.iter().zip(&e_base) {
+            let chord = if forward {
+                &part.forward[base]
+            } else {
+                &part.backward[base]
+            };
+            let Some(v) = chord else {
+                complete = false;
+                break;
+            };
+            let (a, b) = (&part.knots[base], &part.knots[nb]);
+            // Across a change of system the chord is in `a`'s system, and so is the precision.
+            let qb = if b.system == a.system {
+                &b.precision
+            } else {
+                &a.precision
+            };
+            let qa = &a.precision;
+            let terms = [
+                quadratic_form(qa, e),
+                bilinear_form(qa, v, e),
+                quadratic_form(qa, v),
+                quadratic_form(qb, e),
+                bilinear_form(qb, v, e),
+                quadratic_form(qb, v),
+            ];
+            for (c, t) in coef.iter_mut().zip(terms) {
+                *c += t;
+            }
+        }
+        if !complete {
+            continue;
+        }
+        let [aa, ba, ca, ab, bb, cb] = coef;
+        let (s_a, h) = (
+            track.knots[base].phase,
+            track.knots[nb].phase - track.knots[base].phase,
         );
-        let (ab, bb, cb) = (
-            quadratic_form(qb, &e),
-            bilinear_form(qb, v, &e),
-            quadratic_form(qb, v),
-        );
-        let h = b.phase - a.phase;
         let model = |tau: f64| -> (f64, f64) {
             let qa_t = aa - 2.0 * tau * ba + tau * tau * ca;
             let qb_t = ab - 2.0 * tau * bb + tau * tau * cb;
             // Clamped at zero: the interpolated precision is positive semi-definite.
             let c = ((1.0 - tau) * qa_t + tau * qb_t).max(0.0);
-            (c + regulariser(a.phase + tau * h), c)
+            (c + regulariser(s_a + tau * h), c)
         };
         let tau = golden_section(|t| model(t).0, 0.0, 1.0, settings.refinement_iterations);
         let (v, c) = model(tau);
         if v < out.cost {
             out = PhaseEstimate {
-                phase: a.phase + tau * h,
+                phase: s_a + tau * h,
                 cost: v,
                 tracking_cost: c,
             };
         }
     }
     Ok(out)
+}
+
+/// The pose in each system of each part of a track, encoded once per estimate, on the stack
+/// (a part has at most one knot system per candidate, six in all).
+struct PartEncodings {
+    slots: [[(Option<System>, Option<Ambient>); 6]; MAX_PARTS],
+}
+
+impl PartEncodings {
+    fn new(parts: &[Track], pose: &Pose3) -> Self {
+        let mut slots = [[(None, None); 6]; MAX_PARTS];
+        for (row, part) in slots.iter_mut().zip(parts) {
+            for (slot, (system, _)) in row.iter_mut().zip(&part.manifolds) {
+                *slot = (Some(*system), part.encode(*system, pose));
+            }
+        }
+        Self { slots }
+    }
+
+    /// `Log_{x_d}(phi_n(x))` at knot `j` of part `p`, `None` where its system cannot
+    /// represent the pose.
+    fn residual(&self, p: usize, part: &Track, j: usize) -> Option<Tangent> {
+        let knot = &part.knots[j];
+        let x = self.slots[p]
+            .iter()
+            .find(|(s, _)| *s == Some(knot.system))?
+            .1
+            .as_ref()?;
+        Some(part.log_coords(knot.system, knot.point.as_slice(), x))
+    }
+}
+
+/// The intervals the phase refinement searches next to the best knot `j`, as (base knot,
+/// neighbour, whether the chord is the base's forward one): either side within a system,
+/// and for a single track whose knot `j` follows a change of system, the interval before it
+/// from its earlier knot (in whose system [`Track::at`] runs its reference).
+fn refinement_sides(parts: &[Track], j: usize) -> Vec<(usize, usize, bool)> {
+    let first = &parts[0];
+    let mut sides = Vec::with_capacity(2);
+    if first.forward[j].is_some() {
+        sides.push((j, j + 1, true));
+    }
+    if first.backward[j].is_some() {
+        sides.push((j, j - 1, false));
+    } else if parts.len() == 1
+        && j > 0
+        && first.knots[j - 1].system != first.knots[j].system
+        && first.forward[j - 1].is_some()
+    {
+        sides.push((j - 1, j, true));
+    }
+    sides
 }

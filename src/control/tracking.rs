@@ -11,8 +11,20 @@
 //! `x_c = phi_n^-1(Exp_{mu(s + dt/T)}(e + u dt))` (eq. 15),
 //!
 //! the error carried to the next reference point so that the reference's own motion moves the
-//! point mass, and the system `n` the one of the track at `s` (the state is re-expressed in the
-//! new system at a switch, so the command does not jump).
+//! point mass, and the system `n` the one of the track at `s`.
+//!
+//! **Hand-over at a switch.** Where the optimal strategy's stages select different systems
+//! (the baseball: cylindrical-z, then spherical) the track has one part per selected system
+//! ([`Track::parts`]), each with its own Riccati recursion and precision `P_n(s) = sum_{i:
+//! n*_i = n} h_i(s) Q_{n,i}` (eq. 20 kept per system). Each part gives its next error `e'_n`
+//! and carried point `b_n`; the command is the one Gauss-Newton step in the tangent at `x` that
+//! minimises `sum_n |Log_{b_n}(phi_n(x_c)) - e'_n|^2_{P_n}`:
+//! `delta = H^+ sum_n D_n^T P_n (e'_n - r_n)`, `H = sum_n D_n^T P_n D_n`, `r_n` the residual at
+//! `x` and `D_n` its Jacobian. As the responsibilities move from one stage to the next, the
+//! weights move from one part to the other and the command follows continuously: it does not
+//! jump where the systems' references stand apart (6.4 cm and 136 degrees at the baseball's
+//! switch). Blending whole systems by their responsibility shares instead deadlocked the
+//! baseball (0 of 50): the phase estimate stalled before the switch.
 //!
 //! **Speed limits on the arm.** The command's offset from `x` is limited, position and rotation
 //! each on its own. For a point mass that reaches its command every period (the reaching
@@ -36,7 +48,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::impedance::ImpedanceSettings;
 use crate::control::lqr::{LqrProblem, LqrStatus};
-use crate::control::phase::Track;
+use crate::control::phase::{Ambient, Reference, Track};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 
@@ -69,15 +81,23 @@ impl Default for TrackingSettings {
 #[derive(Debug, Clone)]
 pub struct ManifoldLqr {
     track: Track,
-    gains: Vec<DMatrix<f64>>,
-    /// Per knot, the projector onto the range of its precision (row-major, `d x d`).
-    precise: Vec<[[f64; 6]; 6]>,
+    /// Per part of the track's cost ([`Track::parts`]), its gains and projectors.
+    parts: Vec<PartGains>,
     duration: f64,
     settings: TrackingSettings,
     /// The largest offset of the command from the measured pose: position (m), rotation (rad).
     offset_limits: [f64; 2],
     /// How the Riccati recursion ended.
     pub status: LqrStatus,
+}
+
+/// The LQR of one part of a track's cost.
+#[derive(Debug, Clone)]
+struct PartGains {
+    /// `K_t` per step of the horizon.
+    gains: Vec<DMatrix<f64>>,
+    /// Per knot, the projector onto the range of its precision (row-major, `d x d`).
+    precise: Vec<[[f64; 6]; 6]>,
 }
 
 /// One command.
@@ -129,28 +149,36 @@ impl ManifoldLqr {
             return bad("tracking.max_speed", "rate limits must be positive".into());
         }
         let steps = (duration / settings.dt).round() as usize;
-        let d = track.knots[0].precision.nrows();
-        let q = (0..=steps)
-            .map(|t| track.at(t as f64 / steps as f64).precision)
-            .collect();
-        let problem = LqrProblem::point_mass(d, settings.dt, q, settings.r);
-        let solution = problem.solve()?;
-        let precise = track
-            .knots
-            .iter()
-            .map(|k| range_projector(&k.precision))
-            .collect();
+        let mut status = LqrStatus::Solved;
+        let mut parts = Vec::with_capacity(track.parts().len());
+        for part in track.parts() {
+            let d = part.knots[0].precision.nrows();
+            let q = (0..=steps)
+                .map(|t| part.at(t as f64 / steps as f64).precision)
+                .collect();
+            let solution = LqrProblem::point_mass(d, settings.dt, q, settings.r).solve()?;
+            if solution.status != LqrStatus::Solved {
+                status = solution.status;
+            }
+            parts.push(PartGains {
+                gains: solution.gains,
+                precise: part
+                    .knots
+                    .iter()
+                    .map(|k| range_projector(&k.precision))
+                    .collect(),
+            });
+        }
         Ok(Self {
             track,
-            gains: solution.gains,
-            precise,
+            parts,
             duration,
             offset_limits: [
                 settings.max_linear_speed * settings.dt,
                 settings.max_angular_speed * settings.dt,
             ],
             settings,
-            status: solution.status,
+            status,
         })
     }
 
@@ -173,8 +201,18 @@ impl ManifoldLqr {
         &self.track
     }
 
-    /// The command for the measured pose `x` at phase `s` (module docs).
+    /// The step of the horizon at phase `s`.
+    fn step_at(&self, s: f64) -> usize {
+        let n = self.parts[0].gains.len();
+        ((s.clamp(0.0, 1.0) * n as f64).round() as usize).min(n - 1)
+    }
+
+    /// The command for the measured pose `x` at phase `s` (module docs; a track of several
+    /// parts: [`ManifoldLqr::handover_command`]).
     pub fn command(&self, x: &Pose3, s: f64) -> Result<Command> {
+        if self.track.parts().len() > 1 {
+            return self.handover_command(x, s);
+        }
         let knot = self.track.reference(s);
         let next = self.track.reference(s + self.settings.dt / self.duration);
         let e = self
@@ -198,30 +236,14 @@ impl ManifoldLqr {
                     reason: format!("the measured pose at phase {s:.3}"),
                 })?
         };
-        let k = ((s.clamp(0.0, 1.0) * self.gains.len() as f64).round() as usize)
-            .min(self.gains.len() - 1);
-        // e + u dt with u = -K e (eq. 16), on the stack.
-        let gain = &self.gains[k];
+        let gain = &self.parts[0].gains[self.step_at(s)];
         let d = gain.nrows();
-        let e_next: [f64; 6] = std::array::from_fn(|i| {
-            if i < d {
-                e[i] - self.settings.dt * (0..d).map(|j| gain[(i, j)] * e[j]).sum::<f64>()
-            } else {
-                0.0
-            }
-        });
+        let e_next = next_error(gain, &e, self.settings.dt);
         // Carried to the next reference point, in its system (the knot's system at s + dt/T);
         // within one system, only the reference's motion along precise directions.
         let n = next.system.ambient_dim(self.track.dimension);
         let base = if next.system == knot.system {
-            let step = self
-                .track
-                .log_coords(knot.system, &knot.point[..n], &next.point);
-            let p = &self.precise[knot.lo];
-            let moved: [f64; 6] =
-                std::array::from_fn(|i| (0..d).map(|j| p[i][j] * step[j]).sum::<f64>());
-            self.track
-                .exp_coords(knot.system, &knot.point[..n], &moved[..d])
+            carried_point(&self.track, &self.parts[0], &knot, &next)
         } else {
             next.point
         };
@@ -238,6 +260,82 @@ impl ManifoldLqr {
             }
         } else {
             next.system.decode3(point)?
+        };
+        Ok(self.limited(x, target, cost))
+    }
+
+    /// The command where the track's cost has several parts, each in its own system (the
+    /// hand-over at a switch; [`Track::parts`]). Each part `n` runs its own LQR as in
+    /// [`ManifoldLqr::command`]: its error `e_n = Log_{mu_n(s)}(phi_n(x))`, its next error
+    /// `e_n' = (I - dt K_n) e_n` and the point `b_n` it is carried to. The command is the pose
+    /// whose errors come closest to these, in the sum of the parts' costs: one Gauss-Newton
+    /// step in the tangent space at `x` (twist `delta = [v; omega]`, the pose moved to
+    /// `(p + v, exp(omega) q)`),
+    ///
+    /// `delta = H^+ sum_n D_n^T P_n (e_n' - r_n)`, `H = sum_n D_n^T P_n D_n`,
+    ///
+    /// with `r_n = Log_{b_n}(phi_n(x))`, `D_n = d r_n / d delta` (each precision pulled back to
+    /// the one tangent space through its coordinate map's Jacobian) and `P_n` the part's
+    /// precision, weighted by its stages' responsibilities (DESIGN, "Manifold LQR"). Directions
+    /// no part is precise about (eigenvalues of `H` below 1e-9 of its largest) do not move.
+    /// The first-order model is good for one period's step, which the speed limits cap.
+    fn handover_command(&self, x: &Pose3, s: f64) -> Result<Command> {
+        let step = self.step_at(s);
+        let mut h = nalgebra::Matrix6::<f64>::zeros();
+        let mut g = nalgebra::Vector6::<f64>::zeros();
+        let mut cost = 0.0;
+        for (part, lqr) in self.track.parts().iter().zip(&self.parts) {
+            let knot = part.reference(s);
+            let next = part.reference(s + self.settings.dt / self.duration);
+            let unrepresentable = || Error::Unrepresentable {
+                system: knot.system.name(),
+                reason: format!("the measured pose at phase {s:.3}"),
+            };
+            let e = part
+                .reference_residual(&knot, x)
+                .ok_or_else(unrepresentable)?;
+            cost += part.weighted(&knot, &e);
+            let gain = &lqr.gains[step];
+            let d = gain.nrows();
+            let e_next = next_error(gain, &e, self.settings.dt);
+            let n = knot.system.ambient_dim(part.dimension);
+            let base = carried_point(part, lqr, &knot, &next);
+            let (r, jac) = part
+                .residual_jacobian_at(knot.system, &base[..n], x)
+                .ok_or_else(unrepresentable)?;
+            let precision = |i: usize, j: usize| {
+                let lo = part.knots[knot.lo].precision[(i, j)];
+                let hi = part.knots[knot.hi].precision[(i, j)];
+                (1.0 - knot.weight) * lo + knot.weight * hi
+            };
+            for i in 0..d {
+                for j in 0..d {
+                    let w = precision(i, j);
+                    if w == 0.0 {
+                        continue;
+                    }
+                    for a in 0..6 {
+                        g[a] += jac[i][a] * w * (e_next[j] - r[j]);
+                        for b in 0..6 {
+                            h[(a, b)] += jac[i][a] * w * jac[j][b];
+                        }
+                    }
+                }
+            }
+        }
+        let eig = nalgebra::SymmetricEigen::new(h);
+        let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(*v));
+        let mut delta = nalgebra::Vector6::<f64>::zeros();
+        for (k, lambda) in eig.eigenvalues.iter().enumerate() {
+            if top > 0.0 && *lambda > 1e-9 * top {
+                let v = eig.eigenvectors.column(k);
+                delta += v * (v.dot(&g) / lambda);
+            }
+        }
+        let target = Pose3 {
+            position: x.position + delta.fixed_rows::<3>(0),
+            orientation: UnitQuaternion::from_scaled_axis(delta.fixed_rows::<3>(3).into_owned())
+                * x.orientation,
         };
         Ok(self.limited(x, target, cost))
     }
@@ -290,4 +388,28 @@ pub fn impedance_offset_limits(
         tracking.max_linear_speed * ratio(0..3),
         tracking.max_angular_speed * ratio(3..6),
     ]
+}
+
+/// The point mass's next error `e + u dt` with `u = -K e` (eqs. 14, 16), on the stack (the
+/// first `d` of six entries, `d` the gain's size).
+fn next_error(gain: &DMatrix<f64>, e: &[f64], dt: f64) -> [f64; 6] {
+    let d = gain.nrows();
+    std::array::from_fn(|i| {
+        if i < d {
+            e[i] - dt * (0..d).map(|j| gain[(i, j)] * e[j]).sum::<f64>()
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The point the error is carried to within one system: `Exp_{mu(s)}(P Log_{mu(s)}(mu(s +
+/// dt/T)))`, the reference's own motion along the precise directions only (module docs).
+fn carried_point(track: &Track, gains: &PartGains, knot: &Reference, next: &Reference) -> Ambient {
+    let n = knot.system.ambient_dim(track.dimension);
+    let d = gains.gains.first().map_or(0, DMatrix::nrows);
+    let chord = track.log_coords(knot.system, &knot.point[..n], &next.point);
+    let p = &gains.precise[knot.lo];
+    let moved: [f64; 6] = std::array::from_fn(|i| (0..d).map(|j| p[i][j] * chord[j]).sum::<f64>());
+    track.exp_coords(knot.system, &knot.point[..n], &moved[..d])
 }

@@ -324,6 +324,52 @@ impl Skill {
             .ok_or_else(|| not_a_candidate(system))
     }
 
+    /// The systems the stages select, in stage order, each once.
+    pub fn selected_systems(&self) -> Vec<System> {
+        let mut out: Vec<System> = Vec::new();
+        for stage in &self.stages {
+            if !out.contains(&stage.selected) {
+                out.push(stage.selected);
+            }
+        }
+        out
+    }
+
+    /// The `optimal` strategy's cost at phase `s` as one term per selected system `n` (the
+    /// hand-over at a switch, DESIGN "Manifold LQR"): each stage's precision in its own
+    /// selected system, weighted by its responsibility,
+    ///
+    /// `C(x, s) = sum_i h_i(s) |Log_{x_{d,n*_i}(s)}(phi_{n*_i}(x))|^2_{Q_{n*_i,i}}
+    ///          = sum_n |Log_{x_{d,n}(s)}(phi_n(x))|^2_{P_n(s)}`, `P_n(s) = sum_{i: n*_i = n} h_i(s) Q_{n,i}`:
+    ///
+    /// eq. (20) with every precision kept in the tangent space of its own system, so that
+    /// where stages of different systems overlap both pull, by responsibility, instead of one
+    /// system taking over at `argmax_i h_i`. With a single selected system this is
+    /// [`Skill::target`]'s `Q_{n*}(s)` (the responsibilities sum to one). A stage whose
+    /// selected system has no fit (it cannot represent the stage) does not count.
+    pub fn handover_terms(&self, s: f64) -> Result<Vec<Target>> {
+        let h = self.responsibilities(s);
+        self.selected_systems()
+            .into_iter()
+            .map(|system| {
+                let d = system.manifold(self.dimension)?.dim();
+                let mut precision = DMatrix::zeros(d, d);
+                for (stage, w) in self.stages.iter().zip(&h) {
+                    if stage.selected == system
+                        && let Some(fit) = stage.fit(system)
+                    {
+                        precision += &fit.precision * *w;
+                    }
+                }
+                Ok(Target {
+                    system,
+                    point: self.reference_point(system, s)?,
+                    precision,
+                })
+            })
+            .collect()
+    }
+
     /// What a controller following `strategy` tracks at phase `s` (pbdlib's `get_Q_z`): the
     /// strategy's system at `s`, its reference point and its blended precision.
     pub fn target(&self, strategy: Strategy, s: f64) -> Result<Target> {

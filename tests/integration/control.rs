@@ -997,6 +997,112 @@ mod tracking {
         assert!(x.orientation.angle() < 1e-2);
     }
 
+    /// The optimal strategy of a skill whose stages select several systems (the baseball:
+    /// cylindrical-z, then spherical) costs `sum_i h_i(s) |Log_{x_{d,n*_i}(s)}(phi_{n*_i}(x))|^2`
+    /// weighted by `Q_{n*_i,i}`: each stage in its own system. Checked against that sum
+    /// written out from the skill's stages, at knots on both sides of the switch, for a pose
+    /// off both references; a single-system skill's track is its own single part.
+    #[test]
+    fn the_optimal_cost_sums_each_stage_in_its_own_system() {
+        use geomimic::control::{Knot, PhaseSettings, estimate_phase};
+        let skill = crate::common::baseball_skill();
+        let track = Track::from_skill(skill, Strategy::Optimal).expect("track");
+        assert_eq!(track.parts().len(), 2);
+        let can = crate::common::chips_can_skill();
+        let single = Track::from_skill(can, Strategy::Optimal).expect("track");
+        assert_eq!(single.parts(), std::slice::from_ref(&single));
+        // A regulariser of 1e12 pins the estimate to the previous phase to within ~1e-9,
+        // which moves the cost by a relative ~1e-8.
+        let pinned = PhaseSettings {
+            lambda: 1e12,
+            ..PhaseSettings::default()
+        };
+        let mut checked = 0;
+        let step = (track.knots.len() / 7).max(1);
+        for j in (0..track.knots.len()).step_by(step) {
+            let s = track.knots[j].phase;
+            let pose = Pose3 {
+                position: Vector3::new(0.12, -0.05, 0.16),
+                orientation: UnitQuaternion::from_euler_angles(2.8, 0.3, -0.4),
+            };
+            let h = skill.responsibilities(s);
+            let mut expected = 0.0;
+            for (stage, w) in skill.stages.iter().zip(&h) {
+                let n = stage.selected;
+                let own = Track::from_skill(skill, Strategy::System(n)).expect("track");
+                let knot = Knot {
+                    phase: s,
+                    system: n,
+                    point: skill.reference_point(n, s).expect("point"),
+                    precision: stage.fit(n).expect("fit").precision.clone(),
+                };
+                expected += w * own.tracking_cost(&knot, &pose);
+            }
+            let got = estimate_phase(&track, &pose, Some(s), &pinned).expect("phase");
+            assert!((got.phase - s).abs() < 1e-7, "phase {} != {s}", got.phase);
+            assert!(
+                (got.tracking_cost - expected).abs() <= 1e-6 * expected.abs().max(1.0),
+                "phase {s}: cost {} != {expected}",
+                got.tracking_cost
+            );
+            checked += 1;
+        }
+        assert!(checked >= 5);
+    }
+
+    /// A switch is a hand-over (DESIGN, "Manifold LQR"): at the baseball's switch from
+    /// cylindrical-z to spherical the command for a fixed pose changes continuously with the
+    /// phase, while the two systems' own commands there stand centimetres apart (a switch
+    /// from one to the other would jump by that much). Speed limits lifted, so that the
+    /// limiter cannot hide a jump.
+    #[test]
+    fn the_command_hands_over_at_a_switch_without_a_jump() {
+        let skill = crate::common::baseball_skill();
+        let settings = TrackingSettings {
+            max_linear_speed: 1e6,
+            max_angular_speed: 1e6,
+            ..TrackingSettings::default()
+        };
+        let lqr = |strategy| {
+            let track = Track::from_skill(skill, strategy).expect("track");
+            ManifoldLqr::new(track, skill.duration, settings).expect("lqr")
+        };
+        let optimal = lqr(Strategy::Optimal);
+        // The switch: the first phase of the grid whose system differs from the first one's.
+        let knots = &optimal.track().knots;
+        let switch = knots
+            .iter()
+            .find(|k| k.system != knots[0].system)
+            .expect("a switch")
+            .phase;
+        let cz = System::Cylindrical(Axis::Z);
+        let x = cz
+            .decode3(skill.reference_point(cz, switch).expect("point").as_slice())
+            .expect("pose");
+        let apart = |a: &Pose3, b: &Pose3| {
+            (
+                (a.position - b.position).norm(),
+                a.orientation.angle_to(&b.orientation),
+            )
+        };
+        let own = |n| {
+            lqr(Strategy::System(n))
+                .command(&x, switch)
+                .expect("command")
+                .pose
+        };
+        let (dp, dr) = apart(&own(cz), &own(System::Spherical));
+        assert!(dp > 0.02 || dr > 0.2, "the systems agree: {dp} m, {dr} rad");
+        let eps = 1e-4;
+        let before = optimal.command(&x, switch - eps).expect("command").pose;
+        let after = optimal.command(&x, switch + eps).expect("command").pose;
+        let (dp, dr) = apart(&before, &after);
+        assert!(
+            dp < 1e-3 && dr < 1e-2,
+            "the command jumps: {dp} m, {dr} rad"
+        );
+    }
+
     #[test]
     fn a_push_round_the_can_is_kept_and_a_push_off_the_radius_is_rejected() {
         let skill = crate::common::chips_can_skill();
