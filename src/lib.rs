@@ -110,6 +110,7 @@ pub mod report;
 pub mod rng;
 pub mod robot;
 pub mod select;
+pub mod settings;
 pub mod skill;
 pub mod stats;
 pub mod store;

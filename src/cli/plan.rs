@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use geomimic::control::{IlqrProblem, IlqrSettings, Track, frame_pose, solve_ilqr};
-use geomimic::coords::Pose3;
 use geomimic::replay::place_object;
 use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
 use geomimic::skill::Strategy;
@@ -123,18 +122,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let result = solve_ilqr(&problem, &IlqrSettings::default())?;
     let mut knot_reports = Vec::with_capacity(track.knots.len());
     for (k, knot) in track.knots.iter().enumerate() {
-        let reference_pose = if skill.dimension == 2 {
-            let p = knot.system.decode2(knot.point.as_slice())?;
-            Pose3 {
-                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
-                orientation: nalgebra::UnitQuaternion::from_axis_angle(
-                    &nalgebra::Vector3::z_axis(),
-                    p.heading,
-                ),
-            }
-        } else {
-            knot.system.decode3(knot.point.as_slice())?
-        };
+        let reference_pose = knot
+            .system
+            .decode_lifted(skill.dimension, knot.point.as_slice())?;
         knot_reports.push(KnotReport {
             t: k as f64 * dt,
             phase: knot.phase,

@@ -74,14 +74,7 @@ impl Tolerances {
 
     /// Reads tolerances from a TOML file (defaults for anything left out).
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let t: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
-            field: "tolerances",
-            reason: format!("{}: {e}", path.display()),
-        })?;
+        let t: Self = crate::settings::read_toml(path, "tolerances")?;
         t.validate()?;
         Ok(t)
     }

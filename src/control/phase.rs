@@ -376,18 +376,7 @@ impl Track {
 
     /// `phi_n^-1(point)` as a 3-D pose (planar poses in `z = 0`, turned about `z`).
     fn decode(&self, system: System, point: &[f64]) -> Option<Pose3> {
-        if self.dimension == 2 {
-            let p = system.decode2(point).ok()?;
-            Some(Pose3 {
-                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
-                orientation: nalgebra::UnitQuaternion::from_axis_angle(
-                    &nalgebra::Vector3::z_axis(),
-                    p.heading,
-                ),
-            })
-        } else {
-            system.decode3(point).ok()
-        }
+        system.decode_lifted(self.dimension, point).ok()
     }
 
     /// `phi_n(x)` for the track's dimension, on the stack; `None` where `system` cannot
@@ -526,18 +515,7 @@ impl Track {
     pub fn knot_pose(&self, knot: &Knot) -> Result<Pose3> {
         let n = knot.system.ambient_dim(self.dimension);
         let point = &knot.point.as_slice()[..n.min(knot.point.len())];
-        if self.dimension == 2 {
-            let p = knot.system.decode2(point)?;
-            Ok(Pose3 {
-                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
-                orientation: nalgebra::UnitQuaternion::from_axis_angle(
-                    &nalgebra::Vector3::z_axis(),
-                    p.heading,
-                ),
-            })
-        } else {
-            knot.system.decode3(point)
-        }
+        knot.system.decode_lifted(self.dimension, point)
     }
 
     /// The precision-weighted squared residual `|Log_{x_d(s)}(phi_n(x))|^2_{Q(s)}` at a knot

@@ -249,18 +249,7 @@ impl ManifoldLqr {
         };
         let point = self.track.exp_coords(next.system, &base[..n], &e_next[..d]);
         let point = &point[..n];
-        let target = if self.track.dimension == 2 {
-            let p = next.system.decode2(point)?;
-            Pose3 {
-                position: nalgebra::Vector3::new(p.position.x, p.position.y, 0.0),
-                orientation: UnitQuaternion::from_axis_angle(
-                    &nalgebra::Vector3::z_axis(),
-                    p.heading,
-                ),
-            }
-        } else {
-            next.system.decode3(point)?
-        };
+        let target = next.system.decode_lifted(self.track.dimension, point)?;
         Ok(self.limited(x, target, cost))
     }
 

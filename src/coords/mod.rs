@@ -417,6 +417,17 @@ impl System {
         })
     }
 
+    /// Maps a point of a `dimension`-D system back to a 3-D pose: [`System::decode3`], or for
+    /// a planar point [`System::decode2`] lifted to 3-D ([`Pose2::lifted`]: in `z = 0`,
+    /// turned about `z`).
+    pub fn decode_lifted(self, dimension: usize, point: &[f64]) -> Result<Pose3> {
+        if dimension == 2 {
+            Ok(self.decode2(point)?.lifted())
+        } else {
+            self.decode3(point)
+        }
+    }
+
     /// Maps a 2-D pose to its point (ambient coordinates, see the module docs).
     pub fn encode2(self, pose: &Pose2) -> Result<Vec<f64>> {
         let mut out = vec![0.0; self.ambient_dim(2)];

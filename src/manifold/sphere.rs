@@ -107,6 +107,47 @@ pub(crate) const ATAN_Q: [f64; 5] = [
 /// `pi/4` minus its `f64` rounding, to add back.
 pub(crate) const PI_4_LOW: f64 = 3.061_616_997_868_383e-17;
 
+/// The argument reduction of [`atan2_nonnegative`]: with `(num, den)` the smaller and the
+/// larger of `y` and `|x|` (`swap` where `y` is the larger), `z = num/den`, or above 0.66
+/// (`big`) `z = (num - den)/(num + den)`; `(z, swap, big)`.
+#[inline(always)]
+fn atan_reduce(y: f64, x: f64) -> (f64, bool, bool) {
+    let ax = x.abs();
+    let swap = y > ax;
+    let (num, den) = if swap { (ax, y) } else { (y, ax) };
+    let big = num > 0.66 * den;
+    let (zn, zd) = if big {
+        (num - den, num + den)
+    } else {
+        (num, den)
+    };
+    (if zd > 0.0 { zn / zd } else { 0.0 }, swap, big)
+}
+
+/// Cephes' `atan(z) = z + z^3 P(z^2)/Q(z^2)` on the reduced range `|z| <= 0.66`.
+#[inline(always)]
+fn atan_poly(z: f64) -> f64 {
+    let z2 = z * z;
+    let p = (((ATAN_P[0] * z2 + ATAN_P[1]) * z2 + ATAN_P[2]) * z2 + ATAN_P[3]) * z2 + ATAN_P[4];
+    let q =
+        ((((z2 + ATAN_Q[0]) * z2 + ATAN_Q[1]) * z2 + ATAN_Q[2]) * z2 + ATAN_Q[3]) * z2 + ATAN_Q[4];
+    z + z * (z2 * p / q)
+}
+
+/// Undoes [`atan_reduce`]: `pi/4 + r` where `big`, then `pi/2 - a` where `swap` and `pi - a`
+/// where `x < 0` (`negative`), each with the low part of `pi/4` added back.
+#[inline(always)]
+fn atan_unreduce(r: f64, swap: bool, big: bool, negative: bool) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+    let a = if big { FRAC_PI_4 + (r + PI_4_LOW) } else { r };
+    let a = if swap {
+        FRAC_PI_2 - a + 2.0 * PI_4_LOW
+    } else {
+        a
+    };
+    if negative { PI - a + 4.0 * PI_4_LOW } else { a }
+}
+
 /// `atan2(y, x)` for `y >= 0` (an angle in `[0, pi]`), without branches, so that a loop of
 /// them vectorises: with `t = min(y, |x|) / max(y, |x|)` in `[0, 1]`, Cephes' `atan(t)`
 /// (`t` itself, or `pi/4 + atan((t - 1)/(t + 1))` above 0.66, then
@@ -114,37 +155,8 @@ pub(crate) const PI_4_LOW: f64 = 3.061_616_997_868_383e-17;
 /// Within 2 ulp of the correctly rounded value (tested against the standard library's).
 #[inline(always)]
 pub fn atan2_nonnegative(y: f64, x: f64) -> f64 {
-    let ax = x.abs();
-    let swap = y > ax;
-    let (num, den) = if swap { (ax, y) } else { (y, ax) };
-    // t = num/den in [0, 1]; above 0.66, z = (t - 1)/(t + 1) = (num - den)/(num + den).
-    let big = num > 0.66 * den;
-    let (zn, zd) = if big {
-        (num - den, num + den)
-    } else {
-        (num, den)
-    };
-    let z = if zd > 0.0 { zn / zd } else { 0.0 };
-    let z2 = z * z;
-    let p = (((ATAN_P[0] * z2 + ATAN_P[1]) * z2 + ATAN_P[2]) * z2 + ATAN_P[3]) * z2 + ATAN_P[4];
-    let q =
-        ((((z2 + ATAN_Q[0]) * z2 + ATAN_Q[1]) * z2 + ATAN_Q[2]) * z2 + ATAN_Q[3]) * z2 + ATAN_Q[4];
-    let r = z + z * (z2 * p / q);
-    let a = if big {
-        std::f64::consts::FRAC_PI_4 + (r + PI_4_LOW)
-    } else {
-        r
-    };
-    let a = if swap {
-        std::f64::consts::FRAC_PI_2 - a + 2.0 * PI_4_LOW
-    } else {
-        a
-    };
-    if x < 0.0 {
-        std::f64::consts::PI - a + 4.0 * PI_4_LOW
-    } else {
-        a
-    }
+    let (z, swap, big) = atan_reduce(y, x);
+    atan_unreduce(atan_poly(z), swap, big, x < 0.0)
 }
 
 /// `atan2(y_k, x_k) / y_k` for a block of `y_k >= 0` (and `one` where `y_k` is 0 or
@@ -158,48 +170,17 @@ pub fn atan2_over_y_block<const B: usize>(
     one: f64,
     out: &mut [f64; B],
 ) {
-    use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
     let mut z = [0.0; B];
     for k in 0..B {
-        let ax = x[k].abs();
-        let swap = y[k] > ax;
-        let (num, den) = if swap { (ax, y[k]) } else { (y[k], ax) };
-        let big = num > 0.66 * den;
-        let (zn, zd) = if big {
-            (num - den, num + den)
-        } else {
-            (num, den)
-        };
-        z[k] = if zd > 0.0 { zn / zd } else { 0.0 };
+        z[k] = atan_reduce(y[k], x[k]).0;
     }
     let mut r = [0.0; B];
     for k in 0..B {
-        let z2 = z[k] * z[k];
-        let p = (((ATAN_P[0] * z2 + ATAN_P[1]) * z2 + ATAN_P[2]) * z2 + ATAN_P[3]) * z2 + ATAN_P[4];
-        let q = ((((z2 + ATAN_Q[0]) * z2 + ATAN_Q[1]) * z2 + ATAN_Q[2]) * z2 + ATAN_Q[3]) * z2
-            + ATAN_Q[4];
-        r[k] = z[k] + z[k] * (z2 * p / q);
+        r[k] = atan_poly(z[k]);
     }
     for k in 0..B {
-        let ax = x[k].abs();
-        let swap = y[k] > ax;
-        let (num, den) = if swap { (ax, y[k]) } else { (y[k], ax) };
-        let big = num > 0.66 * den;
-        let a = if big {
-            FRAC_PI_4 + (r[k] + PI_4_LOW)
-        } else {
-            r[k]
-        };
-        let a = if swap {
-            FRAC_PI_2 - a + 2.0 * PI_4_LOW
-        } else {
-            a
-        };
-        let t = if x[k] < 0.0 {
-            PI - a + 4.0 * PI_4_LOW
-        } else {
-            a
-        };
+        let (_, swap, big) = atan_reduce(y[k], x[k]);
+        let t = atan_unreduce(r[k], swap, big, x[k] < 0.0);
         out[k] = if y[k] > f64::MIN_POSITIVE {
             t / y[k]
         } else {

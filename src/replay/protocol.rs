@@ -160,11 +160,7 @@ fn encode(dimension: usize, pose: &Pose3) -> Result<Vec<f64>> {
 }
 
 fn decode(dimension: usize, point: &[f64]) -> Result<Pose3> {
-    if dimension == 2 {
-        Ok(System::Cartesian.decode2(point)?.lifted())
-    } else {
-        System::Cartesian.decode3(point)
-    }
+    System::Cartesian.decode_lifted(dimension, point)
 }
 
 /// `world_T_object = home start^-1`: the object's pose in the world that puts the end effector's

@@ -72,14 +72,7 @@ impl TrialSettings {
     /// Reads a TOML file of these settings (sections `[tracking]`, `[impedance]`, `[phase]`;
     /// anything left out keeps its default) and validates it.
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let s: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
-            field: "trial settings",
-            reason: format!("{}: {e}", path.display()),
-        })?;
+        let s: Self = crate::settings::read_toml(path, "trial settings")?;
         s.validate()?;
         Ok(s)
     }

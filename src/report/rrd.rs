@@ -306,14 +306,10 @@ fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
 
 /// A point of a system's manifold as a position (`None` where it has none).
 fn position(skill: &Skill, system: System, point: &[f64]) -> Option<[f32; 3]> {
-    if skill.dimension == 3 {
-        system.decode3(point).ok().map(|p| v32(&p.position))
-    } else {
-        system
-            .decode2(point)
-            .ok()
-            .map(|p| [p.position.x as f32, p.position.y as f32, 0.0])
-    }
+    system
+        .decode_lifted(skill.dimension, point)
+        .ok()
+        .map(|p| v32(&p.position))
 }
 
 fn log_references(w: &mut Writer, skill: &Skill) -> Result<()> {

@@ -365,11 +365,7 @@ fn start_gaussian(takes: &[TakeData], dimension: usize) -> Result<(Pose3, DMatri
     }
     let mean = frechet_mean_known(&m, &points, None, &MeanSettings::default())?;
     let covariance = tangent_covariance(&m, &mean.mean, &points, None)?;
-    let pose = if dimension == 2 {
-        system.decode2(&mean.mean)?.lifted()
-    } else {
-        system.decode3(&mean.mean)?
-    };
+    let pose = system.decode_lifted(dimension, &mean.mean)?;
     Ok((pose, covariance))
 }
 

@@ -118,14 +118,7 @@ impl AnalysisSettings {
 
     /// Reads and validates an analysis file; recording paths are resolved against its folder.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let mut s: Self = toml::from_str(&text).map_err(|e| Error::InvalidSetting {
-            field: "analysis",
-            reason: format!("{}: {e}", path.display()),
-        })?;
+        let mut s: Self = crate::settings::read_toml(path, "analysis")?;
         let base = path.parent().unwrap_or(Path::new("."));
         s.recordings = s
             .recordings
