@@ -105,6 +105,7 @@ pub mod coords;
 pub mod error;
 pub mod ingest;
 pub mod manifold;
+pub mod metrics;
 pub mod replay;
 pub mod report;
 pub mod rng;

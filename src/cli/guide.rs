@@ -43,16 +43,16 @@ pub struct Args {
     #[arg(long, default_value = "default", allow_hyphen_values = true)]
     operator: String,
     /// The guide's gains are those this far ahead of the estimated phase.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = GuideSettings::default().lookahead)]
     lookahead: f64,
     /// Beyond this distance (m) from every reference the arm is fully compliant.
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = GuideSettings::default().threshold)]
     threshold: f64,
     /// Trials (each also runs without the guides).
     #[arg(long, default_value_t = 20)]
     trials: usize,
     /// Which trials are written to `runs/`: `all`, `first:N` or `none`.
-    #[arg(long, default_value = "first:5", value_parser = super::parse_with::<Record>)]
+    #[arg(long, default_value_t = Record::default(), value_parser = super::parse_with::<Record>)]
     record: Record,
     /// The controllers' settings, as for `replay --settings`.
     #[arg(long)]

@@ -38,17 +38,17 @@ pub struct Args {
     #[arg(long, default_value_t = 0.3)]
     spread: f64,
     /// Duration (s).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = ReachSettings::default().duration)]
     duration: f64,
     /// Time step (s).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = ReachSettings::default().dt)]
     dt: f64,
     /// Diagonal of the final precision, 6 values (position coordinates of the system, then
     /// orientation). Repeat for several weightings (paper Fig. 5).
     #[arg(long, allow_hyphen_values = true)]
     q: Vec<String>,
     /// Control weight: R = r I.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = ReachSettings::default().r)]
     r: f64,
     /// Write the figure `reaching.svg`/`.png` into this folder.
     #[arg(long)]

@@ -36,14 +36,14 @@ pub struct Args {
     seed: u64,
     /// `impedance` (phase-driven LQR command, Cartesian impedance, DLS) or `ilqr` (the
     /// open-loop kinematic plan).
-    #[arg(long, default_value = "impedance", value_parser = super::parse_with::<Controller>)]
+    #[arg(long, default_value_t = Controller::default(), value_parser = super::parse_with::<Controller>)]
     controller: Controller,
     /// A push on the end effector: `t=1.2,duration=0.3,force=0,20,0[,tx,ty,tz],frame=object`
     /// (N, N m, object axes); repeatable. Each trial also runs unperturbed as its twin.
     #[arg(long, allow_hyphen_values = true)]
     perturb: Vec<String>,
     /// Which trials are written to `runs/`: `all`, `first:N` or `none`.
-    #[arg(long, default_value = "first:5", value_parser = super::parse_with::<Record>)]
+    #[arg(long, default_value_t = Record::default(), value_parser = super::parse_with::<Record>)]
     record: Record,
     /// Run only the trials k with k mod N = I and write a partial result for `geomimic merge`.
     #[arg(long, value_parser = super::parse_with::<Shard>)]

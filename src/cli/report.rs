@@ -7,7 +7,8 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use geomimic::report::bundle::{self, Metrics};
+use geomimic::metrics::Metrics;
+use geomimic::report::bundle;
 use geomimic::skill::{Skill, TakeData};
 use geomimic::store::write_file_atomic;
 

@@ -12,9 +12,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::Context;
+use geomimic::metrics::{self, Metrics, Provenance, Timings, TrialMetrics};
 use geomimic::replay::sweep::{Controller, Record, SweepPlan, strategies};
 use geomimic::replay::{Placement, TrialSettings};
-use geomimic::report::bundle::{self, Metrics, Provenance, Timings, TrialMetrics};
+use geomimic::report::bundle;
 use geomimic::skill::{AnalysisSettings, analyze_takes};
 use geomimic::store::write_file_atomic;
 
@@ -30,11 +31,11 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// `impedance` or `ilqr` (see `geomimic replay`).
-    #[arg(long, default_value = "impedance", value_parser = super::parse_with::<Controller>)]
+    #[arg(long, default_value_t = Controller::default(), value_parser = super::parse_with::<Controller>)]
     controller: Controller,
     /// Which trials are written to `runs/` (and drawn in the figures and the `.rrd`): `all`,
     /// `first:N` or `none`.
-    #[arg(long, default_value = "first:5", value_parser = super::parse_with::<Record>)]
+    #[arg(long, default_value_t = Record::default(), value_parser = super::parse_with::<Record>)]
     record: Record,
     /// The controllers' settings as TOML (see `geomimic replay --settings`).
     #[arg(long)]
@@ -261,7 +262,7 @@ fn build(job: &Job<'_>, dir: &Path) -> anyhow::Result<String> {
         .map(|f| geomimic::skill::TakeData::read(f))
         .collect::<geomimic::Result<Vec<_>>>()?;
     let skill = analyze_takes(s, &takes)?;
-    let hashes = bundle::recording_hashes(&recordings)?;
+    let hashes = metrics::recording_hashes(&recordings)?;
     write_file_atomic(&dir.join("analysis.json"), &skill.to_json()?, false)?;
     let mut files = if args.lean {
         Vec::new()
@@ -319,7 +320,9 @@ fn build(job: &Job<'_>, dir: &Path) -> anyhow::Result<String> {
         Provenance {
             geomimic: env!("CARGO_PKG_VERSION").into(),
             command: job.command.into(),
-            analysis: bundle::normalise(file).to_string_lossy().replace('\\', "/"),
+            analysis: metrics::normalise(file)
+                .to_string_lossy()
+                .replace('\\', "/"),
             recordings: hashes,
         },
     );

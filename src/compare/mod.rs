@@ -13,9 +13,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
+use crate::metrics::Metrics;
 use crate::replay::runs::{RecordedRun, read_runs};
 use crate::replay::sweep::SuccessCount;
-use crate::report::bundle::Metrics;
 use crate::skill::Skill;
 
 /// What counts as a regression. Every field has a documented default; a TOML file may set

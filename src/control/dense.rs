@@ -5,8 +5,6 @@
 
 use nalgebra::DMatrix;
 
-use crate::control::ilqr::Linearised;
-
 /// `out = a b` (`a` is `r x k`, `b` is `k x c`, `out` is `r x c`): each output column a sum of
 /// `a`'s columns (contiguous in column-major storage).
 pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64>) {
@@ -25,38 +23,6 @@ pub(crate) fn mul_into(a: &DMatrix<f64>, b: &DMatrix<f64>, out: &mut DMatrix<f64
                 *o += x * bpj;
             }
         }
-    }
-}
-
-/// The Gauss-Newton model of `|r + J dq|^2_Q + b(q)` of a linearised knot:
-/// `h = 2 J^T Q J + diag(bh)` and `g = 2 J^T Q r + bg` (`J` is `d x n`, `Q` is `d x d`
-/// symmetric; `h` column-major `n x n`).
-pub(crate) fn gauss_newton_into(
-    l: &mut Linearised,
-    q: &DMatrix<f64>,
-    h: &mut [f64],
-    g: &mut [f64],
-) {
-    let (d, n) = l.j.shape();
-    mul_into(q, &l.j, &mut l.qj);
-    let (j, qj) = (l.j.as_slice(), l.qj.as_slice());
-    // Q r = sum of Q's columns weighted by r.
-    let mut qr = [0.0; 6];
-    for (q_col, &rk) in q.as_slice().chunks_exact(d).zip(l.r.iter()) {
-        for (v, &x) in qr.iter_mut().zip(q_col) {
-            *v += x * rk;
-        }
-    }
-    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    for b in 0..n {
-        let qj_b = &qj[b * d..(b + 1) * d];
-        for a in 0..=b {
-            let v = 2.0 * dot(&j[a * d..(a + 1) * d], qj_b);
-            h[a + b * n] = v;
-            h[b + a * n] = v;
-        }
-        h[b + b * n] += l.bh[b];
-        g[b] = 2.0 * dot(&j[b * d..(b + 1) * d], &qr[..d]) + l.bg[b];
     }
 }
 

@@ -39,6 +39,13 @@ impl Controller {
     }
 }
 
+impl std::fmt::Display for Controller {
+    /// [`Controller::name`], as [`Controller::from_str`] reads it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl FromStr for Controller {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {

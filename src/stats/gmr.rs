@@ -19,8 +19,9 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
-use crate::stats::gaussian::{MeanSettings, frechet_mean_known};
+use crate::stats::gaussian::frechet_mean_known;
 use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
+use crate::stats::mean::MeanSettings;
 
 /// Normalised weights from log-weights.
 fn normalise(log_w: &[f64]) -> Vec<f64> {

@@ -4,16 +4,18 @@ mod gaussian;
 mod gmm;
 mod gmr;
 pub mod linalg;
+mod mean;
 mod search;
 pub mod sphere_mean;
 
 pub use gaussian::{
-    FrechetMean, GaussianFit, MeanSettings, MeanStatus, RiemannianGaussian, Spectrum, frechet_mean,
-    frechet_mean_known, spectrum, tangent_covariance,
+    GaussianFit, RiemannianGaussian, Spectrum, frechet_mean, frechet_mean_known, spectrum,
+    tangent_covariance,
 };
 pub use gmm::{
     EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels, log_sum_exp,
     time_based,
 };
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};
+pub use mean::{FrechetMean, MeanSettings, MeanStatus};
 pub use search::golden_section;

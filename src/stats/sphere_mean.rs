@@ -45,7 +45,7 @@
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-use super::gaussian::{FrechetMean, MeanSettings, MeanStatus};
+use super::mean::{FrechetMean, MeanSettings, MeanStatus, mean_start};
 use crate::manifold::{KnownManifold, Manifold, Points, weight};
 pub use crate::manifold::{atan2_nonnegative, atan2_over_y_block};
 
@@ -552,16 +552,7 @@ pub fn portable_mean(
     weights: Option<&[f64]>,
     settings: &MeanSettings,
 ) -> crate::Result<Option<FrechetMean>> {
-    settings.validate()?;
-    let total = super::gaussian::check_data(manifold, points, weights)?;
-    let mut start = vec![0.0; manifold.ambient_dim()];
-    manifold.extrinsic_mean_into(
-        points.as_slice(),
-        manifold.ambient_dim(),
-        0,
-        weights,
-        &mut start,
-    );
+    let (total, start) = mean_start(manifold, points, weights, settings)?;
     Ok(newton_mean(
         manifold, points, weights, total, &start, settings, true,
     ))
