@@ -595,4 +595,47 @@ pub enum Error {
         /// What differs.
         reason: String,
     },
+
+    /// A job failed on one analysis: which one, and why.
+    #[error("analysis `{name}`{}: {source}", file.as_ref().map(|f| format!(" ({})", f.display())).unwrap_or_default())]
+    InAnalysis {
+        /// The analysis' name.
+        name: String,
+        /// Its file, where it came from one.
+        file: Option<PathBuf>,
+        /// What went wrong.
+        source: Box<Error>,
+    },
+
+    /// Two analyses of one job have the same name, so their bundles would collide.
+    #[error("two analyses are named `{name}`; their bundles would collide")]
+    DuplicateAnalysis {
+        /// The name.
+        name: String,
+    },
+
+    /// A folder that should hold analysis files holds none.
+    #[error("{}: no *.toml analyses", dir.display())]
+    NoAnalyses {
+        /// The folder.
+        dir: PathBuf,
+    },
+
+    /// A folder given to `merge` is not a shard of a sweep, or its manifest is malformed.
+    #[error("{}: not a shard of `geomimic replay --shard` ({reason})", path.display())]
+    NotAShard {
+        /// The shard's manifest.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+
+    /// Shards given to `merge` do not make up one sweep.
+    #[error("{}: {reason}", shard.display())]
+    ShardMismatch {
+        /// The shard folder that does not fit.
+        shard: PathBuf,
+        /// How it does not fit.
+        reason: String,
+    },
 }

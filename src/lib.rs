@@ -99,11 +99,32 @@
 //! monotonic per channel, provenance in the metadata record `geomimic.recording`, the URDF as an
 //! attachment; files are written under a temporary name and renamed when complete.
 
+/// Lets a type with `Display` and `FromStr<Err = Error>` be written and read by serde as its
+/// name: `#[serde(try_from = "String", into = "String")]` on the type, `as_name!(Type)` beside
+/// it. Enums thus stay enums in every file the crate writes and reads.
+macro_rules! as_name {
+    ($t:ty) => {
+        impl TryFrom<String> for $t {
+            type Error = $crate::error::Error;
+            fn try_from(s: String) -> $crate::error::Result<Self> {
+                s.parse()
+            }
+        }
+
+        impl From<$t> for String {
+            fn from(v: $t) -> String {
+                v.to_string()
+            }
+        }
+    };
+}
+
 pub mod compare;
 pub mod control;
 pub mod coords;
 pub mod error;
 pub mod ingest;
+pub mod jobs;
 pub mod manifold;
 pub mod metrics;
 pub mod replay;

@@ -6,9 +6,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::coords::System;
 use crate::error::{Error, Result};
-use crate::replay::sweep::SuccessCount;
-use crate::skill::Skill;
+use crate::replay::sweep::{Controller, SuccessCount};
+use crate::select::Criterion;
+use crate::skill::{Skill, Strategy};
 
 /// The bundle's `metrics.json`: the headline numbers of a bundle, for scripts and for
 /// `geomimic compare`.
@@ -18,7 +20,7 @@ pub struct Metrics {
     /// The analysis' name (the bundle's folder name).
     pub name: String,
     /// The deciding criterion (`metric` or `paper`).
-    pub criterion: String,
+    pub criterion: Criterion,
     /// Per stage: phase range, selected system and both criteria's winners.
     pub stages: Vec<StageMetrics>,
     /// Successful trials per strategy, in column order (Table 4).
@@ -41,7 +43,7 @@ pub struct StageMetrics {
     /// `[first, last]` phase of the stage's samples.
     pub phase_range: [f64; 2],
     /// The selected system.
-    pub selected: String,
+    pub selected: System,
     /// The winner of each criterion.
     pub winners: Winners,
 }
@@ -51,9 +53,9 @@ pub struct StageMetrics {
 #[serde(deny_unknown_fields)]
 pub struct Winners {
     /// Smallest determinant with angles scaled by the mean radius.
-    pub metric: String,
+    pub metric: System,
     /// Smallest determinant of eq. (11) as printed.
-    pub paper: String,
+    pub paper: System,
 }
 
 /// How the trials of a bundle were run.
@@ -65,7 +67,7 @@ pub struct TrialMetrics {
     /// The sweep's seed.
     pub seed: u64,
     /// `impedance` or `ilqr`.
-    pub controller: String,
+    pub controller: Controller,
 }
 
 /// Wall-clock seconds.
@@ -113,17 +115,17 @@ impl Metrics {
     ) -> Self {
         Self {
             name: skill.name.clone(),
-            criterion: skill.criterion.name().into(),
+            criterion: skill.criterion,
             stages: skill
                 .stages
                 .iter()
                 .map(|s| StageMetrics {
                     index: s.index,
                     phase_range: s.phase_range,
-                    selected: s.selected.name().into(),
+                    selected: s.selected,
                     winners: Winners {
-                        metric: s.metric_winner.name().into(),
-                        paper: s.paper_winner.name().into(),
+                        metric: s.metric_winner,
+                        paper: s.paper_winner,
                     },
                 })
                 .collect(),
@@ -158,7 +160,7 @@ impl Metrics {
     pub fn best_single(&self) -> Option<&SuccessCount> {
         self.success
             .iter()
-            .filter(|c| c.strategy != "optimal")
+            .filter(|c| c.strategy != Strategy::Optimal)
             .fold(None, |best: Option<&SuccessCount>, c| match best {
                 Some(b) if b.successes >= c.successes => Some(b),
                 _ => Some(c),
@@ -167,7 +169,9 @@ impl Metrics {
 
     /// The `optimal` strategy's count, if it ran.
     pub fn optimal(&self) -> Option<&SuccessCount> {
-        self.success.iter().find(|c| c.strategy == "optimal")
+        self.success
+            .iter()
+            .find(|c| c.strategy == Strategy::Optimal)
     }
 }
 

@@ -111,7 +111,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     {
         anyhow::bail!("{}: already exists (use --force to overwrite)", p.display());
     }
-    let mut progress = super::progress::Progress::new("analyze", list.len());
+    use geomimic::jobs::Progress as _;
+    let progress = super::progress::Progress::with_total("analyze", list.len());
     for s in &list {
         progress.step(&s.name);
         let summary = run_one(s, &args.out, args.force, args.rerun)?;
@@ -130,16 +131,9 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool, rerun: bool) -> anyhow
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let out = dir.join("analysis.json");
     write_file_atomic(&out, &analysis.to_json()?, force)?;
-    let figures = geomimic::report::write_figures(
-        &dir.join("figures"),
-        &geomimic::report::FigureInput {
-            analysis: &analysis,
-            demos: &takes,
-            trial: None,
-        },
-    )?;
+    let figures = geomimic::jobs::report::analysis_figures(&dir, &analysis, &takes)?;
     let rrd = if rerun {
-        Some(super::report::write_rrd(
+        Some(geomimic::jobs::report::write_rrd(
             &dir, &analysis, &takes, false, force,
         )?)
     } else {

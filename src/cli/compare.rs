@@ -146,7 +146,7 @@ fn summary(c: &Comparison) -> String {
             let _ = writeln!(
                 o,
                 "  {} {}: {:.4}, {:.4}, {:.2}, {}",
-                t.strategy,
+                geomimic::compare::strategy_label(t.strategy),
                 t.trial,
                 t.rms_m,
                 t.max_m,

@@ -5,7 +5,6 @@
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use anyhow::Context;
 use geomimic::coords::Pose3;
@@ -254,7 +253,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         std::fs::remove_dir_all(dir.join("runs"))
             .with_context(|| format!("removing {}", dir.join("runs").display()))?;
     }
-    let progress = Mutex::new(super::progress::Progress::new("guide", args.trials));
+    use geomimic::jobs::Progress as _;
+    let progress = super::progress::Progress::with_total("guide", args.trials);
     let runs: Vec<(GuideRun, GuideRun)> = (0..args.trials)
         .into_par_iter()
         .map(|k| -> anyhow::Result<(GuideRun, GuideRun)> {
@@ -264,15 +264,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 run_guided_trial(&objects, &chain, &home, &settings, &operator, &plan, true)?;
             let free =
                 run_guided_trial(&objects, &chain, &home, &settings, &operator, &plan, false)?;
-            if let Ok(mut p) = progress.lock() {
-                p.step("trials");
-            }
+            progress.step("trials");
             Ok((guided, free))
         })
         .collect::<anyhow::Result<_>>()?;
-    if let Ok(p) = progress.into_inner() {
-        p.finish();
-    }
+    progress.finish();
     // Runs.
     for (k, (guided, free)) in runs.iter().enumerate() {
         if !args.record.includes(k) {

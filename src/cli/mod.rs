@@ -94,23 +94,21 @@ fn parse_with<T: std::str::FromStr<Err = geomimic::Error>>(s: &str) -> Result<T,
     s.parse().map_err(|e: geomimic::Error| e.to_string())
 }
 
-/// A skill from an analysis file (analysed first) or a stored `analysis.json`.
-fn load_skill(path: &std::path::Path) -> anyhow::Result<geomimic::skill::Skill> {
-    Ok(load_skill_and_takes(path)?.0)
+/// A library error about one of a job's settings given as a flag, named as that flag:
+/// `--trials: invalid setting `trials`: ...`.
+fn as_flag(e: geomimic::Error, flags: &[&str]) -> anyhow::Error {
+    match &e {
+        geomimic::Error::InvalidSetting { field, .. } if flags.contains(field) => {
+            let flag = format!("--{field}");
+            anyhow::Error::new(e).context(flag)
+        }
+        _ => e.into(),
+    }
 }
 
-/// A skill and, from an analysis file, the takes it was made from (none from an
-/// `analysis.json`).
-fn load_skill_and_takes(
-    path: &std::path::Path,
-) -> anyhow::Result<(geomimic::skill::Skill, Vec<geomimic::skill::TakeData>)> {
-    use anyhow::Context as _;
-    if path.extension().is_some_and(|e| e == "json") {
-        Ok((geomimic::skill::Skill::read(path)?, Vec::new()))
-    } else {
-        let s = geomimic::skill::AnalysisSettings::from_file(path)?;
-        Ok(geomimic::skill::analyze(&s).with_context(|| format!("analysis `{}`", s.name))?)
-    }
+/// A skill from an analysis file (analysed first) or a stored `analysis.json`.
+fn load_skill(path: &std::path::Path) -> anyhow::Result<geomimic::skill::Skill> {
+    Ok(geomimic::jobs::load_skill_and_takes(path)?.0)
 }
 
 impl Cli {

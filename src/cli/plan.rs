@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use geomimic::control::{IlqrProblem, IlqrSettings, Track, frame_pose, solve_ilqr};
 use geomimic::replay::place_object;
-use geomimic::robot::{PANDA_HOME, PLANAR_HOME, Robot};
+
 use geomimic::skill::Strategy;
 use geomimic::skill::json::pose_seven;
 use geomimic::store::write_file_atomic;
@@ -95,11 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let skill = super::load_skill(&args.analysis)?;
-    let (robot, home) = if skill.dimension == 2 {
-        (Robot::planar_arm()?, PLANAR_HOME.to_vec())
-    } else {
-        (Robot::panda()?, PANDA_HOME.to_vec())
-    };
+    let (robot, home) = geomimic::jobs::robot_for(&skill)?;
     let frame = robot.default_frame().to_string();
     let chain = robot.chain(&frame)?;
     let q0 = args.q0.clone().unwrap_or(home);

@@ -2,59 +2,78 @@
 //! terminal (and `CI` is not set), so pipes, files and CI logs stay quiet.
 
 use std::io::{IsTerminal, Write};
+use std::sync::Mutex;
 
 /// Counts finished items of a known total and draws `label [####----] i/n item`.
 pub struct Progress {
     label: &'static str,
-    total: usize,
-    done: usize,
     draw: bool,
+    /// Steps begun and the total.
+    count: Mutex<(usize, usize)>,
 }
 
 const WIDTH: usize = 24;
 
 impl Progress {
-    /// A progress line over `total` items; drawn only on a terminal.
-    pub fn new(label: &'static str, total: usize) -> Self {
+    /// A progress line labelled `label`, drawn only on a terminal; the job gives its total.
+    pub fn new(label: &'static str) -> Self {
         let draw = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
         Self {
             label,
-            total,
-            done: 0,
             draw,
+            count: Mutex::new((0, 0)),
         }
     }
 
-    /// Shows that `item` (the next one) is being worked on.
-    pub fn step(&mut self, item: &str) {
+    /// A progress line over `total` items.
+    pub fn with_total(label: &'static str, total: usize) -> Self {
+        let p = Self::new(label);
+        geomimic::jobs::Progress::begin(&p, total);
+        p
+    }
+
+    /// Erases the line for good.
+    pub fn finish(self) {
+        geomimic::jobs::Progress::clear(&self);
+    }
+}
+
+impl geomimic::jobs::Progress for Progress {
+    fn begin(&self, total: usize) {
+        if let Ok(mut c) = self.count.lock() {
+            *c = (0, total);
+        }
+    }
+
+    fn step(&self, item: &str) {
         if !self.draw {
             return;
         }
-        let filled = (self.done * WIDTH).checked_div(self.total).unwrap_or(WIDTH);
+        let Ok(mut c) = self.count.lock() else {
+            return;
+        };
+        let (done, total) = *c;
+        let filled = (done * WIDTH)
+            .checked_div(total)
+            .unwrap_or(WIDTH)
+            .min(WIDTH);
         let bar: String = "#".repeat(filled) + &"-".repeat(WIDTH - filled);
         let mut e = std::io::stderr().lock();
         let _ = write!(
             e,
-            "\r\x1b[2K{} [{bar}] {}/{} {item}",
+            "\r\x1b[2K{} [{bar}] {}/{total} {item}",
             self.label,
-            self.done + 1,
-            self.total
+            done + 1
         );
         let _ = e.flush();
-        self.done += 1;
+        c.0 += 1;
     }
 
-    /// Erases the line (before other output is printed).
-    pub fn clear(&self) {
+    fn clear(&self) {
         if self.draw {
             let mut e = std::io::stderr().lock();
             let _ = write!(e, "\r\x1b[2K");
             let _ = e.flush();
         }
-    }
-
-    /// Erases the line for good.
-    pub fn finish(self) {
-        self.clear();
     }
 }

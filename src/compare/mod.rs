@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::replay::runs::{RecordedRun, read_runs};
 use crate::replay::sweep::SuccessCount;
-use crate::skill::Skill;
+use crate::skill::{Skill, Strategy};
 
 /// What counts as a regression. Every field has a documented default; a TOML file may set
 /// any of them.
@@ -122,11 +122,16 @@ pub struct Difference {
     pub regression: bool,
 }
 
+/// How a trial's strategy is shown: its name, `run` for two runs compared on their own.
+pub fn strategy_label(strategy: Option<Strategy>) -> &'static str {
+    strategy.map_or("run", Strategy::name)
+}
+
 /// The deviation between a pair of trials.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialDeviation {
-    /// The strategy.
-    pub strategy: String,
+    /// The strategy (none for two runs compared with `compare_runs`).
+    pub strategy: Option<Strategy>,
     /// The trial index (`-unperturbed` twins are compared as `<k>-unperturbed`).
     pub trial: String,
     /// RMS distance of the tool centre point, metres, over the baseline's samples.
@@ -229,8 +234,8 @@ fn read_bundle(dir: &Path) -> Result<(Metrics, Skill)> {
 /// A recorded trial of the baseline and the candidate's trial of the same strategy and seed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrialPair {
-    /// The strategy.
-    pub strategy: String,
+    /// The strategy (none for two runs compared with `compare_runs`).
+    pub strategy: Option<Strategy>,
     /// The trial's name: its index, `<k>-unperturbed` for the twin of a pushed trial.
     pub name: String,
     /// The baseline's trial.
@@ -253,7 +258,7 @@ pub fn paired_trials(baseline: &Path, candidate: &Path) -> Result<Vec<TrialPair>
             continue;
         };
         out.push(TrialPair {
-            strategy: x.strategy.clone(),
+            strategy: Some(x.strategy),
             name: x.name(),
             baseline: Track::from_run(x),
             candidate: Track::from_run(y),
@@ -374,12 +379,12 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             tx.phase.as_deref().unwrap_or(&[]),
             ty.phase.as_deref().unwrap_or(&[]),
         );
-        let d = deviation(tx, ty, &matches, &x.strategy, name, tol);
+        let d = deviation(tx, ty, &matches, x.strategy, name, tol);
         if d.max_m > 0.0 || d.rms_deg > 0.0 {
             any = true;
         }
         diffs.extend(exceeded(
-            &format!("trials.{}.{}", x.strategy, name),
+            &format!("trials.{}.{}", strategy_label(x.strategy), name),
             &d,
             tol,
         ));
@@ -663,7 +668,7 @@ fn deviation(
     x: &Track,
     y: &Track,
     matches: &[Match],
-    strategy: &str,
+    strategy: Option<Strategy>,
     name: &str,
     tol: &Tolerances,
 ) -> TrialDeviation {
@@ -723,7 +728,7 @@ fn deviation(
     }
     let n = n.max(1) as f64;
     TrialDeviation {
-        strategy: strategy.into(),
+        strategy,
         trial: name.into(),
         rms_m: (sum / n).sqrt(),
         max_m: max,
@@ -796,7 +801,7 @@ pub fn compare_runs(
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let d = deviation(&x, &y, &matches, "run", &name, tol);
+    let d = deviation(&x, &y, &matches, None, &name, tol);
     let same = d.max_m == 0.0 && d.rms_deg == 0.0 && d.max_joint_rad.is_none_or(|q| q == 0.0);
     let diffs = exceeded("run.tcp", &d, tol);
     let verdict = if !diffs.is_empty() {

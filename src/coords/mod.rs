@@ -584,15 +584,4 @@ impl FromStr for System {
     }
 }
 
-impl TryFrom<String> for System {
-    type Error = Error;
-    fn try_from(s: String) -> Result<Self> {
-        s.parse()
-    }
-}
-
-impl From<System> for String {
-    fn from(s: System) -> String {
-        s.name().to_string()
-    }
-}
+as_name!(System);

@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::coords::Pose3;
+use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::replay::record::{TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, TRIAL_METADATA};
+use crate::skill::Strategy;
 use crate::store::schema::{TOPIC_ROBOT_EE_POSE, TOPIC_TF};
 use crate::store::{read_take, scan};
 
@@ -32,7 +33,7 @@ pub struct RunSample {
     /// The most responsible stage.
     pub stage: usize,
     /// The coordinate system of the residual.
-    pub system: String,
+    pub system: System,
     /// The precision-weighted squared residual (`None` where the system cannot represent the
     /// pose).
     pub cost: Option<f64>,
@@ -45,8 +46,8 @@ pub struct RunSample {
 pub struct RecordedRun {
     /// The file.
     pub path: PathBuf,
-    /// Its strategy's name.
-    pub strategy: String,
+    /// Its strategy.
+    pub strategy: Strategy,
     /// Its trial index.
     pub trial: usize,
     /// The trial's own seed (the sweep's seed and the index drawn together).
@@ -65,7 +66,7 @@ pub struct RecordedRun {
 struct State {
     phase: f64,
     stage: usize,
-    system: String,
+    system: System,
     cost: Option<f64>,
     force: [f64; 6],
 }
@@ -188,7 +189,7 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
         .collect();
     Ok(RecordedRun {
         path: path.to_path_buf(),
-        strategy: get("strategy")?.clone(),
+        strategy: get("strategy")?.parse()?,
         trial,
         seed,
         perturbed: get("perturbed")? == "true",
@@ -227,7 +228,7 @@ pub fn read_runs(bundle: &Path) -> Result<Vec<RecordedRun>> {
         .map(|f| read_run(f))
         .collect::<Result<Vec<_>>>()?;
     out.sort_by(|a, b| {
-        (&a.strategy, a.trial, a.perturbed).cmp(&(&b.strategy, b.trial, b.perturbed))
+        (a.strategy.name(), a.trial, a.perturbed).cmp(&(b.strategy.name(), b.trial, b.perturbed))
     });
     Ok(out)
 }

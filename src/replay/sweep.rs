@@ -19,8 +19,9 @@ use crate::rng::Rng;
 use crate::robot::Chain;
 use crate::skill::{Skill, Strategy};
 
-/// How a trial is executed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How a trial is executed; written and read as its name (`impedance`, `ilqr`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Controller {
     /// Phase-driven manifold LQR command, Cartesian impedance and DLS (eqs. 12-19).
     #[default]
@@ -46,6 +47,8 @@ impl std::fmt::Display for Controller {
     }
 }
 
+as_name!(Controller);
+
 impl FromStr for Controller {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
@@ -60,8 +63,9 @@ impl FromStr for Controller {
     }
 }
 
-/// Which trials are written as robot runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which trials are written as robot runs; written and read as `all`, `first:N`, `none`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Record {
     /// Every trial.
     All,
@@ -100,6 +104,8 @@ impl std::fmt::Display for Record {
     }
 }
 
+as_name!(Record);
+
 impl FromStr for Record {
     type Err = Error;
     /// `all`, `first:N` or `none`.
@@ -119,8 +125,10 @@ impl FromStr for Record {
     }
 }
 
-/// One of `count` parts of a sweep: the trials `k` with `k mod count = index`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// One of `count` parts of a sweep: the trials `k` with `k mod count = index`; written and
+/// read as `I/N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub struct Shard {
     /// `I`, 0-based, below `count`.
     pub index: usize,
@@ -140,6 +148,8 @@ impl std::fmt::Display for Shard {
         write!(f, "{}/{}", self.index, self.count)
     }
 }
+
+as_name!(Shard);
 
 impl FromStr for Shard {
     type Err = Error;
@@ -439,40 +449,85 @@ pub fn parse_perturbation(spec: &str) -> Result<Perturbation> {
 /// The header of `tables/trials.csv`.
 pub const TRIALS_HEADER: &str = "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,start_redraws,placement_redraws,run";
 
-/// One row of `tables/trials.csv` (without its newline); `run` is the recorded file relative
-/// to the bundle, or empty. Numbers in Rust's shortest round-trip form.
-pub fn trial_row(t: &SweepTrial, run: &str) -> String {
-    let v = t.verdict();
-    let mut o = String::new();
-    let _ = write!(
-        o,
-        "{},{},{},{},{},{},{},{},{},{},{},{}",
-        t.strategy.name(),
-        t.trial,
-        t.seed,
-        v.success,
-        v.failed_criterion
-            .map(|c| c.to_string())
-            .unwrap_or_default(),
-        v.pose.position_error_m,
-        v.pose.orientation_error_deg,
-        v.min_signed_distance_m
-            .map(|d| d.to_string())
-            .unwrap_or_default(),
-        t.duration_s(),
-        t.run.start.redraws,
-        t.run.placement_redraws,
-        run
-    );
-    o
+/// One row of `tables/trials.csv`: a trial's outcome as typed data (a shard carries its rows
+/// in its manifest, so that `merge` never parses a table the program wrote).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialRow {
+    /// The strategy.
+    pub strategy: Strategy,
+    /// The trial index `k`.
+    pub trial: usize,
+    /// The trial's own seed ([`trial_seed`]).
+    pub seed: u64,
+    /// All four criteria met.
+    pub success: bool,
+    /// The lowest failed criterion (1-4).
+    pub failed_criterion: Option<u8>,
+    /// Criterion 1's position error, metres.
+    pub position_error_m: f64,
+    /// Criterion 1's orientation error, degrees.
+    pub orientation_error_deg: f64,
+    /// Criterion 3's smallest signed distance to the object, metres (none without a shape).
+    pub min_signed_distance_m: Option<f64>,
+    /// The trial's duration, s.
+    pub duration_s: f64,
+    /// Starts redrawn because IK could not reach them.
+    pub start_redraws: usize,
+    /// Placements redrawn because the object stood out of reach.
+    pub placement_redraws: usize,
+    /// The recorded file relative to the bundle, or empty.
+    pub run: String,
+}
+
+impl TrialRow {
+    /// The row of trial `t`, recorded at `run` (empty when not recorded).
+    pub fn new(t: &SweepTrial, run: &str) -> Self {
+        let v = t.verdict();
+        Self {
+            strategy: t.strategy,
+            trial: t.trial,
+            seed: t.seed,
+            success: v.success,
+            failed_criterion: v.failed_criterion,
+            position_error_m: v.pose.position_error_m,
+            orientation_error_deg: v.pose.orientation_error_deg,
+            min_signed_distance_m: v.min_signed_distance_m,
+            duration_s: t.duration_s(),
+            start_redraws: t.run.start.redraws,
+            placement_redraws: t.run.placement_redraws,
+            run: run.to_string(),
+        }
+    }
+
+    /// The row's line of `tables/trials.csv` (without its newline), the columns of
+    /// [`TRIALS_HEADER`]; numbers in Rust's shortest round-trip form, absent values empty.
+    pub fn csv_line(&self) -> String {
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.strategy,
+            self.trial,
+            self.seed,
+            self.success,
+            opt(self.failed_criterion.map(|c| c.to_string())),
+            self.position_error_m,
+            self.orientation_error_deg,
+            opt(self.min_signed_distance_m.map(|d| d.to_string())),
+            self.duration_s,
+            self.start_redraws,
+            self.placement_redraws,
+            self.run
+        )
+    }
 }
 
 /// One strategy's column of Table 4.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SuccessCount {
-    /// The strategy's name.
-    pub strategy: String,
+    /// The strategy.
+    pub strategy: Strategy,
     /// Successful trials.
     pub successes: usize,
     /// Trials.
@@ -480,13 +535,13 @@ pub struct SuccessCount {
 }
 
 /// The count of each strategy of `order` from `(strategy, success)` pairs.
-pub fn success_counts(order: &[&str], outcomes: &[(&str, bool)]) -> Vec<SuccessCount> {
+pub fn success_counts(order: &[Strategy], outcomes: &[(Strategy, bool)]) -> Vec<SuccessCount> {
     order
         .iter()
-        .map(|s| {
-            let mine = outcomes.iter().filter(|(name, _)| name == s);
+        .map(|&s| {
+            let mine = outcomes.iter().filter(|(o, _)| *o == s);
             SuccessCount {
-                strategy: s.to_string(),
+                strategy: s,
                 successes: mine.clone().filter(|(_, ok)| *ok).count(),
                 trials: mine.count(),
             }
@@ -503,13 +558,13 @@ pub fn success_csv(counts: &[SuccessCount]) -> String {
     o
 }
 
-/// `tables/trials.csv` from its rows (each without its newline), in the order given.
-pub fn trials_csv<S: AsRef<str>>(rows: &[S]) -> String {
+/// `tables/trials.csv` from its rows, in the order given.
+pub fn trials_csv(rows: &[TrialRow]) -> String {
     let mut o = String::with_capacity(rows.len() * 96 + TRIALS_HEADER.len() + 1);
     o.push_str(TRIALS_HEADER);
     o.push('\n');
     for r in rows {
-        o.push_str(r.as_ref());
+        o.push_str(&r.csv_line());
         o.push('\n');
     }
     o

@@ -318,14 +318,14 @@ pub fn index_html(b: &BundleContents) -> String {
         "Analysis",
         format!("<code>{}</code>", esc(&m.provenance.analysis)),
     );
-    row("Criterion", format!("<code>{}</code>", esc(&m.criterion)));
+    row("Criterion", format!("<code>{}</code>", m.criterion.name()));
     row(
         "Trials",
         format!(
             "{} per strategy, seed {}, controller <code>{}</code>",
             m.trials.per_strategy,
             m.trials.seed,
-            esc(&m.trials.controller)
+            m.trials.controller.name()
         ),
     );
     row("geomimic", esc(&m.provenance.geomimic));
@@ -393,7 +393,7 @@ pub fn index_html(b: &BundleContents) -> String {
             o,
             "<tr><td>{}</td><td class=\"num\">{}</td><td class=\"num\">{}</td>\
              <td class=\"num\">{}</td></tr>",
-            esc(&c.strategy),
+            c.strategy.name(),
             c.successes,
             c.trials,
             rate(c)
@@ -555,12 +555,12 @@ pub fn reports_index_html(bundles: &[Metrics]) -> String {
     let mut sorted: Vec<&Metrics> = bundles.iter().collect();
     sorted.sort_by(|a, b| a.name.cmp(&b.name));
     for m in sorted {
-        let systems: Vec<&str> = m.stages.iter().map(|s| s.selected.as_str()).collect();
+        let systems: Vec<&str> = m.stages.iter().map(|s| s.selected.name()).collect();
         let count = |c: Option<&SuccessCount>| {
             c.map_or("-".to_string(), |c| format!("{}/{}", c.successes, c.trials))
         };
         let best = m.best_single().map_or("-".to_string(), |c| {
-            format!("{} {}/{}", esc(&c.strategy), c.successes, c.trials)
+            format!("{} {}/{}", c.strategy.name(), c.successes, c.trials)
         });
         let _ = writeln!(
             o,
@@ -572,7 +572,7 @@ pub fn reports_index_html(bundles: &[Metrics]) -> String {
             best,
             m.trials.per_strategy,
             m.trials.seed,
-            esc(&m.trials.controller)
+            m.trials.controller.name()
         );
     }
     let _ = writeln!(o, "</table>\n</body>\n</html>");

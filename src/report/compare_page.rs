@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::bundle::{STYLE, esc};
 use super::figures::{DrawResult, legend, plane_chart, register_font, titled};
-use crate::compare::{Comparison, TrialPair};
+use crate::compare::{Comparison, TrialPair, strategy_label};
 use crate::error::{Error, Result};
 use crate::replay::sweep::SuccessCount;
 
@@ -116,7 +116,7 @@ fn trajectories<DB: DrawingBackend>(
             }
             if c == 0 {
                 cell.draw(&Text::new(
-                    format!("{} {}", pair.strategy, pair.name),
+                    format!("{} {}", strategy_label(pair.strategy), pair.name),
                     (70, 12),
                     ("sans-serif", 15).into_font(),
                 ))?;
@@ -232,7 +232,7 @@ pub fn compare_html(
         let _ = writeln!(
             o,
             "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.2}</td><td>{}</td></tr>",
-            esc(&t.strategy),
+            strategy_label(t.strategy),
             esc(&t.trial),
             t.rms_m,
             t.max_m,

@@ -56,6 +56,14 @@ pub(super) fn system_colour(name: &str) -> RGBColor {
     }
 }
 
+/// A strategy's colour: its system's, dark grey for `optimal`.
+pub(super) fn strategy_colour(s: crate::skill::Strategy) -> RGBColor {
+    match s {
+        crate::skill::Strategy::Optimal => RGBColor(40, 40, 40),
+        crate::skill::Strategy::System(n) => system_colour(n.name()),
+    }
+}
+
 pub(super) fn stage_colour(i: usize) -> RGBColor {
     [
         RGBColor(228, 26, 28),

@@ -17,7 +17,7 @@ use crate::error::Result;
 use crate::replay::Shape;
 use crate::replay::runs::RecordedRun;
 use crate::replay::sweep::SuccessCount;
-use crate::skill::{Skill, TakeData};
+use crate::skill::{Skill, Strategy, TakeData};
 
 const SUCCESS: RGBColor = RGBColor(44, 160, 44);
 const FAILURE: RGBColor = RGBColor(214, 39, 40);
@@ -151,10 +151,10 @@ fn extent(runs: &[&RecordedRun], shape: Option<&Shape>) -> Vec<nalgebra::Vector3
 /// The rows of a figure: each strategy of `order` with its runs: the unpushed ones (`pushed`
 /// false), or all of a strategy that has a pushed run (`pushed` true).
 fn rows<'a>(
-    order: &'a [String],
+    order: &'a [Strategy],
     runs: &'a [RecordedRun],
     pushed: bool,
-) -> Vec<(&'a String, Vec<&'a RecordedRun>)> {
+) -> Vec<(&'a Strategy, Vec<&'a RecordedRun>)> {
     order
         .iter()
         .map(|s| {
@@ -180,7 +180,7 @@ fn rows<'a>(
 fn trials_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     skill: &Skill,
-    order: &[String],
+    order: &[Strategy],
     runs: &[RecordedRun],
     pushed: bool,
 ) -> DrawResult<DB> {
@@ -199,11 +199,7 @@ fn trials_figure<DB: DrawingBackend>(
     for (band, (strategy, rs)) in bands.iter().zip(&rows) {
         let (label, body) = band.split_horizontally(110);
         let middle = (band.dim_in_pixel().1 / 2) as i32;
-        label.draw(&Text::new(
-            (*strategy).clone(),
-            (6, middle),
-            ("sans-serif", 16),
-        ))?;
+        label.draw(&Text::new(strategy.name(), (6, middle), ("sans-serif", 16)))?;
         if !pushed {
             let ok = rs.iter().filter(|r| r.success).count();
             label.draw(&Text::new(
@@ -244,7 +240,7 @@ pub fn write_replay_figures(
     dir: &Path,
     skill: &Skill,
     demos: &[TakeData],
-    order: &[String],
+    order: &[Strategy],
     runs: &[RecordedRun],
 ) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
@@ -275,7 +271,7 @@ pub fn write_replay_figures(
     }
     let first = runs
         .iter()
-        .filter(|r| r.strategy == "optimal" && !r.perturbed)
+        .filter(|r| r.strategy == Strategy::Optimal && !r.perturbed)
         .min_by_key(|r| r.trial);
     if let Some(run) = first {
         let trial: Vec<(f64, Pose3)> = run.samples.iter().map(|s| (s.phase, s.ee_object)).collect();
@@ -327,14 +323,10 @@ fn success_figure<DB: DrawingBackend>(
         )
     };
     for (i, c) in counts.iter().enumerate() {
-        let (strategy, ok, trials) = (&c.strategy, c.successes, c.trials);
+        let (strategy, ok, trials) = (c.strategy, c.successes, c.trials);
         let x0 = i as f64 + 0.15;
         let x1 = i as f64 + 0.85;
-        let colour = if strategy == "optimal" {
-            RGBColor(40, 40, 40)
-        } else {
-            super::figures::system_colour(strategy)
-        };
+        let colour = super::figures::strategy_colour(strategy);
         chart.draw_series(std::iter::once(Rectangle::new(
             [(x0, 0.0), (x1, ok as f64)],
             colour.filled(),
@@ -348,7 +340,7 @@ fn success_figure<DB: DrawingBackend>(
         ))?;
         let (x, y) = chart.backend_coord(&(i as f64 + 0.5, 0.0));
         root.draw(&Text::new(
-            strategy.clone(),
+            strategy.name(),
             (x, y + 6),
             centred(14, plotters::style::text_anchor::VPos::Top),
         ))?;

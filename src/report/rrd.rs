@@ -594,7 +594,7 @@ fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]
         scalar(w, "system", &|s| {
             systems
                 .iter()
-                .position(|c| c.name() == s.system)
+                .position(|c| *c == s.system)
                 .map(|i| i as f64)
         })?;
         scalar(w, "cost", &|s| s.cost)?;
@@ -637,7 +637,11 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
             ("baseline", &p.baseline, Color::from_rgb(31, 119, 180)),
             ("candidate", &p.candidate, Color::from_rgb(255, 127, 14)),
         ] {
-            let entity = format!("{side}/trials/{}/{}", p.strategy, p.name);
+            let entity = format!(
+                "{side}/trials/{}/{}",
+                crate::compare::strategy_label(p.strategy),
+                p.name
+            );
             let trail: Vec<[f32; 3]> = track.pose.iter().map(|q| v32(&q.position)).collect();
             w.fixed(
                 &entity,

@@ -168,8 +168,10 @@ pub struct Skill {
     pub precision: Precision,
 }
 
-/// A column of Table 4: one system throughout, or the selected system of each stage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// A column of Table 4: one system throughout, or the selected system of each stage. It is
+/// written and read as its name (`optimal`, `cylindrical-z`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Strategy {
     /// One system `n` throughout: its reference and `Q_n(s) = sum_i h_i(s) Q_{n,i}`.
     System(System),
@@ -198,6 +200,15 @@ impl std::str::FromStr for Strategy {
         }
     }
 }
+
+impl std::fmt::Display for Strategy {
+    /// [`Strategy::name`], as [`Strategy::from_str`](std::str::FromStr) reads it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+as_name!(Strategy);
 
 /// What the controller tracks at one phase: the system, the reference point and the precision.
 #[derive(Debug, Clone, PartialEq)]

@@ -235,7 +235,7 @@ fn bad_replay_input_is_refused_with_a_message() {
     );
     fails(
         &["replay", &p, "--trials", "0", "--out", &out],
-        &["--trials must be at least 1"],
+        &["--trials", "must be at least 1"],
     );
     let o = geomimic(&["replay", &p, "--shard", "3/2", "--out", &out]);
     assert_eq!(o.status.code(), Some(2));

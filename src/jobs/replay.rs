@@ -1,0 +1,274 @@
+//! The replay job (`geomimic replay`): closed-loop trials of a skill's strategies (paper
+//! Table 4) written into a bundle folder as tables, robot runs and figures, or for a shard of
+//! the sweep as its manifest ([`super::shard`]).
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::Progress;
+use super::shard::{SHARD_MANIFEST, ShardManifest};
+use crate::error::{Error, Result};
+use crate::replay::record::{TrialInfo, write_trial_run};
+use crate::replay::sweep::{
+    Controller, Record, Shard, SuccessCount, SweepPlan, SweepTrial, TrialRow, parse_perturbation,
+    run_path, run_sweep, strategies,
+};
+use crate::replay::{Perturbation, Placement, TrialSettings};
+use crate::skill::{Skill, TakeData};
+use crate::store::write_file_atomic;
+
+/// What `geomimic replay` runs: its analyses and the sweep's settings.
+#[derive(Debug, Clone)]
+pub struct ReplayJob {
+    /// Analysis files (analysed first) or stored `analysis.json` files.
+    pub analyses: Vec<PathBuf>,
+    /// `all` or a comma-separated list of strategies ([`strategies`]).
+    pub strategies: String,
+    /// Trials per strategy.
+    pub trials: usize,
+    /// The sweep's seed.
+    pub seed: u64,
+    /// The controller.
+    pub controller: Controller,
+    /// The pushes, as `--perturb` specifications ([`parse_perturbation`]).
+    pub perturb: Vec<String>,
+    /// Which trials are written to `runs/`.
+    pub record: Record,
+    /// Only this part of the sweep (with a manifest for `merge`).
+    pub shard: Option<Shard>,
+    /// The controllers' settings file (TOML); the defaults without one.
+    pub settings: Option<PathBuf>,
+    /// The placement, overriding the settings'.
+    pub placement: Option<Placement>,
+    /// The bundle folder (default `reports/<name>`); with several analyses `DIR/<name>`.
+    pub out: Option<PathBuf>,
+    /// Replace an existing result as a whole.
+    pub force: bool,
+    /// Also write the Rerun recording `<name>.rrd`.
+    pub rerun: bool,
+}
+
+/// What is written beside the tables of one sweep.
+#[derive(Debug, Clone, Copy)]
+pub struct Outputs<'a> {
+    /// Which trials are written to `runs/`.
+    pub record: Record,
+    /// Overwrite existing files.
+    pub force: bool,
+    /// The `--perturb` specifications as given (for the shard manifest).
+    pub perturb: &'a [String],
+    /// Whether to draw the replay figures.
+    pub figures: bool,
+}
+
+/// The outcome of one analysis' sweep (printed, or as JSON with `--json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepOutcome {
+    /// The analysis.
+    pub name: String,
+    /// The controller.
+    pub controller: Controller,
+    /// The sweep's seed.
+    pub seed: u64,
+    /// Trials per strategy.
+    pub trials_per_strategy: usize,
+    /// The shard run, if only one.
+    pub shard: Option<Shard>,
+    /// The bundle folder.
+    pub out: PathBuf,
+    /// Successes per strategy, in column order (Table 4).
+    pub success: Vec<SuccessCount>,
+    /// Whether the trials were pushed.
+    #[serde(skip)]
+    pub perturbed: bool,
+    /// The tables, figures, manifest and recording written.
+    #[serde(skip)]
+    pub files: Vec<PathBuf>,
+}
+
+/// Runs `geomimic replay`: each analysis' sweep written into its folder. Existing results are
+/// refused before any trial runs; with `force` they are replaced as a whole (the earlier
+/// `runs/` and trial figures removed first).
+pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutcome>> {
+    if job.trials == 0 {
+        return Err(Error::InvalidSetting {
+            field: "trials",
+            reason: "must be at least 1, got 0".into(),
+        });
+    }
+    let perturbations: Vec<Perturbation> = job
+        .perturb
+        .iter()
+        .map(|p| parse_perturbation(p))
+        .collect::<Result<_>>()?;
+    let loaded: Vec<(Skill, Vec<TakeData>)> = job
+        .analyses
+        .iter()
+        .map(|p| super::load_skill_and_takes(p))
+        .collect::<Result<_>>()?;
+    let mut settings = match &job.settings {
+        Some(p) => TrialSettings::from_file(p)?,
+        None => TrialSettings::default(),
+    };
+    if let Some(p) = job.placement {
+        settings.placement = p;
+    }
+    let several = loaded.len() > 1;
+    let mut plans = Vec::new();
+    for ((skill, _), input) in loaded.iter().zip(&job.analyses) {
+        let dir = match &job.out {
+            Some(d) if several => d.join(&skill.name),
+            Some(d) => d.clone(),
+            None => Path::new("reports").join(&skill.name),
+        };
+        let in_analysis = |source| Error::InAnalysis {
+            name: skill.name.clone(),
+            file: Some(input.clone()),
+            source: Box::new(source),
+        };
+        let plan = SweepPlan {
+            strategies: strategies(skill, &job.strategies).map_err(in_analysis)?,
+            trials: job.trials,
+            seed: job.seed,
+            controller: job.controller,
+            perturbations: perturbations.clone(),
+            shard: job.shard,
+            settings: settings.clone(),
+        };
+        plan.validate()?;
+        let rrd = job.rerun.then(|| dir.join(format!("{}.rrd", skill.name)));
+        let existing = [
+            dir.join("tables/trials.csv"),
+            dir.join("runs"),
+            dir.join("figures/replay.svg"),
+        ];
+        super::refuse_existing(existing.iter().chain(&rrd).map(PathBuf::as_path), job.force)?;
+        plans.push((plan, dir));
+    }
+    if job.force {
+        for (_, dir) in &plans {
+            clear_trials(dir)?;
+        }
+    }
+    progress.begin(plans.iter().map(|(p, _)| p.jobs().len()).sum());
+    let outputs = Outputs {
+        record: job.record,
+        force: job.force,
+        perturb: &job.perturb,
+        figures: true,
+    };
+    let mut outcomes = Vec::new();
+    for (((skill, takes), (plan, dir)), input) in loaded.iter().zip(&plans).zip(&job.analyses) {
+        let mut outcome = sweep_into(skill, takes, input, dir, plan, &outputs, progress)?;
+        if job.rerun {
+            let rrd = super::report::write_rrd(dir, skill, takes, true, job.force)?;
+            outcome.files.push(rrd);
+        }
+        outcomes.push(outcome);
+    }
+    Ok(outcomes)
+}
+
+/// Removes a bundle's earlier trials: its `runs/` and the trial figures drawn from them (runs
+/// of an earlier sweep that this one does not record would otherwise stay and be drawn).
+fn clear_trials(dir: &Path) -> Result<()> {
+    super::remove(&dir.join("runs"))?;
+    for f in ["replay", "perturbation"] {
+        for ext in ["svg", "png"] {
+            super::remove(&dir.join(format!("figures/{f}.{ext}")))?;
+        }
+    }
+    Ok(())
+}
+
+/// One analysis' sweep written into `dir`: its recorded runs, `tables/success.csv` and
+/// `tables/trials.csv`, for a shard its manifest (naming `input`, the analysis as given), and
+/// with `outputs.figures` the replay figures.
+pub fn sweep_into(
+    skill: &Skill,
+    takes: &[TakeData],
+    input: &Path,
+    dir: &Path,
+    plan: &SweepPlan,
+    outputs: &Outputs<'_>,
+    progress: &dyn Progress,
+) -> Result<SweepOutcome> {
+    let (robot, home) = super::robot_for(skill)?;
+    let chain = robot.chain(robot.default_frame())?;
+    let perturbed = !plan.perturbations.is_empty();
+    let rows: Vec<TrialRow> = run_sweep(skill, &chain, &home, plan, |t: SweepTrial| {
+        let mut run = String::new();
+        if outputs.record.includes(t.trial) {
+            let info = TrialInfo {
+                analysis: &skill.name,
+                strategy: t.strategy,
+                trial: t.trial,
+                seed: t.seed,
+                controller: plan.controller,
+                perturbed,
+            };
+            run = run_path(t.strategy, t.trial, false);
+            let path = dir.join(&run);
+            if let Some(parent) = path.parent() {
+                super::create_dir(parent)?;
+            }
+            write_trial_run(&path, skill, &robot, &chain, &info, &t.run, outputs.force)?;
+            if let Some(twin) = &t.twin {
+                let path = dir.join(run_path(t.strategy, t.trial, true));
+                let info = TrialInfo {
+                    perturbed: false,
+                    ..info
+                };
+                write_trial_run(&path, skill, &robot, &chain, &info, twin, outputs.force)?;
+            }
+        }
+        progress.step(&skill.name);
+        Ok(TrialRow::new(&t, &run))
+    })
+    .map_err(|source| Error::InAnalysis {
+        name: skill.name.clone(),
+        file: None,
+        source: Box::new(source),
+    })?;
+    let order = plan.strategies.clone();
+    let files = super::write_tables(dir, &order, &rows, outputs.force)?;
+    let counts = super::counts(&order, &rows);
+    let mut files = files;
+    if let Some(shard) = plan.shard {
+        let manifest = ShardManifest {
+            analysis: skill.name.clone(),
+            shard,
+            strategies: order.clone(),
+            trials: plan.trials,
+            seed: plan.seed,
+            controller: plan.controller,
+            perturb: outputs.perturb.to_vec(),
+            record: outputs.record,
+            settings: serde_json::to_value(&plan.settings)
+                .map_err(|source| Error::Json { source })?,
+            input: input.to_path_buf(),
+            rows,
+        };
+        let path = dir.join(SHARD_MANIFEST);
+        write_file_atomic(&path, &manifest.to_json()?, outputs.force)?;
+        files.push(path);
+    }
+    if outputs.figures {
+        files.extend(super::report::replay_figures(
+            dir, skill, takes, &order, &counts,
+        )?);
+    }
+    progress.clear();
+    Ok(SweepOutcome {
+        name: skill.name.clone(),
+        controller: plan.controller,
+        seed: plan.seed,
+        trials_per_strategy: plan.trials,
+        shard: plan.shard,
+        out: dir.to_path_buf(),
+        success: counts,
+        perturbed,
+        files,
+    })
+}
