@@ -133,6 +133,7 @@ pub mod rng;
 pub mod robot;
 pub mod select;
 pub mod settings;
+pub mod shared_control;
 pub mod skill;
 pub mod stats;
 pub mod store;

@@ -3,7 +3,6 @@
 //! The criteria are in [`success`], the starts and the object's placement in [`protocol`]; the
 //! trial loop and the recorded runs build on them.
 
-pub mod guide;
 pub mod protocol;
 pub mod record;
 pub mod runs;

@@ -10,7 +10,8 @@ use plotters::prelude::*;
 use super::figures::{DrawResult, figure_error, legend, prepare, titled};
 use crate::error::Result;
 use crate::replay::Shape;
-use crate::replay::guide::{GuideObject, GuideRun, Stiffness};
+use crate::shared_control::summary::GuideSummary;
+use crate::shared_control::{GuideObject, GuideRun, Stiffness};
 
 /// One colour per object.
 fn object_colour(i: usize) -> RGBColor {
@@ -374,4 +375,63 @@ fn split_csv(line: &str) -> Vec<String> {
     }
     out.push(cur);
     out
+}
+
+/// The page's summary lines of a guide bundle.
+pub fn guide_facts(s: &GuideSummary) -> Vec<(String, String)> {
+    let mut f = vec![
+        (
+            "Objects".to_string(),
+            s.setup
+                .objects
+                .iter()
+                .map(|x| {
+                    format!(
+                        "{} ({}) at ({:.3}, {:.3}, {:.3}) m",
+                        x.frame, x.analysis, x.position[0], x.position[1], x.position[2]
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+        ),
+        (
+            "Trials".into(),
+            format!(
+                "{}, seed {}, lookahead {}, threshold {} m",
+                s.trials, s.setup.seed, s.setup.lookahead, s.setup.threshold
+            ),
+        ),
+        (
+            "Operator".into(),
+            serde_json::to_string(&s.setup.operator).unwrap_or_default(),
+        ),
+        (
+            "Success".into(),
+            format!(
+                "with the guides {}/{}, without {}/{}",
+                s.guided_successes, s.trials, s.compliant_successes, s.trials
+            ),
+        ),
+        (
+            "Operator's effort".into(),
+            format!(
+                "{:.1} N s with the guides, {:.1} N s without (mean integral of |f| dt)",
+                s.mean_guided_effort_ns, s.mean_compliant_effort_ns
+            ),
+        ),
+    ];
+    if let Some(share) = s.mean_intention_share {
+        f.push((
+            "Intention".into(),
+            format!(
+                "the recognised object is the operator's {:.1} % of the time after the first \
+                 20 % of each approach{}",
+                100.0 * share,
+                s.largest_switch_delay_s
+                    .map(|d| format!("; switches recognised within {d:.2} s"))
+                    .unwrap_or_default()
+            ),
+        ));
+    }
+    f
 }

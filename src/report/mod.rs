@@ -26,6 +26,6 @@ mod replay;
 pub mod rrd;
 
 pub use figures::{FigureInput, write_figures};
-pub use guide::{guide_page, write_guide_figure};
+pub use guide::{guide_facts, guide_page, write_guide_figure};
 pub use reaching::{ReachPanel, write_reaching_figure};
 pub use replay::{write_replay_figures, write_success_figure};

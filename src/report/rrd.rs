@@ -680,10 +680,10 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
 /// `plots/stiffness` (the translational `Kp`).
 pub fn guide_recording(
     path: &Path,
-    objects: &[crate::replay::guide::GuideObject<'_>],
+    objects: &[crate::shared_control::GuideObject<'_>],
     frames: &[String],
     robot: &Robot,
-    runs: &[(String, &crate::replay::guide::GuideRun)],
+    runs: &[(String, &crate::shared_control::GuideRun)],
 ) -> Result<Vec<u8>> {
     let palette = [
         Color::from_rgb(214, 39, 40),
@@ -773,7 +773,7 @@ pub fn guide_recording(
             })
             .collect();
         log_force(&mut w, "world/operator_force", &force)?;
-        type Of = dyn Fn(&crate::replay::guide::GuideSample) -> f64;
+        type Of = dyn Fn(&crate::shared_control::GuideSample) -> f64;
         let scalars: [(&str, &Of); 4] = [
             ("distance", &|s| s.intention.distance),
             ("phase", &|s| s.intention.phase),

@@ -1,12 +1,12 @@
 //! Shared control with adaptive virtual guides (`geomimic guide`, paper Sec. 5.6): intention,
 //! compliance beyond the threshold, the can's do-not-matter freedom, determinism and bad input.
 
-use geomimic::replay::guide::{
+use geomimic::rng::Rng;
+use geomimic::robot::{PANDA_HOME, Robot};
+use geomimic::shared_control::{
     GuideObject, GuideSettings, OperatorSpec, fade, place_objects, plan_operator, probe_stiffness,
     run_guided_trial,
 };
-use geomimic::rng::Rng;
-use geomimic::robot::{PANDA_HOME, Robot};
 
 use crate::common::{baseball_skill, chips_can_skill, fails, geomimic, tree};
 
@@ -37,7 +37,7 @@ fn guided_trial(
     operator: &OperatorSpec,
     trial: usize,
     seed: u64,
-) -> geomimic::replay::guide::GuideRun {
+) -> geomimic::shared_control::GuideRun {
     let plan =
         plan_operator(objects, &start(chain), operator, trial, &mut Rng::new(seed)).expect("plan");
     run_guided_trial(objects, chain, &PANDA_HOME, settings, operator, &plan, true).expect("trial")
@@ -163,7 +163,7 @@ fn the_can_guide_leaves_the_circumference_free() {
     let get = |d: &str| {
         stiffness
             .iter()
-            .find(|s| s.direction == d)
+            .find(|s| s.direction.name() == d)
             .map(|s| s.newton_per_cm)
             .expect("direction")
     };
