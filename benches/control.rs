@@ -118,7 +118,7 @@ fn bench(c: &mut Criterion) {
         });
         // One whole trial (start draw, placement, closed loop at 1 kHz until settled or
         // 1.5 T, the verdict) of the optimal strategy on the chips can.
-        let spec: geomimic::store::ObjectSpec =
+        let spec: geomimic::object::ObjectSpec =
             "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
         let setup = geomimic::replay::TrialSetup {
             skill: &skill,

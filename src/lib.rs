@@ -2,14 +2,25 @@
 //!
 //! # Library layout
 //!
-//! Modules in pipeline order: [`manifold`] (Riemannian maps), [`coords`] (candidate coordinate
-//! systems), [`stats`] (Riemannian Gaussians, GMM, GMR), [`select`] (coordinate-system selection,
-//! eq. 11), [`skill`] (the analysis pipeline and the Skill), [`control`] (LQR, manifold point
-//! mass), [`robot`] (kinematics), and at the edges [`store`] (MCAP
-//! recordings), [`ingest`] (tables, marker tracks, robot runs) and [`report`] (figures). Errors
-//! are [`Error`]. The dependency direction is manifold <- coords <- stats <- select <- skill <- control, with
-//! robot beside coords; no math module imports mcap, plotters, polars or clap.
+//! Modules in dependency order: each imports only modules listed before it (besides [`error`],
+//! which every module uses, and the small [`rng`] and [`settings`] helpers).
 //!
+//! 1. Mathematics: [`manifold`] (Riemannian maps), [`coords`] (candidate coordinate systems),
+//!    [`stats`] (Riemannian Gaussians, GMM, GMR), [`select`] (coordinate-system selection,
+//!    eq. 11). No math module imports mcap, plotters, polars or clap.
+//! 2. The world: [`robot`] (kinematics from URDF), [`object`] (the manipulated object's
+//!    primitive, dimensions and hinge), [`store`] (MCAP recordings and their provenance).
+//! 3. Learning: [`skill`] (the analysis pipeline and the Skill, reading takes from [`store`]),
+//!    [`ingest`] (tables, marker tracks, robot runs into recordings).
+//! 4. Control and replay: [`control`] (manifold LQR, iLQR, impedance), [`replay`] (closed-loop
+//!    trials, success criteria, sweeps), [`shared_control`] (paper Sec. 5.6).
+//! 5. Outputs: [`metrics`] (a bundle's data model), [`compare`] (two bundles or runs),
+//!    [`report`] (figures, pages, Rerun recordings).
+//! 6. [`jobs`]: the product's jobs (replay, run, report, merge, guide) as library calls, which
+//!    the command line parses arguments for and prints the outcome of.
+//!
+//! Errors are [`Error`].
+
 //! # Conventions
 //!
 //! These conventions are part of the contract: the JSON outputs, the figures and the tests
@@ -127,6 +138,7 @@ pub mod ingest;
 pub mod jobs;
 pub mod manifold;
 pub mod metrics;
+pub mod object;
 pub mod replay;
 pub mod report;
 pub mod rng;

@@ -8,7 +8,7 @@ use geomimic::ingest::{
     DemoFrame, DemoOptions, LengthUnit, MarkerOptions, RobotOptions, ingest_demos, ingest_markers,
     ingest_robot,
 };
-use geomimic::store::ObjectSpec;
+use geomimic::object::ObjectSpec;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Arguments of `geomimic ingest`.

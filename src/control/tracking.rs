@@ -208,7 +208,7 @@ impl ManifoldLqr {
     }
 
     /// The command for the measured pose `x` at phase `s` (module docs; a track of several
-    /// parts: [`ManifoldLqr::handover_command`]).
+    /// parts: `ManifoldLqr::handover_command`).
     pub fn command(&self, x: &Pose3, s: f64) -> Result<Command> {
         if self.track.parts().len() > 1 {
             return self.handover_command(x, s);

@@ -9,8 +9,9 @@ use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::Table;
 use crate::ingest::table::sha256_hex;
+use crate::object::ObjectSpec;
 use crate::store::schema::TOPIC_DEMO_EE_POSE;
-use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
+use crate::store::{RecordingKind, RecordingMeta, RecordingWriter};
 
 const EXPECTED: &str = "expected t,x,y,z,qw,qx,qy,qz";
 

@@ -14,8 +14,9 @@ use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::ingest::Table;
 use crate::ingest::demos::provenance;
+use crate::object::ObjectSpec;
 use crate::store::schema::{TOPIC_DEMO_EE_POSE, TOPIC_MARKERS};
-use crate::store::{ObjectSpec, RecordingKind, RecordingWriter};
+use crate::store::{RecordingKind, RecordingWriter};
 
 const EXPECTED: &str = "expected t,marker_id,tx,ty,tz,rx,ry,rz";
 

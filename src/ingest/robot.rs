@@ -11,9 +11,10 @@ use crate::ingest::cdr::decode_joint_state;
 use crate::ingest::demos::{order_rows, provenance, sha256_file};
 use crate::ingest::export::at_message;
 use crate::ingest::{Table, TableFormat};
+use crate::object::ObjectSpec;
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{JOINT_STATE, JointState, TOPIC_ROBOT_EE_POSE};
-use crate::store::{ObjectSpec, RecordingKind, RecordingWriter, scan};
+use crate::store::{RecordingKind, RecordingWriter, scan};
 
 /// Options of [`ingest_robot`].
 #[derive(Debug, Clone, PartialEq, Default)]

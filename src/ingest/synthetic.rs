@@ -14,9 +14,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
+use crate::object::ObjectSpec;
 use crate::rng::Rng;
 use crate::store::schema::TOPIC_DEMO_EE_POSE;
-use crate::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter};
+use crate::store::{RecordingKind, RecordingMeta, RecordingWriter};
 
 /// The bundled synthetic datasets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -545,7 +546,7 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
             let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
             m.object.name = "box_lid".into();
             // The lid turns about z through the origin (the planar rotation), 0.2 m handle.
-            m.object.hinge = Some(crate::store::Hinge {
+            m.object.hinge = Some(crate::object::Hinge {
                 axis: [0.0, 0.0, 1.0],
                 point: [0.0, 0.0, 0.0],
                 radius: PLANAR_LID_RADIUS,
@@ -582,7 +583,7 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
         Dataset::BoxOpening3d => {
             let mut m = base("box-opening", "box:x=0.3,y=0.15,z=0.1")?;
             m.object.name = "box_lid".into();
-            m.object.hinge = Some(crate::store::Hinge {
+            m.object.hinge = Some(crate::object::Hinge {
                 axis: [1.0, 0.0, 0.0],
                 point: [0.0, 0.0, 0.0],
                 radius: LID_DEPTH,

@@ -18,5 +18,5 @@ pub use trial::{
 };
 
 pub use success::{
-    Opening, PoseMatch, Shape, Symmetry, TrialPath, Verdict, check_opening, judge, match_final_pose,
+    Opening, PoseMatch, Symmetry, TrialPath, Verdict, check_opening, judge, match_final_pose,
 };

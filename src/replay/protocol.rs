@@ -12,7 +12,7 @@
 //! - [`Placement::Upright`] (the default; the paper's simulation in a physical scene): the
 //!   object stands upright (object `z` = world `z`) at a uniform position in [`PLACEMENT_BOX`]
 //!   (Panda base frame; planar skills in `z = 0`), turned about z so that the side the drawn
-//!   start lies on faces the robot's home pose ([`facing_yaw`]) plus `U(-0.3, 0.3)` rad, and
+//!   start lies on faces the robot's home pose (`facing_yaw`) plus `U(-0.3, 0.3)` rad, and
 //!   the robot starts at the inverse kinematics solution of
 //!   `world_T_object start` (damped least squares from home, [`inverse_kinematics`]). A draw
 //!   (start and placement) whose start, or any of whose demonstrated end poses (from the start
@@ -47,7 +47,7 @@ use crate::control::{IkSettings, frame_pose, inverse_kinematics};
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
-use crate::replay::Shape;
+use crate::object::Shape;
 use crate::rng::Rng;
 use crate::robot::Chain;
 use crate::skill::{Skill, planar};

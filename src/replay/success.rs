@@ -38,8 +38,8 @@ use serde::Serialize;
 
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
+use crate::object::{Hinge, ObjectSpec, Shape};
 use crate::stats::golden_section;
-use crate::store::{Hinge, ObjectSpec, Primitive};
 
 /// Criterion 1: position tolerance, metres.
 pub const POSITION_TOLERANCE: f64 = 0.015;
@@ -55,104 +55,6 @@ pub const PENETRATION_TOLERANCE: f64 = 0.01;
 pub const TRACKING_POSITION_TOLERANCE: f64 = 0.02;
 /// Criterion 4: final tracking error in orientation, degrees.
 pub const TRACKING_ORIENTATION_TOLERANCE_DEG: f64 = 10.0;
-
-/// The primitive's geometry, from an [`ObjectSpec`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Shape {
-    /// A cylinder about `z`, centred on the origin.
-    Cylinder {
-        /// Radius, metres.
-        radius: f64,
-        /// Full height, metres.
-        height: f64,
-    },
-    /// A sphere about the origin.
-    Sphere {
-        /// Radius, metres.
-        radius: f64,
-    },
-    /// A box centred on the origin, axis-aligned.
-    Box {
-        /// Half the edge lengths `x/2, y/2, z/2`, metres.
-        half: Vector3<f64>,
-    },
-    /// No primitive: nothing to penetrate.
-    None,
-}
-
-impl Shape {
-    /// The shape of `spec`: `radius` and `height` for a cylinder, `radius` for a sphere, `x`,
-    /// `y`, `z` for a box. A missing or non-positive dimension is an error naming it.
-    pub fn from_spec(spec: &ObjectSpec) -> Result<Self> {
-        let get = |name: &'static str| -> Result<f64> {
-            match spec.dimensions.get(name) {
-                Some(&v) if v.is_finite() && v > 0.0 => Ok(v),
-                Some(&v) => Err(Error::InvalidSetting {
-                    field: "object.dimensions",
-                    reason: format!(
-                        "`{name}` of the {} must be positive, got {v}",
-                        spec.primitive
-                    ),
-                }),
-                None => Err(Error::InvalidSetting {
-                    field: "object.dimensions",
-                    reason: format!("the {} needs `{name}`", spec.primitive),
-                }),
-            }
-        };
-        Ok(match spec.primitive {
-            Primitive::Cylinder => Self::Cylinder {
-                radius: get("radius")?,
-                height: get("height")?,
-            },
-            Primitive::Sphere => Self::Sphere {
-                radius: get("radius")?,
-            },
-            Primitive::Box => Self::Box {
-                half: Vector3::new(get("x")?, get("y")?, get("z")?) * 0.5,
-            },
-            Primitive::None => Self::None,
-        })
-    }
-
-    /// The signed distance of `p` (object frame) to the shape's surface: positive outside,
-    /// negative inside; `None` without a primitive.
-    ///
-    /// Sphere `|p| - R`; box `|max(q, 0)| + min(max_i q_i, 0)` with `q = |p| - h`; cylinder the
-    /// same in `(sqrt(x^2 + y^2) - R, |z| - H/2)`.
-    pub fn signed_distance(&self, p: &Vector3<f64>) -> Option<f64> {
-        let boxed = |q: &[f64]| -> f64 {
-            let outside = q.iter().map(|v| v.max(0.0).powi(2)).sum::<f64>().sqrt();
-            let inside = q.iter().fold(f64::NEG_INFINITY, |a, &v| a.max(v)).min(0.0);
-            outside + inside
-        };
-        match *self {
-            Self::Sphere { radius } => Some(p.norm() - radius),
-            Self::Box { half } => Some(boxed(&[
-                p.x.abs() - half.x,
-                p.y.abs() - half.y,
-                p.z.abs() - half.z,
-            ])),
-            Self::Cylinder { radius, height } => {
-                Some(boxed(&[p.x.hypot(p.y) - radius, p.z.abs() - 0.5 * height]))
-            }
-            Self::None => None,
-        }
-    }
-
-    /// Half the extent of the shape along the unit direction `a` (its support function);
-    /// infinite without a primitive.
-    pub fn half_extent(&self, a: &Vector3<f64>) -> f64 {
-        match *self {
-            Self::Sphere { radius } => radius,
-            Self::Box { half } => a.x.abs() * half.x + a.y.abs() * half.y + a.z.abs() * half.z,
-            Self::Cylinder { radius, height } => {
-                a.z.abs() * 0.5 * height + radius * (1.0 - a.z * a.z).max(0.0).sqrt()
-            }
-            Self::None => f64::INFINITY,
-        }
-    }
-}
 
 /// The symmetry under which final poses are compared (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]

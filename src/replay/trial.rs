@@ -25,13 +25,14 @@ use crate::control::{
 };
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
+use crate::object::ObjectSpec;
+use crate::object::Shape;
 use crate::replay::{
-    Placement, Shape, StartDraw, StartSampler, TrialPath, TrialStart, Verdict, judge, place_trial,
+    Placement, StartDraw, StartSampler, TrialPath, TrialStart, Verdict, judge, place_trial,
 };
 use crate::rng::Rng;
 use crate::robot::Chain;
 use crate::skill::{Skill, Strategy};
-use crate::store::ObjectSpec;
 
 /// Settings of a trial, with the controllers' own.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

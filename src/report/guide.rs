@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use super::figures::{DrawResult, figure_error, legend, prepare, titled};
 use crate::error::Result;
-use crate::replay::Shape;
+use crate::object::Shape;
 use crate::shared_control::summary::GuideSummary;
 use crate::shared_control::{GuideObject, GuideRun, Stiffness};
 

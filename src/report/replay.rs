@@ -14,7 +14,7 @@ use super::figures::{
 };
 use crate::coords::Pose3;
 use crate::error::Result;
-use crate::replay::Shape;
+use crate::object::Shape;
 use crate::replay::runs::RecordedRun;
 use crate::replay::sweep::SuccessCount;
 use crate::skill::{Skill, Strategy, TakeData};

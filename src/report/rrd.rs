@@ -35,10 +35,10 @@ use rerun::{AsComponents, Color, TimePoint, Timeline};
 
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
+use crate::object::Shape;
 use crate::replay::runs::RecordedRun;
 use crate::robot::Robot;
 use crate::skill::{Skill, TakeData};
-use crate::store::Primitive;
 
 /// Seconds between the end of one trial and the start of the next on `sim_time`.
 pub const GAP: f64 = 0.5;
@@ -150,28 +150,28 @@ fn log_object(w: &mut Writer, skill: &Skill) -> Result<()> {
 /// The object's primitive at `entity` (in that entity's frame).
 fn log_object_at(w: &mut Writer, entity: &str, skill: &Skill) -> Result<()> {
     let o = &skill.object;
-    let dim = |k: &str| o.dimensions.get(k).copied().unwrap_or(0.0) as f32;
     let grey = Color::from_unmultiplied_rgba(150, 150, 160, 200);
-    match o.primitive {
-        Primitive::Cylinder => w.fixed(
+    // An object without its dimensions is drawn as a point at its origin.
+    match Shape::from_spec(o).unwrap_or(Shape::None) {
+        Shape::Cylinder { radius, height } => w.fixed(
             entity,
-            ar::Cylinders3D::from_lengths_and_radii([dim("height")], [dim("radius")])
+            ar::Cylinders3D::from_lengths_and_radii([height as f32], [radius as f32])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
-        Primitive::Sphere => w.fixed(
+        Shape::Sphere { radius } => w.fixed(
             entity,
-            ar::Ellipsoids3D::from_radii([dim("radius")])
+            ar::Ellipsoids3D::from_radii([radius as f32])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
-        Primitive::Box => w.fixed(
+        Shape::Box { half } => w.fixed(
             entity,
-            ar::Boxes3D::from_half_sizes([[0.5 * dim("x"), 0.5 * dim("y"), 0.5 * dim("z")]])
+            ar::Boxes3D::from_half_sizes([[half.x as f32, half.y as f32, half.z as f32]])
                 .with_colors([grey])
                 .with_labels([o.name.clone()]),
         ),
-        _ => w.fixed(
+        Shape::None => w.fixed(
             entity,
             ar::Points3D::new([[0.0f32, 0.0, 0.0]])
                 .with_radii([0.01f32])

@@ -13,7 +13,7 @@
 //! the recognised object is `o* = argmin_o d_o` if `d_o* <= threshold`, else none.
 //!
 //! **The guide.** With no object recognised the impedance has zero stiffness: the commanded
-//! wrench is damping only, `-Kv v` (`Kv` of the default stiffness, [`ImpedanceSettings`]). With
+//! wrench is damping only, `-Kv v` (`Kv` of the default stiffness, [`ImpedanceSettings`](crate::control::ImpedanceSettings)). With
 //! `o*` recognised the impedance (`w Kp`, `Kv`) pulls towards the manifold LQR command of `o*`'s
 //! skill (eqs. 12-16, [`ManifoldLqr::command`]) at the phase `min(s_o* + lookahead, 1)`: the
 //! gains "at some `delta s` ahead of the current phase" of the paper. `w` ([`fade`]) is 1 within
@@ -64,7 +64,8 @@ use serde::{Deserialize, Serialize};
 use crate::control::{ManifoldLqr, Track};
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
-use crate::replay::{Shape, TrialSettings};
+use crate::object::Shape;
+use crate::replay::TrialSettings;
 use crate::skill::{Skill, Strategy};
 
 /// Settings of guided trials.

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::GuideObject;
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
-use crate::replay::Shape;
+use crate::object::Shape;
 use crate::rng::Rng;
 
 /// The operator comes to a grasp from this far back along the gripper's approach axis (m), as

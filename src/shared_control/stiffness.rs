@@ -7,7 +7,7 @@ use super::{GuideObject, GuideSettings};
 use crate::control::pose_error;
 use crate::coords::Pose3;
 use crate::error::Result;
-use crate::replay::Shape;
+use crate::object::Shape;
 
 /// A direction the guide's stiffness is probed along, from the object's geometry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -95,7 +95,7 @@ struct SkillJson {
     #[serde(default)]
     task: String,
     /// The recordings' object (primitive, dimensions, hinge).
-    object: crate::store::ObjectSpec,
+    object: crate::object::ObjectSpec,
     regularization: f64,
     /// x, y, z, qw, qx, qy, qz.
     start_pose: [f64; 7],

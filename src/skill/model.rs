@@ -138,7 +138,7 @@ pub struct Skill {
     /// The task of the recordings (`grasp`, `box-opening`, ...), empty when they do not say.
     pub task: String,
     /// The object of the recordings (the same in every take): what trials are judged against.
-    pub object: crate::store::ObjectSpec,
+    pub object: crate::object::ObjectSpec,
     /// `lambda` of `Sigma + lambda I`.
     pub regularization: f64,
     /// The mean of the takes' first poses (object frame): the arithmetic mean of the positions

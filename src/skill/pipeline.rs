@@ -30,7 +30,7 @@ pub struct TakeData {
     /// The task named in its metadata (empty without metadata).
     pub task: String,
     /// The object named in its metadata (the default, no primitive, without metadata).
-    pub object: crate::store::ObjectSpec,
+    pub object: crate::object::ObjectSpec,
     /// `(log time ns, pose)` of every `/demo/ee_pose` message, in order.
     pub samples: Vec<(u64, Pose3)>,
 }
@@ -70,9 +70,9 @@ impl TakeData {
 
 /// The task and object that every take names: the first take's, checked against the others;
 /// a task that needs a hinge (`box-opening`) must have one.
-fn common_object(takes: &[TakeData]) -> Result<(String, crate::store::ObjectSpec)> {
+fn common_object(takes: &[TakeData]) -> Result<(String, crate::object::ObjectSpec)> {
     let Some(first) = takes.first() else {
-        return Ok((String::new(), crate::store::ObjectSpec::default()));
+        return Ok((String::new(), crate::object::ObjectSpec::default()));
     };
     for t in &takes[1..] {
         if t.object != first.object || t.task != first.task {

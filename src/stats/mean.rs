@@ -55,7 +55,7 @@ pub enum MeanStatus {
     MaxIterations,
 }
 
-/// The result of [`frechet_mean`]: the mean, the status and the history of step norms.
+/// The result of [`frechet_mean`](crate::stats::gaussian::frechet_mean): the mean, the status and the history of step norms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrechetMean {
     /// The mean (ambient coordinates).

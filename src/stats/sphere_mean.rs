@@ -30,12 +30,12 @@
 //! The Hessian of the first two steps is kept for the later ones (a chord method: the same
 //! fixed point; near it the Hessian hardly changes), so that a later step costs one Log per
 //! point. On the circle S^1 the Newton step is eq. (10)'s, and each point's angle is found once
-//! ([`circle`]).
+//! (`circle`).
 //!
 //! The points are stored as columns (one array per coordinate) and visited in blocks of
-//! [`BLOCK`]: the cosines, sines and arc tangents ([`atan2_over_y_block`], one division per
+//! `BLOCK`: the cosines, sines and arc tangents ([`atan2_over_y_block`], one division per
 //! pass) of a block are loops that vectorise, and a step without the Hessian adds
-//! `w (theta / s) (y - c mu)` into [`LANES`] running sums without storing the tangents. The
+//! `w (theta / s) (y - c mu)` into `LANES` running sums without storing the tangents. The
 //! loops are compiled for AVX2 too and chosen at run time (pulp); no multiply-add is fused,
 //! so the instruction set does not change a bit ([`portable_mean`] is the baseline).
 //!

@@ -12,7 +12,7 @@ pub mod stale;
 pub mod take;
 pub mod writer;
 
-pub use meta::{Hinge, ObjectSpec, Primitive, RecordingKind, RecordingMeta};
+pub use meta::{RecordingKind, RecordingMeta};
 pub use reader::{Scan, scan, scan_bytes};
 pub use stale::temporary;
 pub use take::{StampedPose, Take, expand_recordings, read_take, recording_files};

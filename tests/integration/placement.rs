@@ -6,8 +6,9 @@ use geomimic::control::{
     inverse_kinematics,
 };
 use geomimic::coords::Pose3;
+use geomimic::object::Shape;
 use geomimic::replay::protocol::yaw_of;
-use geomimic::replay::{PLACEMENT_BOX, Placement, Shape, StartSampler, place_trial};
+use geomimic::replay::{PLACEMENT_BOX, Placement, StartSampler, place_trial};
 use geomimic::rng::Rng;
 use geomimic::robot::{PANDA_HOME, Robot};
 use nalgebra::{UnitQuaternion, Vector3};

@@ -2,8 +2,9 @@
 //! hinge and the order of the criteria, against hand calculations.
 
 use geomimic::coords::Pose3;
-use geomimic::replay::{Shape, Symmetry, TrialPath, check_opening, judge, match_final_pose};
-use geomimic::store::{Hinge, ObjectSpec};
+use geomimic::object::Shape;
+use geomimic::object::{Hinge, ObjectSpec};
+use geomimic::replay::{Symmetry, TrialPath, check_opening, judge, match_final_pose};
 use nalgebra::{UnitQuaternion, Vector3};
 
 fn pose(p: [f64; 3], q: UnitQuaternion<f64>) -> Pose3 {
@@ -345,7 +346,8 @@ mod protocol {
     use geomimic::control::frame_pose;
     use geomimic::coords::{Pose3, System};
     use geomimic::manifold::Manifold;
-    use geomimic::replay::{Shape, StartSampler, place_object};
+    use geomimic::object::Shape;
+    use geomimic::replay::{StartSampler, place_object};
     use geomimic::rng::Rng;
     use geomimic::robot::PANDA_HOME;
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};

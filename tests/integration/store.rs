@@ -5,10 +5,11 @@ use std::collections::BTreeMap;
 
 use geomimic::Error;
 use geomimic::coords::Pose3;
+use geomimic::object::ObjectSpec;
 use geomimic::store::schema::{Header, JointState, PoseInFrame, RosTime, TOPIC_DEMO_EE_POSE};
 use geomimic::store::schema::{Pose, Quaternion, Time, Vector3 as JsonVector3};
 use geomimic::store::writer::pose_in_frame_json;
-use geomimic::store::{ObjectSpec, RecordingKind, RecordingMeta, RecordingWriter, scan};
+use geomimic::store::{RecordingKind, RecordingMeta, RecordingWriter, scan};
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
@@ -365,7 +366,7 @@ fn reference_files_from_other_tools() {
 #[test]
 fn object_specs_parse_and_reject() {
     let o: ObjectSpec = "sphere:radius=0.037".parse().expect("sphere");
-    assert_eq!(o.primitive, geomimic::store::Primitive::Sphere);
+    assert_eq!(o.primitive, geomimic::object::Primitive::Sphere);
     assert_eq!(o.to_string(), "sphere:radius=0.037");
     assert!("cone:radius=1".parse::<ObjectSpec>().is_err());
     assert!("box:x=-1".parse::<ObjectSpec>().is_err());
@@ -449,7 +450,7 @@ proptest! {
 #[test]
 fn names_of_primitives_datasets_and_units_round_trip() {
     use geomimic::ingest::{Dataset, LengthUnit};
-    use geomimic::store::Primitive;
+    use geomimic::object::Primitive;
     for p in Primitive::ALL {
         assert_eq!(p.name().parse::<Primitive>().expect("primitive"), p);
         // The JSON form (in the metadata's `object`) is the same name.
