@@ -269,6 +269,19 @@ pub fn paired_trials(baseline: &Path, candidate: &Path) -> Result<Vec<TrialPair>
 
 /// Compares two bundles. Bundles of different analyses are an error
 /// ([`Error::DifferentAnalyses`]).
+///
+/// # Example
+///
+/// A bundle compared with itself is the same.
+///
+/// ```
+/// use geomimic::compare::{Tolerances, Verdict, compare_bundles};
+/// let b = std::path::Path::new("reports/baselines/planar-grasp");
+/// let c = compare_bundles(b, b, &Tolerances::default())?;
+/// assert_eq!(c.comparison.verdict, Verdict::Same);
+/// assert!(c.comparison.differences.is_empty());
+/// # Ok::<(), geomimic::Error>(())
+/// ```
 pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> Result<Compared> {
     tol.validate()?;
     let (mb, sb) = read_bundle(baseline)?;

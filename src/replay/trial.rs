@@ -176,6 +176,32 @@ pub struct TrialSetup<'a> {
 }
 
 /// Runs one trial (module docs) with its own random stream `rng` (the start is its only draw).
+///
+/// # Example
+///
+/// Trial 0 of the planar grasp's optimal strategy, as the main job ran it (seed 0): its
+/// verdict is the one `reports/baselines/planar-grasp/tables/trials.csv` records, a success.
+///
+/// ```
+/// use geomimic::replay::sweep::trial_seed;
+/// use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
+/// use geomimic::rng::Rng;
+/// use geomimic::robot::{PLANAR_HOME, Robot};
+/// use geomimic::skill::{Skill, Strategy};
+/// let skill = Skill::read("reports/baselines/planar-grasp/analysis.json".as_ref())?;
+/// let robot = Robot::planar_arm()?;
+/// let chain = robot.chain(robot.default_frame())?;
+/// let setup = TrialSetup {
+///     skill: &skill,
+///     strategy: Strategy::Optimal,
+///     chain: &chain,
+///     home: &PLANAR_HOME,
+///     object: &skill.object,
+/// };
+/// let run = run_trial(&setup, &TrialSettings::default(), &[], &mut Rng::new(trial_seed(0, 0)))?;
+/// assert!(run.verdict.success, "{}", run.verdict.reason);
+/// # Ok::<(), geomimic::Error>(())
+/// ```
 pub fn run_trial(
     setup: &TrialSetup<'_>,
     settings: &TrialSettings,

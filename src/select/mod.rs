@@ -303,6 +303,22 @@ fn winner(fits: &[&CandidateFit], criterion: Criterion) -> usize {
 }
 
 /// Selects the coordinate system that explains `poses` best (eq. 11).
+///
+/// # Example
+///
+/// Forty side grasps of a can (the worked example of DESIGN, `tests/fixtures/conventions`):
+/// the gripper faces the axis from every side, so cylindrical coordinates about `z` explain
+/// them best, as `can_side_grasps.select-metric.json` records.
+///
+/// ```
+/// use geomimic::coords::{Axis, System};
+/// use geomimic::ingest::read_poses;
+/// use geomimic::select::{SelectSettings, select};
+/// let poses = read_poses("tests/fixtures/conventions/can_side_grasps.csv".as_ref())?;
+/// let s = select(&poses, &SelectSettings::default())?;
+/// assert_eq!((s.count, s.selected), (40, System::Cylindrical(Axis::Z)));
+/// # Ok::<(), geomimic::Error>(())
+/// ```
 pub fn select(poses: &PoseSet, settings: &SelectSettings) -> Result<Selection> {
     let dimension = poses.dimension();
     settings.validate(dimension)?;

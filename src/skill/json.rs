@@ -449,6 +449,21 @@ impl Skill {
     }
 
     /// Reads `analysis.json`.
+    ///
+    /// # Example
+    ///
+    /// The planar grasp's skill as the main job stored it: two stages, each in the system
+    /// its demonstrations agree in best.
+    ///
+    /// ```
+    /// use geomimic::skill::Skill;
+    /// let skill = Skill::read("reports/baselines/planar-grasp/analysis.json".as_ref())?;
+    /// assert_eq!((skill.name.as_str(), skill.dimension), ("planar-grasp", 2));
+    /// for stage in &skill.stages {
+    ///     println!("{:?}: {}", stage.phase_range, stage.selected);
+    /// }
+    /// # Ok::<(), geomimic::Error>(())
+    /// ```
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),

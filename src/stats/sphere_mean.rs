@@ -586,3 +586,14 @@ pub(super) fn newton_mean(
         _ => return None,
     })
 }
+
+/// The instruction set pulp's runtime dispatch chooses on this CPU for the mean's chunks, as
+/// pulp names it: `Scalar` (the baseline, what [`portable_mean`] uses), `V3` (x86-64-v3: AVX2
+/// and FMA) or `V4` (AVX-512).
+pub fn dispatched_instruction_set() -> String {
+    let arch = format!("{:?}", pulp::Arch::new());
+    arch.split(|c: char| !c.is_alphanumeric())
+        .next()
+        .unwrap_or("Scalar")
+        .to_string()
+}

@@ -144,7 +144,9 @@ fn run_writes_the_bundle_of_design_with_links_that_resolve() {
 fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let reports = tmp.path().join("reports");
+    let started = std::time::Instant::now();
     small_run(&reports);
+    let wall = started.elapsed().as_secs_f64();
     let b = reports.join("planar-grasp");
     let m = json(&b.join("metrics.json"));
     let a = json(&b.join("analysis.json"));
@@ -206,8 +208,19 @@ fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
     assert_eq!(m["trials"]["per_strategy"], 3);
     assert_eq!(m["trials"]["seed"], 7);
     assert_eq!(m["trials"]["controller"], "impedance");
-    assert!(m["timings_s"]["analyze"].as_f64().expect("t") > 0.0);
-    assert!(m["timings_s"]["replay"].as_f64().expect("t") > 0.0);
+    // Timings: exactly the two parts, in seconds (not milliseconds): each non-negative and
+    // together within the process's wall time as measured here.
+    let timings = m["timings_s"].as_object().expect("timings_s");
+    let keys: Vec<&str> = timings.keys().map(String::as_str).collect();
+    assert_eq!(keys, ["analyze", "replay"]);
+    let part = |k: &str| m["timings_s"][k].as_f64().expect("seconds");
+    assert!(part("analyze") >= 0.0 && part("replay") >= 0.0);
+    assert!(
+        part("analyze") + part("replay") <= wall,
+        "{} s + {} s within {wall} s",
+        part("analyze"),
+        part("replay")
+    );
     // Provenance: the version, and each recording's SHA-256 computed here.
     assert_eq!(m["provenance"]["geomimic"], env!("CARGO_PKG_VERSION"));
     assert!(
@@ -397,7 +410,10 @@ fn pages_need_every_figure_they_were_given() {
         "{e}"
     );
     std::fs::remove_file(b.join("figures/replay.svg")).expect("rm");
-    assert!(geomimic::report::bundle::read_bundle(&b, &["replay"]).is_err());
+    assert!(matches!(
+        geomimic::report::bundle::read_bundle(&b, &["replay"]),
+        Err(geomimic::Error::MissingFigure { .. })
+    ));
     let c = geomimic::report::bundle::read_bundle(&b, &[]).expect("bundle");
     let stems: Vec<&str> = c.figures.iter().map(|(s, _)| s.as_str()).collect();
     assert_eq!(

@@ -473,17 +473,19 @@ fn stale_temporary_files_are_removed_by_a_later_write() {
     .expect("write");
     let out = dir.path().join("rec");
     std::fs::create_dir(&out).expect("mkdir");
-    // A process that has ended, and one that runs for the length of the test.
-    let mut ended = std::process::Command::new("true").spawn().expect("true");
-    let dead = ended.id();
-    ended.wait().expect("wait");
-    let mut alive = std::process::Command::new("sleep")
-        .arg("60")
-        .spawn()
-        .expect("sleep");
+    // A process that cannot run: one above the kernel's largest process id, which is never
+    // given out; and one that runs for the length of the test: this test's own process (the
+    // command it starts has another id).
+    let pid_max: u32 = std::fs::read_to_string("/proc/sys/kernel/pid_max")
+        .expect("pid_max")
+        .trim()
+        .parse()
+        .expect("a number");
+    let dead = pid_max + 1;
+    let alive = std::process::id();
     let stale = out.join(format!(".big.mcap.{dead}.tmp"));
     let stale_dir = out.join(format!(".bundle.{dead}.tmp"));
-    let live = out.join(format!(".other.mcap.{}.tmp", alive.id()));
+    let live = out.join(format!(".other.mcap.{alive}.tmp"));
     let unrelated = out.join(".notes.tmp");
     std::fs::write(&stale, b"partial").expect("write");
     std::fs::create_dir(&stale_dir).expect("mkdir");
@@ -499,8 +501,6 @@ fn stale_temporary_files_are_removed_by_a_later_write() {
         "--demo-column",
         "demo",
     ]);
-    let _ = alive.kill();
-    let _ = alive.wait();
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stale.exists() && !stale_dir.exists());
     assert!(live.exists() && unrelated.exists());

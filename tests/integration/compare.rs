@@ -187,7 +187,8 @@ fn a_trial_that_leaves_the_path_is_a_regression_named_with_its_time() {
             assert_eq!(o["max_m"], 0.0, "{o}");
         }
     }
-    let (_, text, _) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    let (code, text, _) = compare(&[&a.display().to_string(), &b.display().to_string()]);
+    assert_eq!(code, 1, "{text}");
     assert!(text.starts_with("regression: trials.optimal.1"), "{text}");
 }
 
@@ -414,8 +415,14 @@ fn a_real_robot_run_ingested_from_csv_compares_with_its_replay() {
         &run.display().to_string(),
         "--json",
     ]);
-    assert!(code == 0 || code == 1, "{err}");
+    // 0.01 rad at joint 4 moves the tool centre point by millimetres and turns it by half a
+    // degree: within the default tolerances (1 cm, 5 degrees), so exit 0.
     let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    assert_eq!(
+        (code, v["verdict"].as_str()),
+        (0, Some("within_tolerance")),
+        "{err}"
+    );
     let t = &v["trials"][0];
     // Aligned in time, the joints differ by exactly the 0.01 rad of joint 4 after 1 s.
     let max_q = t["max_joint_rad"].as_f64().expect("joint deviation");
@@ -431,10 +438,8 @@ fn a_real_robot_run_ingested_from_csv_compares_with_its_replay() {
         (t["rms_joint_rad"].as_f64().expect("rms") - rms).abs() < 1e-9,
         "{t}"
     );
-    // Before 1 s the tool centre points agree (both are the FK of the same joints).
-    if let Some(first) = t["first_exceeded_s"].as_f64() {
-        assert!(first >= 1.0 - 1e-9, "{t}");
-    }
+    // Never beyond the tolerance, so no first time it is exceeded.
+    assert!(t["first_exceeded_s"].is_null(), "{t}");
     // Phase alignment needs the replay state, which a robot run has not.
     let (code, _, err) = compare(&[
         &replay.display().to_string(),

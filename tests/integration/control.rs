@@ -120,7 +120,10 @@ fn malformed_lqr_problems_are_errors() {
     p.q[2][(0, 1)] = f64::NAN;
     assert!(p.solve().expect_err("nan").to_string().contains("Q_2"));
     p.q.truncate(1);
-    assert!(p.solve().is_err());
+    assert!(matches!(
+        p.solve(),
+        Err(geomimic::Error::InvalidSetting { field: "lqr.q", .. })
+    ));
 }
 
 fn pose(p: [f64; 3], axis: Vector3<f64>, angle: f64) -> Pose3 {
@@ -233,7 +236,10 @@ fn reaching_a_target_a_system_cannot_represent_is_an_error() {
         q: vec![1.0; 5],
         ..ReachSettings::default()
     };
-    assert!(reach(System::Cartesian, &start, &on_axis, &bad).is_err());
+    assert!(matches!(
+        reach(System::Cartesian, &start, &on_axis, &bad),
+        Err(geomimic::Error::InvalidSetting { field: "q", .. })
+    ));
 }
 
 #[test]

@@ -260,7 +260,10 @@ fn systems_apply_to_their_dimension_only() {
             dimension: 3
         })
     ));
-    assert!("cylindrical-w".parse::<System>().is_err());
+    assert!(matches!(
+        "cylindrical-w".parse::<System>(),
+        Err(geomimic::Error::UnknownSystem { .. })
+    ));
     for s in System::candidates(3).iter().chain(System::candidates(2)) {
         assert_eq!(s.name().parse::<System>().expect("round trip"), *s);
     }

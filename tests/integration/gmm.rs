@@ -138,17 +138,23 @@ fn degenerate_components_are_regularised_not_nan() {
         assert!((r.row(i).sum() - 1.0).abs() < 1e-12);
     }
     // More components than samples, and bad settings, are errors.
-    assert!(fit_gmm(&data.rows(0, 1).into_owned(), &settings).is_err());
-    assert!(
+    assert!(matches!(
+        fit_gmm(&data.rows(0, 1).into_owned(), &settings),
+        Err(geomimic::Error::TooFewSamples { .. })
+    ));
+    assert!(matches!(
         fit_gmm(
             &data,
             &GmmSettings {
                 components: 0,
                 ..settings
             }
-        )
-        .is_err()
-    );
+        ),
+        Err(geomimic::Error::InvalidSetting {
+            field: "components",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -215,7 +221,16 @@ fn components_fitted_to_labels_are_the_labelled_samples_gaussians() {
         .sum();
     assert!((fit.log_likelihood - ll).abs() < 1e-10 * ll.abs());
     // Bad labels are errors, not panics.
-    assert!(fit_gmm_to_labels(&data, &[0, 0, 0, 0, 0], &settings).is_err());
-    assert!(fit_gmm_to_labels(&data, &[0, 0, 2, 1, 1], &settings).is_err());
-    assert!(fit_gmm_to_labels(&data, &[0, 1], &settings).is_err());
+    assert!(matches!(
+        fit_gmm_to_labels(&data, &[0, 0, 0, 0, 0], &settings),
+        Err(geomimic::Error::EmptyComponent { .. })
+    ));
+    assert!(matches!(
+        fit_gmm_to_labels(&data, &[0, 0, 2, 1, 1], &settings),
+        Err(geomimic::Error::BadLabel { .. })
+    ));
+    assert!(matches!(
+        fit_gmm_to_labels(&data, &[0, 1], &settings),
+        Err(geomimic::Error::Length { .. })
+    ));
 }

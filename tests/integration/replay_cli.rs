@@ -309,16 +309,41 @@ fn shards_records_and_controllers_parse_and_seeds_differ() {
     let s: Shard = "2/3".parse().expect("shard");
     assert!(s.includes(5) && !s.includes(4));
     for bad in ["3/3", "0/0", "1", "a/2", "-1/2"] {
-        assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        assert!(
+            matches!(
+                bad.parse::<Shard>(),
+                Err(geomimic::Error::InvalidSetting { field: "shard", .. })
+            ),
+            "{bad}"
+        );
     }
     assert_eq!("first:4".parse::<Record>().expect("r"), Record::First(4));
     for r in [Record::All, Record::First(4), Record::None] {
         assert_eq!(r.to_string().parse::<Record>().expect("round trip"), r);
     }
     assert!(Record::All.includes(1000) && !Record::None.includes(0));
-    assert!("first:x".parse::<Record>().is_err() && "some".parse::<Record>().is_err());
+    assert!(matches!(
+        "first:x".parse::<Record>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "record",
+            ..
+        })
+    ));
+    assert!(matches!(
+        "some".parse::<Record>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "record",
+            ..
+        })
+    ));
     assert_eq!("ilqr".parse::<Controller>().expect("c"), Controller::Ilqr);
-    assert!("pid".parse::<Controller>().is_err());
+    assert!(matches!(
+        "pid".parse::<Controller>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "controller",
+            ..
+        })
+    ));
     // Unrelated streams for neighbouring trials and seeds.
     let seeds: std::collections::BTreeSet<u64> = (0..4)
         .flat_map(|seed| (0..50).map(move |k| trial_seed(seed, k)))

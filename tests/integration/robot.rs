@@ -177,8 +177,17 @@ fn urdf_structure_is_read() {
     assert_eq!(r.chain("panda_leftfinger").expect("chain").dof(), 8);
     assert_eq!(r.chain("panda_rightfinger").expect("chain").dof(), 7);
     assert!(r.joints.iter().any(|j| j.mimic));
-    assert!(Robot::from_urdf_str("<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>", "test").is_err());
-    assert!(Robot::from_urdf_str("not xml", "test").is_err());
+    assert!(matches!(
+        Robot::from_urdf_str(
+            "<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>",
+            "test"
+        ),
+        Err(geomimic::Error::UnsupportedRobot { .. })
+    ));
+    assert!(matches!(
+        Robot::from_urdf_str("not xml", "test"),
+        Err(geomimic::Error::Urdf { .. })
+    ));
 }
 
 /// A chain whose joints turn about x, y and -z (the general Rodrigues path and the `-z` fast

@@ -216,7 +216,10 @@ fn candidates_are_compared_in_design_order_and_ties_go_to_the_first() {
         candidates: Some(vec![System::Polar]),
         ..SelectSettings::default()
     };
-    assert!(select(&poses, &wrong).is_err());
+    assert!(matches!(
+        select(&poses, &wrong),
+        Err(geomimic::Error::WrongDimension { .. })
+    ));
 }
 
 /// A mean that did not converge makes its determinant unreliable, and every output that shows

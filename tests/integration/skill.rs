@@ -156,7 +156,10 @@ fn strategies_ask_the_skill_for_reference_and_precision() {
         "optimal".parse::<Strategy>().expect("parse"),
         Strategy::Optimal
     );
-    assert!("conical".parse::<Strategy>().is_err());
+    assert!(matches!(
+        "conical".parse::<Strategy>(),
+        Err(geomimic::Error::UnknownSystem { .. })
+    ));
 }
 
 /// The Skill keeps each take's last demonstrated pose, as the recordings hold it, and the

@@ -216,14 +216,17 @@ fn iteration_limit_is_reported_not_an_error() {
     assert_eq!(fm.status, MeanStatus::MaxIterations);
     assert_eq!(fm.iterations, 1);
     assert!(fm.final_step > 1e-12);
-    assert!(
+    assert!(matches!(
         MeanSettings {
             max_iterations: 0,
             ..MeanSettings::default()
         }
-        .validate()
-        .is_err()
-    );
+        .validate(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "max_iterations",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -243,9 +246,15 @@ fn bad_statistics_inputs_are_errors() {
         frechet_mean(&m, &p, Some(&[-1.0]), &MeanSettings::default()),
         Err(Error::BadWeight { value }) if value == -1.0
     ));
-    assert!(frechet_mean(&m, &p, Some(&[1.0, 2.0]), &MeanSettings::default()).is_err());
+    assert!(matches!(
+        frechet_mean(&m, &p, Some(&[1.0, 2.0]), &MeanSettings::default()),
+        Err(geomimic::Error::Length { .. })
+    ));
     let wrong = points(2, &[vec![1.0, 0.0]]);
-    assert!(frechet_mean(&m, &wrong, None, &MeanSettings::default()).is_err());
+    assert!(matches!(
+        frechet_mean(&m, &wrong, None, &MeanSettings::default()),
+        Err(geomimic::Error::Length { .. })
+    ));
 }
 
 #[test]
@@ -442,10 +451,18 @@ fn the_newton_mean_is_the_fixed_point_of_eq_10() {
 }
 
 /// The dispatched mean (AVX2 where the CPU has it) is the baseline instruction set's, bit for
-/// bit: no multiply-add is fused, so the wider vectors change nothing but the speed.
+/// bit: no multiply-add is fused, so the wider vectors change nothing but the speed. On a CPU
+/// with AVX2 and FMA the dispatched path must be pulp's `V3` (or wider), so that two different
+/// paths are compared; the test prints which ones it compared.
 #[test]
 fn the_sphere_mean_has_the_same_bits_with_and_without_simd_dispatch() {
-    use geomimic::stats::sphere_mean::portable_mean;
+    use geomimic::stats::sphere_mean::{dispatched_instruction_set, portable_mean};
+    let dispatched = dispatched_instruction_set();
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        assert_ne!(dispatched, "Scalar", "this CPU has AVX2 and FMA");
+    }
+    eprintln!("compared: pulp's dispatched `{dispatched}` against the baseline `Scalar`");
     let mut rng = Rng::new(12);
     for (m, sd) in [
         (KnownManifold::sphere(2), 0.4),
@@ -464,7 +481,7 @@ fn the_sphere_mean_has_the_same_bits_with_and_without_simd_dispatch() {
                 .expect("valid")
                 .expect("a sphere");
             assert!(fit.iterations > 2, "{m:?}: the chord steps are exercised");
-            assert_eq!(fit, portable, "{m:?}");
+            assert_eq!(fit, portable, "{m:?}: `{dispatched}` against `Scalar`");
         }
     }
 }

@@ -368,9 +368,27 @@ fn object_specs_parse_and_reject() {
     let o: ObjectSpec = "sphere:radius=0.037".parse().expect("sphere");
     assert_eq!(o.primitive, geomimic::object::Primitive::Sphere);
     assert_eq!(o.to_string(), "sphere:radius=0.037");
-    assert!("cone:radius=1".parse::<ObjectSpec>().is_err());
-    assert!("box:x=-1".parse::<ObjectSpec>().is_err());
-    assert!("box:x".parse::<ObjectSpec>().is_err());
+    assert!(matches!(
+        "cone:radius=1".parse::<ObjectSpec>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "object",
+            ..
+        })
+    ));
+    assert!(matches!(
+        "box:x=-1".parse::<ObjectSpec>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "object",
+            ..
+        })
+    ));
+    assert!(matches!(
+        "box:x".parse::<ObjectSpec>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "object",
+            ..
+        })
+    ));
 }
 
 #[test]
@@ -459,7 +477,13 @@ fn names_of_primitives_datasets_and_units_round_trip() {
             format!("\"{}\"", p.name())
         );
     }
-    assert!("cone".parse::<Primitive>().is_err());
+    assert!(matches!(
+        "cone".parse::<Primitive>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "object",
+            ..
+        })
+    ));
     for d in Dataset::ALL {
         assert_eq!(d.name().parse::<Dataset>().expect("dataset"), d);
         assert_eq!(
@@ -475,7 +499,13 @@ fn names_of_primitives_datasets_and_units_round_trip() {
     for (name, metres) in [("m", 1.0), ("cm", 0.01), ("mm", 0.001)] {
         assert_eq!(name.parse::<LengthUnit>().expect("unit").metres(), metres);
     }
-    assert!("inch".parse::<LengthUnit>().is_err());
+    assert!(matches!(
+        "inch".parse::<LengthUnit>(),
+        Err(geomimic::Error::InvalidSetting {
+            field: "length-unit",
+            ..
+        })
+    ));
 }
 
 #[test]
