@@ -3,7 +3,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use geomimic::robot::{JointKind, Robot};
+use geomimic::robot::Robot;
 use serde::Serialize;
 
 /// Arguments of `geomimic robot`.
@@ -68,7 +68,7 @@ struct FkReport<'a> {
 #[derive(Serialize)]
 struct JointReport<'a> {
     name: &'a str,
-    kind: JointKind,
+    kind: &'static str,
     parent: &'a str,
     child: &'a str,
     lower: Option<f64>,
@@ -138,7 +138,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Command::Info(a) => {
             let robot = load(&a.urdf)?;
-            let finite = |v: f64| v.is_finite().then_some(v);
             let report = InfoReport {
                 name: &robot.name,
                 root: &robot.root,
@@ -148,11 +147,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     .iter()
                     .map(|j| JointReport {
                         name: &j.name,
-                        kind: j.kind,
+                        kind: j.urdf_type(),
                         parent: &j.parent,
                         child: &j.child,
-                        lower: finite(j.lower),
-                        upper: finite(j.upper),
+                        lower: j.limits.as_ref().map(|r| r.start),
+                        upper: j.limits.as_ref().map(|r| r.end),
                         velocity: j.velocity,
                         mimic: j.mimic,
                     })
@@ -185,7 +184,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     let kind = if j.mimic {
                         "mimic".to_string()
                     } else {
-                        format!("{:?}", j.kind).to_lowercase()
+                        j.kind.to_string()
                     };
                     writeln!(
                         out,

@@ -308,8 +308,9 @@ impl<'a> IlqrProblem<'a> {
         let mut b = 0.0;
         let (w, m) = (settings.barrier_weight, settings.barrier_margin);
         for (i, (joint, &qi)) in self.chain.joints.iter().zip(q).enumerate() {
-            let lo = joint.lower + m - qi;
-            let hi = qi - (joint.upper - m);
+            let (lower, upper) = joint.bounds();
+            let lo = lower + m - qi;
+            let hi = qi - (upper - m);
             let (mut g, mut h) = (0.0, 0.0);
             if lo > 0.0 {
                 b += w * lo * lo;

@@ -356,10 +356,11 @@ pub fn dls_step(
                 continue;
             }
             let next = q[i] + dt * qdot[i];
-            let limit = if next > j.upper {
-                j.upper
-            } else if next < j.lower {
-                j.lower
+            let (lower, upper) = j.bounds();
+            let limit = if next > upper {
+                upper
+            } else if next < lower {
+                lower
             } else {
                 continue;
             };
@@ -374,7 +375,7 @@ pub fn dls_step(
                 .iter()
                 .zip(chain.joints.iter())
                 .zip(qdot.iter())
-                .map(|((&qi, j), &vi)| (qi + dt * vi).clamp(j.lower, j.upper))
+                .map(|((&qi, j), &vi)| j.clamp(qi + dt * vi))
                 .collect();
         }
     }
@@ -382,7 +383,7 @@ pub fn dls_step(
     q.iter()
         .zip(chain.joints.iter())
         .zip(held.iter())
-        .map(|((&qi, j), h)| (qi + dt * h.unwrap_or(0.0)).clamp(j.lower, j.upper))
+        .map(|((&qi, j), h)| j.clamp(qi + dt * h.unwrap_or(0.0)))
         .collect()
 }
 

@@ -1167,7 +1167,7 @@ fn dls_at_a_limit_gives_the_clamped_joints_share_to_the_others() {
     let robot = geomimic::robot::Robot::panda().expect("panda");
     let chain = robot.chain(robot.default_frame()).expect("chain");
     let mut q = geomimic::robot::PANDA_HOME.to_vec();
-    let lo = chain.joints[5].lower;
+    let lo = chain.joints[5].bounds().0;
     q[5] = lo + 1e-4;
     let settings = ImpedanceSettings::default();
     let twist = nalgebra::Vector6::new(0.0, 0.0, 0.0, 0.0, 0.5, 0.0);
@@ -1185,7 +1185,7 @@ fn dls_at_a_limit_gives_the_clamped_joints_share_to_the_others() {
         .iter()
         .zip(&chain.joints)
         .zip(qdot.iter())
-        .map(|((qi, j), v)| (qi + dt * v).clamp(j.lower, j.upper))
+        .map(|((qi, j), v)| j.clamp(qi + dt * v))
         .collect();
     assert_eq!(clamped[5], lo, "the wrist would pass its limit");
     let lost = (achieved(&clamped) - twist).norm() / twist.norm();

@@ -42,7 +42,9 @@ fn inverse_kinematics_reaches_the_pose_of_a_drawn_configuration() {
         let q: Vec<f64> = PANDA_HOME
             .iter()
             .zip(&chain.joints)
-            .map(|(h, j)| (h + rng.uniform(-0.6, 0.6)).clamp(j.lower + 0.05, j.upper - 0.05))
+            .map(|(h, j)| {
+                (h + rng.uniform(-0.6, 0.6)).clamp(j.bounds().0 + 0.05, j.bounds().1 - 0.05)
+            })
             .collect();
         let target = frame_pose(&chain, &q);
         let ik = inverse_kinematics(&chain, &target, &PANDA_HOME, &settings);

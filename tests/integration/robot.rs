@@ -120,7 +120,7 @@ fn jacobian_matches_central_differences() {
             let q: Vec<f64> = chain
                 .joints
                 .iter()
-                .map(|j| rng.uniform(j.lower + 1e-3, j.upper - 1e-3))
+                .map(|j| rng.uniform(j.bounds().0 + 1e-3, j.bounds().1 - 1e-3))
                 .collect();
             let j = chain
                 .forward(&q, true)
@@ -188,6 +188,55 @@ fn urdf_structure_is_read() {
         Robot::from_urdf_str("not xml", "test"),
         Err(geomimic::Error::Urdf { .. })
     ));
+}
+
+/// Joint kinds as the URDF gives them: the kind carries its unit axis, a revolute or prismatic
+/// joint its limits, a continuous one none (`k`'s model); values outside are refused, a
+/// continuous joint takes any finite value.
+#[test]
+fn joint_kinds_carry_their_axis_and_limits() {
+    use geomimic::robot::JointKind;
+    let urdf = r#"<robot name="kinds">
+  <link name="base"/><link name="a"/><link name="b"/><link name="tip"/>
+  <joint name="turn" type="continuous"><parent link="base"/><child link="a"/>
+    <axis xyz="0 0 2"/></joint>
+  <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+    <axis xyz="3 0 4"/><limit lower="-0.1" upper="0.25" effort="1" velocity="0.5"/></joint>
+  <joint name="tip" type="fixed"><parent link="b"/><child link="tip"/></joint>
+</robot>"#;
+    let robot = Robot::from_urdf_str(urdf, "kinds.urdf").expect("urdf");
+    let [turn, slide, tip] = [&robot.joints[0], &robot.joints[1], &robot.joints[2]];
+    let axis = |j: &geomimic::robot::Joint| j.kind.axis().map(|a| a.into_inner());
+    assert!(matches!(turn.kind, JointKind::Rotational { .. }));
+    assert_eq!(axis(turn), Some(nalgebra::Vector3::z()));
+    assert_eq!(
+        (turn.limits.clone(), turn.urdf_type()),
+        (None, "continuous")
+    );
+    assert!(matches!(slide.kind, JointKind::Linear { .. }));
+    // (3, 0, 4) / 5.
+    assert_eq!(axis(slide), Some(nalgebra::Vector3::new(0.6, 0.0, 0.8)));
+    assert_eq!(
+        (slide.limits.clone(), slide.urdf_type()),
+        (Some(-0.1..0.25), "prismatic")
+    );
+    assert_eq!(
+        (tip.kind, tip.urdf_type(), axis(tip)),
+        (JointKind::Fixed, "fixed", None)
+    );
+    let chain = robot.chain("tip").expect("chain");
+    assert!(chain.check(&[100.0, 0.25]).is_ok());
+    assert!(matches!(
+        chain.check(&[0.0, 0.3]),
+        Err(geomimic::Error::JointOutOfLimit { ref joint, lo, hi, .. })
+            if joint == "slide" && (lo, hi) == (-0.1, 0.25)
+    ));
+    // The slide moves the tip along its unit axis by q.
+    let p = chain.forward(&[0.0, 0.2], false).expect("fk").position;
+    assert!(
+        (p - nalgebra::Vector3::new(0.12, 0.0, 0.16)).norm() < 1e-15,
+        "{p}"
+    );
 }
 
 /// A chain whose joints turn about x, y and -z (the general Rodrigues path and the `-z` fast
