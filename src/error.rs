@@ -240,12 +240,24 @@ pub enum Error {
     NoTakes,
 
     /// A stored Skill (`analysis.json`) is malformed.
-    #[error("malformed analysis: `{field}`: {reason}")]
+    #[error("{}malformed analysis: `{field}`: {reason}", in_file(path.as_deref()))]
     MalformedSkill {
-        /// The field (a path like `stages[2].candidates[0].mean`), or the file.
+        /// The file, where the Skill was read from one.
+        path: Option<PathBuf>,
+        /// The field, a path like `stages[2].candidates[0].mean`.
         field: String,
         /// What is wrong.
         reason: String,
+    },
+
+    /// A stored Skill (`analysis.json`) is not the JSON it should be.
+    #[error("{}: not an analysis: {source}", path.display())]
+    SkillJson {
+        /// The file.
+        path: PathBuf,
+        /// serde_json's error (line and column).
+        #[source]
+        source: serde_json::Error,
     },
 
     /// A (regularised) covariance is not positive definite, so no density can be computed.
@@ -577,12 +589,25 @@ pub enum Error {
     },
 
     /// The Rerun SDK refused data or could not encode the recording.
-    #[error("{}: Rerun: {reason}", path.display())]
+    #[error("{}: Rerun: {source}", path.display())]
     Rerun {
         /// The `.rrd` file.
         path: PathBuf,
-        /// The SDK's message.
-        reason: String,
+        /// The SDK's error.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+
+    /// A settings file (TOML) cannot be read as the settings it should hold.
+    #[error("{}: {what}: {source}", path.display())]
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// What it holds (`analysis settings`, `trial settings`, ...).
+        what: &'static str,
+        /// The TOML parser's error (line, column and the field), boxed: it is large.
+        #[source]
+        source: Box<toml::de::Error>,
     },
 
     /// Two bundles of different analyses cannot be compared.
@@ -638,4 +663,10 @@ pub enum Error {
         /// How it does not fit.
         reason: String,
     },
+}
+
+/// `"FILE: "` for an error that may name its file.
+fn in_file(path: Option<&std::path::Path>) -> String {
+    path.map(|p| format!("{}: ", p.display()))
+        .unwrap_or_default()
 }

@@ -8,16 +8,17 @@ use serde::de::DeserializeOwned;
 use crate::error::{Error, Result};
 
 /// Reads the TOML file `path` into `T` (serde defaults for anything left out). An unreadable
-/// file is [`Error::Io`]; a malformed one or an unknown key is [`Error::InvalidSetting`] whose
-/// `field` is `what` and whose reason names the file and the position toml reports. Callers
+/// file is [`Error::Io`]; a malformed one or an unknown key is [`Error::Toml`], which names
+/// the file and `what` and keeps toml's error (with its position) as its source. Callers
 /// validate the result.
 pub fn read_toml<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    toml::from_str(&text).map_err(|e| Error::InvalidSetting {
-        field: what,
-        reason: format!("{}: {e}", path.display()),
+    toml::from_str(&text).map_err(|source| Error::Toml {
+        path: path.to_path_buf(),
+        what,
+        source: Box::new(source),
     })
 }

@@ -92,6 +92,7 @@ impl StartSampler {
         let cov = &skill.start_covariance;
         if cov.shape() != (d, d) {
             return Err(Error::MalformedSkill {
+                path: None,
                 field: "start_covariance".into(),
                 reason: format!("must be {d} x {d}, got {} x {}", cov.nrows(), cov.ncols()),
             });

@@ -63,7 +63,7 @@ impl Writer {
     fn new(path: &Path, recording_id: &str) -> Result<Self> {
         let err = |e: rerun::RecordingStreamError| Error::Rerun {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            source: Box::new(e),
         };
         let (rec, storage) = rerun::RecordingStreamBuilder::new("geomimic")
             .recording_id(recording_id.to_string())
@@ -90,10 +90,10 @@ impl Writer {
         (ID_TIME << 64) | self.next as u128
     }
 
-    fn error(&self, e: impl std::fmt::Display) -> Error {
+    fn error(&self, e: impl std::error::Error + Send + Sync + 'static) -> Error {
         Error::Rerun {
             path: self.path.clone(),
-            reason: e.to_string(),
+            source: Box::new(e),
         }
     }
 

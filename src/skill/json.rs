@@ -163,6 +163,7 @@ fn seven_pose(field: &str, v: &[f64; 7]) -> Result<Pose3> {
 
 fn malformed(field: &str, reason: String) -> Error {
     Error::MalformedSkill {
+        path: None,
         field: field.to_string(),
         reason,
     }
@@ -260,10 +261,26 @@ impl Skill {
 
     /// Reads a Skill from `analysis.json`'s text; `source` names it in errors.
     pub fn from_json(text: &[u8], source: &Path) -> Result<Self> {
-        let j: SkillJson = serde_json::from_slice(text).map_err(|e| Error::MalformedSkill {
-            field: source.display().to_string(),
-            reason: e.to_string(),
+        let j: SkillJson = serde_json::from_slice(text).map_err(|e| Error::SkillJson {
+            path: source.to_path_buf(),
+            source: e,
         })?;
+        Self::from_parsed(j).map_err(|e| match e {
+            Error::MalformedSkill {
+                path: None,
+                field,
+                reason,
+            } => Error::MalformedSkill {
+                path: Some(source.to_path_buf()),
+                field,
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// The Skill of parsed `analysis.json`, checked field by field.
+    fn from_parsed(j: SkillJson) -> Result<Self> {
         if j.dimension != 2 && j.dimension != 3 {
             return Err(malformed(
                 "dimension",

@@ -327,6 +327,7 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
     };
     for st in stages {
         let fit = st.fit(st.selected).ok_or_else(|| Error::MalformedSkill {
+            path: None,
             field: format!("stages[{}].selected", st.index),
             reason: format!("`{}` has no fit", st.selected.name()),
         })?;

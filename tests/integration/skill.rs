@@ -104,14 +104,29 @@ fn malformed_analysis_json_names_the_field() {
     v["stages"][1]["candidates"][0]["mean"] = serde_json::json!(null);
     let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
         .expect_err("malformed");
-    assert!(e.to_string().contains("stages[1].candidates[0]"), "{e}");
+    assert!(
+        matches!(&e, geomimic::Error::MalformedSkill { path: Some(p), field, .. }
+            if p.as_path() == std::path::Path::new("a.json") && field.starts_with("stages[1].candidates[0]")),
+        "{e:?}"
+    );
     let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
     v["stages"][0]["selected"] = serde_json::json!("conical");
     let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
         .expect_err("unknown system");
     assert!(e.to_string().contains("conical"), "{e}");
     let e = Skill::from_json(b"{\"name\": 1}", std::path::Path::new("a.json")).expect_err("bad");
-    assert!(e.to_string().contains("a.json"), "{e}");
+    assert!(
+        matches!(&e, geomimic::Error::SkillJson { path, .. } if path.as_path() == std::path::Path::new("a.json")),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string().starts_with("a.json: not an analysis: "),
+        "{e}"
+    );
+    assert!(
+        std::error::Error::source(&e).is_some(),
+        "serde_json's error kept"
+    );
 }
 
 #[test]
@@ -196,4 +211,24 @@ fn end_poses_and_the_start_covariance_come_from_the_takes() {
             );
         }
     }
+}
+
+/// A settings file that is not the TOML it should be names the file and keeps toml's error
+/// (with its line) as the source.
+#[test]
+fn a_malformed_settings_file_keeps_the_toml_error_as_source() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "name = \"x\"\nrecordings = [\n").expect("write");
+    let e = geomimic::skill::AnalysisSettings::from_file(&path).expect_err("malformed");
+    assert!(
+        matches!(&e, geomimic::Error::Toml { path: p, .. } if *p == path),
+        "{e:?}"
+    );
+    let source = std::error::Error::source(&e).expect("toml's error kept");
+    assert!(source.to_string().contains("line 2"), "{source}");
+    assert!(
+        e.to_string().starts_with(&path.display().to_string()),
+        "{e}"
+    );
 }
