@@ -50,7 +50,7 @@ fn bench(c: &mut Criterion) {
             }
         })
         .collect();
-    let track = Track::new(3, knots).expect("track");
+    let track = Track::new(geomimic::coords::Dimension::Spatial, knots).expect("track");
     let ilqr = IlqrProblem {
         chain: &chain,
         track: &track,

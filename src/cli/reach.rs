@@ -136,11 +136,11 @@ fn starts(target: &Pose3, n: usize, spread: f64, seed: u64, systems: &[System]) 
 /// Runs `geomimic reach`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let systems: Vec<System> = if args.system == "all" {
-        System::candidates(3).to_vec()
+        System::candidates(geomimic::coords::Dimension::Spatial).to_vec()
     } else {
         let s: System = args.system.parse()?;
         anyhow::ensure!(
-            s.applies_to(3),
+            s.applies_to(geomimic::coords::Dimension::Spatial),
             "--system {}: reaching is for 3-D systems (cartesian, cylindrical-x, cylindrical-y, cylindrical-z, spherical)",
             args.system
         );

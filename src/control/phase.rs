@@ -36,7 +36,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::coords::{Pose3, System};
+use crate::coords::{Dimension, Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::skill::{Skill, Strategy, planar};
@@ -105,7 +105,7 @@ pub struct Knot {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Track {
     /// 2 (planar) or 3.
-    pub dimension: usize,
+    pub dimension: Dimension,
     /// The knots, by increasing phase.
     pub knots: Vec<Knot>,
     manifolds: Vec<(System, KnownManifold)>,
@@ -173,7 +173,7 @@ fn bilinear_form(q: &DMatrix<f64>, u: &[f64], v: &[f64]) -> f64 {
 impl Track {
     /// A track from knots (phases increasing, at least two). Errors on a system that does not
     /// apply to `dimension` or phases out of order.
-    pub fn new(dimension: usize, knots: Vec<Knot>) -> Result<Self> {
+    pub fn new(dimension: Dimension, knots: Vec<Knot>) -> Result<Self> {
         if knots.len() < 2 || knots.windows(2).any(|w| w[1].phase <= w[0].phase) {
             return Err(Error::InvalidSetting {
                 field: "track",
@@ -384,7 +384,7 @@ impl Track {
     fn encode(&self, system: System, pose: &Pose3) -> Option<Ambient> {
         let mut out = [0.0; MAX_AMBIENT];
         let n = system.ambient_dim(self.dimension);
-        if self.dimension == 2 {
+        if self.dimension.is_planar() {
             system.encode2_into(&planar(pose), &mut out[..n]).ok()?;
         } else {
             system.encode3_into(pose, &mut out[..n]).ok()?;
@@ -454,7 +454,7 @@ impl Track {
         m.log_coords_jacobian_into(base, &y[..n], &mut l[..d * n]);
         // E: n x 6, e[i][k].
         let mut e = [[0.0; 6]; MAX_AMBIENT];
-        if self.dimension == 3 && system == System::Cartesian {
+        if self.dimension == Dimension::Spatial && system == System::Cartesian {
             let q = pose.orientation;
             let (w, u) = (q.w, q.imag());
             for i in 0..3 {

@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use nalgebra::{DMatrix, DVector};
 
 use crate::control::lqr::{LqrProblem, LqrStatus};
-use crate::coords::{Pose3, System};
+use crate::coords::{Dimension, Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::Manifold;
 
@@ -120,7 +120,7 @@ pub fn reach(
     settings: &ReachSettings,
 ) -> Result<Reaching> {
     settings.validate()?;
-    let manifold = system.manifold(3)?;
+    let manifold = system.manifold(Dimension::Spatial)?;
     let mu = system.encode3(target)?;
     let x0 = system.encode3(start)?;
     let d = manifold.dim();

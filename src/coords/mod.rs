@@ -98,6 +98,62 @@ impl Pose2 {
     }
 }
 
+/// Whether poses are planar (2-D: a position in the plane and a heading) or spatial (3-D: a
+/// position and a unit quaternion). Stored as the number 2 or 3.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
+#[serde(try_from = "usize", into = "usize")]
+pub enum Dimension {
+    /// 2-D poses.
+    Planar,
+    /// 3-D poses.
+    #[default]
+    Spatial,
+}
+
+impl Dimension {
+    /// 2 or 3.
+    pub fn get(self) -> usize {
+        match self {
+            Self::Planar => 2,
+            Self::Spatial => 3,
+        }
+    }
+
+    /// Whether the poses are planar.
+    pub fn is_planar(self) -> bool {
+        self == Self::Planar
+    }
+}
+
+impl TryFrom<usize> for Dimension {
+    type Error = Error;
+    fn try_from(n: usize) -> Result<Self> {
+        match n {
+            2 => Ok(Self::Planar),
+            3 => Ok(Self::Spatial),
+            _ => Err(Error::InvalidSetting {
+                field: "dimension",
+                reason: format!("must be 2 or 3, got {n}"),
+            }),
+        }
+    }
+}
+
+impl From<Dimension> for usize {
+    fn from(d: Dimension) -> usize {
+        d.get()
+    }
+}
+
+impl fmt::Display for Dimension {
+    /// `2` or `3`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.get())
+    }
+}
+
 /// A set of poses of one dimension.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PoseSet {
@@ -108,11 +164,11 @@ pub enum PoseSet {
 }
 
 impl PoseSet {
-    /// 2 or 3.
-    pub fn dimension(&self) -> usize {
+    /// Planar or spatial.
+    pub fn dimension(&self) -> Dimension {
         match self {
-            Self::Planar(_) => 2,
-            Self::Spatial(_) => 3,
+            Self::Planar(_) => Dimension::Planar,
+            Self::Spatial(_) => Dimension::Spatial,
         }
     }
 
@@ -213,8 +269,8 @@ const KNOWN: &str = "cartesian, cylindrical-x, cylindrical-y, cylindrical-z, sph
 impl System {
     /// The candidates for poses of `dimension` (2 or 3), in their reporting order (ties in the
     /// selection go to the first).
-    pub fn candidates(dimension: usize) -> &'static [System] {
-        if dimension == 2 {
+    pub fn candidates(dimension: Dimension) -> &'static [System] {
+        if dimension.is_planar() {
             &CANDIDATES_2D
         } else {
             &CANDIDATES_3D
@@ -234,15 +290,15 @@ impl System {
     }
 
     /// Whether the system applies to poses of `dimension`.
-    pub fn applies_to(self, dimension: usize) -> bool {
+    pub fn applies_to(self, dimension: Dimension) -> bool {
         match self {
-            Self::Cartesian => dimension == 2 || dimension == 3,
-            Self::Cylindrical(_) | Self::Spherical => dimension == 3,
-            Self::Polar => dimension == 2,
+            Self::Cartesian => true,
+            Self::Cylindrical(_) | Self::Spherical => dimension == Dimension::Spatial,
+            Self::Polar => dimension == Dimension::Planar,
         }
     }
 
-    fn check(self, dimension: usize) -> Result<()> {
+    fn check(self, dimension: Dimension) -> Result<()> {
         if self.applies_to(dimension) {
             Ok(())
         } else {
@@ -251,11 +307,13 @@ impl System {
     }
 
     /// The product manifold of the system's points for poses of `dimension` (Table 2).
-    pub fn manifold(self, dimension: usize) -> Result<KnownManifold> {
+    pub fn manifold(self, dimension: Dimension) -> Result<KnownManifold> {
         self.check(dimension)?;
         use KnownManifold as K;
         Ok(match (self, dimension) {
-            (Self::Cartesian, 3) => K::product(vec![K::euclidean(3), K::quaternion()]),
+            (Self::Cartesian, Dimension::Spatial) => {
+                K::product(vec![K::euclidean(3), K::quaternion()])
+            }
             (Self::Cylindrical(_), _) => K::product(vec![
                 K::euclidean(1),
                 K::sphere(1),
@@ -271,9 +329,9 @@ impl System {
     }
 
     /// Length of a point's ambient coordinates.
-    pub fn ambient_dim(self, dimension: usize) -> usize {
+    pub fn ambient_dim(self, dimension: Dimension) -> usize {
         match (self, dimension) {
-            (Self::Cartesian, 3) => 7,
+            (Self::Cartesian, Dimension::Spatial) => 7,
             (Self::Cylindrical(_), _) => 8,
             (Self::Spherical, _) => 8,
             (Self::Cartesian, _) => 4,
@@ -293,10 +351,12 @@ impl System {
     }
 
     /// Names of the tangent coordinates, in order.
-    pub fn tangent_labels(self, dimension: usize) -> Vec<String> {
+    pub fn tangent_labels(self, dimension: Dimension) -> Vec<String> {
         let ori = ["ori_x", "ori_y", "ori_z"];
         let mut v: Vec<String> = match (self, dimension) {
-            (Self::Cartesian, 3) => ["x", "y", "z"].iter().map(|s| s.to_string()).collect(),
+            (Self::Cartesian, Dimension::Spatial) => {
+                ["x", "y", "z"].iter().map(|s| s.to_string()).collect()
+            }
             (Self::Cylindrical(a), _) => {
                 vec![
                     "r".into(),
@@ -308,7 +368,7 @@ impl System {
             (Self::Cartesian, _) => vec!["x".into(), "y".into()],
             (Self::Polar, _) => vec!["r".into(), "theta".into()],
         };
-        if dimension == 3 {
+        if dimension == Dimension::Spatial {
             v.extend(ori.iter().map(|s| s.to_string()));
         } else {
             v.push("heading".into());
@@ -319,7 +379,7 @@ impl System {
     /// The local base frame at `position` (3-D): identity for Cartesian, the rotation about the
     /// axis by `theta` for cylindrical, the transport of the pole's frame to `I` for spherical.
     pub fn local_frame(self, position: &Vector3<f64>) -> Result<UnitQuaternion<f64>> {
-        self.check(3)?;
+        self.check(Dimension::Spatial)?;
         match self {
             Self::Cartesian => Ok(UnitQuaternion::identity()),
             Self::Cylindrical(a) => {
@@ -333,20 +393,20 @@ impl System {
                 }
                 pole_transport(&(position / r))
             }
-            Self::Polar => Err(wrong_dimension(self, 3)),
+            Self::Polar => Err(wrong_dimension(self, Dimension::Spatial)),
         }
     }
 
     /// Maps a 3-D pose to its point (ambient coordinates, see the module docs).
     pub fn encode3(self, pose: &Pose3) -> Result<Vec<f64>> {
-        let mut out = vec![0.0; self.ambient_dim(3)];
+        let mut out = vec![0.0; self.ambient_dim(Dimension::Spatial)];
         self.encode3_into(pose, &mut out)?;
         Ok(out)
     }
 
     /// [`System::encode3`] into a buffer of length [`System::ambient_dim`].
     pub fn encode3_into(self, pose: &Pose3, out: &mut [f64]) -> Result<()> {
-        self.check(3)?;
+        self.check(Dimension::Spatial)?;
         let p = &pose.position;
         let q = &pose.orientation;
         let put_q = |out: &mut [f64], q: &UnitQuaternion<f64>| {
@@ -377,7 +437,7 @@ impl System {
                 out[1..4].copy_from_slice(dir.as_slice());
                 put_q(&mut out[4..8], &(frame.inverse() * q));
             }
-            Self::Polar => return Err(wrong_dimension(self, 3)),
+            Self::Polar => return Err(wrong_dimension(self, Dimension::Spatial)),
         }
         Ok(())
     }
@@ -385,8 +445,8 @@ impl System {
     /// Maps a point back to its 3-D pose (the inverse of [`System::encode3`]). Sphere factors
     /// are normalised first.
     pub fn decode3(self, point: &[f64]) -> Result<Pose3> {
-        self.check(3)?;
-        check_len(point, self.ambient_dim(3))?;
+        self.check(Dimension::Spatial)?;
+        check_len(point, self.ambient_dim(Dimension::Spatial))?;
         let quat =
             |c: &[f64]| UnitQuaternion::from_quaternion(Quaternion::new(c[0], c[1], c[2], c[3]));
         Ok(match self {
@@ -413,15 +473,15 @@ impl System {
                     orientation: pole_transport(&dir)? * quat(&point[4..8]),
                 }
             }
-            Self::Polar => return Err(wrong_dimension(self, 3)),
+            Self::Polar => return Err(wrong_dimension(self, Dimension::Spatial)),
         })
     }
 
     /// Maps a point of a `dimension`-D system back to a 3-D pose: [`System::decode3`], or for
     /// a planar point [`System::decode2`] lifted to 3-D ([`Pose2::lifted`]: in `z = 0`,
     /// turned about `z`).
-    pub fn decode_lifted(self, dimension: usize, point: &[f64]) -> Result<Pose3> {
-        if dimension == 2 {
+    pub fn decode_lifted(self, dimension: Dimension, point: &[f64]) -> Result<Pose3> {
+        if dimension.is_planar() {
             Ok(self.decode2(point)?.lifted())
         } else {
             self.decode3(point)
@@ -430,14 +490,14 @@ impl System {
 
     /// Maps a 2-D pose to its point (ambient coordinates, see the module docs).
     pub fn encode2(self, pose: &Pose2) -> Result<Vec<f64>> {
-        let mut out = vec![0.0; self.ambient_dim(2)];
+        let mut out = vec![0.0; self.ambient_dim(Dimension::Planar)];
         self.encode2_into(pose, &mut out)?;
         Ok(out)
     }
 
     /// [`System::encode2`] into a buffer of length [`System::ambient_dim`].
     pub fn encode2_into(self, pose: &Pose2, out: &mut [f64]) -> Result<()> {
-        self.check(2)?;
+        self.check(Dimension::Planar)?;
         let (x, y) = (pose.position.x, pose.position.y);
         let (s, c) = pose.heading.sin_cos();
         match self {
@@ -460,8 +520,8 @@ impl System {
 
     /// Maps a point back to its 2-D pose; the heading is in (-pi, pi].
     pub fn decode2(self, point: &[f64]) -> Result<Pose2> {
-        self.check(2)?;
-        check_len(point, self.ambient_dim(2))?;
+        self.check(Dimension::Planar)?;
+        check_len(point, self.ambient_dim(Dimension::Planar))?;
         Ok(match self {
             Self::Cartesian => Pose2 {
                 position: Vector2::new(point[0], point[1]),
@@ -497,10 +557,10 @@ fn check_len(point: &[f64], expected: usize) -> Result<()> {
     }
 }
 
-fn wrong_dimension(s: System, dimension: usize) -> Error {
+fn wrong_dimension(s: System, dimension: Dimension) -> Error {
     Error::WrongDimension {
         system: s.name(),
-        dimension,
+        dimension: dimension.get(),
     }
 }
 

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::coords::Pose3;
+use crate::coords::{Dimension, Pose3};
 use crate::error::{Error, Result};
 use crate::object::ObjectSpec;
 use crate::rng::Rng;
@@ -51,11 +51,11 @@ impl Dataset {
         }
     }
 
-    /// The dimension of its poses (2 or 3).
-    pub fn dimension(self) -> usize {
+    /// Whether its poses are planar or spatial.
+    pub fn dimension(self) -> Dimension {
         match self {
-            Self::PlanarGrasp | Self::PlanarBoxOpening => 2,
-            Self::Grasp3d | Self::BoxOpening3d => 3,
+            Self::PlanarGrasp | Self::PlanarBoxOpening => Dimension::Planar,
+            Self::Grasp3d | Self::BoxOpening3d => Dimension::Spatial,
         }
     }
 }

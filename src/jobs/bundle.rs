@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use super::Progress;
 use super::replay::{Outputs, sweep_into};
-use crate::coords::System;
+use crate::coords::{Dimension, System};
 use crate::error::{Error, Result};
 use crate::metrics::{self, Metrics, Provenance, Timings, TrialMetrics};
 use crate::replay::sweep::{Controller, Record, SweepPlan, strategies};
@@ -150,8 +150,8 @@ fn steps(s: &AnalysisSettings, trials: usize) -> Result<usize> {
     let dimension = match recordings.first() {
         Some(f) => crate::store::read_take(f)?
             .meta
-            .map_or(3, |m| m.dimension()),
-        None => 3,
+            .map_or(Dimension::Spatial, |m| m.dimension()),
+        None => Dimension::Spatial,
     };
     let systems = s
         .candidates

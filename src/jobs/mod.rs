@@ -60,7 +60,7 @@ pub fn load_skill_and_takes(path: &Path) -> Result<(Skill, Vec<TakeData>)> {
 /// The robot a skill runs on and its home configuration: the planar 3-DoF arm for a planar
 /// skill, the Panda for a spatial one.
 pub fn robot_for(skill: &Skill) -> Result<(Robot, Vec<f64>)> {
-    Ok(if skill.dimension == 2 {
+    Ok(if skill.dimension.is_planar() {
         (Robot::planar_arm()?, PLANAR_HOME.to_vec())
     } else {
         (Robot::panda()?, PANDA_HOME.to_vec())

@@ -44,7 +44,7 @@ use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{IkSettings, frame_pose, inverse_kinematics};
-use crate::coords::{Pose3, System};
+use crate::coords::{Dimension, Pose3, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::object::Shape;
@@ -73,7 +73,7 @@ pub struct StartDraw {
 /// Draws trial starts (module docs).
 #[derive(Debug, Clone)]
 pub struct StartSampler {
-    dimension: usize,
+    dimension: Dimension,
     manifold: KnownManifold,
     mean: Vec<f64>,
     /// Lower Cholesky factor of the regularised covariance.
@@ -98,8 +98,8 @@ impl StartSampler {
             });
         }
         // Position coordinates first, then the rotation's: 3 + 3 in 3-D, 2 + 1 planar.
-        let positions = if dimension == 2 { 2 } else { 3 };
-        let rotation_coordinate_sd = if dimension == 2 {
+        let positions = if dimension.is_planar() { 2 } else { 3 };
+        let rotation_coordinate_sd = if dimension.is_planar() {
             START_ROTATION_SD
         } else {
             0.5 * START_ROTATION_SD
@@ -152,15 +152,15 @@ impl StartSampler {
     }
 }
 
-fn encode(dimension: usize, pose: &Pose3) -> Result<Vec<f64>> {
-    if dimension == 2 {
+fn encode(dimension: Dimension, pose: &Pose3) -> Result<Vec<f64>> {
+    if dimension.is_planar() {
         System::Cartesian.encode2(&planar(pose))
     } else {
         System::Cartesian.encode3(pose)
     }
 }
 
-fn decode(dimension: usize, point: &[f64]) -> Result<Pose3> {
+fn decode(dimension: Dimension, point: &[f64]) -> Result<Pose3> {
     System::Cartesian.decode_lifted(dimension, point)
 }
 
@@ -256,7 +256,7 @@ pub fn place_trial(
     rng: &mut Rng,
 ) -> Result<TrialStart> {
     let home_pose = frame_pose(chain, home);
-    let planar = sampler.dimension == 2;
+    let planar = sampler.dimension.is_planar();
     match placement {
         Placement::Home => {
             let start = sampler.draw(rng)?;

@@ -36,7 +36,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
-use crate::coords::Pose3;
+use crate::coords::{Dimension, Pose3};
 use crate::error::{Error, Result};
 use crate::object::{Hinge, ObjectSpec, Shape};
 use crate::stats::golden_section;
@@ -87,8 +87,8 @@ impl Symmetry {
     /// The symmetry of an object: its hinge if it has one, else its primitive's; planar tasks
     /// (`dimension` 2) rotate about the origin. `goals` (the demonstrated final poses) choose
     /// the grasped face of a box.
-    pub fn of(spec: &ObjectSpec, dimension: usize, goals: &[Pose3]) -> Result<Self> {
-        if dimension == 2 {
+    pub fn of(spec: &ObjectSpec, dimension: Dimension, goals: &[Pose3]) -> Result<Self> {
+        if dimension.is_planar() {
             return Ok(Self::Planar);
         }
         let shape = Shape::from_spec(spec)?;
@@ -388,7 +388,7 @@ pub struct Verdict {
 /// Judges a trial against the four criteria (module docs).
 pub fn judge(
     spec: &ObjectSpec,
-    dimension: usize,
+    dimension: Dimension,
     goals: &[Pose3],
     path: &TrialPath<'_>,
 ) -> Result<Verdict> {
@@ -401,7 +401,7 @@ pub fn judge(
     };
     let pose = match_final_pose(&symmetry, last, goals)?;
     let opening = match &spec.hinge {
-        Some(h) if dimension == 3 => {
+        Some(h) if dimension == Dimension::Spatial => {
             let positions: Vec<Vector3<f64>> = path.poses.iter().map(|p| p.position).collect();
             Some(check_opening(h, &positions)?)
         }

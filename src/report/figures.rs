@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::coords::{Pose2, Pose3, System};
+use crate::coords::{Dimension, Pose2, Pose3, System};
 use crate::error::{Error, Result};
 use crate::select::Criterion;
 use crate::skill::{Skill, StageCandidate, TakeData, planar};
@@ -365,7 +365,7 @@ fn demonstrations<DB: DrawingBackend>(
     let panels = body.split_evenly((1, 2));
     // The plotted points of each take: positions; for planar analyses the second panel shows
     // the heading over phase instead of the (empty) x-z plane.
-    let planar_heading = a.dimension == 2;
+    let planar_heading = a.dimension.is_planar();
     let phases: Vec<Vec<f64>> = input.demos.iter().map(TakeData::phases).collect();
     let points: Vec<Vec<nalgebra::Vector3<f64>>> = input
         .demos
@@ -468,9 +468,9 @@ fn stage_key<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, a: &Skill) -> Dr
 /// Scalar coordinates of a point of `system` for plotting. 3-D (position only): Cartesian
 /// x, y, z; cylindrical r, theta, h; spherical r, polar angle, azimuth. 2-D: Cartesian x, y,
 /// heading; polar r, theta, heading - theta.
-fn plot_coords(system: &str, dimension: usize, point: &[f64]) -> [f64; 3] {
+fn plot_coords(system: &str, dimension: Dimension, point: &[f64]) -> [f64; 3] {
     match (system, dimension) {
-        ("cartesian", 2) => [point[0], point[1], point[3].atan2(point[2])],
+        ("cartesian", Dimension::Planar) => [point[0], point[1], point[3].atan2(point[2])],
         ("polar", _) => [point[0], point[2].atan2(point[1]), point[4].atan2(point[3])],
         ("cartesian", _) => [point[0], point[1], point[2]],
         ("spherical", _) => [
@@ -483,9 +483,9 @@ fn plot_coords(system: &str, dimension: usize, point: &[f64]) -> [f64; 3] {
 }
 
 /// Whether plotted coordinate `row` of [`plot_coords`] is an angle on a circle (wraps at pi).
-fn is_angle(system: &str, dimension: usize, row: usize) -> bool {
+fn is_angle(system: &str, dimension: Dimension, row: usize) -> bool {
     match (system, dimension) {
-        ("cartesian", 2) => row == 2,
+        ("cartesian", Dimension::Planar) => row == 2,
         ("polar", _) => row >= 1,
         ("cartesian", _) => false,
         ("spherical", _) => row == 2,
@@ -493,9 +493,11 @@ fn is_angle(system: &str, dimension: usize, row: usize) -> bool {
     }
 }
 
-fn coord_labels(system: &str, dimension: usize) -> [String; 3] {
+fn coord_labels(system: &str, dimension: Dimension) -> [String; 3] {
     match (system, dimension) {
-        ("cartesian", 2) => ["x (m)".into(), "y (m)".into(), "heading (rad)".into()],
+        ("cartesian", Dimension::Planar) => {
+            ["x (m)".into(), "y (m)".into(), "heading (rad)".into()]
+        }
         ("polar", _) => [
             "r (m)".into(),
             "theta (rad)".into(),
@@ -515,9 +517,9 @@ fn coord_labels(system: &str, dimension: usize) -> [String; 3] {
 }
 
 /// A demonstrated pose as a point of `system` (`None` where it cannot be represented).
-fn demo_point(system: &str, dimension: usize, p: &Pose3) -> Option<Vec<f64>> {
+fn demo_point(system: &str, dimension: Dimension, p: &Pose3) -> Option<Vec<f64>> {
     let sys: System = system.parse().ok()?;
-    if dimension == 2 {
+    if dimension.is_planar() {
         sys.encode2(&planar(p)).ok()
     } else {
         sys.encode3(p).ok()
@@ -545,7 +547,7 @@ fn timelines<DB: DrawingBackend>(
         cylinders.push("cylindrical-z");
     }
     let dimension = a.dimension;
-    let shown: Vec<&str> = if dimension == 2 {
+    let shown: Vec<&str> = if dimension.is_planar() {
         vec!["cartesian", "polar"]
     } else {
         std::iter::once("cartesian")
@@ -617,7 +619,9 @@ fn timelines<DB: DrawingBackend>(
                     // Tangent coordinate of this position coordinate (spherical: the two S^2
                     // coordinates share the angles; their mean variance is shown).
                     let v = match (*system, row) {
-                        ("spherical", 1 | 2) if dimension == 3 => 0.5 * (c[(1, 1)] + c[(2, 2)]),
+                        ("spherical", 1 | 2) if dimension == Dimension::Spatial => {
+                            0.5 * (c[(1, 1)] + c[(2, 2)])
+                        }
                         _ => c[(row, row)],
                     };
                     v.max(0.0).sqrt()
@@ -754,7 +758,7 @@ fn timelines<DB: DrawingBackend>(
 /// manifold. Empty when the system or the factor is unavailable.
 fn shell_points(
     system: &str,
-    dimension: usize,
+    dimension: Dimension,
     mean: &[f64],
     cov: &nalgebra::DMatrix<f64>,
     directions: impl Iterator<Item = Vec<f64>>,
@@ -766,8 +770,8 @@ fn shell_points(
     let Ok(m) = sys.manifold(dimension) else {
         return (None, Vec::new());
     };
-    let pos = cov.view((0, 0), (dimension, dimension)).into_owned()
-        + nalgebra::DMatrix::identity(dimension, dimension) * 1e-12;
+    let d = dimension.get();
+    let pos = cov.view((0, 0), (d, d)).into_owned() + nalgebra::DMatrix::identity(d, d) * 1e-12;
     let Some(chol) = pos.cholesky() else {
         return (None, Vec::new());
     };
@@ -776,7 +780,7 @@ fn shell_points(
         .map(|u| {
             let c = &l * nalgebra::DVector::from_vec(u);
             let mut coords = vec![0.0; m.dim()];
-            coords[..dimension].copy_from_slice(c.as_slice());
+            coords[..d].copy_from_slice(c.as_slice());
             m.exp_coords(mean, &coords)
         })
         .collect();
@@ -797,7 +801,8 @@ pub(super) fn shell(
             vec![polar.sin() * az.cos(), polar.sin() * az.sin(), polar.cos()]
         })
     });
-    let (Some(sys), points) = shell_points(system, 3, mean, cov, directions) else {
+    let (Some(sys), points) = shell_points(system, Dimension::Spatial, mean, cov, directions)
+    else {
         return Vec::new();
     };
     points
@@ -877,7 +882,7 @@ pub(super) fn planar_ellipse(
         let a = std::f64::consts::TAU * i as f64 / 96.0;
         vec![a.cos(), a.sin()]
     });
-    let (Some(sys), points) = shell_points(system, 2, mean, cov, directions) else {
+    let (Some(sys), points) = shell_points(system, Dimension::Planar, mean, cov, directions) else {
         return Vec::new();
     };
     points.iter().filter_map(|p| sys.decode2(p).ok()).collect()
@@ -1045,7 +1050,7 @@ pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>
         demonstrations(input)
     );
     files.extend(write_timelines(dir, input)?);
-    if input.analysis.dimension == 3 {
+    if input.analysis.dimension == Dimension::Spatial {
         render!(files, dir, "ellipses", (1200, 560), ellipses(input));
     } else {
         render!(files, dir, "ellipses", (1300, 600), planar_ellipses(input));

@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use super::figures::{
     DrawResult, FigureInput, figure_error, legend, plane_chart, prepare, titled, write_timelines,
 };
-use crate::coords::Pose3;
+use crate::coords::{Dimension, Pose3};
 use crate::error::Result;
 use crate::object::Shape;
 use crate::replay::runs::RecordedRun;
@@ -28,8 +28,8 @@ const ARROW: f64 = 0.04;
 const ARROW_EVERY: usize = 40;
 
 /// The planes of the panels: (horizontal axis, vertical axis, labels).
-fn planes(dimension: usize) -> Vec<(usize, usize, &'static str, &'static str)> {
-    if dimension == 2 {
+fn planes(dimension: Dimension) -> Vec<(usize, usize, &'static str, &'static str)> {
+    if dimension.is_planar() {
         vec![(0, 1, "x (m)", "y (m)")]
     } else {
         vec![
@@ -73,7 +73,7 @@ fn approach(p: &Pose3) -> nalgebra::Vector3<f64> {
 /// One row of panels: `runs` in each plane, with the object.
 fn panel_row<DB: DrawingBackend>(
     cells: &[DrawingArea<DB, Shift>],
-    dimension: usize,
+    dimension: Dimension,
     shape: Option<&Shape>,
     runs: &[&RecordedRun],
     extent: &[nalgebra::Vector3<f64>],

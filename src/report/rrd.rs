@@ -33,6 +33,7 @@ use rerun::archetypes as ar;
 use rerun::log::{Chunk, ChunkId, RowId};
 use rerun::{AsComponents, Color, TimePoint, Timeline};
 
+use crate::coords::Dimension;
 use crate::coords::{Pose3, System};
 use crate::error::{Error, Result};
 use crate::object::Shape;
@@ -265,7 +266,7 @@ fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
         let c = colour(super::figures::stage_colour(st.index));
         let label = format!("stage {} ({})", st.index, st.selected.name());
         let entity = format!("world/stages/{}", st.index);
-        if st.selected == System::Cartesian && skill.dimension == 3 {
+        if st.selected == System::Cartesian && skill.dimension == Dimension::Spatial {
             let cov: Matrix3<f64> = fit.covariance.fixed_view::<3, 3>(0, 0).into_owned();
             let (half, rot) = ellipsoid(&cov);
             let centre = [fit.mean[0] as f32, fit.mean[1] as f32, fit.mean[2] as f32];
@@ -277,7 +278,7 @@ fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
                     .with_labels([label]),
             )?;
         } else {
-            let points: Vec<[f32; 3]> = if skill.dimension == 3 {
+            let points: Vec<[f32; 3]> = if skill.dimension == Dimension::Spatial {
                 super::figures::shell(st.selected.name(), fit.mean.as_slice(), &fit.covariance)
                     .iter()
                     .map(v32)

@@ -28,7 +28,7 @@ use std::str::FromStr;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::coords::{PoseSet, System};
+use crate::coords::{Dimension, PoseSet, System};
 use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::{FrechetMean, MeanSettings, RiemannianGaussian, Spectrum, spectrum};
@@ -89,7 +89,7 @@ pub struct SelectSettings {
 
 impl SelectSettings {
     /// Checks the settings against poses of `dimension`.
-    pub fn validate(&self, dimension: usize) -> Result<()> {
+    pub fn validate(&self, dimension: Dimension) -> Result<()> {
         self.mean.validate()?;
         if let Some(c) = &self.candidates {
             if c.is_empty() {
@@ -102,7 +102,7 @@ impl SelectSettings {
                 if !s.applies_to(dimension) {
                     return Err(Error::WrongDimension {
                         system: s.name(),
-                        dimension,
+                        dimension: dimension.get(),
                     });
                 }
             }
@@ -111,7 +111,7 @@ impl SelectSettings {
     }
 
     /// The candidates to compare, in the order of [`System::candidates`], without repetitions.
-    pub fn candidate_list(&self, dimension: usize) -> Vec<System> {
+    pub fn candidate_list(&self, dimension: Dimension) -> Vec<System> {
         System::candidates(dimension)
             .iter()
             .copied()
@@ -189,7 +189,7 @@ impl Candidate {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Selection {
     /// 2 or 3.
-    pub dimension: usize,
+    pub dimension: Dimension,
     /// Number of poses.
     pub count: usize,
     /// The deciding criterion.
@@ -253,7 +253,7 @@ pub fn encode_poses(
 /// Fits one candidate to points already mapped into its system.
 pub fn fit_candidate(
     system: System,
-    dimension: usize,
+    dimension: Dimension,
     points: &Points,
     settings: &MeanSettings,
 ) -> Result<CandidateFit> {

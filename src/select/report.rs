@@ -3,7 +3,7 @@
 use serde::Serialize;
 
 use super::{Candidate, CandidateFit, Selection};
-use crate::coords::System;
+use crate::coords::{Dimension, System};
 use crate::manifold::KnownManifold;
 
 /// A selection as written to JSON: `{"dimension", "count", "criterion", "selected",
@@ -11,7 +11,7 @@ use crate::manifold::KnownManifold;
 #[derive(Debug, Clone, Serialize)]
 pub struct SelectionReport {
     /// 2 or 3.
-    pub dimension: usize,
+    pub dimension: Dimension,
     /// Number of poses.
     pub count: usize,
     /// The deciding criterion.
@@ -121,7 +121,7 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn mean_report(system: System, dimension: usize, fit: &CandidateFit) -> MeanReport {
+fn mean_report(system: System, dimension: Dimension, fit: &CandidateFit) -> MeanReport {
     let g = &fit.gaussian;
     let factors = match &g.manifold {
         KnownManifold::Product(p) => p
@@ -138,7 +138,7 @@ fn mean_report(system: System, dimension: usize, fit: &CandidateFit) -> MeanRepo
             value: g.mean.clone(),
         }],
     };
-    let (position, orientation, heading) = if dimension == 3 {
+    let (position, orientation, heading) = if dimension == Dimension::Spatial {
         match system.decode3(&g.mean) {
             Ok(p) => (
                 p.position.iter().copied().collect(),

@@ -62,6 +62,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::control::{ManifoldLqr, Track};
+use crate::coords::Dimension;
 use crate::coords::Pose3;
 use crate::error::{Error, Result};
 use crate::object::Shape;
@@ -163,7 +164,7 @@ pub(crate) fn reference_paths(skills: &[&Skill]) -> Result<Vec<ReferencePath>> {
 
 /// Refuses a planar skill: guided trials run on the Panda.
 pub fn check_spatial(skill: &Skill) -> Result<()> {
-    if skill.dimension != 3 {
+    if skill.dimension != Dimension::Spatial {
         return Err(Error::InvalidSetting {
             field: "analyses",
             reason: format!(

@@ -64,7 +64,7 @@ pub fn write_guide_run(
     if let Some(o) = objects.get(last) {
         meta.object = o.skill.object.clone();
     }
-    meta.dimension = 3;
+    meta.dimension = crate::coords::Dimension::Spatial;
     meta.seed = Some(info.seed);
     meta.extra.insert("robot".into(), robot.name.clone());
     meta.extra.insert("frame".into(), chain.frame.clone());

@@ -254,7 +254,7 @@ pub fn run_guided_trial(
     });
     let verdict = judge(
         &fin.skill.object,
-        3,
+        crate::coords::Dimension::Spatial,
         &fin.skill.end_poses,
         &TrialPath {
             poses: &poses,

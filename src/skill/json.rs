@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::model::{
     Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm,
 };
-use crate::coords::{Pose3, System};
+use crate::coords::{Dimension, Pose3, System};
 use crate::error::{Error, Result};
 use crate::select::Criterion;
 use crate::stats::{EmStatus, Gmm, MeanStatus};
@@ -90,7 +90,7 @@ struct PrecisionJson {
 struct SkillJson {
     name: String,
     criterion: Criterion,
-    dimension: usize,
+    dimension: Dimension,
     /// The recordings' task.
     #[serde(default)]
     task: String,
@@ -281,12 +281,6 @@ impl Skill {
 
     /// The Skill of parsed `analysis.json`, checked field by field.
     fn from_parsed(j: SkillJson) -> Result<Self> {
-        if j.dimension != 2 && j.dimension != 3 {
-            return Err(malformed(
-                "dimension",
-                format!("must be 2 or 3, got {}", j.dimension),
-            ));
-        }
         let mut stages = Vec::with_capacity(j.stages.len());
         for (i, s) in j.stages.into_iter().enumerate() {
             let mut candidates = Vec::with_capacity(s.candidates.len());
@@ -416,7 +410,7 @@ impl Skill {
             ));
         }
         let start_covariance = matrix("start_covariance", &j.start_covariance)?;
-        let d = if j.dimension == 2 { 3 } else { 6 };
+        let d = if j.dimension.is_planar() { 3 } else { 6 };
         if start_covariance.shape() != (d, d) {
             return Err(malformed(
                 "start_covariance",

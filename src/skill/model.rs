@@ -2,7 +2,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::coords::System;
+use crate::coords::{Dimension, System};
 use crate::error::{Error, Result};
 use crate::manifold::Manifold;
 use crate::select::Criterion;
@@ -134,7 +134,7 @@ pub struct Skill {
     /// The deciding criterion.
     pub criterion: Criterion,
     /// 2 (planar) or 3.
-    pub dimension: usize,
+    pub dimension: Dimension,
     /// The task of the recordings (`grasp`, `box-opening`, ...), empty when they do not say.
     pub task: String,
     /// The object of the recordings (the same in every take): what trials are judged against.

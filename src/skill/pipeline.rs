@@ -10,7 +10,7 @@ use super::model::{
     blend, responsibilities, stage_precision,
 };
 use super::settings::{AnalysisSettings, Staging};
-use crate::coords::{Pose2, Pose3, PoseSet, System};
+use crate::coords::{Dimension, Pose2, Pose3, PoseSet, System};
 use crate::error::{Error, Result};
 use crate::manifold::{Manifold, Points};
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
@@ -26,7 +26,7 @@ pub struct TakeData {
     /// The take's file name.
     pub name: String,
     /// 2 for planar demonstrations, else 3.
-    pub dimension: usize,
+    pub dimension: Dimension,
     /// The task named in its metadata (empty without metadata).
     pub task: String,
     /// The object named in its metadata (the default, no primitive, without metadata).
@@ -50,7 +50,10 @@ impl TakeData {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default(),
-            dimension: t.meta.as_ref().map_or(3, |m| m.dimension()),
+            dimension: t
+                .meta
+                .as_ref()
+                .map_or(Dimension::Spatial, |m| m.dimension()),
             task: t.meta.as_ref().map(|m| m.task.clone()).unwrap_or_default(),
             object: t
                 .meta
@@ -118,7 +121,7 @@ pub fn planar(p: &Pose3) -> Pose2 {
 
 /// All samples of an analysis: phase, owning take, pose.
 struct Samples {
-    dimension: usize,
+    dimension: Dimension,
     phase: Vec<f64>,
     owner: Vec<usize>,
     poses: Vec<Pose3>,
@@ -140,8 +143,8 @@ impl Samples {
             if t.dimension != dimension {
                 return Err(Error::MixedDimensions {
                     take: t.name.clone(),
-                    dimension: t.dimension,
-                    expected: dimension,
+                    dimension: t.dimension.get(),
+                    expected: dimension.get(),
                 });
             }
             if t.samples.is_empty() {
@@ -163,7 +166,7 @@ impl Samples {
 
     /// The poses of `idx` as the selection takes them (planar: position and heading).
     fn set(&self, idx: impl Iterator<Item = usize>) -> PoseSet {
-        if self.dimension == 2 {
+        if self.dimension.is_planar() {
             PoseSet::Planar(idx.map(|i| planar(&self.poses[i])).collect())
         } else {
             PoseSet::Spatial(idx.map(|i| self.poses[i]).collect())
@@ -174,7 +177,7 @@ impl Samples {
 /// Step 2: the staging GMM on `[phase, position]`, its components in time order, and the stage
 /// of every sample.
 fn staging(settings: &AnalysisSettings, s: &Samples) -> Result<(GmmFit, Vec<usize>)> {
-    let (n, k, d) = (s.len(), settings.stages, 1 + s.dimension);
+    let (n, k, d) = (s.len(), settings.stages, 1 + s.dimension.get());
     let data = DMatrix::from_fn(n, d, |i, j| {
         if j == 0 {
             s.phase[i]
@@ -351,13 +354,13 @@ fn precision(stages: &[Stage], gmm: &Gmm, grid: &[f64]) -> Result<Precision> {
 /// every Gaussian of the skill ([`frechet_mean_known`], from the extrinsic mean with the
 /// quaternions aligned to the first take's hemisphere), and its covariance
 /// `1/N sum_i c_i c_i^T`, `c_i = Log_mu(x_i)` in tangent coordinates at the mean.
-fn start_gaussian(takes: &[TakeData], dimension: usize) -> Result<(Pose3, DMatrix<f64>)> {
+fn start_gaussian(takes: &[TakeData], dimension: Dimension) -> Result<(Pose3, DMatrix<f64>)> {
     let system = System::Cartesian;
     let m = system.manifold(dimension)?;
     let mut points = Points::with_capacity(m.ambient_dim(), takes.len());
     for t in takes {
         if let Some(&(_, p)) = t.samples.first() {
-            points.push(&if dimension == 2 {
+            points.push(&if dimension.is_planar() {
                 system.encode2(&planar(&p))?
             } else {
                 system.encode3(&p)?

@@ -5,6 +5,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use crate::coords::Dimension;
 use crate::error::{Error, Result};
 use crate::object::ObjectSpec;
 
@@ -63,9 +64,9 @@ pub struct RecordingMeta {
     pub geomimic_version: String,
     /// Generator seed, for generated data.
     pub seed: Option<u64>,
-    /// The dimension of the demonstrated poses: 2 (planar) or 3. Stored as the key
-    /// `dimension`; a recording without it is 3-D.
-    pub dimension: usize,
+    /// Whether the demonstrated poses are planar or spatial. Stored as the key `dimension`
+    /// (`2`); a recording without it is spatial.
+    pub dimension: Dimension,
     /// Further key-value pairs (sorted).
     pub extra: BTreeMap<String, String>,
 }
@@ -81,13 +82,13 @@ impl RecordingMeta {
             source_sha256: source_sha256.to_string(),
             geomimic_version: env!("CARGO_PKG_VERSION").to_string(),
             seed: None,
-            dimension: 3,
+            dimension: Dimension::Spatial,
             extra: BTreeMap::new(),
         }
     }
 
-    /// The dimension of the demonstrated poses (2 or 3).
-    pub fn dimension(&self) -> usize {
+    /// Whether the demonstrated poses are planar or spatial.
+    pub fn dimension(&self) -> Dimension {
         self.dimension
     }
 
@@ -106,7 +107,7 @@ impl RecordingMeta {
         if let Some(seed) = self.seed {
             m.insert("seed".into(), seed.to_string());
         }
-        if self.dimension != 3 {
+        if self.dimension.is_planar() {
             m.insert("dimension".into(), self.dimension.to_string());
         }
         m
@@ -133,8 +134,8 @@ impl RecordingMeta {
             None => None,
         };
         let dimension = match map.get("dimension").map(String::as_str) {
-            None | Some("3") => 3,
-            Some("2") => 2,
+            None | Some("3") => Dimension::Spatial,
+            Some("2") => Dimension::Planar,
             Some(other) => {
                 return Err(Error::InvalidSetting {
                     field: "dimension",

@@ -344,7 +344,9 @@ fn the_start_mean_is_the_frechet_mean_of_the_first_poses() {
             take.samples[0].1
         })
         .collect();
-    let m = System::Cartesian.manifold(3).expect("manifold");
+    let m = System::Cartesian
+        .manifold(geomimic::coords::Dimension::Spatial)
+        .expect("manifold");
     let mean_step = |mu: &geomimic::coords::Pose3| -> f64 {
         let base = System::Cartesian.encode3(mu).expect("base");
         let mut sum = [0.0; 6];

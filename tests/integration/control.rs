@@ -25,7 +25,7 @@ fn cartesian_track(
             }
         })
         .collect();
-    geomimic::control::Track::new(3, knots).expect("track")
+    geomimic::control::Track::new(geomimic::coords::Dimension::Spatial, knots).expect("track")
 }
 
 /// The pose at `p` with the identity orientation.
@@ -473,7 +473,7 @@ mod phase {
         };
         let (pa, pb, pc) = (pose(0.30), pose(0.20), pose(0.10));
         let t = Track::new(
-            3,
+            geomimic::coords::Dimension::Spatial,
             vec![
                 knot(0.0, System::Cartesian, &pa),
                 knot(0.5, cz, &pb),

@@ -89,7 +89,7 @@ proptest! {
 
     #[test]
     fn three_d_round_trips(pose in pose_strategy()) {
-        for system in System::candidates(3) {
+        for system in System::candidates(geomimic::coords::Dimension::Spatial) {
             let p = &pose.position;
             // Stay away from the axes, the origin and the antipode.
             let far = match system {
@@ -113,7 +113,7 @@ proptest! {
     fn two_d_round_trips(x in -1.0..1.0f64, y in -1.0..1.0f64, h in -3.1..3.1f64) {
         prop_assume!(x.hypot(y) > 1e-3);
         let pose = Pose2 { position: Vector2::new(x, y), heading: h };
-        for system in System::candidates(2) {
+        for system in System::candidates(geomimic::coords::Dimension::Planar) {
             let back = system.decode2(&system.encode2(&pose).expect("representable")).expect("decodable");
             prop_assert!((back.position - pose.position).norm() < 1e-12);
             let dh = (back.heading - h).sin().abs() + (1.0 - (back.heading - h).cos());
@@ -264,7 +264,10 @@ fn systems_apply_to_their_dimension_only() {
         "cylindrical-w".parse::<System>(),
         Err(geomimic::Error::UnknownSystem { .. })
     ));
-    for s in System::candidates(3).iter().chain(System::candidates(2)) {
+    for s in System::candidates(geomimic::coords::Dimension::Spatial)
+        .iter()
+        .chain(System::candidates(geomimic::coords::Dimension::Planar))
+    {
         assert_eq!(s.name().parse::<System>().expect("round trip"), *s);
     }
 }

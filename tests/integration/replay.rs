@@ -63,7 +63,7 @@ fn a_cylinder_grasp_matches_from_any_side_and_flipped() {
     let can: ObjectSpec = "cylinder:radius=0.04,height=0.2".parse().expect("spec");
     let goal = pose([0.06, 0.0, 0.02], side_grasp());
     let goals = [goal];
-    let sym = Symmetry::of(&can, 3, &goals).expect("symmetry");
+    let sym = Symmetry::of(&can, geomimic::coords::Dimension::Spatial, &goals).expect("symmetry");
     assert_eq!(sym, Symmetry::AboutZ);
     // Turned 2 rad about the can's axis: the same grasp.
     let r = rz(2.0);
@@ -95,7 +95,7 @@ fn a_sphere_grasp_compares_the_centre_in_the_gripper_frame() {
     let ball: ObjectSpec = "sphere:radius=0.035".parse().expect("spec");
     let goal = pose([0.1, 0.0, 0.0], side_grasp());
     let goals = [goal];
-    let sym = Symmetry::of(&ball, 3, &goals).expect("symmetry");
+    let sym = Symmetry::of(&ball, geomimic::coords::Dimension::Spatial, &goals).expect("symmetry");
     assert_eq!(sym, Symmetry::AboutCentre);
     // Any rotation about the centre, applied to the whole pose.
     let r = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -1.1, 0.7));
@@ -130,7 +130,7 @@ fn a_box_grasp_slides_on_its_face_and_not_beyond() {
         pose([0.17, 0.0, 0.0], side_grasp()),
         pose([0.17, 0.02, 0.01], side_grasp()),
     ];
-    let sym = Symmetry::of(&b, 3, &goals).expect("symmetry");
+    let sym = Symmetry::of(&b, geomimic::coords::Dimension::Spatial, &goals).expect("symmetry");
     assert!(matches!(sym, Symmetry::BoxFace { axis: 0, .. }), "{sym:?}");
     // Elsewhere on the face: the same grasp.
     let f = pose([0.17, -0.08, 0.04], side_grasp());
@@ -205,7 +205,7 @@ fn verdict(poses: &[Pose3], command: Pose3, goals: &[Pose3]) -> geomimic::replay
         final_command: command,
         limit_violation: None,
     };
-    judge(&lid(), 3, goals, &path).expect("verdict")
+    judge(&lid(), geomimic::coords::Dimension::Spatial, goals, &path).expect("verdict")
 }
 
 #[test]
@@ -266,7 +266,7 @@ fn a_planar_grasp_turns_about_the_origin_without_a_flip() {
     let spec: ObjectSpec = "cylinder:radius=0.0375,height=0.23".parse().expect("spec");
     let goal = pose([0.1, 0.0, 0.0], rz(std::f64::consts::PI));
     let goals = [goal];
-    let sym = Symmetry::of(&spec, 2, &goals).expect("symmetry");
+    let sym = Symmetry::of(&spec, geomimic::coords::Dimension::Planar, &goals).expect("symmetry");
     assert_eq!(sym, Symmetry::Planar);
     let r = rz(-1.3);
     let f = pose((r * goal.position).into(), r * goal.orientation);
@@ -288,7 +288,7 @@ fn a_can_grasp_off_the_surface_or_through_the_can_fails() {
     let path = [pose([0.2, 0.0, 0.02], side_grasp()), off];
     let v = judge(
         &can,
-        3,
+        geomimic::coords::Dimension::Spatial,
         &goals,
         &TrialPath {
             poses: &path,
@@ -307,7 +307,7 @@ fn a_can_grasp_off_the_surface_or_through_the_can_fails() {
     ];
     let v = judge(
         &can,
-        3,
+        geomimic::coords::Dimension::Spatial,
         &goals,
         &TrialPath {
             poses: &through,
@@ -382,7 +382,9 @@ mod protocol {
                 0.05f64.powi(2)
             };
         }
-        let m = System::Cartesian.manifold(3).expect("manifold");
+        let m = System::Cartesian
+            .manifold(geomimic::coords::Dimension::Spatial)
+            .expect("manifold");
         let base = System::Cartesian.encode3(&skill.start_pose).expect("base");
         let mut rng = Rng::new(3);
         let n = 20_000;
@@ -668,7 +670,7 @@ fn each_bundled_bowl_grasp_matches_another_under_the_symmetry() {
         })
         .collect();
     let spec: ObjectSpec = "cylinder:radius=0.08,height=0.055".parse().expect("spec");
-    let sym = Symmetry::of(&spec, 3, &ends).expect("symmetry");
+    let sym = Symmetry::of(&spec, geomimic::coords::Dimension::Spatial, &ends).expect("symmetry");
     for (k, end) in ends.iter().enumerate() {
         let others: Vec<Pose3> = ends
             .iter()

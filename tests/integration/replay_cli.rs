@@ -92,7 +92,7 @@ fn replay_writes_tables_and_runs_that_other_commands_read() {
     assert!(take.warnings.is_empty(), "{:?}", take.warnings);
     let meta = take.meta.as_ref().expect("meta");
     assert_eq!(meta.kind, geomimic::store::RecordingKind::RobotRun);
-    assert_eq!(meta.dimension, 2);
+    assert_eq!(meta.dimension, geomimic::coords::Dimension::Planar);
     // /robot/ee_pose is the planar arm's FK of /robot/joint_states, sample by sample.
     let robot = geomimic::robot::Robot::planar_arm().expect("arm");
     let chain = robot.chain(robot.default_frame()).expect("chain");

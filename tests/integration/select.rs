@@ -29,7 +29,7 @@ fn worked_examples_match_the_independent_implementation() {
             let s = select(&poses, &settings).expect("selection");
             assert_eq!(s.count as u64, expected["count"].as_u64().expect("count"));
             assert_eq!(
-                s.dimension as u64,
+                s.dimension.get() as u64,
                 expected["dimension"].as_u64().expect("dim")
             );
             assert_eq!(

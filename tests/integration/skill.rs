@@ -134,7 +134,9 @@ fn strategies_ask_the_skill_for_reference_and_precision() {
     let skill = chips_can();
     let cz = System::Cylindrical(Axis::Z);
     let r = skill.reference(cz).expect("reference");
-    let m = cz.manifold(3).expect("manifold");
+    let m = cz
+        .manifold(geomimic::coords::Dimension::Spatial)
+        .expect("manifold");
     // On grid points the reference is the grid's; half way it is the geodesic midpoint.
     for j in [0, 37, 99] {
         let a = skill.reference_point(cz, r.phase[j]).expect("point");

@@ -488,7 +488,11 @@ fn names_of_primitives_datasets_and_units_round_trip() {
         assert_eq!(d.name().parse::<Dataset>().expect("dataset"), d);
         assert_eq!(
             d.dimension(),
-            if d.name().starts_with("planar") { 2 } else { 3 }
+            if d.name().starts_with("planar") {
+                geomimic::coords::Dimension::Planar
+            } else {
+                geomimic::coords::Dimension::Spatial
+            }
         );
     }
     let e = "conical".parse::<Dataset>().unwrap_err().to_string();
@@ -511,10 +515,10 @@ fn names_of_primitives_datasets_and_units_round_trip() {
 #[test]
 fn the_dimension_is_typed_metadata() {
     let mut meta = sample_meta();
-    assert_eq!(meta.dimension(), 3);
+    assert_eq!(meta.dimension(), geomimic::coords::Dimension::Spatial);
     // 3-D recordings carry no `dimension` key (as before it was recorded); planar ones say 2.
     assert!(!meta.to_map().contains_key("dimension"));
-    meta.dimension = 2;
+    meta.dimension = geomimic::coords::Dimension::Planar;
     let map = meta.to_map();
     assert_eq!(map.get("dimension").map(String::as_str), Some("2"));
     let back = RecordingMeta::from_map(&map).expect("read back");
