@@ -2,6 +2,19 @@
 //! `d <= 6`, `n` the arm's joints): plain loops over nalgebra's column-major storage into
 //! preallocated outputs. At these sizes a general GEMM's packing and the temporaries of
 //! operator expressions cost more than the arithmetic.
+//!
+//! **Cholesky factorisations, one per use.** geomimic factors symmetric positive definite
+//! matrices three ways, each where it fits:
+//! - nalgebra's `Cholesky`, for a matrix factored once: covariances and their
+//!   log-determinants ([`crate::stats::linalg::cholesky_log_det`]), the LQR's `R + B^T P B`,
+//!   and at fixed sizes (`Matrix6` in the impedance's damped least squares, the iLQR's
+//!   `N x N` blocks when the joint count is a constant);
+//! - faer's `llt`, for the batch iLQR's `(N-1) n` square normal matrix (A.7), where a blocked
+//!   factorisation pays;
+//! - [`cholesky_in_place`] here, for the recursive iLQR's `n x n` `Q_uu` with a run-time `n`:
+//!   one per knot in every backward pass, into a buffer reused across knots, where nalgebra's
+//!   `cholesky()` would take the matrix by value and allocate its factor each time. The pass is
+//!   what `cargo bench --bench control -- ilqr_iteration_panda_100_knots` measures.
 
 use nalgebra::DMatrix;
 

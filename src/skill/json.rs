@@ -281,118 +281,11 @@ impl Skill {
 
     /// The Skill of parsed `analysis.json`, checked field by field.
     fn from_parsed(j: SkillJson) -> Result<Self> {
-        let mut stages = Vec::with_capacity(j.stages.len());
-        for (i, s) in j.stages.into_iter().enumerate() {
-            let mut candidates = Vec::with_capacity(s.candidates.len());
-            for (k, c) in s.candidates.into_iter().enumerate() {
-                let field = format!("stages[{i}].candidates[{k}]");
-                let fit = match (c.excluded, c.determinant, c.metric_determinant, c.mean, c.covariance, c.precision, c.mean_status) {
-                    (true, ..) => None,
-                    (false, Some(d), Some(md), Some(mean), Some(cov), Some(q), Some(mean_status)) => Some(StageFit {
-                        determinant: d,
-                        metric_determinant: md,
-                        mean: vector(&format!("{field}.mean"), &mean)?,
-                        covariance: matrix(&format!("{field}.covariance"), &cov)?,
-                        precision: matrix(&format!("{field}.precision"), &q)?,
-                        mean_status,
-                    }),
-                    _ => return Err(malformed(&field, "a fitted candidate needs determinant, metric_determinant, mean, covariance, precision and mean_status".into())),
-                };
-                candidates.push(StageCandidate {
-                    system: c.name,
-                    fit,
-                });
-            }
-            stages.push(Stage {
-                index: s.index,
-                phase_range: s.phase_range,
-                samples: s.samples,
-                selected: s.selected,
-                metric_winner: s.winners.metric,
-                paper_winner: s.winners.paper,
-                candidates,
-            });
-        }
+        let stages = read_stages(j.stages)?;
+        let gmm = read_gmm(&j.gmm, stages.len())?;
         let g = j.gmm;
-        let gmm = Gmm {
-            weights: g.weights,
-            means: g
-                .means
-                .iter()
-                .enumerate()
-                .map(|(i, m)| vector(&format!("gmm.means[{i}]"), m))
-                .collect::<Result<_>>()?,
-            covariances: g
-                .covariances
-                .iter()
-                .enumerate()
-                .map(|(i, c)| matrix(&format!("gmm.covariances[{i}]"), c))
-                .collect::<Result<_>>()?,
-        };
-        if gmm.means.len() != stages.len()
-            || gmm.covariances.len() != stages.len()
-            || gmm.weights.len() != stages.len()
-        {
-            return Err(malformed(
-                "gmm",
-                format!("{} stages but {} components", stages.len(), gmm.means.len()),
-            ));
-        }
-        let mut references = Vec::with_capacity(j.references.len());
-        for (name, r) in j.references {
-            let system: System = name.parse()?;
-            if r.phase.len() < 2
-                || r.mean.len() != r.phase.len()
-                || r.covariance.len() != r.phase.len()
-            {
-                return Err(malformed(
-                    &format!("references.{name}"),
-                    "phase, mean and covariance need the same length, at least 2".into(),
-                ));
-            }
-            references.push(Reference {
-                system,
-                mean: r
-                    .mean
-                    .iter()
-                    .enumerate()
-                    .map(|(i, m)| vector(&format!("references.{name}.mean[{i}]"), m))
-                    .collect::<Result<_>>()?,
-                covariance: r
-                    .covariance
-                    .iter()
-                    .enumerate()
-                    .map(|(i, c)| matrix(&format!("references.{name}.covariance[{i}]"), c))
-                    .collect::<Result<_>>()?,
-                phase: r.phase,
-            });
-        }
-        // In reporting order, as the analysis made them.
-        let order = System::candidates(j.dimension);
-        references.sort_by_key(|r| {
-            order
-                .iter()
-                .position(|s| *s == r.system)
-                .unwrap_or(usize::MAX)
-        });
-        let p = j.precision;
-        let precision = Precision {
-            matrices: p
-                .matrices
-                .iter()
-                .enumerate()
-                .map(|(i, m)| matrix(&format!("precision.matrices[{i}]"), m))
-                .collect::<Result<_>>()?,
-            stages: p
-                .stages
-                .iter()
-                .enumerate()
-                .map(|(i, m)| matrix(&format!("precision.stages[{i}]"), m))
-                .collect::<Result<_>>()?,
-            phase: p.phase,
-            responsibilities: p.responsibilities,
-            selected: p.selected,
-        };
+        let references = read_references(j.references, j.dimension)?;
+        let precision = read_precision(j.precision)?;
         if !(j.duration_s.is_finite() && j.duration_s > 0.0) {
             return Err(malformed(
                 "duration_s",
@@ -467,9 +360,10 @@ impl Skill {
     /// its demonstrations agree in best.
     ///
     /// ```
+    /// use geomimic::coords::Dimension;
     /// use geomimic::skill::Skill;
     /// let skill = Skill::read("reports/baselines/planar-grasp/analysis.json".as_ref())?;
-    /// assert_eq!((skill.name.as_str(), skill.dimension), ("planar-grasp", 2));
+    /// assert_eq!((skill.name.as_str(), skill.dimension), ("planar-grasp", Dimension::Planar));
     /// for stage in &skill.stages {
     ///     println!("{:?}: {}", stage.phase_range, stage.selected);
     /// }
@@ -482,4 +376,132 @@ impl Skill {
         })?;
         Self::from_json(&bytes, path)
     }
+}
+
+/// The stages with their candidates, checked: a fitted candidate has every part of its fit.
+fn read_stages(json: Vec<StageJson>) -> Result<Vec<Stage>> {
+    let mut stages = Vec::with_capacity(json.len());
+    for (i, s) in json.into_iter().enumerate() {
+        let mut candidates = Vec::with_capacity(s.candidates.len());
+        for (k, c) in s.candidates.into_iter().enumerate() {
+            let field = format!("stages[{i}].candidates[{k}]");
+            let fit = match (c.excluded, c.determinant, c.metric_determinant, c.mean, c.covariance, c.precision, c.mean_status) {
+                (true, ..) => None,
+                (false, Some(d), Some(md), Some(mean), Some(cov), Some(q), Some(mean_status)) => Some(StageFit {
+                    determinant: d,
+                    metric_determinant: md,
+                    mean: vector(&format!("{field}.mean"), &mean)?,
+                    covariance: matrix(&format!("{field}.covariance"), &cov)?,
+                    precision: matrix(&format!("{field}.precision"), &q)?,
+                    mean_status,
+                }),
+                _ => return Err(malformed(&field, "a fitted candidate needs determinant, metric_determinant, mean, covariance, precision and mean_status".into())),
+            };
+            candidates.push(StageCandidate {
+                system: c.name,
+                fit,
+            });
+        }
+        stages.push(Stage {
+            index: s.index,
+            phase_range: s.phase_range,
+            samples: s.samples,
+            selected: s.selected,
+            metric_winner: s.winners.metric,
+            paper_winner: s.winners.paper,
+            candidates,
+        });
+    }
+    Ok(stages)
+}
+
+/// The staging GMM, one component per stage.
+fn read_gmm(g: &GmmJson, stages: usize) -> Result<Gmm> {
+    let gmm = Gmm {
+        weights: g.weights.clone(),
+        means: g
+            .means
+            .iter()
+            .enumerate()
+            .map(|(i, m)| vector(&format!("gmm.means[{i}]"), m))
+            .collect::<Result<_>>()?,
+        covariances: g
+            .covariances
+            .iter()
+            .enumerate()
+            .map(|(i, c)| matrix(&format!("gmm.covariances[{i}]"), c))
+            .collect::<Result<_>>()?,
+    };
+    if gmm.means.len() != stages || gmm.covariances.len() != stages || gmm.weights.len() != stages {
+        return Err(malformed(
+            "gmm",
+            format!("{} stages but {} components", stages, gmm.means.len()),
+        ));
+    }
+    Ok(gmm)
+}
+
+/// Each candidate system's reference over phase, in reporting order (as the analysis made
+/// them).
+fn read_references(
+    json: BTreeMap<String, ReferenceJson>,
+    dimension: Dimension,
+) -> Result<Vec<Reference>> {
+    let mut references = Vec::with_capacity(json.len());
+    for (name, r) in json {
+        let system: System = name.parse()?;
+        if r.phase.len() < 2 || r.mean.len() != r.phase.len() || r.covariance.len() != r.phase.len()
+        {
+            return Err(malformed(
+                &format!("references.{name}"),
+                "phase, mean and covariance need the same length, at least 2".into(),
+            ));
+        }
+        references.push(Reference {
+            system,
+            mean: r
+                .mean
+                .iter()
+                .enumerate()
+                .map(|(i, m)| vector(&format!("references.{name}.mean[{i}]"), m))
+                .collect::<Result<_>>()?,
+            covariance: r
+                .covariance
+                .iter()
+                .enumerate()
+                .map(|(i, c)| matrix(&format!("references.{name}.covariance[{i}]"), c))
+                .collect::<Result<_>>()?,
+            phase: r.phase,
+        });
+    }
+    // In reporting order, as the analysis made them.
+    let order = System::candidates(dimension);
+    references.sort_by_key(|r| {
+        order
+            .iter()
+            .position(|s| *s == r.system)
+            .unwrap_or(usize::MAX)
+    });
+    Ok(references)
+}
+
+/// The precision matrices over phase and per stage.
+fn read_precision(p: PrecisionJson) -> Result<Precision> {
+    Ok(Precision {
+        matrices: p
+            .matrices
+            .iter()
+            .enumerate()
+            .map(|(i, m)| matrix(&format!("precision.matrices[{i}]"), m))
+            .collect::<Result<_>>()?,
+        stages: p
+            .stages
+            .iter()
+            .enumerate()
+            .map(|(i, m)| matrix(&format!("precision.stages[{i}]"), m))
+            .collect::<Result<_>>()?,
+        phase: p.phase,
+        responsibilities: p.responsibilities,
+        selected: p.selected,
+    })
 }
