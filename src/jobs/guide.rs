@@ -182,14 +182,6 @@ fn place<'a>(
     let home_pose = frame_pose(chain, home);
     let placed: Vec<Pose3> = match &job.placements {
         Some(positions) => {
-            let placed: Vec<Pose3> = skills
-                .iter()
-                .zip(positions)
-                .map(|(s, p)| Pose3 {
-                    position: *p,
-                    orientation: place_object(&home_pose, &s.start_pose).orientation,
-                })
-                .collect();
             if positions.len() != skills.len() {
                 return Err(Error::InvalidSetting {
                     field: "placements",
@@ -200,6 +192,14 @@ fn place<'a>(
                     ),
                 });
             }
+            let placed: Vec<Pose3> = skills
+                .iter()
+                .zip(positions)
+                .map(|(s, p)| Pose3 {
+                    position: *p,
+                    orientation: place_object(&home_pose, &s.start_pose).orientation,
+                })
+                .collect();
             check_placements(skills, &placed, &home_pose.position, &job.settings)?;
             placed
         }

@@ -275,6 +275,15 @@ fn bad_guide_input_is_refused() {
         ],
         &["--placements", "overlap"],
     );
+    for (spec, count) in [
+        ("0.4,0.1,0.3", 1),
+        ("0.4,0.3,0.3;0.4,-0.3,0.3;0.2,0.0,0.3", 3),
+    ] {
+        fails(
+            &["guide", &can, &ball, "--placements", spec, "--out", &out],
+            &["--placements", &format!("{count} positions for 2 analyses")],
+        );
+    }
     fails(
         &[
             "guide",
