@@ -299,8 +299,45 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             ),
         });
     }
+    let mut changed = false;
+    let mut diffs = stage_differences(&sb, &sc, tol, &mut changed);
+    diffs.extend(success_differences(&mb, &mc, tol, &mut changed)?);
+    let mut trials = Vec::new();
+    let pairs = paired_trials(baseline, candidate)?;
+    for pair in &pairs {
+        let (tx, ty, name) = (&pair.baseline, &pair.candidate, &pair.name);
+        let x = &pair;
+        let matches = phase_matches(
+            tx.phase.as_deref().unwrap_or(&[]),
+            ty.phase.as_deref().unwrap_or(&[]),
+        );
+        let d = deviation(tx, ty, &matches, x.strategy, name, tol);
+        if d.max_m > 0.0 || d.rms_deg > 0.0 {
+            changed = true;
+        }
+        diffs.extend(exceeded(
+            &format!("trials.{}.{}", strategy_label(x.strategy), name),
+            &d,
+            tol,
+        ));
+        trials.push(d);
+    }
+    Ok(Compared {
+        comparison: conclude(diffs, changed, trials),
+        pairs,
+        success: Some((mb.success, mc.success)),
+    })
+}
+
+/// The stages' differences: a changed selection (a regression), and each candidate's
+/// determinants by the log10 of their ratio. Sets `changed` where a number moved.
+fn stage_differences(
+    sb: &Skill,
+    sc: &Skill,
+    tol: &Tolerances,
+    changed: &mut bool,
+) -> Vec<Difference> {
     let mut diffs = Vec::new();
-    let mut any = false;
     for (i, (x, y)) in sb.stages.iter().zip(&sc.stages).enumerate() {
         if x.selected != y.selected {
             diffs.push(Difference {
@@ -337,7 +374,7 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
                     f64::INFINITY
                 };
                 let regression = ratio > tol.determinant_log10;
-                any = true;
+                *changed = true;
                 diffs.push(Difference {
                     field: format!("stages[{i}].{}.{name}", cx.system.name()),
                     baseline: dx.into(),
@@ -350,6 +387,18 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             }
         }
     }
+    diffs
+}
+
+/// The strategies' success counts: a missing strategy is a regression, a drop is one where the
+/// one-sided Fisher test's p-value is below `alpha`. Sets `changed` where a count moved.
+fn success_differences(
+    mb: &Metrics,
+    mc: &Metrics,
+    tol: &Tolerances,
+    changed: &mut bool,
+) -> Result<Vec<Difference>> {
+    let mut diffs = Vec::new();
     for cb in &mb.success {
         let Some(cc) = mc.success.iter().find(|c| c.strategy == cb.strategy) else {
             diffs.push(Difference {
@@ -372,7 +421,7 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             cc.successes as u64,
             cc.trials as u64,
         )?;
-        any = true;
+        *changed = true;
         diffs.push(Difference {
             field: format!("success.{}", cb.strategy),
             baseline: format!("{}/{}", cb.successes, cb.trials).into(),
@@ -383,35 +432,20 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             regression: p < tol.alpha,
         });
     }
-    let mut trials = Vec::new();
-    let pairs = paired_trials(baseline, candidate)?;
-    for pair in &pairs {
-        let (tx, ty, name) = (&pair.baseline, &pair.candidate, &pair.name);
-        let x = &pair;
-        let matches = phase_matches(
-            tx.phase.as_deref().unwrap_or(&[]),
-            ty.phase.as_deref().unwrap_or(&[]),
-        );
-        let d = deviation(tx, ty, &matches, x.strategy, name, tol);
-        if d.max_m > 0.0 || d.rms_deg > 0.0 {
-            any = true;
-        }
-        diffs.extend(exceeded(
-            &format!("trials.{}.{}", strategy_label(x.strategy), name),
-            &d,
-            tol,
-        ));
-        trials.push(d);
-    }
-    let regression = diffs.iter().any(|d| d.regression);
-    let verdict = if regression {
+    Ok(diffs)
+}
+
+/// The verdict of `diffs` (a regression if any is one; within tolerance if anything changed)
+/// and the first difference to show: the first regression, else the first difference.
+fn conclude(diffs: Vec<Difference>, changed: bool, trials: Vec<TrialDeviation>) -> Comparison {
+    let verdict = if diffs.iter().any(|d| d.regression) {
         Verdict::Regression
-    } else if any || !diffs.is_empty() {
+    } else if changed || !diffs.is_empty() {
         Verdict::WithinTolerance
     } else {
         Verdict::Same
     };
-    let first = diffs
+    let first_difference = diffs
         .iter()
         .find(|d| d.regression)
         .or(diffs.first())
@@ -420,16 +454,12 @@ pub fn compare_bundles(baseline: &Path, candidate: &Path, tol: &Tolerances) -> R
             baseline: d.baseline.clone(),
             candidate: d.candidate.clone(),
         });
-    Ok(Compared {
-        comparison: Comparison {
-            verdict,
-            first_difference: first,
-            differences: diffs,
-            trials,
-        },
-        pairs,
-        success: Some((mb.success, mc.success)),
-    })
+    Comparison {
+        verdict,
+        first_difference,
+        differences: diffs,
+        trials,
+    }
 }
 
 /// A recorded trajectory as the comparison needs it: times from its start, the tool centre
@@ -817,24 +847,8 @@ pub fn compare_runs(
     let d = deviation(&x, &y, &matches, None, &name, tol);
     let same = d.max_m == 0.0 && d.rms_deg == 0.0 && d.max_joint_rad.is_none_or(|q| q == 0.0);
     let diffs = exceeded("run.tcp", &d, tol);
-    let verdict = if !diffs.is_empty() {
-        Verdict::Regression
-    } else if same {
-        Verdict::Same
-    } else {
-        Verdict::WithinTolerance
-    };
     Ok(Compared {
-        comparison: Comparison {
-            verdict,
-            first_difference: diffs.first().map(|d| FirstDifference {
-                field: d.field.clone(),
-                baseline: d.baseline.clone(),
-                candidate: d.candidate.clone(),
-            }),
-            differences: diffs,
-            trials: vec![d.clone()],
-        },
+        comparison: conclude(diffs, !same, vec![d.clone()]),
         pairs: vec![TrialPair {
             strategy: d.strategy,
             name: d.trial,
