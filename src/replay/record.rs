@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use crate::coords::Pose3;
 use crate::error::Result;
-use crate::replay::TrialRun;
 use crate::replay::sweep::Controller;
+use crate::replay::{TrialRun, Verdict};
 use crate::robot::{Chain, Robot};
 use crate::skill::{Skill, Strategy};
 use crate::store::schema::{JointState, TOPIC_ROBOT_EE_POSE};
@@ -79,14 +79,7 @@ fn trial_map(info: &TrialInfo<'_>, run: &TrialRun) -> BTreeMap<String, String> {
         run.placement_redraws.to_string(),
     );
     m.insert("world_T_object".into(), seven(&run.world_t_object));
-    m.insert("success".into(), v.success.to_string());
-    m.insert(
-        "failed_criterion".into(),
-        v.failed_criterion
-            .map(|c| c.to_string())
-            .unwrap_or_default(),
-    );
-    m.insert("reason".into(), v.reason.clone());
+    insert_verdict(&mut m, v);
     m.insert(
         "position_error_m".into(),
         v.pose.position_error_m.to_string(),
@@ -96,6 +89,19 @@ fn trial_map(info: &TrialInfo<'_>, run: &TrialRun) -> BTreeMap<String, String> {
         v.pose.orientation_error_deg.to_string(),
     );
     m
+}
+
+/// A verdict's entries of a trial's metadata record: `success`, `failed_criterion` (empty
+/// for a success) and `reason`.
+pub(crate) fn insert_verdict(m: &mut BTreeMap<String, String>, v: &Verdict) {
+    m.insert("success".into(), v.success.to_string());
+    m.insert(
+        "failed_criterion".into(),
+        v.failed_criterion
+            .map(|c| c.to_string())
+            .unwrap_or_default(),
+    );
+    m.insert("reason".into(), v.reason.clone());
 }
 
 /// Joint velocities by backward differences of the logged samples (zero at the start): `q` at

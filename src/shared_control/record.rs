@@ -9,7 +9,9 @@ use serde::Serialize;
 
 use super::{GuideObject, GuideRun};
 use crate::error::Result;
-use crate::replay::record::{TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, seven, velocity};
+use crate::replay::record::{
+    TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, insert_verdict, seven, velocity,
+};
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{JointState, TOPIC_ROBOT_EE_POSE};
 use crate::store::{RecordingKind, RecordingMeta, RecordingWriter};
@@ -90,14 +92,7 @@ pub fn write_guide_run(
         serde_json::to_string(&run.goal_times).unwrap_or_default(),
     );
     m.insert("settled".into(), run.settled.to_string());
-    m.insert("success".into(), v.success.to_string());
-    m.insert(
-        "failed_criterion".into(),
-        v.failed_criterion
-            .map(|c| c.to_string())
-            .unwrap_or_default(),
-    );
-    m.insert("reason".into(), v.reason.clone());
+    insert_verdict(&mut m, v);
     m.insert("effort_ns".into(), run.effort.to_string());
     m.insert(
         "intention_share".into(),
