@@ -300,6 +300,24 @@ pub fn index_html(b: &BundleContents) -> String {
          <h1>{name}</h1>\n",
         name = esc(&m.name)
     );
+    provenance(&mut o, m, s);
+    stage_table(&mut o, s);
+    let _ = writeln!(o, "<h2 id=\"analysis\">Analysis</h2>");
+    for stem in ["determinants", "timelines", "ellipses", "demonstrations"] {
+        figure(&mut o, b, stem);
+    }
+    success_table(&mut o, m);
+    figure(&mut o, b, "success");
+    let _ = writeln!(o, "<h2 id=\"replay\">Replayed trials</h2>");
+    figure(&mut o, b, "replay");
+    figure(&mut o, b, "perturbation");
+    file_list(&mut o, b);
+    let _ = writeln!(o, "</body>\n</html>");
+    o
+}
+
+/// The provenance list and the recordings with their SHA-256.
+fn provenance(o: &mut String, m: &Metrics, s: &Skill) {
     let _ = writeln!(o, "<dl id=\"provenance\">");
     let mut row = |k: &str, v: String| {
         let _ = writeln!(o, "<dt>{}</dt><dd>{}</dd>", esc(k), v);
@@ -349,7 +367,10 @@ pub fn index_html(b: &BundleContents) -> String {
         );
     }
     let _ = writeln!(o, "</table>\n</details>");
+}
 
+/// The stages and their selected systems.
+fn stage_table(o: &mut String, s: &Skill) {
     let _ = writeln!(
         o,
         "<h2 id=\"stages\">Stages and selected systems</h2>\n<table>\n<tr>{}</tr>",
@@ -365,24 +386,24 @@ pub fn index_html(b: &BundleContents) -> String {
         );
     }
     let _ = writeln!(o, "</table>");
+}
 
-    let figure = |o: &mut String, stem: &str| {
-        if let Some((_, svg)) = b.figures.iter().find(|(s, _)| s == stem) {
-            let _ = writeln!(
-                o,
-                "<figure id=\"fig-{stem}\" data-figure=\"{stem}\">\n{}\n<figcaption>{} \
-                 <a href=\"figures/{stem}.svg\">SVG</a> · <a href=\"figures/{stem}.png\">PNG</a>\
-                 </figcaption>\n</figure>",
-                svg_body(svg),
-                esc(caption(stem))
-            );
-        }
-    };
-    let _ = writeln!(o, "<h2 id=\"analysis\">Analysis</h2>");
-    for stem in ["determinants", "timelines", "ellipses", "demonstrations"] {
-        figure(&mut o, stem);
+/// Figure `stem` inline with its caption and links, if the bundle has it.
+fn figure(o: &mut String, b: &BundleContents, stem: &str) {
+    if let Some((_, svg)) = b.figures.iter().find(|(s, _)| s == stem) {
+        let _ = writeln!(
+            o,
+            "<figure id=\"fig-{stem}\" data-figure=\"{stem}\">\n{}\n<figcaption>{} \
+             <a href=\"figures/{stem}.svg\">SVG</a> · <a href=\"figures/{stem}.png\">PNG</a>\
+             </figcaption>\n</figure>",
+            svg_body(svg),
+            esc(caption(stem))
+        );
     }
+}
 
+/// Table 4's row of the bundle: each strategy's successes.
+fn success_table(o: &mut String, m: &Metrics) {
     let _ = writeln!(
         o,
         "<h2 id=\"success\">Success (Table 4)</h2>\n<table>\n<tr><th>strategy</th>\
@@ -400,20 +421,20 @@ pub fn index_html(b: &BundleContents) -> String {
         );
     }
     let _ = writeln!(o, "</table>");
-    figure(&mut o, "success");
-    let _ = writeln!(o, "<h2 id=\"replay\">Replayed trials</h2>");
-    figure(&mut o, "replay");
-    figure(&mut o, "perturbation");
+}
 
+/// The files: analysis, metrics, README, tables, the recording and the recorded runs.
+fn file_list(o: &mut String, b: &BundleContents) {
+    let m = &b.metrics;
     let _ = writeln!(o, "<h2 id=\"files\">Files</h2>\n<ul>");
     let link = |o: &mut String, f: &str| {
         let _ = writeln!(o, "<li><a href=\"{0}\">{0}</a></li>", esc(f));
     };
     for f in ["analysis.json", "metrics.json", "README.md"] {
-        link(&mut o, f);
+        link(o, f);
     }
     for f in &b.tables {
-        link(&mut o, f);
+        link(o, f);
     }
     if let Some(rrd) = &b.rrd {
         let _ = writeln!(
@@ -431,12 +452,10 @@ pub fn index_html(b: &BundleContents) -> String {
             b.runs.len()
         );
         for f in &b.runs {
-            link(&mut o, f);
+            link(o, f);
         }
         let _ = writeln!(o, "</ul>\n</details>");
     }
-    let _ = writeln!(o, "</body>\n</html>");
-    o
 }
 
 /// An SVG file's text for inlining: without an XML declaration, trimmed.
