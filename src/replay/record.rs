@@ -91,6 +91,27 @@ fn trial_map(info: &TrialInfo<'_>, run: &TrialRun) -> BTreeMap<String, String> {
     m
 }
 
+/// A robot run's recording at `path`, begun: its provenance `meta`, the metadata record `name`
+/// with `record`, and the robot's URDF attached (replayed and guided runs alike).
+pub(crate) fn open_run(
+    path: &Path,
+    force: bool,
+    meta: &RecordingMeta,
+    name: &str,
+    record: &BTreeMap<String, String>,
+    robot: &Robot,
+) -> Result<RecordingWriter> {
+    let mut w = RecordingWriter::create(path, force)?;
+    w.write_meta(meta)?;
+    w.write_metadata(name, record)?;
+    w.attach(
+        &format!("{}.urdf", robot.name),
+        "application/xml",
+        robot.urdf.as_bytes(),
+    )?;
+    Ok(w)
+}
+
 /// A verdict's entries of a trial's metadata record: `success`, `failed_criterion` (empty
 /// for a success) and `reason`.
 pub(crate) fn insert_verdict(m: &mut BTreeMap<String, String>, v: &Verdict) {
@@ -135,13 +156,13 @@ pub fn write_trial_run(
     meta.extra.insert("frame".into(), chain.frame.clone());
     meta.extra
         .insert("analysis".into(), info.analysis.to_string());
-    let mut w = RecordingWriter::create(path, force)?;
-    w.write_meta(&meta)?;
-    w.write_metadata(TRIAL_METADATA, &trial_map(info, run))?;
-    w.attach(
-        &format!("{}.urdf", robot.name),
-        "application/xml",
-        robot.urdf.as_bytes(),
+    let mut w = open_run(
+        path,
+        force,
+        &meta,
+        TRIAL_METADATA,
+        &trial_map(info, run),
+        robot,
     )?;
     let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
     let world = robot.root.as_str();

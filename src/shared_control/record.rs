@@ -10,11 +10,11 @@ use serde::Serialize;
 use super::{GuideObject, GuideRun};
 use crate::error::Result;
 use crate::replay::record::{
-    TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, insert_verdict, seven, velocity,
+    TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, insert_verdict, open_run, seven, velocity,
 };
 use crate::robot::{Chain, Robot};
 use crate::store::schema::{JointState, TOPIC_ROBOT_EE_POSE};
-use crate::store::{RecordingKind, RecordingMeta, RecordingWriter};
+use crate::store::{RecordingKind, RecordingMeta};
 
 /// The metadata record of a guided trial.
 pub const GUIDE_METADATA: &str = "geomimic.guide";
@@ -109,14 +109,7 @@ pub fn write_guide_run(
     for (i, o) in objects.iter().enumerate() {
         m.insert(format!("world_T_{}", frame(i)), seven(&o.world_t_object));
     }
-    let mut w = RecordingWriter::create(path, force)?;
-    w.write_meta(&meta)?;
-    w.write_metadata(GUIDE_METADATA, &m)?;
-    w.attach(
-        &format!("{}.urdf", robot.name),
-        "application/xml",
-        robot.urdf.as_bytes(),
-    )?;
+    let mut w = open_run(path, force, &meta, GUIDE_METADATA, &m, robot)?;
     let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
     let world = robot.root.as_str();
     for (i, o) in objects.iter().enumerate() {
