@@ -6,14 +6,13 @@
 //! The object frame: origin at the centre of the primitive, `z` along a cylinder's axis; a
 //! box's edges along the axes.
 
+use crate::error::{Error, Result, SettingsError};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
-
-use crate::error::{Error, Result};
 
 /// The shape of the manipulated object, which fixes its frame (`z` along the symmetry axis of a
 /// cylinder; a sphere's centre; a box's centre and faces).
@@ -61,9 +60,12 @@ impl FromStr for Primitive {
         Self::ALL
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| Error::InvalidSetting {
-                field: "object",
-                reason: format!("primitive `{s}` is not one of cylinder, sphere, box, none"),
+            .ok_or_else(|| {
+                SettingsError::Invalid {
+                    field: "object",
+                    reason: format!("primitive `{s}` is not one of cylinder, sphere, box, none"),
+                }
+                .into()
             })
     }
 }
@@ -103,10 +105,11 @@ impl Hinge {
     /// Checks that the axis is not zero and the numbers are finite and positive.
     pub fn validate(&self) -> Result<()> {
         let bad = |reason: String| {
-            Err(Error::InvalidSetting {
+            Err(SettingsError::Invalid {
                 field: "object.hinge",
                 reason,
-            })
+            }
+            .into())
         };
         let n = self.axis.iter().map(|v| v * v).sum::<f64>().sqrt();
         if !(n.is_finite() && n > 1e-9) {
@@ -147,9 +150,12 @@ impl FromStr for ObjectSpec {
     type Err = Error;
     /// `PRIMITIVE[:NAME=VALUE,...]`, e.g. `cylinder:radius=0.0375,height=0.23`.
     fn from_str(s: &str) -> Result<Self> {
-        let bad = |reason: String| Error::InvalidSetting {
-            field: "object",
-            reason,
+        let bad = |reason: String| {
+            SettingsError::Invalid {
+                field: "object",
+                reason,
+            }
+            .into()
         };
         let (primitive, rest) = s.split_once(':').unwrap_or((s, ""));
         let primitive: Primitive = primitive.parse()?;
@@ -207,17 +213,19 @@ impl Shape {
         let get = |name: &'static str| -> Result<f64> {
             match spec.dimensions.get(name) {
                 Some(&v) if v.is_finite() && v > 0.0 => Ok(v),
-                Some(&v) => Err(Error::InvalidSetting {
+                Some(&v) => Err(SettingsError::Invalid {
                     field: "object.dimensions",
                     reason: format!(
                         "`{name}` of the {} must be positive, got {v}",
                         spec.primitive
                     ),
-                }),
-                None => Err(Error::InvalidSetting {
+                }
+                .into()),
+                None => Err(SettingsError::Invalid {
                     field: "object.dimensions",
                     reason: format!("the {} needs `{name}`", spec.primitive),
-                }),
+                }
+                .into()),
             }
         };
         Ok(match spec.primitive {

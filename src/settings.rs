@@ -1,14 +1,13 @@
 //! Settings files: the one TOML loader behind every `from_file` of a settings struct
 //! (analysis files, trial settings, comparison tolerances).
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::Path;
 
 use serde::de::DeserializeOwned;
 
-use crate::error::{Error, Result};
-
 /// Reads the TOML file `path` into `T` (serde defaults for anything left out). An unreadable
-/// file is [`Error::Io`]; a malformed one or an unknown key is [`Error::Toml`], which names
+/// file is [`Error::Io`]; a malformed one or an unknown key is [`SettingsError::Toml`], which names
 /// the file and `what` and keeps toml's error (with its position) as its source. Callers
 /// validate the result.
 pub fn read_toml<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result<T> {
@@ -16,9 +15,12 @@ pub fn read_toml<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result
         path: path.to_path_buf(),
         source,
     })?;
-    toml::from_str(&text).map_err(|source| Error::Toml {
-        path: path.to_path_buf(),
-        what,
-        source: Box::new(source),
+    toml::from_str(&text).map_err(|source| {
+        SettingsError::Toml {
+            path: path.to_path_buf(),
+            what,
+            source: Box::new(source),
+        }
+        .into()
     })
 }

@@ -98,7 +98,9 @@ fn parse_with<T: std::str::FromStr<Err = geomimic::Error>>(s: &str) -> Result<T,
 /// `--trials: invalid setting `trials`: ...`.
 fn as_flag(e: geomimic::Error, flags: &[&str]) -> anyhow::Error {
     match &e {
-        geomimic::Error::InvalidSetting { field, .. } if flags.contains(field) => {
+        geomimic::Error::Settings(geomimic::error::SettingsError::Invalid { field, .. })
+            if flags.contains(field) =>
+        {
             let flag = format!("--{field}");
             anyhow::Error::new(e).context(flag)
         }

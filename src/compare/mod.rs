@@ -7,12 +7,12 @@
 //! same seed), `within_tolerance` when every difference is within its tolerance, and
 //! `regression` otherwise.
 
+use crate::error::{Error, McapError, Result, SettingsError};
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::replay::runs::{RecordedRun, read_runs};
 use crate::replay::sweep::SuccessCount;
@@ -50,9 +50,12 @@ impl Default for Tolerances {
 impl Tolerances {
     /// Checks that every tolerance is finite and positive (alpha in (0, 1)).
     pub fn validate(&self) -> Result<()> {
-        let bad = |field: &'static str, v: f64| Error::InvalidSetting {
-            field,
-            reason: format!("must be finite and positive, got {v}"),
+        let bad = |field: &'static str, v: f64| {
+            SettingsError::Invalid {
+                field,
+                reason: format!("must be finite and positive, got {v}"),
+            }
+            .into()
         };
         for (f, v) in [
             ("determinant_log10", self.determinant_log10),
@@ -64,10 +67,11 @@ impl Tolerances {
             }
         }
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "alpha",
                 reason: format!("must be in (0, 1), got {}", self.alpha),
-            });
+            }
+            .into());
         }
         Ok(())
     }
@@ -204,10 +208,11 @@ fn ln_choose(n: u64, k: u64) -> f64 {
 /// `p = P(X <= b) = sum_{k = max(0, K - n1)}^{b} C(K, k) C(N - K, n2 - k) / C(N, n2)`.
 pub fn fisher_one_sided(a: u64, n1: u64, b: u64, n2: u64) -> Result<f64> {
     if a > n1 || b > n2 {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "success",
             reason: format!("{a}/{n1} or {b}/{n2}: more successes than trials"),
-        });
+        }
+        .into());
     }
     let (k_total, n) = (a + b, n1 + n2);
     let lo = k_total.saturating_sub(n1);
@@ -492,16 +497,17 @@ impl Track {
     pub fn read(path: &Path) -> Result<Self> {
         let take = crate::store::read_take(path)?;
         if let Some(w) = take.warnings.first() {
-            return Err(Error::Damaged {
+            return Err(McapError::Damaged {
                 path: path.to_path_buf(),
                 message: w.clone(),
-            });
+            }
+            .into());
         }
         let ee = take
             .poses
             .get(crate::store::schema::TOPIC_ROBOT_EE_POSE)
             .filter(|p| !p.is_empty())
-            .ok_or_else(|| Error::NoSuchTopic {
+            .ok_or_else(|| McapError::NoSuchTopic {
                 path: path.to_path_buf(),
                 topic: crate::store::schema::TOPIC_ROBOT_EE_POSE.into(),
                 kind: "foxglove.PoseInFrame".into(),
@@ -516,7 +522,7 @@ impl Track {
                     phase: f64,
                 }
                 let st: State =
-                    serde_json::from_slice(m.data).map_err(|source| Error::AtMessage {
+                    serde_json::from_slice(m.data).map_err(|source| McapError::AtMessage {
                         path: path.to_path_buf(),
                         topic: m.channel.topic.clone(),
                         message: phases.len() + 1,
@@ -566,10 +572,11 @@ impl std::str::FromStr for Align {
             "phase" => Ok(Self::Phase),
             "time" => Ok(Self::Time),
             "dtw" => Ok(Self::Dtw),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "align",
                 reason: format!("`{s}`: expected phase, time or dtw"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -648,13 +655,14 @@ fn dtw_matches(x: &[Pose3], y: &[Pose3], path: &Path) -> Result<Vec<Match>> {
         return Ok(Vec::new());
     }
     if n.saturating_mul(m) > DTW_MAX_CELLS {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "align",
             reason: format!(
                 "{}: dtw over {n} x {m} samples exceeds {DTW_MAX_CELLS} cells; use --align time",
                 path.display()
             ),
-        });
+        }
+        .into());
     }
     // The cumulative costs of the cells before (i, j): above, to the left, diagonal.
     let before = |d: &[f64], i: usize, j: usize| {
@@ -829,7 +837,7 @@ pub fn compare_runs(
         Align::Time => time_matches(&x.t, &y.t),
         Align::Dtw => dtw_matches(&x.pose, &y.pose, candidate)?,
         Align::Phase => {
-            let missing = |p: &Path| Error::NoSuchTopic {
+            let missing = |p: &Path| McapError::NoSuchTopic {
                 path: p.to_path_buf(),
                 topic: crate::replay::record::TOPIC_REPLAY_STATE.into(),
                 kind: "geomimic.ReplayState (phase; use --align time or dtw)".into(),

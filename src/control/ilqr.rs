@@ -29,6 +29,7 @@
 //! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
 //! increases. The result carries a status and the cost history.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -37,7 +38,6 @@ use crate::control::dense::{
 };
 use crate::control::phase::{Track, quadratic_form};
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::robot::{Chain, FrameState};
 
 /// Which backward pass computes the Gauss-Newton step.
@@ -254,19 +254,21 @@ impl<'a> IlqrProblem<'a> {
         let n = self.chain.dof();
         self.chain.check(&self.q0)?;
         if self.r.len() != n || self.r.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "r",
                 reason: format!(
                     "needs {n} positive values (one per joint), got {:?}",
                     self.r
                 ),
-            });
+            }
+            .into());
         }
         if !(self.dt.is_finite() && self.dt > 0.0) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "dt",
                 reason: format!("must be positive, got {}", self.dt),
-            });
+            }
+            .into());
         }
         Ok(())
     }

@@ -31,11 +31,11 @@
 //! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
 
+use crate::error::{Result, SettingsError};
 use nalgebra::{DVector, Matrix6, Matrix6xX, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::robot::Chain;
 
 /// The damping gains' rule.
@@ -112,8 +112,9 @@ impl ImpedanceSettings {
 
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if self.stiffness.iter().any(|k| !(k.is_finite() && *k >= 0.0)) {
             return bad(
                 "impedance.stiffness",

@@ -21,10 +21,9 @@
 //! the same controls as the recursion and is its test; its cost grows with the cube of the
 //! horizon, so controllers use the recursion.
 
+use crate::error::{Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
-
-use crate::error::{Error, Result};
 
 /// A time-varying LQR problem with time-invariant dynamics `x_{t+1} = A x_t + B u_t`.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,8 +105,9 @@ impl LqrProblem {
     /// Checks shapes, finiteness, symmetry and that every `R_t` is positive definite.
     pub fn validate(&self) -> Result<()> {
         let (n, m) = (self.state_dim(), self.control_dim());
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if n == 0 || self.a.ncols() != n || self.b.nrows() != n || m == 0 {
             return bad(
                 "lqr.dynamics",
@@ -199,10 +199,11 @@ impl LqrProblem {
         self.validate()?;
         let (n, m, steps) = (self.state_dim(), self.control_dim(), self.horizon());
         if x0.len() != n {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "lqr.x0",
                 reason: format!("{} entries for a {n}-D state", x0.len()),
-            });
+            }
+            .into());
         }
         let nu = (steps - 1) * m;
         // Powers A^k, k = 0..N-1.

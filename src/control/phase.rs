@@ -33,11 +33,11 @@
 //! The regulariser keeps the estimate on the current branch of a reference that passes the same
 //! place twice (a loop), where the unregularised argmin may jump to the other branch.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use crate::coords::{Dimension, Pose3, System};
-use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::skill::{Skill, Strategy, planar};
 use crate::stats::golden_section;
@@ -78,10 +78,11 @@ impl PhaseSettings {
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
         if !(self.lambda.is_finite() && self.lambda >= 0.0) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "phase.lambda",
                 reason: format!("must be finite and non-negative, got {}", self.lambda),
-            });
+            }
+            .into());
         }
         Ok(())
     }
@@ -175,10 +176,11 @@ impl Track {
     /// apply to `dimension` or phases out of order.
     pub fn new(dimension: Dimension, knots: Vec<Knot>) -> Result<Self> {
         if knots.len() < 2 || knots.windows(2).any(|w| w[1].phase <= w[0].phase) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "track",
                 reason: "needs at least two knots with increasing phases".into(),
-            });
+            }
+            .into());
         }
         let mut manifolds: Vec<(System, KnownManifold)> = Vec::new();
         for k in &knots {

@@ -13,13 +13,13 @@
 //! `cartesian`, a helix-like path (angle, radius and height in step) in `cylindrical-a`, the great
 //! circle to the target's direction with a monotonic radius in `spherical`.
 
+use crate::error::{Result, SettingsError};
 use serde::{Deserialize, Serialize};
 
 use nalgebra::{DMatrix, DVector};
 
 use crate::control::lqr::{LqrProblem, LqrStatus};
 use crate::coords::{Dimension, Pose3, System};
-use crate::error::{Error, Result};
 use crate::manifold::Manifold;
 
 /// Settings of a reaching motion. Defaults: `dt` 0.01 s, `duration` 2 s, `q` all ones,
@@ -57,8 +57,9 @@ impl ReachSettings {
 
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return bad("dt", format!("must be positive, got {}", self.dt));
         }
@@ -112,7 +113,7 @@ pub struct Reaching {
 }
 
 /// Reaches `target` from `start` in `system` (module docs). Errors: a pose the system cannot
-/// represent ([`Error::Unrepresentable`]), invalid settings.
+/// represent ([`crate::Error::Unrepresentable`]), invalid settings.
 pub fn reach(
     system: System,
     start: &Pose3,

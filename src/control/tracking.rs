@@ -43,6 +43,7 @@
 //! angle about a can the reference is the demonstrations' mean angle, which means nothing: with
 //! a GMR of many components it swings round at several rad/s, and the command went with it.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
@@ -50,7 +51,6 @@ use crate::control::impedance::ImpedanceSettings;
 use crate::control::lqr::{LqrProblem, LqrStatus};
 use crate::control::phase::{Ambient, Reference, Track};
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 
 /// Settings of the tracking controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -134,8 +134,9 @@ fn range_projector(q: &DMatrix<f64>) -> [[f64; 6]; 6] {
 impl ManifoldLqr {
     /// The controller of `track` (3-D) over a skill of duration `duration` seconds.
     pub fn new(track: Track, duration: f64, settings: TrackingSettings) -> Result<Self> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if !(settings.dt.is_finite() && settings.dt > 0.0) {
             return bad(
                 "tracking.dt",

@@ -22,13 +22,13 @@
 //! Poses with `r < 1e-9` (on the axis, at the origin) or, for `spherical`, with `I` within 1e-9
 //! of `-e_z` cannot be represented and give [`Error::Unrepresentable`], never a NaN.
 
+use crate::error::{Error, Result, SettingsError};
 use std::fmt;
 use std::str::FromStr;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
 use crate::manifold::KnownManifold;
 
 /// Radii below this cannot be represented: [`Error::Unrepresentable`], never a NaN.
@@ -133,10 +133,11 @@ impl TryFrom<usize> for Dimension {
         match n {
             2 => Ok(Self::Planar),
             3 => Ok(Self::Spatial),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "dimension",
                 reason: format!("must be 2 or 3, got {n}"),
-            }),
+            }
+            .into()),
         }
     }
 }

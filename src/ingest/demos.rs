@@ -2,11 +2,11 @@
 //! object frame, or in the world frame with the object's pose given; optionally several takes
 //! in one file, split by a column. One recording per take.
 
+use crate::error::{Error, Result, SettingsError, TableError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::ingest::Table;
 use crate::ingest::table::sha256_hex;
 use crate::object::ObjectSpec;
@@ -88,10 +88,11 @@ impl std::str::FromStr for LengthUnit {
             "m" => Ok(Self::M),
             "cm" => Ok(Self::Cm),
             "mm" => Ok(Self::Mm),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "length-unit",
                 reason: format!("`{unit}` is not one of m, cm, mm"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -148,13 +149,14 @@ pub(crate) fn order_rows(path: &Path, rows: &mut [usize], times: &[u64], sort: b
     for w in rows.windows(2) {
         let (a, b) = (w[0], w[1]);
         if times[b] <= times[a] {
-            return Err(Error::TimeOrder {
+            return Err(TableError::TimeOrder {
                 path: path.to_path_buf(),
                 row: b + 1,
                 previous: times[a],
                 got: times[b],
                 duplicate: times[b] == times[a],
-            });
+            }
+            .into());
         }
     }
     Ok(())
@@ -168,9 +170,10 @@ pub fn ingest_demos(file: &Path, out_dir: &Path, opts: &DemoOptions) -> Result<V
     let times = table.times(EXPECTED)?;
     let poses = table.pose_columns(["x", "y", "z"], ["qw", "qx", "qy", "qz"], EXPECTED)?;
     if table.height() == 0 {
-        return Err(Error::EmptyTable {
+        return Err(TableError::NoRows {
             path: file.to_path_buf(),
-        });
+        }
+        .into());
     }
     let stem = file
         .file_stem()

@@ -3,12 +3,12 @@
 //! exact decimal seconds, so ingest followed by export gives back the input's numbers; Parquet
 //! gets `t` as Float64 seconds and the exact `t_ns` as UInt64.
 
+use crate::error::{Error, McapError, Result, TableError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
 
-use crate::error::{Error, Result};
 use crate::ingest::{TableFormat, format_seconds};
 use crate::store::scan;
 use crate::store::schema::{
@@ -23,13 +23,14 @@ pub(crate) fn at_message(
     log_time: u64,
     source: Error,
 ) -> Error {
-    Error::AtMessage {
+    McapError::AtMessage {
         path: file.to_path_buf(),
         topic: topic.to_string(),
         message: n,
         log_time,
         source: Box::new(source),
     }
+    .into()
 }
 
 fn decode<T: serde::de::DeserializeOwned>(
@@ -71,10 +72,11 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                 topic,
                 n,
                 m.log_time,
-                Error::UnsupportedEncoding {
+                McapError::UnsupportedEncoding {
                     encoding: m.channel.message_encoding.clone(),
                     expected: "json (export reads geomimic's JSON topics)",
-                },
+                }
+                .into(),
             ));
         }
         let row = match name {
@@ -97,12 +99,13 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                 let mut row = Vec::with_capacity(header.len());
                 for h in &header {
                     let Some(i) = j.name.iter().position(|x| x == h) else {
-                        return Err(Error::JointMissing {
+                        return Err(McapError::JointMissing {
                             path: file.to_path_buf(),
                             message: n,
                             joint: h.clone(),
                             present: j.name.join(", "),
-                        });
+                        }
+                        .into());
                     };
                     row.push(j.position.get(i).copied().ok_or_else(|| {
                         at_message(
@@ -110,19 +113,20 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                             topic,
                             n,
                             m.log_time,
-                            Error::MissingPosition { joint: h.clone() },
+                            McapError::MissingPosition { joint: h.clone() }.into(),
                         )
                     })?);
                 }
                 row
             }
             other => {
-                return Err(Error::UnsupportedSchema {
+                return Err(McapError::UnsupportedSchema {
                     path: file.to_path_buf(),
                     topic: topic.to_string(),
                     schema: other.to_string(),
                     command: "export",
-                });
+                }
+                .into());
             }
         };
         times.push(m.log_time);
@@ -130,21 +134,23 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
         Ok(())
     })?;
     if let Some(w) = s.warnings.first() {
-        return Err(Error::Damaged {
+        return Err(McapError::Damaged {
             path: file.to_path_buf(),
             message: w.clone(),
-        });
+        }
+        .into());
     }
     if n == 0 {
         let mut found: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
         found.sort();
         found.dedup();
-        return Err(Error::NoSuchTopic {
+        return Err(McapError::NoSuchTopic {
             path: file.to_path_buf(),
             topic: topic.to_string(),
             kind: "the file's".into(),
             found,
-        });
+        }
+        .into());
     }
     if schema_name.as_deref() != Some(JOINT_STATE) {
         header = ["x", "y", "z", "qw", "qx", "qy", "qz"]
@@ -195,14 +201,15 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                     rows.iter().map(|r| r[i]).collect::<Vec<f64>>(),
                 ));
             }
-            let mut df = DataFrame::new(times.len(), columns).map_err(|source| Error::Table {
-                path: out.to_path_buf(),
-                source,
-            })?;
+            let mut df =
+                DataFrame::new(times.len(), columns).map_err(|source| TableError::Polars {
+                    path: out.to_path_buf(),
+                    source,
+                })?;
             let f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
             ParquetWriter::new(f)
                 .finish(&mut df)
-                .map_err(|source| Error::Table {
+                .map_err(|source| TableError::Polars {
                     path: out.to_path_buf(),
                     source,
                 })?;

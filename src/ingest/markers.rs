@@ -5,13 +5,13 @@
 //! frame is `T_obj^-1 T_hand T_offset`; frames missing either marker are skipped and counted.
 //! The raw tracks are kept on `/markers/<id>`.
 
+use crate::error::{Result, TableError};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::ingest::Table;
 use crate::ingest::demos::provenance;
 use crate::object::ObjectSpec;
@@ -62,16 +62,20 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
     let positions = table.positions(["tx", "ty", "tz"], EXPECTED)?;
     let rvecs = table.positions(["rx", "ry", "rz"], EXPECTED)?;
     if table.height() == 0 {
-        return Err(Error::EmptyTable {
+        return Err(TableError::NoRows {
             path: file.to_path_buf(),
-        });
+        }
+        .into());
     }
-    let bad = |row: usize, column: &str, value: String, reason: &'static str| Error::BadValue {
-        path: file.to_path_buf(),
-        row: row + 1,
-        column: column.to_string(),
-        value,
-        reason,
+    let bad = |row: usize, column: &str, value: String, reason: &'static str| {
+        TableError::BadValue {
+            path: file.to_path_buf(),
+            row: row + 1,
+            column: column.to_string(),
+            value,
+            reason,
+        }
+        .into()
     };
     // Detections per camera frame, per marker; times must not go backwards.
     let mut frames: BTreeMap<u64, BTreeMap<u32, Pose3>> = BTreeMap::new();
@@ -83,13 +87,14 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
         }
         let id = id as u32;
         if row > 0 && times[row] < times[row - 1] {
-            return Err(Error::TimeOrder {
+            return Err(TableError::TimeOrder {
                 path: file.to_path_buf(),
                 row: row + 1,
                 previous: times[row - 1],
                 got: times[row],
                 duplicate: false,
-            });
+            }
+            .into());
         }
         let pose = Pose3 {
             position: positions[row],
@@ -112,7 +117,7 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
     }
     for (id, role) in [(opts.hand, "hand"), (opts.object, "object")] {
         if !tracks.contains_key(&id) {
-            return Err(Error::UnknownMarker {
+            return Err(TableError::UnknownMarker {
                 path: file.to_path_buf(),
                 id,
                 role,
@@ -121,7 +126,8 @@ pub fn ingest_markers(file: &Path, out_dir: &Path, opts: &MarkerOptions) -> Resu
                     .map(|k| k.to_string())
                     .collect::<Vec<_>>()
                     .join(", "),
-            });
+            }
+            .into());
         }
     }
     let offset = iso(&opts.hand_offset);

@@ -3,10 +3,10 @@
 //! it), joints matched by name. The recording holds `/robot/joint_states`, their forward
 //! kinematics on `/robot/ee_pose` (frame = the robot's root link) and the URDF as an attachment.
 
+use crate::error::{Error, McapError, Result, TableError};
 use std::path::{Path, PathBuf};
 
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::ingest::cdr::decode_joint_state;
 use crate::ingest::demos::{order_rows, provenance, sha256_file};
 use crate::ingest::export::at_message;
@@ -66,9 +66,10 @@ fn read_table(file: &Path, chain: &Chain, sort: bool) -> Result<Samples> {
         Vec::new()
     };
     if table.height() == 0 {
-        return Err(Error::EmptyTable {
+        return Err(TableError::NoRows {
             path: file.to_path_buf(),
-        });
+        }
+        .into());
     }
     let mut rows: Vec<usize> = (0..table.height()).collect();
     order_rows(file, &mut rows, &times, sort)?;
@@ -79,7 +80,7 @@ fn read_table(file: &Path, chain: &Chain, sort: bool) -> Result<Samples> {
     };
     for r in rows {
         let qr: Vec<f64> = q.iter().map(|c| c[r]).collect();
-        chain.check(&qr).map_err(|e| Error::AtRow {
+        chain.check(&qr).map_err(|e| TableError::AtRow {
             path: file.to_path_buf(),
             row: r + 1,
             source: Box::new(e),
@@ -96,10 +97,11 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
     // First pass over the channels: which JointState topics are there?
     let probe = scan(file, |_| Ok(()))?;
     if let Some(w) = probe.warnings.first() {
-        return Err(Error::Damaged {
+        return Err(McapError::Damaged {
             path: file.to_path_buf(),
             message: w.clone(),
-        });
+        }
+        .into());
     }
     let topics: Vec<&str> = probe
         .channels
@@ -117,28 +119,31 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         (Some(t), _) => {
             let mut found: Vec<String> = topics.iter().map(|t| t.to_string()).collect();
             found.sort();
-            return Err(Error::NoSuchTopic {
+            return Err(McapError::NoSuchTopic {
                 path: file.to_path_buf(),
                 topic: t.to_string(),
                 kind: JOINT_STATE.to_string(),
                 found,
-            });
+            }
+            .into());
         }
         (None, [one]) => one.to_string(),
         (None, []) => {
-            return Err(Error::NoTopicOfSchema {
+            return Err(McapError::NoTopicOfSchema {
                 path: file.to_path_buf(),
                 schema: JOINT_STATE,
-            });
+            }
+            .into());
         }
         (None, many) => {
             let mut topics: Vec<String> = many.iter().map(|t| t.to_string()).collect();
             topics.sort();
-            return Err(Error::AmbiguousTopic {
+            return Err(McapError::AmbiguousTopic {
                 path: file.to_path_buf(),
                 schema: JOINT_STATE,
                 topics,
-            });
+            }
+            .into());
         }
     };
     let mut s = Samples {
@@ -154,15 +159,17 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         index += 1;
         let bad = |source: Error| at_message(file, &chosen, index, m.log_time, source);
         let js: JointState = match m.channel.message_encoding.as_str() {
-            "cdr" => decode_joint_state(m.data).map_err(|reason| bad(Error::Cdr { reason }))?,
+            "cdr" => decode_joint_state(m.data)
+                .map_err(|reason| bad(McapError::Cdr { reason }.into()))?,
             "json" => {
                 serde_json::from_slice(m.data).map_err(|source| bad(Error::Json { source }))?
             }
             other => {
-                return Err(bad(Error::UnsupportedEncoding {
+                return Err(bad(McapError::UnsupportedEncoding {
                     encoding: other.to_string(),
                     expected: "cdr or json",
-                }));
+                }
+                .into()));
             }
         };
         let mut q = Vec::with_capacity(names.len());
@@ -170,17 +177,18 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         let with_velocity = js.velocity.len() == js.name.len();
         for n in &names {
             let Some(i) = js.name.iter().position(|x| x == n) else {
-                return Err(Error::JointMissing {
+                return Err(McapError::JointMissing {
                     path: file.to_path_buf(),
                     message: index,
                     joint: n.clone(),
                     present: js.name.join(", "),
-                });
+                }
+                .into());
             };
             q.push(
                 *js.position
                     .get(i)
-                    .ok_or_else(|| bad(Error::MissingPosition { joint: n.clone() }))?,
+                    .ok_or_else(|| bad(McapError::MissingPosition { joint: n.clone() }.into()))?,
             );
             if with_velocity {
                 dq.push(js.velocity[i]);
@@ -190,7 +198,7 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         if let Some(&prev) = s.times.last()
             && m.log_time <= prev
         {
-            return Err(bad(Error::LogTimeOrder { previous: prev }));
+            return Err(bad(McapError::LogTimeOrder { previous: prev }.into()));
         }
         s.times.push(m.log_time);
         s.q.push(q);
@@ -198,15 +206,17 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         Ok(())
     })?;
     if let Some(w) = result.warnings.first() {
-        return Err(Error::Damaged {
+        return Err(McapError::Damaged {
             path: file.to_path_buf(),
             message: w.clone(),
-        });
+        }
+        .into());
     }
     if s.times.is_empty() {
-        return Err(Error::EmptyTable {
+        return Err(TableError::NoRows {
             path: file.to_path_buf(),
-        });
+        }
+        .into());
     }
     Ok(s)
 }

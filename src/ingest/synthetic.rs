@@ -7,13 +7,13 @@
 //! SplitMix64 generator seeded by `--seed` and the dataset's and demonstration's index, so the
 //! same seed gives the same bytes.
 
+use crate::error::{Error, Result, SettingsError};
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::{Path, PathBuf};
 
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::coords::{Dimension, Pose3};
-use crate::error::{Error, Result};
 use crate::object::ObjectSpec;
 use crate::rng::Rng;
 use crate::store::schema::TOPIC_DEMO_EE_POSE;
@@ -72,12 +72,15 @@ impl std::str::FromStr for Dataset {
         Self::ALL
             .into_iter()
             .find(|d| d.name() == s)
-            .ok_or_else(|| Error::InvalidSetting {
-                field: "dataset",
-                reason: format!(
-                    "unknown dataset `{s}` (known: {})",
-                    Self::ALL.map(Dataset::name).join(", ")
-                ),
+            .ok_or_else(|| {
+                SettingsError::Invalid {
+                    field: "dataset",
+                    reason: format!(
+                        "unknown dataset `{s}` (known: {})",
+                        Self::ALL.map(Dataset::name).join(", ")
+                    ),
+                }
+                .into()
             })
     }
 }

@@ -8,6 +8,7 @@
 //! their decimal text. When polars rejects a numeric cell, the file is parsed again as text, so
 //! that the bad cell is reported with its file, 1-based data row and column.
 
+use crate::error::{Error, Result, TableError};
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
@@ -16,7 +17,6 @@ use polars::prelude::*;
 use polars_utils::mmap::MMapSemaphore;
 
 use crate::coords::{Pose2, Pose3, PoseSet};
-use crate::error::{Error, Result};
 
 const COLUMNS_3D: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];
 const COLUMNS_2D: [&str; 3] = ["x", "y", "theta"];
@@ -45,9 +45,10 @@ impl TableFormat {
         {
             Some("csv") => Ok(Self::Csv),
             Some("parquet" | "pq") => Ok(Self::Parquet),
-            _ => Err(Error::UnsupportedFormat {
+            _ => Err(TableError::UnsupportedFormat {
                 path: path.to_path_buf(),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -90,10 +91,11 @@ fn guard_polars<T>(path: &Path, read: impl FnOnce() -> PolarsResult<T>) -> Polar
 }
 
 fn table_error(path: &Path, e: PolarsError) -> Error {
-    Error::Table {
+    TableError::Polars {
         path: path.to_path_buf(),
         source: e,
     }
+    .into()
 }
 
 /// A table read from a file, with cell access that reports bad cells precisely.
@@ -128,7 +130,7 @@ enum Cell<'a> {
 
 impl Table {
     /// Reads a whole CSV or Parquet file, every CSV cell as text. An empty file is
-    /// [`Error::EmptyTable`].
+    /// [`TableError::NoRows`].
     pub fn read(path: &Path) -> Result<Self> {
         Self::read_with_numbers(path, &[])
     }
@@ -137,7 +139,7 @@ impl Table {
     /// without surrounding white space) are parsed as `f64` by polars, the others as text. If
     /// polars cannot parse one of those cells, the file is parsed again with every cell as
     /// text, so that the column accessors can name the bad cell. An empty file is
-    /// [`Error::EmptyTable`].
+    /// [`TableError::NoRows`].
     pub fn read_with_numbers(path: &Path, numbers: &[&str]) -> Result<Self> {
         let format = TableFormat::from_path(path)?;
         let io = |source| Error::Io {
@@ -146,9 +148,10 @@ impl Table {
         };
         let file = std::fs::File::open(path).map_err(io)?;
         if file.metadata().map_err(io)?.len() == 0 {
-            return Err(Error::EmptyTable {
+            return Err(TableError::NoRows {
                 path: path.to_path_buf(),
-            });
+            }
+            .into());
         }
         // Mapped where the file system allows it (no copy), read otherwise.
         let bytes = match MMapSemaphore::new_from_file(&file) {
@@ -235,12 +238,13 @@ impl Table {
     }
 
     fn missing(&self, name: &str, expected: &str) -> Error {
-        Error::MissingColumn {
+        TableError::MissingColumn {
             path: self.path.clone(),
             column: name.to_string(),
             expected: expected.to_string(),
             found: self.names.clone(),
         }
+        .into()
     }
 
     fn series(&self, name: &str, expected: &str) -> Result<Series> {
@@ -260,13 +264,14 @@ impl Table {
     }
 
     fn bad(&self, row: usize, column: &str, value: String, reason: &'static str) -> Error {
-        Error::BadValue {
+        TableError::BadValue {
             path: self.path.clone(),
             row: row + 1,
             column: column.to_string(),
             value,
             reason,
         }
+        .into()
     }
 
     /// Calls `f(row, cell)` for every cell of a column.
@@ -445,11 +450,12 @@ impl Table {
     }
 
     fn zero_quaternion(&self, row: usize, q: Quaternion<f64>) -> Error {
-        Error::ZeroQuaternion {
+        TableError::ZeroQuaternion {
             path: self.path.clone(),
             row: row + 1,
             norm: q.norm(),
         }
+        .into()
     }
 
     /// Poses from three position and four quaternion (`w, x, y, z`) columns of finite numbers
@@ -657,11 +663,14 @@ fn ragged_row(path: &Path, bytes: &[u8]) -> Option<Error> {
         .enumerate()
         .filter(|(_, l)| !l.is_empty())
         .find(|(_, l)| fields(l) != expected)
-        .map(|(i, l)| Error::RaggedRow {
-            path: path.to_path_buf(),
-            row: i + 1,
-            fields: fields(l),
-            expected,
+        .map(|(i, l)| {
+            TableError::RaggedRow {
+                path: path.to_path_buf(),
+                row: i + 1,
+                fields: fields(l),
+                expected,
+            }
+            .into()
         })
 }
 
@@ -769,9 +778,10 @@ pub fn read_poses(path: &Path) -> Result<PoseSet> {
         let [x, y, h] = COLUMNS_2D.map(|c| table.f64_column(c, EXPECTED));
         let (x, y, h) = (x?, y?, h?);
         if table.height() == 0 {
-            return Err(Error::EmptyTable {
+            return Err(TableError::NoRows {
                 path: path.to_path_buf(),
-            });
+            }
+            .into());
         }
         let poses = (0..table.height())
             .map(|i| Pose2 {
@@ -783,9 +793,10 @@ pub fn read_poses(path: &Path) -> Result<PoseSet> {
     }
     let columns = table.pose_columns(["x", "y", "z"], ["qw", "qx", "qy", "qz"], EXPECTED)?;
     if columns.is_empty() {
-        return Err(Error::EmptyTable {
+        return Err(TableError::NoRows {
             path: path.to_path_buf(),
-        });
+        }
+        .into());
     }
     Ok(PoseSet::Spatial(
         (0..columns.len()).map(|i| columns.pose(i)).collect(),

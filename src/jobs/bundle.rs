@@ -5,13 +5,13 @@
 //! A bundle is built in a hidden folder beside its final place and moved there when complete,
 //! so an interrupted run leaves the previous bundle as it was.
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::Progress;
 use super::replay::{Outputs, sweep_into};
 use crate::coords::{Dimension, System};
-use crate::error::{Error, Result};
 use crate::metrics::{self, Metrics, Provenance, Timings, TrialMetrics};
 use crate::replay::sweep::{Controller, Record, SweepPlan, strategies};
 use crate::replay::{Placement, TrialSettings};
@@ -70,10 +70,11 @@ pub struct RunOutcome {
 /// `force`) comes before anything runs.
 pub fn run(job: &BundleJob, progress: &dyn Progress) -> Result<RunOutcome> {
     if job.trials == 0 {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "trials",
             reason: "must be at least 1, got 0".into(),
-        });
+        }
+        .into());
     }
     let files = if job.analyses.is_empty() {
         default_analyses(Path::new("analyses"))?

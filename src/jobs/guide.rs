@@ -3,6 +3,7 @@
 //! bundle holds the recorded runs, the tables, the figure, `guide.json`, the Rerun recording
 //! and the page.
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
@@ -11,7 +12,6 @@ use rayon::prelude::*;
 use super::Progress;
 use crate::control::frame_pose;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::replay::place_object;
 use crate::replay::sweep::{Record, trial_seed};
 use crate::rng::Rng;
@@ -154,19 +154,21 @@ pub fn guide(job: &GuideJob, progress: &dyn Progress) -> Result<GuideOutcome> {
 /// operator.
 fn check_job(job: &GuideJob) -> Result<()> {
     if job.analyses.len() < 2 {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "analyses",
             reason: format!(
                 "guide needs two or more analyses (one object each), got {}",
                 job.analyses.len()
             ),
-        });
+        }
+        .into());
     }
     if job.trials == 0 {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "trials",
             reason: "must be at least 1, got 0".into(),
-        });
+        }
+        .into());
     }
     job.settings.validate()?;
     job.operator.validate()
@@ -183,14 +185,15 @@ fn place<'a>(
     let placed: Vec<Pose3> = match &job.placements {
         Some(positions) => {
             if positions.len() != skills.len() {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "placements",
                     reason: format!(
                         "{} positions for {} analyses",
                         positions.len(),
                         skills.len()
                     ),
-                });
+                }
+                .into());
             }
             let placed: Vec<Pose3> = skills
                 .iter()

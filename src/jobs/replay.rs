@@ -2,13 +2,13 @@
 //! Table 4) written into a bundle folder as tables, robot runs and figures, or for a shard of
 //! the sweep as its manifest ([`super::shard`]).
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
 use super::Progress;
 use super::shard::{SHARD_MANIFEST, ShardManifest};
-use crate::error::{Error, Result};
 use crate::replay::record::{TrialInfo, write_trial_run};
 use crate::replay::sweep::{
     Controller, Record, Shard, SuccessCount, SweepPlan, SweepTrial, TrialRow, parse_perturbation,
@@ -92,10 +92,11 @@ pub struct SweepOutcome {
 /// `runs/` and trial figures removed first).
 pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutcome>> {
     if job.trials == 0 {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "trials",
             reason: "must be at least 1, got 0".into(),
-        });
+        }
+        .into());
     }
     let perturbations: Vec<Perturbation> = job
         .perturb

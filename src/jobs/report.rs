@@ -2,9 +2,9 @@
 //! what is on disk (`geomimic report`, and the last steps of the bundle and merge jobs), and
 //! `reports/index.html` over every bundle.
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::replay::runs::read_runs;
 use crate::replay::sweep::SuccessCount;
@@ -17,13 +17,14 @@ use crate::store::write_file_atomic;
 /// files are derived from the rest of the bundle, so they are replaced without `--force`.
 pub fn rebuild(dir: &Path, rerun: bool) -> Result<Vec<PathBuf>> {
     if !dir.is_dir() {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "bundle",
             reason: format!(
                 "{}: not a folder (give a bundle such as reports/<name>)",
                 dir.display()
             ),
-        });
+        }
+        .into());
     }
     let metrics_path = dir.join("metrics.json");
     let metrics = Metrics::read(&metrics_path)?;

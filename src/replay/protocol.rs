@@ -38,6 +38,7 @@
 //!
 //! The recorded start is `FK(q_start)` in the object frame, exactly.
 
+use crate::error::{Error, Result, SettingsError};
 use std::str::FromStr;
 
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
@@ -45,7 +46,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{IkSettings, frame_pose, inverse_kinematics};
 use crate::coords::{Dimension, Pose3, System};
-use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold};
 use crate::object::Shape;
 use crate::rng::Rng;
@@ -143,12 +143,13 @@ impl StartSampler {
                 return Ok(StartDraw { pose, redraws });
             }
         }
-        Err(Error::InvalidSetting {
+        Err(SettingsError::Invalid {
             field: "start",
             reason: format!(
                 "no start {START_CLEARANCE} m clear of the object in {MAX_REDRAWS} draws"
             ),
-        })
+        }
+        .into())
     }
 }
 
@@ -213,10 +214,11 @@ impl FromStr for Placement {
             "upright" => Ok(Self::Upright),
             "home" => Ok(Self::Home),
             "workspace" => Ok(Self::Workspace),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "placement",
                 reason: format!("`{s}` is not `upright`, `home` or `workspace`"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -324,12 +326,13 @@ pub fn place_trial(
 }
 
 fn out_of_reach(placement: Placement) -> Error {
-    Error::InvalidSetting {
+    SettingsError::Invalid {
         field: "placement",
         reason: format!(
             "no `{placement}` placement in reach in {MAX_REDRAWS} draws (box {PLACEMENT_BOX:?} m)"
         ),
     }
+    .into()
 }
 
 /// A position uniform in [`PLACEMENT_BOX`] (z = 0 when `planar`).

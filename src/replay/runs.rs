@@ -2,12 +2,12 @@
 //! writes): what the replay figures draw, so that a sweep, its merged shards and a rebuilt
 //! report draw the same from the same files.
 
+use crate::error::{Error, McapError, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use crate::coords::{Pose3, System};
-use crate::error::{Error, Result};
 use crate::replay::record::{TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, TRIAL_METADATA};
 use crate::skill::Strategy;
 use crate::store::schema::{TOPIC_ROBOT_EE_POSE, TOPIC_TF};
@@ -87,38 +87,39 @@ impl RecordedRun {
 pub fn read_run(path: &Path) -> Result<RecordedRun> {
     let take = read_take(path)?;
     if let Some(w) = take.warnings.first() {
-        return Err(Error::Damaged {
+        return Err(McapError::Damaged {
             path: path.to_path_buf(),
             message: w.clone(),
-        });
+        }
+        .into());
     }
     let meta = take
         .metadata
         .iter()
         .find(|(name, _)| name == TRIAL_METADATA)
         .map(|(_, m)| m)
-        .ok_or_else(|| Error::InvalidSetting {
+        .ok_or_else(|| SettingsError::Invalid {
             field: "geomimic.trial",
             reason: format!("{}: no trial metadata; not a replay run", path.display()),
         })?;
     let get = |k: &'static str| {
-        meta.get(k).ok_or_else(|| Error::InvalidSetting {
+        meta.get(k).ok_or_else(|| SettingsError::Invalid {
             field: k,
             reason: format!("{}: missing from geomimic.trial", path.display()),
         })
     };
-    let trial = get("trial")?.parse().map_err(|_| Error::InvalidSetting {
+    let trial = get("trial")?.parse().map_err(|_| SettingsError::Invalid {
         field: "trial",
         reason: format!("{}: not a whole number", path.display()),
     })?;
-    let seed = get("seed")?.parse().map_err(|_| Error::InvalidSetting {
+    let seed = get("seed")?.parse().map_err(|_| SettingsError::Invalid {
         field: "seed",
         reason: format!("{}: not a whole number", path.display()),
     })?;
     let tf = take
         .transforms
         .first()
-        .ok_or_else(|| Error::NoSuchTopic {
+        .ok_or_else(|| McapError::NoSuchTopic {
             path: path.to_path_buf(),
             topic: TOPIC_TF.into(),
             kind: "the file's".into(),
@@ -135,13 +136,14 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
     scan(path, |m| {
         if m.channel.topic == TOPIC_REPLAY_STATE {
             n += 1;
-            let s: State = serde_json::from_slice(m.data).map_err(|source| Error::AtMessage {
-                path: path.to_path_buf(),
-                topic: m.channel.topic.clone(),
-                message: n,
-                log_time: m.log_time,
-                source: Box::new(Error::Json { source }),
-            })?;
+            let s: State =
+                serde_json::from_slice(m.data).map_err(|source| McapError::AtMessage {
+                    path: path.to_path_buf(),
+                    topic: m.channel.topic.clone(),
+                    message: n,
+                    log_time: m.log_time,
+                    source: Box::new(Error::Json { source }),
+                })?;
             states.push(s);
         }
         Ok(())
@@ -149,7 +151,7 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
     let ee = take
         .poses
         .get(TOPIC_ROBOT_EE_POSE)
-        .ok_or_else(|| Error::NoSuchTopic {
+        .ok_or_else(|| McapError::NoSuchTopic {
             path: path.to_path_buf(),
             topic: TOPIC_ROBOT_EE_POSE.into(),
             kind: "foxglove.PoseInFrame".into(),
@@ -158,7 +160,7 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
     let command = take
         .poses
         .get(TOPIC_REPLAY_COMMAND)
-        .ok_or_else(|| Error::NoSuchTopic {
+        .ok_or_else(|| McapError::NoSuchTopic {
             path: path.to_path_buf(),
             topic: TOPIC_REPLAY_COMMAND.into(),
             kind: "foxglove.PoseInFrame".into(),

@@ -6,12 +6,12 @@
 //! Table 4 face the same placements. A shard `I/N` runs the trials with `k mod N = I`
 //! ([`Shard`]); joining the shards' rows in (strategy, trial) order gives the unsharded rows.
 
+use crate::error::{Error, Result, SettingsError};
 use std::fmt::Write as _;
 use std::str::FromStr;
 
 use rayon::prelude::*;
 
-use crate::error::{Error, Result};
 use crate::replay::{
     Perturbation, TrialRun, TrialSettings, TrialSetup, Verdict, run_ilqr_trial, run_trial,
 };
@@ -55,10 +55,11 @@ impl FromStr for Controller {
         match s {
             "impedance" => Ok(Self::Impedance),
             "ilqr" => Ok(Self::Ilqr),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "controller",
                 reason: format!("`{s}` is neither `impedance` nor `ilqr`"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -110,9 +111,12 @@ impl FromStr for Record {
     type Err = Error;
     /// `all`, `first:N` or `none`.
     fn from_str(s: &str) -> Result<Self> {
-        let bad = || Error::InvalidSetting {
-            field: "record",
-            reason: format!("`{s}` is not `all`, `first:N` or `none`"),
+        let bad = || {
+            SettingsError::Invalid {
+                field: "record",
+                reason: format!("`{s}` is not `all`, `first:N` or `none`"),
+            }
+            .into()
         };
         match s {
             "all" => Ok(Self::All),
@@ -155,9 +159,12 @@ impl FromStr for Shard {
     type Err = Error;
     /// `I/N` with `0 <= I < N`.
     fn from_str(s: &str) -> Result<Self> {
-        let bad = |reason: String| Error::InvalidSetting {
-            field: "shard",
-            reason,
+        let bad = |reason: String| {
+            SettingsError::Invalid {
+                field: "shard",
+                reason,
+            }
+            .into()
         };
         let (i, n) = s
             .split_once('/')
@@ -202,7 +209,7 @@ pub fn strategies(skill: &Skill, spec: &str) -> Result<Vec<Strategy>> {
     }
     let mut list = Vec::new();
     for name in spec.split(',').map(str::trim) {
-        let s: Strategy = name.parse().map_err(|_| Error::InvalidSetting {
+        let s: Strategy = name.parse().map_err(|_| SettingsError::Invalid {
             field: "strategies",
             reason: format!(
                 "unknown strategy `{name}`; known: all, optimal, {}",
@@ -217,16 +224,18 @@ pub fn strategies(skill: &Skill, spec: &str) -> Result<Vec<Strategy>> {
         if let Strategy::System(system) = s
             && skill.reference(system).is_none()
         {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "strategies",
                 reason: format!("`{name}` is not a candidate system of `{}`", skill.name),
-            });
+            }
+            .into());
         }
         if list.contains(&s) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "strategies",
                 reason: format!("`{name}` is named twice"),
-            });
+            }
+            .into());
         }
         list.push(s);
     }
@@ -256,22 +265,25 @@ impl SweepPlan {
     /// Checks the plan.
     pub fn validate(&self) -> Result<()> {
         if self.trials == 0 {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "trials",
                 reason: "must be at least 1".into(),
-            });
+            }
+            .into());
         }
         if self.strategies.is_empty() {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "strategies",
                 reason: "none given".into(),
-            });
+            }
+            .into());
         }
         if self.controller == Controller::Ilqr && !self.perturbations.is_empty() {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "perturb",
                 reason: "the ilqr controller is open loop: a push needs `impedance`".into(),
-            });
+            }
+            .into());
         }
         for p in &self.perturbations {
             if !(p.start.is_finite()
@@ -280,10 +292,11 @@ impl SweepPlan {
                 && p.duration > 0.0
                 && p.wrench.iter().all(|w| w.is_finite()))
             {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "perturb",
                     reason: format!("{p:?}: start >= 0, duration > 0 and finite forces needed"),
-                });
+                }
+                .into());
             }
         }
         self.settings.validate()
@@ -385,9 +398,12 @@ where
 /// on the end effector from `t` for `duration` seconds, in the object frame's axes (`frame`
 /// may be omitted; `object` is the only frame).
 pub fn parse_perturbation(spec: &str) -> Result<Perturbation> {
-    let bad = |reason: String| Error::InvalidSetting {
-        field: "perturb",
-        reason: format!("`{spec}`: {reason}"),
+    let bad = |reason: String| {
+        SettingsError::Invalid {
+            field: "perturb",
+            reason: format!("`{spec}`: {reason}"),
+        }
+        .into()
     };
     let mut start = None;
     let mut duration = None;

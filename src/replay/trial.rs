@@ -16,6 +16,7 @@
 //! [`TrialSettings::settle_linear_speed`] and [`TrialSettings::settle_angular_speed`]), or after
 //! [`TrialSettings::timeout`] `T`; then the four criteria of [`crate::replay::success`] judge it.
 
+use crate::error::{Error, Result, RobotError, SettingsError};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -24,7 +25,6 @@ use crate::control::{
     PhaseSettings, Track, TrackingSettings, estimate_phase, follow_command, frame_pose, solve_ilqr,
 };
 use crate::coords::{Pose3, System};
-use crate::error::{Error, Result};
 use crate::object::ObjectSpec;
 use crate::object::Shape;
 use crate::replay::{
@@ -84,13 +84,14 @@ impl TrialSettings {
         self.phase.validate()?;
         let ratio = self.tracking.dt / self.impedance.dt;
         if !(ratio.is_finite() && ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "tracking.dt",
                 reason: format!(
                     "must be a whole multiple of impedance.dt ({} s), got {} s",
                     self.impedance.dt, self.tracking.dt
                 ),
-            });
+            }
+            .into());
         }
         for (field, v) in [
             ("timeout", self.timeout),
@@ -98,10 +99,11 @@ impl TrialSettings {
             ("settle_angular_speed", self.settle_angular_speed),
         ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field,
                     reason: format!("must be positive, got {v}"),
-                });
+                }
+                .into());
             }
         }
         Ok(())
@@ -373,7 +375,9 @@ pub fn run_ilqr_trial(
     }
     // The plan keeps to the limits by a barrier, not a constraint: check it.
     let limit_violation = samples.iter().find_map(|s| match setup.chain.check(&s.q) {
-        Err(Error::JointOutOfLimit { joint, q, lo, hi }) => Some((joint, q, lo, hi)),
+        Err(Error::Robot(RobotError::JointOutOfLimit { joint, q, lo, hi })) => {
+            Some((joint, q, lo, hi))
+        }
         _ => None,
     });
     finish(setup, placed, samples, true, limit_violation)

@@ -26,6 +26,7 @@
 //! are equal (tested).
 //! Everything here is f64 until it is handed to Rerun as f32.
 
+use crate::error::{Error, RerunError, Result};
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -35,7 +36,6 @@ use rerun::{AsComponents, Color, TimePoint, Timeline};
 
 use crate::coords::Dimension;
 use crate::coords::{Pose3, System};
-use crate::error::{Error, Result};
 use crate::object::Shape;
 use crate::replay::runs::RecordedRun;
 use crate::robot::Robot;
@@ -62,7 +62,7 @@ impl Writer {
     /// A recording with id `recording_id`, without properties or `log_time` (same content
     /// for the same input); `path` names it in errors.
     fn new(path: &Path, recording_id: &str) -> Result<Self> {
-        let err = |e: rerun::RecordingStreamError| Error::Rerun {
+        let err = |e: rerun::RecordingStreamError| RerunError {
             path: path.to_path_buf(),
             source: Box::new(e),
         };
@@ -92,10 +92,11 @@ impl Writer {
     }
 
     fn error(&self, e: impl std::error::Error + Send + Sync + 'static) -> Error {
-        Error::Rerun {
+        RerunError {
             path: self.path.clone(),
             source: Box::new(e),
         }
+        .into()
     }
 
     /// One chunk of `entity` with one row per `(time point, data)`.

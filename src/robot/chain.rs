@@ -1,19 +1,20 @@
 //! A serial chain from the root to a frame: forward kinematics and the geometric Jacobian
 //! (module docs of [`super`]).
 
+use crate::error::{Result, RobotError};
 use nalgebra::{Matrix3, Matrix6xX, UnitQuaternion, Vector3};
 
 use super::{Joint, JointKind, Robot};
-use crate::error::{Error, Result};
 
 impl Robot {
     /// Joint indices from the root to `frame`.
     pub(super) fn path(&self, frame: &str) -> Result<Vec<usize>> {
         if !self.links.iter().any(|l| l == frame) {
-            return Err(Error::UnknownFrame {
+            return Err(RobotError::UnknownFrame {
                 frame: frame.to_string(),
                 known: self.links.join(", "),
-            });
+            }
+            .into());
         }
         let mut path = Vec::new();
         let mut link = frame;
@@ -142,21 +143,23 @@ impl Chain {
     /// Checks that `q` has one finite value per joint, each within its limits.
     pub fn check(&self, q: &[f64]) -> Result<()> {
         if q.len() != self.dof() {
-            return Err(Error::JointCount {
+            return Err(RobotError::JointCount {
                 expected: self.dof(),
                 got: q.len(),
                 joints: self.joint_names().join(", "),
-            });
+            }
+            .into());
         }
         for (j, &v) in self.joints.iter().zip(q) {
             if !j.admits(v) {
                 let (lo, hi) = j.bounds();
-                return Err(Error::JointOutOfLimit {
+                return Err(RobotError::JointOutOfLimit {
                     joint: j.name.clone(),
                     q: v,
                     lo,
                     hi,
-                });
+                }
+                .into());
             }
         }
         Ok(())

@@ -1,13 +1,13 @@
 //! Reading a robot from URDF text (urdf-rs): links, joints with their kinds, axes and limits,
 //! checked for what the chain needs (one root, no cycles, known links, finite numbers).
 
+use crate::error::{Error, Result, RobotError};
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
 use super::{Joint, JointKind, Robot};
-use crate::error::{Error, Result};
 
 fn rpy_matrix(rpy: [f64; 3]) -> Matrix3<f64> {
     *Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]).matrix()
@@ -25,11 +25,14 @@ impl Robot {
 
     /// Parses URDF text; `source` names it in errors.
     pub fn from_urdf_str(text: &str, source: &str) -> Result<Self> {
-        let bad = |reason: String| Error::UnsupportedRobot {
-            file: source.to_string(),
-            reason,
+        let bad = |reason: String| {
+            RobotError::UnsupportedRobot {
+                file: source.to_string(),
+                reason,
+            }
+            .into()
         };
-        let urdf = urdf_rs::read_from_string(text).map_err(|e| Error::Urdf {
+        let urdf = urdf_rs::read_from_string(text).map_err(|e| RobotError::Urdf {
             file: source.to_string(),
             source: e,
         })?;

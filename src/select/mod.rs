@@ -22,6 +22,7 @@
 
 pub mod report;
 
+use crate::error::{Error, Result, SettingsError};
 use std::fmt;
 use std::str::FromStr;
 
@@ -29,7 +30,6 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::coords::{Dimension, PoseSet, System};
-use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::{FrechetMean, MeanSettings, RiemannianGaussian, Spectrum, spectrum};
 
@@ -66,10 +66,11 @@ impl FromStr for Criterion {
         match s {
             "metric" => Ok(Self::Metric),
             "paper" => Ok(Self::Paper),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "criterion",
                 reason: format!("`{s}` is neither `metric` nor `paper`"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -93,10 +94,11 @@ impl SelectSettings {
         self.mean.validate()?;
         if let Some(c) = &self.candidates {
             if c.is_empty() {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "candidates",
                     reason: "the list is empty".into(),
-                });
+                }
+                .into());
             }
             for s in c {
                 if !s.applies_to(dimension) {

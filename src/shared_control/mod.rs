@@ -58,13 +58,13 @@ pub use record::{GuideInfo, write_guide_run};
 pub use stiffness::{Direction, Stiffness, probe_stiffness};
 pub use trial::{GOAL_TOLERANCE, GuideRun, GuideSample, run_guided_trial};
 
+use crate::error::{Result, SettingsError};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::control::{ManifoldLqr, Track};
 use crate::coords::Dimension;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::object::Shape;
 use crate::replay::TrialSettings;
 use crate::skill::{Skill, Strategy};
@@ -100,8 +100,9 @@ impl GuideSettings {
     /// Checks ranges (the trial settings included).
     pub fn validate(&self) -> Result<()> {
         self.trial.validate()?;
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if !(self.lookahead.is_finite() && (0.0..=1.0).contains(&self.lookahead)) {
             return bad(
                 "lookahead",
@@ -165,13 +166,14 @@ pub(crate) fn reference_paths(skills: &[&Skill]) -> Result<Vec<ReferencePath>> {
 /// Refuses a planar skill: guided trials run on the Panda.
 pub fn check_spatial(skill: &Skill) -> Result<()> {
     if skill.dimension != Dimension::Spatial {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "analyses",
             reason: format!(
                 "`{}` is planar; guided trials run on the Panda (3-D skills)",
                 skill.name
             ),
-        });
+        }
+        .into());
     }
     Ok(())
 }

@@ -1,11 +1,11 @@
 //! The simulated operator (module docs of [`super`]): its settings and its plan of a trial.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::GuideObject;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::object::Shape;
 use crate::rng::Rng;
 
@@ -69,8 +69,9 @@ impl OperatorSpec {
 
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         for (field, v, positive) in [
             ("operator.stiffness", self.stiffness, true),
             ("operator.damping", self.damping, false),
@@ -107,16 +108,17 @@ impl std::str::FromStr for OperatorSpec {
         }
         for item in s.split(',') {
             let Some((key, value)) = item.split_once('=') else {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "operator",
                     reason: format!(
                         "`{item}` is not key=value (keys: {})",
                         Self::KEYS.join(", ")
                     ),
-                });
+                }
+                .into());
             };
             let key = key.trim();
-            let v: f64 = value.trim().parse().map_err(|_| Error::InvalidSetting {
+            let v: f64 = value.trim().parse().map_err(|_| SettingsError::Invalid {
                 field: "operator",
                 reason: format!("`{key}`: `{}` is not a number", value.trim()),
             })?;
@@ -130,10 +132,11 @@ impl std::str::FromStr for OperatorSpec {
                 "spread_deg" => &mut spec.spread_deg,
                 "switch" => &mut spec.switch,
                 _ => {
-                    return Err(Error::InvalidSetting {
+                    return Err(SettingsError::Invalid {
                         field: "operator",
                         reason: format!("unknown key `{key}` (keys: {})", Self::KEYS.join(", ")),
-                    });
+                    }
+                    .into());
                 }
             };
             *slot = v;
@@ -192,10 +195,11 @@ pub fn plan_operator(
         let obj = &objects[o];
         let ends = &obj.skill.end_poses;
         if ends.is_empty() {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "analyses",
                 reason: format!("`{}` has no demonstrated final pose", obj.skill.name),
-            });
+            }
+            .into());
         }
         let k = ((rng.uniform(0.0, 1.0) * ends.len() as f64) as usize).min(ends.len() - 1);
         let spread = operator.spread_deg.to_radians();

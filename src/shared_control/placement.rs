@@ -1,11 +1,11 @@
 //! Where the objects stand: seeded placements and their check.
 
+use crate::error::{Result, SettingsError};
 use nalgebra::Vector3;
 
 use super::{GuideSettings, ReferencePath, reference_paths};
 use crate::control::frame_pose;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::object::Shape;
 use crate::replay::place_object;
 use crate::rng::Rng;
@@ -56,13 +56,14 @@ pub fn place_objects(
             return Ok(placed);
         }
     }
-    Err(Error::InvalidSetting {
+    Err(SettingsError::Invalid {
         field: "placements",
         reason: format!(
             "no placement of the {} objects apart and within reach in 1000 draws",
             skills.len()
         ),
-    })
+    }
+    .into())
 }
 
 /// Checks placements: the objects' footprints (horizontal) at least `2 threshold` apart between
@@ -87,10 +88,11 @@ fn check_with_paths(
     settings: &GuideSettings,
 ) -> Result<()> {
     if skills.len() != placed.len() {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "placements",
             reason: format!("{} placements for {} objects", placed.len(), skills.len()),
-        });
+        }
+        .into());
     }
     let shapes: Vec<Shape> = skills
         .iter()
@@ -103,7 +105,7 @@ fn check_with_paths(
             let need = (footprint(&shapes[i]) + footprint(&shapes[j]) + 0.02)
                 .max(2.0 * settings.threshold);
             if apart < need {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "placements",
                     reason: format!(
                         "objects {} (`{}`) and {} (`{}`) overlap: centres {apart:.3} m apart, \
@@ -113,7 +115,8 @@ fn check_with_paths(
                         j + 1,
                         skills[j].name
                     ),
-                });
+                }
+                .into());
             }
         }
     }
@@ -122,7 +125,7 @@ fn check_with_paths(
         for (phase, local) in path {
             let p = wo.transform(local);
             if (p - start).norm() <= settings.threshold {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "placements",
                     reason: format!(
                         "`{}` at ({:.3}, {:.3}, {:.3}): its reference at phase {:.2} passes \
@@ -136,10 +139,11 @@ fn check_with_paths(
                         (p - start).norm(),
                         settings.threshold
                     ),
-                });
+                }
+                .into());
             }
             if (p - shoulder).norm() > REACH || p.z < 0.0 {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "placements",
                     reason: format!(
                         "`{}` at ({:.3}, {:.3}, {:.3}): its reference at phase {:.2} is at \
@@ -153,7 +157,8 @@ fn check_with_paths(
                         p.y,
                         p.z
                     ),
-                });
+                }
+                .into());
             }
         }
     }

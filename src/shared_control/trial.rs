@@ -1,12 +1,12 @@
 //! One guided trial: the operator drags the arm, the guide (or none) answers.
 
+use crate::error::{Error, Result, RobotError, SettingsError};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 use super::operator::{OperatorPlan, OperatorSpec, SWITCH_DISTANCE};
 use super::{GuideObject, GuideSettings, Intention, guide_command, recognise};
 use crate::control::{Arm, EndEffector, Period, commanded_wrench, follow_command, frame_pose};
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 use crate::replay::{TrialPath, Verdict, judge};
 use crate::rng::Rng;
 use crate::robot::Chain;
@@ -108,16 +108,18 @@ pub fn run_guided_trial(
     operator.validate()?;
     chain.check(home)?;
     let Some(last_goal) = plan.goals.last() else {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "operator",
             reason: "the plan has no goal".into(),
-        });
+        }
+        .into());
     };
     if plan.goals.iter().any(|g| g.object >= objects.len()) {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "operator",
             reason: format!("a goal names an object beyond the {} placed", objects.len()),
-        });
+        }
+        .into());
     }
     let imp = &settings.trial.impedance;
     let dt = settings.trial.tracking.dt;
@@ -249,7 +251,9 @@ pub fn run_guided_trial(
         .last()
         .map_or(ow.compose(&start), |s| ow.compose(&s.command));
     let limit_violation = samples.iter().find_map(|s| match chain.check(&s.q) {
-        Err(Error::JointOutOfLimit { joint, q, lo, hi }) => Some((joint, q, lo, hi)),
+        Err(Error::Robot(RobotError::JointOutOfLimit { joint, q, lo, hi })) => {
+            Some((joint, q, lo, hi))
+        }
         _ => None,
     });
     let verdict = judge(

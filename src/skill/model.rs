@@ -1,9 +1,9 @@
 //! The Skill: what an analysis learnt, typed, and what a controller asks of it.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 
 use crate::coords::{Dimension, System};
-use crate::error::{Error, Result};
 use crate::manifold::Manifold;
 use crate::select::Criterion;
 use crate::stats::linalg::{invert_spd, regularised};
@@ -411,13 +411,13 @@ pub(crate) fn blend(stages: &[Stage], h: &[f64], system: System) -> Option<DMatr
 }
 
 fn not_a_candidate(system: System) -> Error {
-    Error::InvalidSetting {
+    SettingsError::Invalid {
         field: "strategy",
         reason: format!(
             "`{}` has no fit in this skill (not a candidate, or it cannot represent the demonstrations)",
             system.name()
         ),
-    }
+    }.into()
 }
 
 /// The responsibilities of the phase marginal of a GMM over `[phase, ...]` (module

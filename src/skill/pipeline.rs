@@ -1,6 +1,7 @@
 //! The analysis pipeline, step by step: samples and phases, staging, per-stage selection,
 //! references, precisions.
 
+use crate::error::{Error, McapError, Result};
 use std::path::Path;
 
 use nalgebra::DMatrix;
@@ -11,7 +12,6 @@ use super::model::{
 };
 use super::settings::{AnalysisSettings, Staging};
 use crate::coords::{Dimension, Pose2, Pose3, PoseSet, System};
-use crate::error::{Error, Result};
 use crate::manifold::{Manifold, Points};
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
 use crate::stats::{
@@ -40,10 +40,11 @@ impl TakeData {
     pub fn read(path: &Path) -> Result<Self> {
         let t = read_take(path)?;
         if let Some(w) = t.warnings.first() {
-            return Err(Error::Damaged {
+            return Err(McapError::Damaged {
                 path: path.to_path_buf(),
                 message: w.to_string(),
-            });
+            }
+            .into());
         }
         Ok(Self {
             name: path

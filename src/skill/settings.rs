@@ -1,11 +1,11 @@
 //! The settings of an analysis, as `analyses/*.toml` hold them, with their defaults in one place.
 
+use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::coords::System;
-use crate::error::{Error, Result};
 use crate::select::Criterion;
 
 /// How the samples are segmented into stages.
@@ -29,10 +29,11 @@ impl std::str::FromStr for Staging {
         match s {
             "gmm" => Ok(Self::Gmm),
             "phase" => Ok(Self::Phase),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "staging",
                 reason: format!("`{s}` is not one of gmm, phase"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -137,8 +138,9 @@ impl AnalysisSettings {
 
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
             return bad(
                 "name",

@@ -10,10 +10,9 @@
 //! A component that loses all its samples keeps its previous mean and covariance, and its weight
 //! is floored at `f64::MIN_POSITIVE` so that its logarithm stays finite.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
-
-use crate::error::{Error, Result};
 
 /// How the components are initialised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -61,8 +60,9 @@ impl Default for GmmSettings {
 impl GmmSettings {
     /// Checks ranges.
     pub fn validate(&self) -> Result<()> {
-        let bad =
-            |field: &'static str, reason: String| Err(Error::InvalidSetting { field, reason });
+        let bad = |field: &'static str, reason: String| {
+            Err(SettingsError::Invalid { field, reason }.into())
+        };
         if self.components == 0 {
             return bad("components", "must be at least 1".into());
         }

@@ -14,10 +14,10 @@
 //! `sum_k h_k (A_k Sigma_k A_k^T + d_k d_k^T)` with `A_k` the parallel transport from
 //! `T_(mu_M^k)` to `T_m` in coordinates and `d_k = Log_m(y_k)`.
 
+use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::gaussian::frechet_mean_known;
 use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
@@ -253,10 +253,11 @@ pub fn fit_riemannian_gmm(
         });
     }
     if settings.init != GmmInit::TimeBased {
-        return Err(Error::InvalidSetting {
+        return Err(SettingsError::Invalid {
             field: "init",
             reason: "the Riemannian GMM is initialised time-based".into(),
-        });
+        }
+        .into());
     }
     let (lo, hi) = times
         .iter()
@@ -331,7 +332,7 @@ pub fn fit_riemannian_gmm(
             break;
         }
     }
-    let gmm = gmm.ok_or(Error::InvalidSetting {
+    let gmm = gmm.ok_or(SettingsError::Invalid {
         field: "max_iterations",
         reason: "must be at least 1".into(),
     })?;

@@ -2,9 +2,9 @@
 //! start-up, shared by the Gauss-Newton iteration ([`super::gaussian`]) and the Newton one
 //! ([`super::sphere_mean`]).
 
+use crate::error::{Error, Result, SettingsError};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
 use crate::manifold::{KnownManifold, Manifold, Points};
 
 /// Settings of the Fréchet-mean iteration (eq. 10).
@@ -30,16 +30,18 @@ impl MeanSettings {
     /// Checks that the iteration count is positive and the tolerance positive and finite.
     pub fn validate(&self) -> Result<()> {
         if self.max_iterations == 0 {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "max_iterations",
                 reason: "must be at least 1".into(),
-            });
+            }
+            .into());
         }
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(Error::InvalidSetting {
+            return Err(SettingsError::Invalid {
                 field: "tolerance",
                 reason: format!("must be positive and finite, got {}", self.tolerance),
-            });
+            }
+            .into());
         }
         Ok(())
     }

@@ -1,12 +1,12 @@
 //! Provenance of a recording: the `geomimic.recording` metadata record.
 
+use crate::error::{Error, Result, SettingsError};
 use std::collections::BTreeMap;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
 use crate::coords::Dimension;
-use crate::error::{Error, Result};
 use crate::object::ObjectSpec;
 
 /// What a recording holds.
@@ -39,10 +39,11 @@ impl FromStr for RecordingKind {
             "demonstration" => Ok(Self::Demonstration),
             "marker_track" => Ok(Self::MarkerTrack),
             "robot_run" => Ok(Self::RobotRun),
-            _ => Err(Error::InvalidSetting {
+            _ => Err(SettingsError::Invalid {
                 field: "kind",
                 reason: format!("unknown recording kind `{s}`"),
-            }),
+            }
+            .into()),
         }
     }
 }
@@ -116,18 +117,18 @@ impl RecordingMeta {
     /// Reads the map written by [`RecordingMeta::to_map`].
     pub fn from_map(map: &BTreeMap<String, String>) -> Result<Self> {
         let get = |k: &'static str| {
-            map.get(k).cloned().ok_or(Error::InvalidSetting {
+            map.get(k).cloned().ok_or(SettingsError::Invalid {
                 field: k,
                 reason: "missing from the geomimic.recording metadata".into(),
             })
         };
         let object: ObjectSpec =
-            serde_json::from_str(&get("object")?).map_err(|e| Error::InvalidSetting {
+            serde_json::from_str(&get("object")?).map_err(|e| SettingsError::Invalid {
                 field: "object",
                 reason: e.to_string(),
             })?;
         let seed = match map.get("seed") {
-            Some(s) => Some(s.parse().map_err(|_| Error::InvalidSetting {
+            Some(s) => Some(s.parse().map_err(|_| SettingsError::Invalid {
                 field: "seed",
                 reason: format!("`{s}` is not an integer"),
             })?),
@@ -137,10 +138,11 @@ impl RecordingMeta {
             None | Some("3") => Dimension::Spatial,
             Some("2") => Dimension::Planar,
             Some(other) => {
-                return Err(Error::InvalidSetting {
+                return Err(SettingsError::Invalid {
                     field: "dimension",
                     reason: format!("`{other}` is neither 2 nor 3"),
-                });
+                }
+                .into());
             }
         };
         let known = [

@@ -7,12 +7,11 @@
 //! (a chunk), not the file. On a damaged or truncated file everything before the damage is
 //! returned, with a warning that names the offset.
 
+use crate::error::{Error, McapError, Result};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
-
-use crate::error::{Error, Result};
 
 /// A schema record.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -568,14 +567,15 @@ where
     let mut magic = [0u8; 8];
     let n = read_full(&mut r, &mut magic).map_err(io)?;
     if n < 8 || magic != MAGIC {
-        return Err(Error::NotMcap {
+        return Err(McapError::NotMcap {
             path: path.to_path_buf(),
             reason: if n < 8 {
                 format!("{n} bytes, shorter than the MCAP magic")
             } else {
                 "does not start with the MCAP magic".into()
             },
-        });
+        }
+        .into());
     }
     let mut s = Scan {
         path: path.to_path_buf(),

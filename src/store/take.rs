@@ -1,6 +1,7 @@
 //! The typed view of a recording: its provenance, poses, joint states, transforms and
 //! attachments, decoded while streaming through the file.
 
+use crate::error::{Error, McapError, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -11,7 +12,6 @@ use super::reader::{AttachmentInfo, scan};
 use super::schema::*;
 use super::writer::METADATA_NAME;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 
 /// A pose message: log time (ns), frame and pose.
 #[derive(Debug, Clone, PartialEq)]
@@ -79,7 +79,7 @@ pub fn read_take(path: &Path) -> Result<Take> {
             take.skipped += 1;
             return Ok(());
         }
-        let bad = |source: serde_json::Error| Error::AtMessage {
+        let bad = |source: serde_json::Error| McapError::AtMessage {
             path: path.to_path_buf(),
             topic: m.channel.topic.clone(),
             message: *n,
@@ -170,7 +170,7 @@ pub fn expand_recordings(entries: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .collect();
             v.sort();
             if v.is_empty() {
-                return Err(Error::NoRecordingsMatch { pattern: e.clone() });
+                return Err(McapError::NoRecordingsMatch { pattern: e.clone() }.into());
             }
             out.extend(v);
         } else {

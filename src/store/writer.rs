@@ -5,6 +5,7 @@
 //! [`RecordingWriter::finish`]; dropped unfinished, the temporary file is removed, so no partial
 //! recording is ever left behind.
 
+use crate::error::{Error, McapError, Result};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -17,7 +18,6 @@ use super::meta::RecordingMeta;
 use super::schema::*;
 use super::stale::temporary;
 use crate::coords::Pose3;
-use crate::error::{Error, Result};
 
 /// Name of the metadata record that holds [`RecordingMeta`].
 pub const METADATA_NAME: &str = "geomimic.recording";
@@ -153,8 +153,11 @@ impl RecordingWriter {
     }
 
     fn w(&mut self) -> Result<&mut McapEncoder<BufWriter<File>>> {
-        self.writer.as_mut().ok_or_else(|| Error::WriterFinished {
-            path: self.dest.clone(),
+        self.writer.as_mut().ok_or_else(|| {
+            McapError::WriterFinished {
+                path: self.dest.clone(),
+            }
+            .into()
         })
     }
 
@@ -216,10 +219,13 @@ impl RecordingWriter {
     ) -> Result<()> {
         let dest = self.dest.clone();
         self.write_encoded(topic, schema, text, log_time, |buf| {
-            serde_json::to_writer(buf, message).map_err(|source| Error::Encode {
-                path: dest,
-                topic: topic.to_string(),
-                source,
+            serde_json::to_writer(buf, message).map_err(|source| {
+                McapError::Encode {
+                    path: dest,
+                    topic: topic.to_string(),
+                    source,
+                }
+                .into()
             })
         })
     }
@@ -236,25 +242,27 @@ impl RecordingWriter {
         let id = self.channel(topic, schema, text)?;
         let Some(entry) = self.channels.get_mut(topic) else {
             // `channel` has just registered it.
-            return Err(Error::WriterFinished {
+            return Err(McapError::WriterFinished {
                 path: self.dest.clone(),
-            });
+            }
+            .into());
         };
         if let Some(prev) = entry.1
             && log_time < prev
         {
-            return Err(Error::TimeNotMonotonic {
+            return Err(McapError::TimeNotMonotonic {
                 topic: topic.to_string(),
                 previous: prev,
                 got: log_time,
-            });
+            }
+            .into());
         }
         let sequence = entry.2;
         let (dest, tmp) = (&self.dest, &self.tmp);
         let writer = self
             .writer
             .as_mut()
-            .ok_or_else(|| Error::WriterFinished { path: dest.clone() })?;
+            .ok_or_else(|| McapError::WriterFinished { path: dest.clone() })?;
         writer
             .write_message(id, sequence, log_time, log_time, encode)
             .map_err(|e| match e {
@@ -333,7 +341,7 @@ impl RecordingWriter {
         let writer = self
             .writer
             .take()
-            .ok_or_else(|| Error::WriterFinished { path: dest.clone() })?;
+            .ok_or_else(|| McapError::WriterFinished { path: dest.clone() })?;
         let buf = writer.finish().map_err(|e| io_error(&self.tmp, e))?;
         let file = buf.into_inner().map_err(|e| Error::Io {
             path: self.tmp.clone(),

@@ -1,8 +1,10 @@
 //! Controllers: LQR (batch against recursive, the scalar Riccati recursion by hand) and
 //! point-mass reaching on each system's manifold (the geometry of the paths).
 
+use geomimic::Error;
 use geomimic::control::{LqrProblem, LqrStatus, ReachSettings, reach};
 use geomimic::coords::{Axis, Pose3, System};
+use geomimic::error::SettingsError;
 use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
 use crate::common::{Rng, close, geomimic};
@@ -122,7 +124,10 @@ fn malformed_lqr_problems_are_errors() {
     p.q.truncate(1);
     assert!(matches!(
         p.solve(),
-        Err(geomimic::Error::InvalidSetting { field: "lqr.q", .. })
+        Err(Error::Settings(SettingsError::Invalid {
+            field: "lqr.q",
+            ..
+        }))
     ));
 }
 
@@ -238,7 +243,7 @@ fn reaching_a_target_a_system_cannot_represent_is_an_error() {
     };
     assert!(matches!(
         reach(System::Cartesian, &start, &on_axis, &bad),
-        Err(geomimic::Error::InvalidSetting { field: "q", .. })
+        Err(Error::Settings(SettingsError::Invalid { field: "q", .. }))
     ));
 }
 

@@ -1,6 +1,8 @@
 //! EM for Gaussian mixtures: recovery of known parameters, monotone log-likelihood, regularised
 //! degenerate components, initialisations, BIC.
 
+use geomimic::Error;
+use geomimic::error::SettingsError;
 use geomimic::rng::Rng;
 use geomimic::stats::{EmStatus, GmmInit, GmmSettings, fit_gmm, fit_gmm_to_labels};
 use nalgebra::{DMatrix, DVector, Matrix2};
@@ -150,10 +152,10 @@ fn degenerate_components_are_regularised_not_nan() {
                 ..settings
             }
         ),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "components",
             ..
-        })
+        }))
     ));
 }
 

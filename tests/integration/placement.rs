@@ -1,11 +1,13 @@
 //! Inverse kinematics, the trials' placements (DESIGN "Trials and success": upright, home,
 //! workspace), the impedance's speed limits and the hand-over between systems.
 
+use geomimic::Error;
 use geomimic::control::{
     IkSettings, IkStatus, ImpedanceSettings, TrackingSettings, frame_pose, impedance_offset_limits,
     inverse_kinematics,
 };
 use geomimic::coords::Pose3;
+use geomimic::error::SettingsError;
 use geomimic::object::Shape;
 use geomimic::replay::protocol::yaw_of;
 use geomimic::replay::{PLACEMENT_BOX, Placement, StartSampler, place_trial};
@@ -226,10 +228,10 @@ fn placements_parse_by_name() {
     assert!(
         matches!(
             &e,
-            geomimic::Error::InvalidSetting {
+            Error::Settings(SettingsError::Invalid {
                 field: "placement",
                 ..
-            }
+            })
         ),
         "{e}"
     );

@@ -2,6 +2,8 @@
 //! commands read back, the same bytes again and across thread counts and shards, and one test
 //! per bad input.
 
+use geomimic::Error;
+use geomimic::error::SettingsError;
 use std::path::Path;
 
 use crate::common::{fails, geomimic, root, run_ok, tree};
@@ -312,7 +314,10 @@ fn shards_records_and_controllers_parse_and_seeds_differ() {
         assert!(
             matches!(
                 bad.parse::<Shard>(),
-                Err(geomimic::Error::InvalidSetting { field: "shard", .. })
+                Err(Error::Settings(SettingsError::Invalid {
+                    field: "shard",
+                    ..
+                }))
             ),
             "{bad}"
         );
@@ -324,25 +329,25 @@ fn shards_records_and_controllers_parse_and_seeds_differ() {
     assert!(Record::All.includes(1000) && !Record::None.includes(0));
     assert!(matches!(
         "first:x".parse::<Record>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "record",
             ..
-        })
+        }))
     ));
     assert!(matches!(
         "some".parse::<Record>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "record",
             ..
-        })
+        }))
     ));
     assert_eq!("ilqr".parse::<Controller>().expect("c"), Controller::Ilqr);
     assert!(matches!(
         "pid".parse::<Controller>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "controller",
             ..
-        })
+        }))
     ));
     // Unrelated streams for neighbouring trials and seeds.
     let seeds: std::collections::BTreeSet<u64> = (0..4)

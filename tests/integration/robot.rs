@@ -3,6 +3,7 @@
 //! the errors.
 
 use geomimic::Error;
+use geomimic::error::RobotError;
 use geomimic::robot::{Chain, Robot};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
@@ -139,11 +140,11 @@ fn bad_joint_vectors_name_the_joint() {
     let robot = Robot::panda().expect("panda");
     let chain = robot.chain("panda_hand").expect("chain");
     match chain.forward(&[0.0; 6], false) {
-        Err(Error::JointCount {
+        Err(Error::Robot(RobotError::JointCount {
             expected: 7,
             got: 6,
             joints,
-        }) => {
+        })) => {
             assert!(joints.contains("panda_joint7"))
         }
         other => panic!("expected a count error, got {other:?}"),
@@ -151,7 +152,7 @@ fn bad_joint_vectors_name_the_joint() {
     // Joint 4's limits are [-3.0718, -0.0698]: 0 is outside.
     let q = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
     match chain.forward(&q, false) {
-        Err(Error::JointOutOfLimit { joint, q, lo, hi }) => {
+        Err(Error::Robot(RobotError::JointOutOfLimit { joint, q, lo, hi })) => {
             assert_eq!(joint, "panda_joint4");
             assert_eq!(q, 0.0);
             assert_eq!((lo, hi), (-3.0718, -0.0698));
@@ -160,11 +161,11 @@ fn bad_joint_vectors_name_the_joint() {
     }
     let nan = [0.0, 0.0, 0.0, -1.0, 0.0, f64::NAN, 0.0];
     assert!(
-        matches!(chain.forward(&nan, false), Err(Error::JointOutOfLimit { joint, .. }) if joint == "panda_joint6")
+        matches!(chain.forward(&nan, false), Err(Error::Robot(RobotError::JointOutOfLimit { joint, .. })) if joint == "panda_joint6")
     );
     assert!(matches!(
         robot.chain("panda_link9"),
-        Err(Error::UnknownFrame { .. })
+        Err(Error::Robot(RobotError::UnknownFrame { .. }))
     ));
 }
 
@@ -182,11 +183,11 @@ fn urdf_structure_is_read() {
             "<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/><child link='b'/></joint></robot>",
             "test"
         ),
-        Err(geomimic::Error::UnsupportedRobot { .. })
+        Err(Error::Robot(RobotError::UnsupportedRobot { .. }))
     ));
     assert!(matches!(
         Robot::from_urdf_str("not xml", "test"),
-        Err(geomimic::Error::Urdf { .. })
+        Err(Error::Robot(RobotError::Urdf { .. }))
     ));
 }
 
@@ -228,7 +229,7 @@ fn joint_kinds_carry_their_axis_and_limits() {
     assert!(chain.check(&[100.0, 0.25]).is_ok());
     assert!(matches!(
         chain.check(&[0.0, 0.3]),
-        Err(geomimic::Error::JointOutOfLimit { ref joint, lo, hi, .. })
+        Err(Error::Robot(RobotError::JointOutOfLimit { ref joint, lo, hi, .. }))
             if joint == "slide" && (lo, hi) == (-0.1, 0.25)
     ));
     // The slide moves the tip along its unit axis by q.
@@ -294,7 +295,7 @@ fn joints_about_any_axis_follow_the_closed_form() {
 #[test]
 fn a_malformed_urdf_keeps_the_parser_error_as_source() {
     let e = Robot::from_urdf_str("<robot name=\"x\"><link></robot>", "bad.urdf").unwrap_err();
-    assert!(matches!(e, Error::Urdf { .. }), "{e}");
+    assert!(matches!(e, Error::Robot(RobotError::Urdf { .. })), "{e}");
     let source = std::error::Error::source(&e).expect("source");
     assert!(
         source.downcast_ref::<urdf_rs::UrdfError>().is_some(),

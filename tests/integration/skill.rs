@@ -1,7 +1,9 @@
 //! The Skill: precisions with do-not-matter directions by hand, phases of uneven sampling, the
 //! analysis.json round trip, strategies and references between grid points.
 
+use geomimic::Error;
 use geomimic::coords::{Axis, System};
+use geomimic::error::SettingsError;
 use geomimic::manifold::Manifold;
 use geomimic::skill::{Skill, Strategy, phases, stage_precision};
 use nalgebra::DMatrix;
@@ -224,7 +226,7 @@ fn a_malformed_settings_file_keeps_the_toml_error_as_source() {
     std::fs::write(&path, "name = \"x\"\nrecordings = [\n").expect("write");
     let e = geomimic::skill::AnalysisSettings::from_file(&path).expect_err("malformed");
     assert!(
-        matches!(&e, geomimic::Error::Toml { path: p, .. } if *p == path),
+        matches!(&e, Error::Settings(SettingsError::Toml { path: p, .. }) if *p == path),
         "{e:?}"
     );
     let source = std::error::Error::source(&e).expect("toml's error kept");

@@ -2,6 +2,7 @@
 //! covariance and log-density against hand calculations.
 
 use geomimic::Error;
+use geomimic::error::SettingsError;
 use geomimic::manifold::{KnownManifold, Manifold, Points};
 use geomimic::stats::{
     MeanSettings, MeanStatus, RiemannianGaussian, frechet_mean, spectrum, tangent_covariance,
@@ -222,10 +223,10 @@ fn iteration_limit_is_reported_not_an_error() {
             ..MeanSettings::default()
         }
         .validate(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "max_iterations",
             ..
-        })
+        }))
     ));
 }
 

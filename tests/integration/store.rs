@@ -1,6 +1,7 @@
 //! Recordings: write and read back, provenance, no overwriting, damage, and the reference MCAP
 //! files written by other tools.
 
+use geomimic::error::{McapError, SettingsError, TableError};
 use std::collections::BTreeMap;
 
 use geomimic::Error;
@@ -258,11 +259,11 @@ fn nothing_is_overwritten_or_left_behind() {
         // Time going backwards on a channel is refused.
         assert!(matches!(
             w.write_pose(TOPIC_DEMO_EE_POSE, "object", 4, &pose(1)),
-            Err(Error::TimeNotMonotonic {
+            Err(Error::Mcap(McapError::TimeNotMonotonic {
                 previous: 5,
                 got: 4,
                 ..
-            })
+            }))
         ));
     }
     let left: Vec<_> = std::fs::read_dir(dir.path()).expect("dir").collect();
@@ -296,7 +297,7 @@ fn truncated_files_are_read_up_to_the_damage() {
     std::fs::write(&junk, b"hello world, not mcap").expect("write");
     assert!(matches!(
         scan(&junk, |_| Ok(())),
-        Err(Error::NotMcap { .. })
+        Err(Error::Mcap(McapError::NotMcap { .. }))
     ));
 }
 
@@ -370,24 +371,24 @@ fn object_specs_parse_and_reject() {
     assert_eq!(o.to_string(), "sphere:radius=0.037");
     assert!(matches!(
         "cone:radius=1".parse::<ObjectSpec>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "object",
             ..
-        })
+        }))
     ));
     assert!(matches!(
         "box:x=-1".parse::<ObjectSpec>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "object",
             ..
-        })
+        }))
     ));
     assert!(matches!(
         "box:x".parse::<ObjectSpec>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "object",
             ..
-        })
+        }))
     ));
 }
 
@@ -479,10 +480,10 @@ fn names_of_primitives_datasets_and_units_round_trip() {
     }
     assert!(matches!(
         "cone".parse::<Primitive>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "object",
             ..
-        })
+        }))
     ));
     for d in Dataset::ALL {
         assert_eq!(d.name().parse::<Dataset>().expect("dataset"), d);
@@ -505,10 +506,10 @@ fn names_of_primitives_datasets_and_units_round_trip() {
     }
     assert!(matches!(
         "inch".parse::<LengthUnit>(),
-        Err(geomimic::Error::InvalidSetting {
+        Err(Error::Settings(SettingsError::Invalid {
             field: "length-unit",
             ..
-        })
+        }))
     ));
 }
 
@@ -530,10 +531,10 @@ fn the_dimension_is_typed_metadata() {
     assert!(
         matches!(
             e,
-            Error::InvalidSetting {
+            Error::Settings(SettingsError::Invalid {
                 field: "dimension",
                 ..
-            }
+            })
         ),
         "{e}"
     );
@@ -547,7 +548,7 @@ fn a_damaged_table_keeps_the_polars_error_as_source() {
     let Err(e) = geomimic::ingest::Table::read(&path) else {
         panic!("a broken parquet file was read");
     };
-    assert!(matches!(e, Error::Table { .. }), "{e}");
+    assert!(matches!(e, Error::Table(TableError::Polars { .. })), "{e}");
     let source = std::error::Error::source(&e).expect("source");
     assert!(
         source
@@ -626,7 +627,10 @@ fn check_prefix(f: &Framed, len: usize) {
             Ok(())
         });
     if len < 8 {
-        assert!(matches!(s, Err(Error::NotMcap { .. })), "{len}: {s:?}");
+        assert!(
+            matches!(s, Err(Error::Mcap(McapError::NotMcap { .. }))),
+            "{len}: {s:?}"
+        );
         return;
     }
     let s = s.expect("scan");
