@@ -3,8 +3,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use geomimic::robot::Robot;
-use serde::Serialize;
+use geomimic::jobs::robot::{describe, forward_kinematics, load_robot};
 
 /// Arguments of `geomimic robot`.
 #[derive(Debug, clap::Args)]
@@ -47,77 +46,13 @@ struct InfoArgs {
     json: bool,
 }
 
-fn load(urdf: &Option<PathBuf>) -> geomimic::Result<Robot> {
-    match urdf {
-        Some(p) => Robot::from_urdf_file(p),
-        None => Robot::panda(),
-    }
-}
-
-#[derive(Serialize)]
-struct FkReport<'a> {
-    frame: &'a str,
-    joints: Vec<&'a str>,
-    q: &'a [f64],
-    position: [f64; 3],
-    orientation: [f64; 4],
-    rotation: [[f64; 3]; 3],
-    jacobian: Vec<Vec<f64>>,
-}
-
-#[derive(Serialize)]
-struct JointReport<'a> {
-    name: &'a str,
-    kind: &'static str,
-    parent: &'a str,
-    child: &'a str,
-    lower: Option<f64>,
-    upper: Option<f64>,
-    velocity: f64,
-    mimic: bool,
-}
-
-#[derive(Serialize)]
-struct FrameReport<'a> {
-    name: &'a str,
-    dof: usize,
-}
-
-#[derive(Serialize)]
-struct InfoReport<'a> {
-    name: &'a str,
-    root: &'a str,
-    default_frame: &'a str,
-    joints: Vec<JointReport<'a>>,
-    frames: Vec<FrameReport<'a>>,
-}
-
 /// Runs `geomimic robot`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     match args.command {
         Command::Fk(a) => {
-            let robot = load(&a.urdf)?;
-            let frame = a
-                .frame
-                .clone()
-                .unwrap_or_else(|| robot.default_frame().to_string());
-            let chain = robot.chain(&frame)?;
-            let state = chain.forward(&a.q, true)?;
-            let o = state.orientation();
-            let r = &state.rotation;
-            let jac = state.jacobian.as_ref().map_or_else(Vec::new, |j| {
-                (0..6).map(|i| j.row(i).iter().copied().collect()).collect()
-            });
-            let report = FkReport {
-                frame: &frame,
-                joints: chain.joint_names(),
-                q: &a.q,
-                position: [state.position.x, state.position.y, state.position.z],
-                orientation: [o.w, o.i, o.j, o.k],
-                rotation: [0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]),
-                jacobian: jac,
-            };
+            let robot = load_robot(a.urdf.as_deref())?;
+            let report = forward_kinematics(&robot, a.frame.as_deref(), &a.q)?;
             if a.json {
                 serde_json::to_writer_pretty(&mut out, &report)?;
                 writeln!(out)?;
@@ -137,34 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Command::Info(a) => {
-            let robot = load(&a.urdf)?;
-            let report = InfoReport {
-                name: &robot.name,
-                root: &robot.root,
-                default_frame: robot.default_frame(),
-                joints: robot
-                    .joints
-                    .iter()
-                    .map(|j| JointReport {
-                        name: &j.name,
-                        kind: j.urdf_type(),
-                        parent: &j.parent,
-                        child: &j.child,
-                        lower: j.limits.as_ref().map(|r| r.start),
-                        upper: j.limits.as_ref().map(|r| r.end),
-                        velocity: j.velocity,
-                        mimic: j.mimic,
-                    })
-                    .collect(),
-                frames: robot
-                    .links
-                    .iter()
-                    .map(|l| FrameReport {
-                        name: l,
-                        dof: robot.chain(l).map_or(0, |c| c.dof()),
-                    })
-                    .collect(),
-            };
+            let report = describe(&load_robot(a.urdf.as_deref())?);
             if a.json {
                 serde_json::to_writer_pretty(&mut out, &report)?;
                 writeln!(out)?;

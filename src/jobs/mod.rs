@@ -7,8 +7,11 @@
 
 pub mod bundle;
 pub mod guide;
+pub mod plan;
+pub mod reach;
 pub mod replay;
 pub mod report;
+pub mod robot;
 pub mod shard;
 
 use std::path::Path;
@@ -91,10 +94,7 @@ pub(crate) fn remove(path: &Path) -> Result<()> {
 }
 
 /// Refuses, before anything runs, to overwrite any of `paths` without `force`.
-pub(crate) fn refuse_existing<'a>(
-    paths: impl IntoIterator<Item = &'a Path>,
-    force: bool,
-) -> Result<()> {
+pub fn refuse_existing<'a>(paths: impl IntoIterator<Item = &'a Path>, force: bool) -> Result<()> {
     if force {
         return Ok(());
     }

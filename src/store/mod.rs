@@ -4,6 +4,7 @@
 //! [`writer`] (temporary file renamed at the end, never overwriting without `force`); streaming
 //! reading that survives damage in [`reader`].
 
+pub mod inspect;
 mod mcap_write;
 pub mod meta;
 pub mod reader;

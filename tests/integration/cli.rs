@@ -357,20 +357,7 @@ fn robot_errors_name_the_joint_or_frame() {
 
 #[test]
 fn inspect_reports_channels_and_damage() {
-    let good = crate::common::fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
     let bad = crate::common::fixture("mcap/malformed_chunk_not_closed.mcap");
-    let o = geomimic(&["inspect", &good.display().to_string(), "--json"]);
-    let v = json(&o);
-    let f = &v[0];
-    assert_eq!(f["message_count"], 826);
-    assert_eq!(f["complete"], true);
-    assert_eq!(f["channels"][0]["topic"], "/diagnostics");
-    assert_eq!(f["channels"][0]["message_count"], 52);
-    assert_eq!(f["channels"][1]["topic"], "/tf");
-    assert_eq!(f["channels"][1]["message_count"], 774);
-    assert_eq!(f["time_range"][0].as_u64(), Some(1490149580103843113));
-    assert_eq!(f["time_range"][1].as_u64(), Some(1490149587884601617));
-
     let o = geomimic(&["inspect", &bad.display().to_string(), "--json"]);
     assert_eq!(o.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON before the error");
@@ -417,7 +404,7 @@ fn negative_numbers_are_values_in_both_spellings() {
         let o = geomimic(&args);
         assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
         assert!(
-            stderr(&o).contains("--spread must be positive, got -0.1"),
+            stderr(&o).contains("--spread: invalid setting `spread`: must be positive, got -0.1"),
             "{}",
             stderr(&o)
         );

@@ -123,28 +123,37 @@ pub fn fixture(rel: &str) -> PathBuf {
         .join(rel)
 }
 
-/// The bundled chips can's Skill (`analyses/grasp-3d-chips_can.toml`), analysed once per test
-/// run and shared.
-pub fn chips_can_skill() -> &'static geomimic::skill::Skill {
-    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
-    SKILL.get_or_init(|| {
-        let path =
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("analyses/grasp-3d-chips_can.toml");
+/// The Skill of a bundled analysis file (`analyses/<file>`), analysed once per test run into
+/// `cell` and shared.
+fn analysed(
+    cell: &'static std::sync::OnceLock<geomimic::skill::Skill>,
+    file: &str,
+) -> &'static geomimic::skill::Skill {
+    cell.get_or_init(|| {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("analyses")
+            .join(file);
         let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
         geomimic::skill::analyze(&settings).expect("analysis").0
     })
 }
 
-/// The bundled baseball's Skill (`analyses/grasp-3d-baseball.toml`), analysed once per test run
-/// and shared.
+/// The bundled chips can's Skill (`analyses/grasp-3d-chips_can.toml`).
+pub fn chips_can_skill() -> &'static geomimic::skill::Skill {
+    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
+    analysed(&SKILL, "grasp-3d-chips_can.toml")
+}
+
+/// The bundled baseball's Skill (`analyses/grasp-3d-baseball.toml`).
 pub fn baseball_skill() -> &'static geomimic::skill::Skill {
     static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
-    SKILL.get_or_init(|| {
-        let path =
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("analyses/grasp-3d-baseball.toml");
-        let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
-        geomimic::skill::analyze(&settings).expect("analysis").0
-    })
+    analysed(&SKILL, "grasp-3d-baseball.toml")
+}
+
+/// The bundled planar grasp's Skill (`analyses/planar-grasp.toml`).
+pub fn planar_grasp_skill() -> &'static geomimic::skill::Skill {
+    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
+    analysed(&SKILL, "planar-grasp.toml")
 }
 
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {

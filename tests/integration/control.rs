@@ -248,31 +248,116 @@ fn reaching_a_target_a_system_cannot_represent_is_an_error() {
 }
 
 #[test]
-fn reach_command_prints_trajectories_and_writes_the_figure() {
-    // Negative numbers with and without `=`.
-    for target in [
-        ["--target", "-0.1,0.2,-0.3,0,1,0,0"],
-        ["--target=-0.1,0.2,-0.3,0,1,0,0", "--seed=3"],
-    ] {
-        let mut args = vec!["reach", "--system", "spherical", "--starts", "3", "--json"];
-        args.extend(target);
-        let o = geomimic(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
-        assert_eq!(v["system"], "spherical");
-        assert_eq!(v["steps"], 200);
-        assert_eq!(v["target"][0], -0.1);
-        let t = v["trajectories"].as_array().expect("trajectories");
-        assert_eq!(t.len(), 3);
-        assert_eq!(t[0].as_array().expect("poses").len(), 201);
+fn the_reaching_study_runs_every_system_from_the_same_seeded_starts() {
+    use geomimic::jobs::reach::{ReachStudy, run};
+    let target = Pose3 {
+        position: Vector3::new(-0.1, 0.2, -0.3),
+        orientation: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0)),
+    };
+    let study = ReachStudy {
+        systems: vec![System::Spherical],
+        target,
+        starts: 3,
+        seed: 3,
+        spread: 0.3,
+        weightings: vec![ReachSettings::default()],
+    };
+    let one = run(&study, None, false).expect("reach");
+    // A motion's first pose is its start, round-tripped through the system's coordinates.
+    let same = |a: &Pose3, b: &Pose3| {
+        (a.position - b.position).norm() <= 1e-12 && a.orientation.angle_to(&b.orientation) <= 1e-7
+    };
+    assert_eq!((one.runs.len(), one.starts.len()), (1, 3));
+    assert!(one.figures.is_empty());
+    let t = &one.runs[0].trajectories;
+    assert_eq!(t.len(), 3);
+    assert_eq!(t[0].len(), ReachSettings::default().steps() + 1);
+    for (traj, start) in t.iter().zip(&one.starts) {
+        assert!(same(&traj[0], start), "each motion begins at its start");
+        // Starts within the box and the turn the study documents.
+        assert!((start.position - target.position).amax() <= study.spread);
+        assert!(start.orientation.angle_to(&target.orientation) <= 60f64.to_radians() + 1e-12);
     }
-    // All systems and two weightings: a list, and the figure.
+    // One run is printed as an object, with poses as x, y, z, qw, qx, qy, qz.
+    let v: serde_json::Value = serde_json::from_slice(&one.to_json().expect("json")).expect("json");
+    assert_eq!(v["system"], "spherical");
+    assert_eq!(v["steps"], 200);
+    assert_eq!(v["target"][0], -0.1);
+    assert_eq!(v["target"][4], 1.0);
+    // All five systems under two weightings: ten runs, row-major, from the same starts.
+    let weightings = [vec![1.0; 6], vec![50.0, 50.0, 50.0, 5.0, 5.0, 5.0]].map(|q| ReachSettings {
+        q,
+        ..ReachSettings::default()
+    });
+    let all = ReachStudy {
+        systems: System::candidates(geomimic::coords::Dimension::Spatial).to_vec(),
+        weightings: weightings.to_vec(),
+        ..study.clone()
+    };
+    let both = run(&all, None, false).expect("reach");
+    assert_eq!(both.runs.len(), 10);
+    assert_eq!(both.runs[5].system, all.systems[0]);
+    assert_eq!(both.runs[5].settings.q, weightings[1].q);
+    assert!(both.runs.iter().all(|r| {
+        r.trajectories
+            .iter()
+            .zip(&both.starts)
+            .all(|(t, s)| same(&t[0], s))
+    }));
+    let v: serde_json::Value =
+        serde_json::from_slice(&both.to_json().expect("json")).expect("json");
+    assert_eq!(v.as_array().expect("list").len(), 10);
+    // Bad studies, by field.
+    for (bad, field) in [
+        (
+            ReachStudy {
+                starts: 0,
+                ..study.clone()
+            },
+            "starts",
+        ),
+        (
+            ReachStudy {
+                spread: f64::NAN,
+                ..study.clone()
+            },
+            "spread",
+        ),
+        (
+            ReachStudy {
+                systems: vec![System::Polar],
+                ..study.clone()
+            },
+            "system",
+        ),
+        (
+            ReachStudy {
+                systems: vec![System::Cylindrical(Axis::Z)],
+                target: Pose3 {
+                    position: Vector3::new(0.0, 0.0, 0.3),
+                    ..target
+                },
+                ..study.clone()
+            },
+            "target",
+        ),
+    ] {
+        let e = run(&bad, None, false).expect_err("refused");
+        assert!(
+            matches!(&e, Error::Settings(SettingsError::Invalid { field: f, .. }) if *f == field),
+            "{field}: {e}"
+        );
+    }
+}
+
+#[test]
+fn reach_command_prints_trajectories_and_writes_the_figure() {
+    // All systems and two weightings: a list, and the figure; negative numbers after `=`.
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().display().to_string();
     let args = [
         "reach",
-        "--target",
-        "0.1,0.2,0.3,0,1,0,0",
+        "--target=-0.1,0.2,-0.3,0,1,0,0",
         "--starts",
         "2",
         "--q",
@@ -287,6 +372,7 @@ fn reach_command_prints_trajectories_and_writes_the_figure() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v.as_array().expect("list").len(), 10);
+    assert_eq!(v[0]["target"][0], -0.1);
     assert!(dir.path().join("reaching.svg").exists() && dir.path().join("reaching.png").exists());
     // Not overwritten without --force.
     let o = geomimic(&args);
@@ -873,21 +959,88 @@ mod ilqr {
 }
 
 #[test]
-fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
+fn the_plan_job_plans_every_knot_and_names_bad_starts() {
+    use geomimic::error::RobotError;
+    use geomimic::jobs::plan::{PlanSettings, plan};
+    let skill = crate::common::planar_grasp_skill();
+    let settings = PlanSettings {
+        strategy: "polar".parse().expect("strategy"),
+        knots: 30,
+        ..PlanSettings::default()
+    };
+    let p = plan(skill, &settings).expect("plan");
+    assert_eq!(p.frame, "planar_tcp");
+    assert_eq!(p.knots.len(), 30);
+    // The knots span the mean demonstration duration.
+    let last = p.knots.last().expect("knots");
+    assert!((last.t - skill.duration).abs() <= 1e-12 * skill.duration);
+    assert!((last.phase - 1.0).abs() <= 1e-12);
+    for k in &p.knots {
+        assert_eq!((k.q.len(), k.u.len(), k.precision.len()), (3, 3, 3));
+        assert_eq!(k.system, "polar");
+    }
+    assert_eq!(last.u, vec![0.0; 3], "no command from the last knot");
+    assert_eq!(p.r, vec![settings.r; 3]);
+    assert!(
+        p.history.windows(2).all(|w| w[1] <= w[0]),
+        "{:?}",
+        p.history
+    );
+    let parts = p.tracking_cost + p.effort_cost + p.barrier_cost;
+    assert!((parts - p.cost).abs() <= 1e-9 * parts.max(1.0));
+    // The JSON names the object's pose as DESIGN does.
+    let v: serde_json::Value = serde_json::from_slice(&p.to_json().expect("json")).expect("json");
+    assert_eq!(v["strategy"], "polar");
+    assert_eq!(v["world_T_object"].as_array().expect("pose").len(), 7);
+    assert_eq!(
+        v["knots"][0]["reference_pose"]
+            .as_array()
+            .expect("pose")
+            .len(),
+        7
+    );
+    assert!(v.get("final_residual").is_none());
+    // Bad input, by variant.
+    let bad = |s: PlanSettings| plan(skill, &s).expect_err("refused");
+    assert!(matches!(
+        bad(PlanSettings {
+            knots: 1,
+            ..settings.clone()
+        }),
+        Error::Settings(SettingsError::Invalid { field: "knots", .. })
+    ));
+    assert!(matches!(
+        bad(PlanSettings {
+            r: 0.0,
+            ..settings.clone()
+        }),
+        Error::Settings(SettingsError::Invalid { field: "r", .. })
+    ));
+    assert!(matches!(
+        bad(PlanSettings { q0: Some(vec![0.0, 0.0, 9.0]), ..settings.clone() }),
+        Error::Robot(RobotError::JointOutOfLimit { joint, q: 9.0, .. }) if joint == "planar_joint3"
+    ));
+    assert!(matches!(
+        bad(PlanSettings {
+            q0: Some(vec![-0.1, 0.2]),
+            ..settings.clone()
+        }),
+        Error::Robot(RobotError::JointCount {
+            expected: 3,
+            got: 2,
+            ..
+        })
+    ));
+}
+
+#[test]
+fn plan_command_writes_its_json_and_names_bad_input() {
     let dir = tempfile::tempdir().expect("tempdir");
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let out = dir.path().join("rep");
-    let o = geomimic(&[
-        "analyze",
-        &root
-            .join("analyses/planar-grasp.toml")
-            .display()
-            .to_string(),
-        "--out",
-        &out.display().to_string(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let analysis = out.join("planar-grasp/analysis.json").display().to_string();
+    let analysis = root
+        .join("analyses/planar-grasp.toml")
+        .display()
+        .to_string();
     let plan = dir.path().join("plan.json");
     let o = geomimic(&[
         "plan",
@@ -902,57 +1055,35 @@ fn plan_command_writes_the_documented_json_and_rejects_bad_input() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["knots"].as_array().expect("knots").len(), 30);
     assert_eq!(
         std::fs::read(&plan).expect("plan"),
         o.stdout[..o.stdout.len() - 1]
     );
-    assert_eq!(v["strategy"], "polar");
-    assert_eq!(v["frame"], "planar_tcp");
-    assert_eq!(v["world_T_object"].as_array().expect("pose").len(), 7);
-    let knots = v["knots"].as_array().expect("knots");
-    assert_eq!(knots.len(), 30);
-    for f in [
-        "t",
-        "phase",
-        "q",
-        "u",
-        "system",
-        "reference_pose",
-        "precision",
-    ] {
-        assert!(!knots[0][f].is_null(), "{f}");
-    }
-    assert_eq!(knots[0]["q"].as_array().expect("q").len(), 3);
-    assert_eq!(
-        knots[0]["reference_pose"].as_array().expect("pose").len(),
-        7
-    );
-    assert_eq!(
-        knots[0]["precision"].as_array().expect("precision").len(),
-        3
-    );
-    let history: Vec<f64> = v["history"]
-        .as_array()
-        .expect("history")
-        .iter()
-        .map(|x| x.as_f64().expect("cost"))
-        .collect();
-    assert!(history.windows(2).all(|w| w[1] <= w[0]));
-    let parts = ["tracking_cost", "effort_cost", "barrier_cost"]
-        .iter()
-        .map(|f| v[f].as_f64().expect("cost"))
-        .sum::<f64>();
-    assert!((parts - v["cost"].as_f64().expect("cost")).abs() <= 1e-9 * parts.max(1.0));
     // Not overwritten without --force.
     let o = geomimic(&["plan", &analysis, "--out", &plan.display().to_string()]);
     assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     // Bad input, named.
     let broken = dir.path().join("broken.json");
     std::fs::write(&broken, "{\"name\": \"x\"}").expect("write");
     for (args, needle) in [
-        (vec!["plan", &analysis, "--strategy", "conical"], "conical"),
-        (vec!["plan", &analysis, "--q0", "0,0,9"], "planar_joint3"),
-        (vec!["plan", &analysis, "--q0=-0.1,0.2"], "3"),
+        (
+            vec!["plan", &analysis, "--strategy", "conical"],
+            "--strategy conical",
+        ),
+        (
+            vec!["plan", &analysis, "--q0", "0,0,9"],
+            "--q0: joint `planar_joint3`",
+        ),
+        (
+            vec!["plan", &analysis, "--q0=-0.1,0.2"],
+            "--q0: expected 3 joint values",
+        ),
+        (
+            vec!["plan", &analysis, "--knots", "1"],
+            "--knots: invalid setting `knots`",
+        ),
         (vec!["plan", &broken.display().to_string()], "broken.json"),
     ] {
         let o = geomimic(&args);

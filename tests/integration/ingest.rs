@@ -38,16 +38,21 @@ fn parse_rows(text: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// `geomimic export REC --topic /demo/ee_pose --out OUT`, which must succeed.
+/// The demonstrated poses of `rec` exported to `out` (what `geomimic export REC --topic
+/// /demo/ee_pose --out OUT` does), which must succeed.
 fn export_poses(rec: &Path, out: &Path) {
-    ok(&geomimic(&[
-        "export",
-        &p(rec),
-        "--topic",
-        "/demo/ee_pose",
-        "--out",
-        &p(out),
-    ]));
+    geomimic::ingest::export(rec, "/demo/ee_pose", out, false).expect("export");
+}
+
+/// A table of demonstrations ingested with the default options (object frame, metres).
+fn ingest(src: &Path, out: &Path) -> geomimic::Result<Vec<PathBuf>> {
+    geomimic::ingest::ingest_demos(src, out, &geomimic::ingest::DemoOptions::default())
+}
+
+/// The names of a recording's channels.
+fn topics(rec: &Path) -> Vec<String> {
+    let f = geomimic::store::inspect::inspect(rec).expect("inspect");
+    f.channels.into_iter().map(|c| c.topic).collect()
 }
 
 fn time_texts(text: &str) -> Vec<String> {
@@ -79,7 +84,10 @@ fn time_texts_are_read_to_the_nanosecond() {
     }
     std::fs::write(&src, &text).expect("write");
     let out = dir.path().join("rec");
-    ok(&geomimic(&["ingest", "demos", &p(&src), "--out", &p(&out)]));
+    assert_eq!(
+        ingest(&src, &out).expect("ingest"),
+        [out.join("times.mcap")]
+    );
     let csv = dir.path().join("back.csv");
     export_poses(&out.join("times.mcap"), &csv);
     let back = std::fs::read_to_string(&csv).expect("read");
@@ -99,10 +107,12 @@ fn time_texts_are_read_to_the_nanosecond() {
     for (bad, row) in [("18446744073.709551616", 2), ("1.2.3", 2)] {
         let text = format!("t,x,y,z,qw,qx,qy,qz\n0,0,0,0,1,0,0,0\n{bad},0,0,0,1,0,0,0\n");
         std::fs::write(&src, text).expect("write");
-        let o = geomimic(&["ingest", "demos", &p(&src), "--out", &p(&out), "--force"]);
-        assert!(!o.status.success());
-        let e = stderr(&o);
-        assert!(e.contains(&format!("row {row}")) && e.contains(bad), "{e}");
+        let e = ingest(&src, &dir.path().join("bad")).expect_err("refused");
+        assert!(
+            matches!(&e, geomimic::Error::Table(geomimic::error::TableError::BadValue { row: r, column, .. }) if *r == row && column == "t"),
+            "{e}"
+        );
+        assert!(e.to_string().contains(bad), "{e}");
     }
 }
 
@@ -141,27 +151,26 @@ fn ingest_then_export_gives_back_the_input() {
     let pq = dir.path().join("back.parquet");
     export_poses(&rec, &pq);
     let out2 = dir.path().join("rec2");
-    ok(&geomimic(&["ingest", "demos", &p(&pq), "--out", &p(&out2)]));
+    ingest(&pq, &out2).expect("ingest");
     let csv2 = dir.path().join("back2.csv");
     export_poses(&out2.join("back.mcap"), &csv2);
     assert_eq!(std::fs::read_to_string(&csv2).expect("read"), back);
 
     // Provenance.
-    let v: serde_json::Value =
-        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
-    let meta = &v[0]["metadata"][0];
-    assert_eq!(meta["name"], "geomimic.recording");
-    assert_eq!(meta["metadata"]["kind"], "demonstration");
-    assert_eq!(meta["metadata"]["task"], "grasp");
-    assert_eq!(meta["metadata"]["source"], "demo.csv");
+    let f = geomimic::store::inspect::inspect(&rec).expect("inspect");
+    let meta = &f.metadata[0];
+    assert_eq!(meta.name, "geomimic.recording");
+    let meta = &meta.metadata;
+    assert_eq!(meta["kind"], "demonstration");
+    assert_eq!(meta["task"], "grasp");
+    assert_eq!(meta["source"], "demo.csv");
     // sha256 of the source: the digest of DEMO's bytes as GNU coreutils' `sha256sum` prints it
     // (an independent implementation).
     assert_eq!(
-        meta["metadata"]["source_sha256"],
+        meta["source_sha256"],
         "14e41f4dad367e74ec98ac62a2b9b75ec864b29c4b3b38fc17497ff9073cf608"
     );
-    let object: serde_json::Value =
-        serde_json::from_str(meta["metadata"]["object"].as_str().expect("object")).expect("json");
+    let object: serde_json::Value = serde_json::from_str(&meta["object"]).expect("json");
     assert_eq!(object["primitive"], "cylinder");
     assert_eq!(object["dimensions"]["radius"], 0.0375);
 
@@ -254,15 +263,8 @@ fn takes_frames_and_units() {
         );
     }
     // The object's pose travels on /tf.
-    let v: serde_json::Value =
-        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&files[0]), "--json"]))).expect("json");
-    let topics: Vec<&str> = v[0]["channels"]
-        .as_array()
-        .expect("channels")
-        .iter()
-        .map(|c| c["topic"].as_str().expect("topic"))
-        .collect();
-    assert!(topics.contains(&"/tf") && topics.contains(&"/demo/ee_pose"));
+    let topics = topics(&files[0]);
+    assert!(topics.iter().any(|t| t == "/tf") && topics.iter().any(|t| t == "/demo/ee_pose"));
 }
 
 fn fails(contents: &str, extra: &[&str], needles: &[&str]) {
@@ -482,11 +484,10 @@ fn robot_run_from_a_table_records_pinocchio_poses() {
             .collect();
         assert_eq!(&r[1..], &q[..]);
     }
-    let v: serde_json::Value =
-        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
-    assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "robot_run");
-    assert_eq!(v[0]["attachments"][0]["name"], "panda.urdf");
-    assert_eq!(v[0]["channels"][1]["topic"], "/robot/ee_pose");
+    let f = geomimic::store::inspect::inspect(&rec).expect("inspect");
+    assert_eq!(f.metadata[0].metadata["kind"], "robot_run");
+    assert_eq!(f.attachments[0].name, "panda.urdf");
+    assert_eq!(f.channels[1].topic, "/robot/ee_pose");
 
     // A joint outside its limits names the row and the joint; a missing column names it.
     std::fs::write(
@@ -621,19 +622,12 @@ fn marker_tracks_give_the_hand_in_the_object_frame() {
             assert!((r[k] - e[k]).abs() < 1e-12, "{r:?} vs {e:?}");
         }
     }
-    let v: serde_json::Value =
-        serde_json::from_str(&ok(&geomimic(&["inspect", &p(&rec), "--json"]))).expect("json");
-    let topics: Vec<&str> = v[0]["channels"]
-        .as_array()
-        .expect("channels")
-        .iter()
-        .map(|c| c["topic"].as_str().expect("t"))
-        .collect();
     assert_eq!(
-        topics,
+        topics(&rec),
         ["/markers/3", "/markers/7", "/markers/9", "/demo/ee_pose"]
     );
-    assert_eq!(v[0]["metadata"][0]["metadata"]["kind"], "marker_track");
+    let f = geomimic::store::inspect::inspect(&rec).expect("inspect");
+    assert_eq!(f.metadata[0].metadata["kind"], "marker_track");
 
     // A hand offset of 5 cm along the hand marker's z.
     let o = geomimic(&[

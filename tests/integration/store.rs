@@ -732,3 +732,37 @@ fn inspect_lists_what_precedes_a_damaged_chunk() {
     assert!(text.contains(&format!("{before} messages")), "{text}");
     assert!(text.contains(&format!("damaged: offset {chunk}")), "{text}");
 }
+
+#[test]
+fn inspect_counts_each_channel_and_its_time_range() {
+    // The messages counted one by one agree with the statistics record the file's writer left
+    // (826 messages: 52 on /diagnostics, 774 on /tf).
+    let good = fixture("mcap/foxglove_demo_tf_diagnostics_zstd.mcap");
+    let f = geomimic::store::inspect::inspect(&good).expect("inspect");
+    assert_eq!(f.message_count, 826);
+    assert!(f.complete && f.warnings.is_empty());
+    let channels: Vec<(&str, u64)> = f
+        .channels
+        .iter()
+        .map(|c| (c.topic.as_str(), c.message_count))
+        .collect();
+    assert_eq!(channels, [("/diagnostics", 52), ("/tf", 774)]);
+    let st = f.statistics.as_ref().expect("statistics");
+    assert_eq!(st.message_count, f.message_count);
+    assert_eq!(
+        f.time_range,
+        Some([st.message_start_time, st.message_end_time])
+    );
+    assert_eq!(
+        f.time_range,
+        Some([1490149580103843113, 1490149587884601617])
+    );
+    // A damaged file is reported, not refused: what precedes the damage, and the damage.
+    let bad = fixture("mcap/malformed_chunk_not_closed.mcap");
+    let f = geomimic::store::inspect::inspect(&bad).expect("inspect");
+    assert!(
+        !f.complete && f.warnings.iter().any(|w| w.contains("offset 39")),
+        "{:?}",
+        f.warnings
+    );
+}
