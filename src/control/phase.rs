@@ -553,98 +553,177 @@ pub fn estimate_phase(
     settings: &PhaseSettings,
 ) -> Result<PhaseEstimate> {
     settings.validate()?;
-    let parts = track.parts();
-    let lambda = settings.lambda;
-    let regulariser = |s: f64| predicted.map_or(0.0, |p| lambda * (s - p).powi(2));
-    let encoded = PartEncodings::new(parts, pose);
-    let residuals = |j: usize| -> Option<[Tangent; MAX_PARTS]> {
-        let mut out = [[0.0; MAX_TANGENT]; MAX_PARTS];
-        for (p, part) in parts.iter().enumerate() {
-            out[p] = encoded.residual(p, part, j)?;
-        }
-        Some(out)
+    let objective = Objective {
+        track,
+        parts: track.parts(),
+        encoded: PartEncodings::new(track.parts(), pose),
+        predicted,
+        lambda: settings.lambda,
     };
-    // (index, objective, tracking cost, residuals per part) of the best knot so far; ties
-    // keep the lower index, as a scan from the first knot would.
-    type Best = Option<(usize, f64, f64, [Tangent; MAX_PARTS])>;
-    let mut best: Best = None;
-    let visit = |j: usize, best: &mut Best| {
-        let Some(e) = residuals(j) else { return };
-        let c: f64 = parts
-            .iter()
-            .zip(&e)
-            .map(|(part, e)| quadratic_form(&part.knots[j].precision, e))
-            .sum();
-        let v = c + regulariser(track.knots[j].phase);
-        let better = match best {
-            None => v.is_finite(),
-            Some((bj, bv, ..)) => v < *bv || (v == *bv && j < *bj),
-        };
-        if better {
-            *best = Some((j, v, c, e));
-        }
-    };
-    let n = track.knots.len();
-    let bound = |best: &Best| best.map_or(f64::INFINITY, |b| b.1);
-    match predicted {
-        Some(p) if lambda > 0.0 => {
-            // Outwards from the prediction, nearest knot first (the regulariser grows
-            // monotonically each way), until the regulariser alone exceeds the best objective.
-            let split = track.knots.partition_point(|k| k.phase <= p);
-            let (mut up, mut down) = (split, split);
-            loop {
-                let next_up = (up < n).then(|| regulariser(track.knots[up].phase));
-                let next_down = (down > 0).then(|| regulariser(track.knots[down - 1].phase));
-                let j = match (next_up, next_down) {
-                    (Some(a), Some(b)) if a <= b => {
-                        up += 1;
-                        (a, up - 1)
-                    }
-                    (Some(a), None) => {
-                        up += 1;
-                        (a, up - 1)
-                    }
-                    (_, Some(b)) => {
-                        down -= 1;
-                        (b, down)
-                    }
-                    (None, None) => break,
-                };
-                if j.0 > bound(&best) {
-                    break;
-                }
-                visit(j.1, &mut best);
-            }
-        }
-        _ => (0..n).for_each(|j| visit(j, &mut best)),
-    }
-    let Some((j, value, tracking, e)) = best else {
+    let Some(best) = objective.best_knot() else {
         return Err(Error::Unrepresentable {
             system: track.knots[0].system.name(),
             reason: "the pose cannot be expressed in any system of the track".into(),
         });
     };
     let mut out = PhaseEstimate {
-        phase: track.knots[j].phase,
-        cost: value,
-        tracking_cost: tracking,
+        phase: track.knots[best.j].phase,
+        cost: best.value,
+        tracking_cost: best.tracking,
     };
-    for (base, nb, forward) in refinement_sides(parts, j) {
-        let e_base = if base == j { Some(e) } else { residuals(base) };
+    for (base, nb, forward) in refinement_sides(objective.parts, best.j) {
+        let e_base = if base == best.j {
+            Some(best.residuals)
+        } else {
+            objective.residuals(base)
+        };
         let Some(e_base) = e_base else { continue };
-        // The cubic's six quadratic forms, summed over the parts (module docs).
+        let Some(coef) = objective.cubic(base, nb, forward, &e_base) else {
+            continue;
+        };
+        let [aa, ba, ca, ab, bb, cb] = coef;
+        let (s_a, h) = (
+            track.knots[base].phase,
+            track.knots[nb].phase - track.knots[base].phase,
+        );
+        let model = |tau: f64| -> (f64, f64) {
+            let qa_t = aa - 2.0 * tau * ba + tau * tau * ca;
+            let qb_t = ab - 2.0 * tau * bb + tau * tau * cb;
+            // Clamped at zero: the interpolated precision is positive semi-definite.
+            let c = ((1.0 - tau) * qa_t + tau * qb_t).max(0.0);
+            (c + objective.regulariser(s_a + tau * h), c)
+        };
+        let tau = golden_section(|t| model(t).0, 0.0, 1.0, settings.refinement_iterations);
+        let (v, c) = model(tau);
+        if v < out.cost {
+            out = PhaseEstimate {
+                phase: s_a + tau * h,
+                cost: v,
+                tracking_cost: c,
+            };
+        }
+    }
+    Ok(out)
+}
+
+/// The objective of [`estimate_phase`] for one pose: the tracking cost summed over the
+/// track's parts plus the regulariser `lambda (s - s_pred)^2`.
+struct Objective<'a> {
+    track: &'a Track,
+    parts: &'a [Track],
+    encoded: PartEncodings,
+    predicted: Option<f64>,
+    lambda: f64,
+}
+
+/// The best knot of a search: its index, objective, tracking cost and residual per part.
+struct BestKnot {
+    j: usize,
+    value: f64,
+    tracking: f64,
+    residuals: [Tangent; MAX_PARTS],
+}
+
+impl Objective<'_> {
+    /// `lambda (s - s_pred)^2`, 0 without a prediction.
+    fn regulariser(&self, s: f64) -> f64 {
+        self.predicted
+            .map_or(0.0, |p| self.lambda * (s - p).powi(2))
+    }
+
+    /// The residual of every part at knot `j`; `None` where a part's system cannot represent
+    /// the pose.
+    fn residuals(&self, j: usize) -> Option<[Tangent; MAX_PARTS]> {
+        let mut out = [[0.0; MAX_TANGENT]; MAX_PARTS];
+        for (p, part) in self.parts.iter().enumerate() {
+            out[p] = self.encoded.residual(p, part, j)?;
+        }
+        Some(out)
+    }
+
+    /// Knot `j` as the new best if its objective is lower than `best`'s (ties keep the lower
+    /// index, as a scan from the first knot would).
+    fn visit(&self, j: usize, best: &mut Option<BestKnot>) {
+        let Some(e) = self.residuals(j) else { return };
+        let c: f64 = self
+            .parts
+            .iter()
+            .zip(&e)
+            .map(|(part, e)| quadratic_form(&part.knots[j].precision, e))
+            .sum();
+        let v = c + self.regulariser(self.track.knots[j].phase);
+        let better = match best {
+            None => v.is_finite(),
+            Some(b) => v < b.value || (v == b.value && j < b.j),
+        };
+        if better {
+            *best = Some(BestKnot {
+                j,
+                value: v,
+                tracking: c,
+                residuals: e,
+            });
+        }
+    }
+
+    /// The knot of least objective. With a prediction and `lambda > 0` the search goes
+    /// outwards from the prediction, nearest knot first (the regulariser grows monotonically
+    /// each way), until the regulariser alone exceeds the best objective; else every knot.
+    fn best_knot(&self) -> Option<BestKnot> {
+        let knots = &self.track.knots;
+        let n = knots.len();
+        let mut best = None;
+        match self.predicted {
+            Some(p) if self.lambda > 0.0 => {
+                let split = knots.partition_point(|k| k.phase <= p);
+                let (mut up, mut down) = (split, split);
+                loop {
+                    let next_up = (up < n).then(|| self.regulariser(knots[up].phase));
+                    let next_down = (down > 0).then(|| self.regulariser(knots[down - 1].phase));
+                    let j = match (next_up, next_down) {
+                        (Some(a), Some(b)) if a <= b => {
+                            up += 1;
+                            (a, up - 1)
+                        }
+                        (Some(a), None) => {
+                            up += 1;
+                            (a, up - 1)
+                        }
+                        (_, Some(b)) => {
+                            down -= 1;
+                            (b, down)
+                        }
+                        (None, None) => break,
+                    };
+                    if j.0 > best.as_ref().map_or(f64::INFINITY, |b: &BestKnot| b.value) {
+                        break;
+                    }
+                    self.visit(j.1, &mut best);
+                }
+            }
+            _ => (0..n).for_each(|j| self.visit(j, &mut best)),
+        }
+        best
+    }
+
+    /// The six quadratic forms of the refinement's cubic on the interval from knot `base` to
+    /// `nb` (module docs), summed over the parts, from the residuals `e_base` at `base`;
+    /// `None` where a part has no chord there.
+    fn cubic(
+        &self,
+        base: usize,
+        nb: usize,
+        forward: bool,
+        e_base: &[Tangent; MAX_PARTS],
+    ) -> Option<[f64; 6]> {
         let mut coef = [0.0; 6];
-        let mut complete = true;
-        for (part, e) in parts.iter().zip(&e_base) {
+        for (part, e) in self.parts.iter().zip(e_base) {
             let chord = if forward {
                 &part.forward[base]
             } else {
                 &part.backward[base]
             };
-            let Some(v) = chord else {
-                complete = false;
-                break;
-            };
+            let v = chord.as_ref()?;
             let (a, b) = (&part.knots[base], &part.knots[nb]);
             // Across a change of system the chord is in `a`'s system, and so is the precision.
             let qb = if b.system == a.system {
@@ -665,32 +744,8 @@ pub fn estimate_phase(
                 *c += t;
             }
         }
-        if !complete {
-            continue;
-        }
-        let [aa, ba, ca, ab, bb, cb] = coef;
-        let (s_a, h) = (
-            track.knots[base].phase,
-            track.knots[nb].phase - track.knots[base].phase,
-        );
-        let model = |tau: f64| -> (f64, f64) {
-            let qa_t = aa - 2.0 * tau * ba + tau * tau * ca;
-            let qb_t = ab - 2.0 * tau * bb + tau * tau * cb;
-            // Clamped at zero: the interpolated precision is positive semi-definite.
-            let c = ((1.0 - tau) * qa_t + tau * qb_t).max(0.0);
-            (c + regulariser(s_a + tau * h), c)
-        };
-        let tau = golden_section(|t| model(t).0, 0.0, 1.0, settings.refinement_iterations);
-        let (v, c) = model(tau);
-        if v < out.cost {
-            out = PhaseEstimate {
-                phase: s_a + tau * h,
-                cost: v,
-                tracking_cost: c,
-            };
-        }
+        Some(coef)
     }
-    Ok(out)
 }
 
 /// The pose in each system of each part of a track, encoded once per estimate, on the stack

@@ -5,7 +5,7 @@
 
 use crate::error::{Error, McapError, Result, TableError};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use polars::prelude::*;
 
@@ -54,6 +54,38 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
             path: out.to_path_buf(),
         });
     }
+    let table = read_topic(file, topic)?;
+    let tmp = crate::store::temporary(out);
+    let result = match format {
+        TableFormat::Csv => write_csv(&tmp, &table),
+        TableFormat::Parquet => write_parquet(&tmp, out, &table),
+    };
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    std::fs::rename(&tmp, out).map_err(io(out))?;
+    Ok(table.times.len())
+}
+
+/// A topic's messages as a table: a value column per header entry, a row per message.
+struct Exported {
+    /// Column names after `t`: the joints (of the first message), or the pose's seven.
+    header: Vec<String>,
+    /// Log times, ns.
+    times: Vec<u64>,
+    rows: Vec<Vec<f64>>,
+}
+
+/// `std::io::Error` at `path` as the library's error.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error {
+    let path = path.to_path_buf();
+    move |source| Error::Io { path, source }
+}
+
+/// Reads every message of `topic` in `file` (JSON poses, transforms or joint states), refusing
+/// a damaged file, a topic with no messages and other encodings or schemas.
+fn read_topic(file: &Path, topic: &str) -> Result<Exported> {
     let mut header: Vec<String> = Vec::new();
     let mut times: Vec<u64> = Vec::new();
     let mut rows: Vec<Vec<f64>> = Vec::new();
@@ -66,18 +98,13 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
         n += 1;
         let name = m.schema.map(|s| s.name.as_str()).unwrap_or("");
         schema_name.get_or_insert_with(|| name.to_string());
+        let at = |source: Error| at_message(file, topic, n, m.log_time, source);
         if m.channel.message_encoding != "json" {
-            return Err(at_message(
-                file,
-                topic,
-                n,
-                m.log_time,
-                McapError::UnsupportedEncoding {
-                    encoding: m.channel.message_encoding.clone(),
-                    expected: "json (export reads geomimic's JSON topics)",
-                }
-                .into(),
-            ));
+            return Err(at(McapError::UnsupportedEncoding {
+                encoding: m.channel.message_encoding.clone(),
+                expected: "json (export reads geomimic's JSON topics)",
+            }
+            .into()));
         }
         let row = match name {
             POSE_IN_FRAME => {
@@ -95,29 +122,10 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
                 if header.is_empty() {
                     header = j.name.clone();
                 }
-                // Matched by name, in the first message's order.
-                let mut row = Vec::with_capacity(header.len());
-                for h in &header {
-                    let Some(i) = j.name.iter().position(|x| x == h) else {
-                        return Err(McapError::JointMissing {
-                            path: file.to_path_buf(),
-                            message: n,
-                            joint: h.clone(),
-                            present: j.name.join(", "),
-                        }
-                        .into());
-                    };
-                    row.push(j.position.get(i).copied().ok_or_else(|| {
-                        at_message(
-                            file,
-                            topic,
-                            n,
-                            m.log_time,
-                            McapError::MissingPosition { joint: h.clone() }.into(),
-                        )
-                    })?);
-                }
-                row
+                joint_row(file, n, &header, &j).map_err(|e| match e {
+                    Error::Mcap(McapError::MissingPosition { .. }) => at(e),
+                    e => e,
+                })?
             }
             other => {
                 return Err(McapError::UnsupportedSchema {
@@ -157,69 +165,86 @@ pub fn export(file: &Path, topic: &str, out: &Path, force: bool) -> Result<usize
             .map(String::from)
             .to_vec();
     }
-    let tmp = crate::store::temporary(out);
-    let io = |path: &PathBuf| {
-        let path = path.clone();
-        move |source| Error::Io { path, source }
-    };
-    let result = match format {
-        TableFormat::Csv => (|| {
-            let f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-            let mut w = std::io::BufWriter::new(f);
-            let mut line = String::from("t");
-            for h in &header {
-                line.push(',');
-                line.push_str(h);
-            }
-            writeln!(w, "{line}").map_err(io(&tmp))?;
-            for (t, row) in times.iter().zip(&rows) {
-                line.clear();
-                line.push_str(&format_seconds(*t));
-                for v in row {
-                    line.push(',');
-                    line.push_str(&v.to_string());
+    Ok(Exported {
+        header,
+        times,
+        rows,
+    })
+}
+
+/// The positions of joint state `j` (message `n` of `file`) matched by name, in `header`'s
+/// order.
+fn joint_row(file: &Path, n: usize, header: &[String], j: &JointState) -> Result<Vec<f64>> {
+    header
+        .iter()
+        .map(|h| {
+            let Some(i) = j.name.iter().position(|x| x == h) else {
+                return Err(McapError::JointMissing {
+                    path: file.to_path_buf(),
+                    message: n,
+                    joint: h.clone(),
+                    present: j.name.join(", "),
                 }
-                writeln!(w, "{line}").map_err(io(&tmp))?;
-            }
-            let f = w.into_inner().map_err(|e| Error::Io {
-                path: tmp.clone(),
-                source: e.into_error(),
-            })?;
-            f.sync_all().map_err(io(&tmp))
-        })(),
-        TableFormat::Parquet => (|| {
-            let mut columns: Vec<Column> = vec![
-                Column::new(
-                    "t".into(),
-                    times.iter().map(|t| *t as f64 / 1e9).collect::<Vec<f64>>(),
-                ),
-                Column::new("t_ns".into(), times.clone()),
-            ];
-            for (i, h) in header.iter().enumerate() {
-                columns.push(Column::new(
-                    h.as_str().into(),
-                    rows.iter().map(|r| r[i]).collect::<Vec<f64>>(),
-                ));
-            }
-            let mut df =
-                DataFrame::new(times.len(), columns).map_err(|source| TableError::Polars {
-                    path: out.to_path_buf(),
-                    source,
-                })?;
-            let f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-            ParquetWriter::new(f)
-                .finish(&mut df)
-                .map_err(|source| TableError::Polars {
-                    path: out.to_path_buf(),
-                    source,
-                })?;
-            Ok(())
-        })(),
-    };
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
+                .into());
+            };
+            j.position
+                .get(i)
+                .copied()
+                .ok_or_else(|| McapError::MissingPosition { joint: h.clone() }.into())
+        })
+        .collect()
+}
+
+/// Writes `table` as CSV to `tmp`: `t` in exact decimal seconds, values in Rust's shortest
+/// round-trip form; synced before it is renamed.
+fn write_csv(tmp: &Path, table: &Exported) -> Result<()> {
+    let f = std::fs::File::create(tmp).map_err(io(tmp))?;
+    let mut w = std::io::BufWriter::new(f);
+    let mut line = String::from("t");
+    for h in &table.header {
+        line.push(',');
+        line.push_str(h);
     }
-    std::fs::rename(&tmp, out).map_err(io(&out.to_path_buf()))?;
-    Ok(times.len())
+    writeln!(w, "{line}").map_err(io(tmp))?;
+    for (t, row) in table.times.iter().zip(&table.rows) {
+        line.clear();
+        line.push_str(&format_seconds(*t));
+        for v in row {
+            line.push(',');
+            line.push_str(&v.to_string());
+        }
+        writeln!(w, "{line}").map_err(io(tmp))?;
+    }
+    let f = w.into_inner().map_err(|e| Error::Io {
+        path: tmp.to_path_buf(),
+        source: e.into_error(),
+    })?;
+    f.sync_all().map_err(io(tmp))
+}
+
+/// Writes `table` as Parquet to `tmp` (errors name `out`): `t` as Float64 seconds, the exact
+/// `t_ns` as UInt64, a Float64 column per header entry.
+fn write_parquet(tmp: &Path, out: &Path, table: &Exported) -> Result<()> {
+    let polars = |source| TableError::Polars {
+        path: out.to_path_buf(),
+        source,
+    };
+    let times = &table.times;
+    let mut columns: Vec<Column> = vec![
+        Column::new(
+            "t".into(),
+            times.iter().map(|t| *t as f64 / 1e9).collect::<Vec<f64>>(),
+        ),
+        Column::new("t_ns".into(), times.clone()),
+    ];
+    for (i, h) in table.header.iter().enumerate() {
+        columns.push(Column::new(
+            h.as_str().into(),
+            table.rows.iter().map(|r| r[i]).collect::<Vec<f64>>(),
+        ));
+    }
+    let mut df = DataFrame::new(times.len(), columns).map_err(polars)?;
+    let f = std::fs::File::create(tmp).map_err(io(tmp))?;
+    ParquetWriter::new(f).finish(&mut df).map_err(polars)?;
+    Ok(())
 }

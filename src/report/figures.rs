@@ -536,32 +536,10 @@ fn timelines<DB: DrawingBackend>(
     let a = input.analysis;
     let titled = titled(root, &format!("{}: references over phase", a.name))?;
     let (grid, strip) = titled.split_vertically(titled.dim_in_pixel().1.saturating_sub(70));
-    // Cartesian, every cylindrical system some stage selected (cylindrical-z when none is),
-    // spherical; polar in 2-D.
-    let selected = |c: &str| a.precision.selected.iter().any(|s| s.name() == c);
-    let mut cylinders: Vec<&str> = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
-        .into_iter()
-        .filter(|c| selected(c))
-        .collect();
-    if cylinders.is_empty() {
-        cylinders.push("cylindrical-z");
-    }
-    let dimension = a.dimension;
-    let shown: Vec<&str> = if dimension.is_planar() {
-        vec!["cartesian", "polar"]
-    } else {
-        std::iter::once("cartesian")
-            .chain(cylinders)
-            .chain(std::iter::once("spherical"))
-            .collect()
-    };
-    let systems: Vec<&str> = shown
-        .iter()
-        .copied()
-        .filter(|s| s.parse().is_ok_and(|sys| a.reference(sys).is_some()))
-        .collect();
+    let systems = timeline_systems(a);
     let cells = grid.split_evenly((3, systems.len().max(1)));
     let phases: Vec<Vec<f64>> = input.demos.iter().map(TakeData::phases).collect();
+    let dimension = a.dimension;
     for (col, system) in systems.iter().enumerate() {
         let Some(r) = system.parse().ok().and_then(|sys| a.reference(sys)) else {
             continue;
@@ -581,122 +559,195 @@ fn timelines<DB: DrawingBackend>(
                     .collect()
             })
             .collect();
-        let labels = coord_labels(system, dimension);
+        let panel = TimelinePanel {
+            system,
+            dimension,
+            reference: r,
+            demos: &demo_coords,
+            trial: input.trial,
+            labels: coord_labels(system, dimension),
+        };
         for row in 0..3 {
-            let cell = &cells[row * systems.len() + col];
-            let mut mean: Vec<(f64, f64)> = r
-                .phase
-                .iter()
-                .zip(&r.mean)
-                .map(|(t, m)| (*t, plot_coords(system, dimension, m.as_slice())[row]))
-                .collect();
-            // Angles are shown within pi of the reference's circular mean, so that a
-            // coordinate near +-pi does not jump across the panel.
-            let centre = is_angle(system, dimension, row).then(|| {
-                let (s, c) = mean
-                    .iter()
-                    .fold((0.0, 0.0), |(s, c), (_, v)| (s + v.sin(), c + v.cos()));
-                s.atan2(c)
-            });
-            let wrap = |v: f64| match centre {
-                Some(c) => {
-                    c + (v - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                        - std::f64::consts::PI
-                }
-                None => v,
-            };
-            for m in &mut mean {
-                m.1 = wrap(m.1);
-            }
-            let demo_row: Vec<Vec<(f64, f64)>> = demo_coords
-                .iter()
-                .map(|d| d.iter().map(|(t, c)| (*t, wrap(c[row]))).collect())
-                .collect();
-            let sd: Vec<f64> = r
-                .covariance
-                .iter()
-                .map(|c| {
-                    // Tangent coordinate of this position coordinate (spherical: the two S^2
-                    // coordinates share the angles; their mean variance is shown).
-                    let v = match (*system, row) {
-                        ("spherical", 1 | 2) if dimension == Dimension::Spatial => {
-                            0.5 * (c[(1, 1)] + c[(2, 2)])
-                        }
-                        _ => c[(row, row)],
-                    };
-                    v.max(0.0).sqrt()
-                })
-                .collect();
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for (_, v) in demo_row.iter().flatten() {
-                lo = lo.min(*v);
-                hi = hi.max(*v);
-            }
-            for ((_, m), s) in mean.iter().zip(&sd) {
-                lo = lo.min(m - s);
-                hi = hi.max(m + s);
-            }
-            if !(lo.is_finite() && hi.is_finite()) {
-                continue;
-            }
-            let pad = 0.05 * (hi - lo).max(1e-6);
-            let mut chart = ChartBuilder::on(cell)
-                .margin(6)
-                .caption(
-                    if row == 0 {
-                        system.to_string()
-                    } else {
-                        String::new()
-                    },
-                    ("sans-serif", 16),
-                )
-                .x_label_area_size(if row == 2 { 30 } else { 12 })
-                .y_label_area_size(60)
-                .build_cartesian_2d(0f64..1f64, (lo - pad)..(hi + pad))?;
-            let yf = tick_formatter(hi - lo + 2.0 * pad);
-            chart
-                .configure_mesh()
-                .y_labels(7)
-                .y_label_formatter(&yf)
-                .x_desc(if row == 2 { "phase" } else { "" })
-                .y_desc(labels[row].as_str())
-                .label_style(("sans-serif", 12))
-                .draw()?;
-            for d in &demo_row {
-                chart.draw_series(
-                    d.iter()
-                        .map(|p| Circle::new(*p, 1, RGBColor(170, 170, 170).filled())),
-                )?;
-            }
-            let colour = system_colour(system);
-            let upper: Vec<(f64, f64)> = mean
-                .iter()
-                .zip(&sd)
-                .map(|((t, m), s)| (*t, m + s))
-                .collect();
-            let lower: Vec<(f64, f64)> = mean
-                .iter()
-                .zip(&sd)
-                .map(|((t, m), s)| (*t, m - s))
-                .collect();
-            chart.draw_series(LineSeries::new(upper, colour.mix(0.5).stroke_width(1)))?;
-            chart.draw_series(LineSeries::new(lower, colour.mix(0.5).stroke_width(1)))?;
-            chart.draw_series(LineSeries::new(mean, colour.stroke_width(3)))?;
-            if let Some(trial) = input.trial {
-                // The replayed trial, clipped to the panel's range.
-                let points: Vec<(f64, f64)> = trial
-                    .iter()
-                    .filter_map(|(s, p)| {
-                        let pt = demo_point(system, dimension, p)?;
-                        let v = wrap(plot_coords(system, dimension, &pt)[row]);
-                        Some((*s, v.clamp(lo - pad, hi + pad)))
-                    })
-                    .collect();
-                chart.draw_series(DashedLineSeries::new(points, 8, 5, BLACK.stroke_width(2)))?;
-            }
+            panel.draw(&cells[row * systems.len() + col], row)?;
         }
     }
-    // The strip of selected systems, its key to the right of it (not over it).
+    selection_strip(&strip, a, input.trial.is_some())?;
+    root.present()
+}
+
+/// The systems of the timelines: Cartesian, every cylindrical system some stage selected
+/// (cylindrical-z when none is), spherical; polar in 2-D. Only those with a reference.
+fn timeline_systems(a: &Skill) -> Vec<&'static str> {
+    let selected = |c: &str| a.precision.selected.iter().any(|s| s.name() == c);
+    let mut cylinders: Vec<&str> = ["cylindrical-x", "cylindrical-y", "cylindrical-z"]
+        .into_iter()
+        .filter(|c| selected(c))
+        .collect();
+    if cylinders.is_empty() {
+        cylinders.push("cylindrical-z");
+    }
+    let shown: Vec<&str> = if a.dimension.is_planar() {
+        vec!["cartesian", "polar"]
+    } else {
+        std::iter::once("cartesian")
+            .chain(cylinders)
+            .chain(std::iter::once("spherical"))
+            .collect()
+    };
+    shown
+        .into_iter()
+        .filter(|s| s.parse().is_ok_and(|sys| a.reference(sys).is_some()))
+        .collect()
+}
+
+/// One column of the timelines: a system's reference and the demonstrations in its
+/// coordinates.
+struct TimelinePanel<'a> {
+    system: &'a str,
+    dimension: Dimension,
+    reference: &'a crate::skill::Reference,
+    /// Per take, `(phase, plotted coordinates)` per sample.
+    demos: &'a [Vec<(f64, [f64; 3])>],
+    trial: Option<&'a [(f64, Pose3)]>,
+    labels: [String; 3],
+}
+
+impl TimelinePanel<'_> {
+    /// Plotted coordinate `row` over phase in `cell`: the demonstrations (grey dots), the
+    /// reference's mean (thick) and one standard deviation (thin), the replayed trial (dashed).
+    fn draw<DB: DrawingBackend>(
+        &self,
+        cell: &DrawingArea<DB, Shift>,
+        row: usize,
+    ) -> DrawResult<DB> {
+        let (system, dimension, r) = (self.system, self.dimension, self.reference);
+        let mut mean: Vec<(f64, f64)> = r
+            .phase
+            .iter()
+            .zip(&r.mean)
+            .map(|(t, m)| (*t, plot_coords(system, dimension, m.as_slice())[row]))
+            .collect();
+        // Angles are shown within pi of the reference's circular mean, so that a
+        // coordinate near +-pi does not jump across the panel.
+        let centre = is_angle(system, dimension, row).then(|| {
+            let (s, c) = mean
+                .iter()
+                .fold((0.0, 0.0), |(s, c), (_, v)| (s + v.sin(), c + v.cos()));
+            s.atan2(c)
+        });
+        let wrap = |v: f64| match centre {
+            Some(c) => {
+                c + (v - c + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI
+            }
+            None => v,
+        };
+        for m in &mut mean {
+            m.1 = wrap(m.1);
+        }
+        let demo_row: Vec<Vec<(f64, f64)>> = self
+            .demos
+            .iter()
+            .map(|d| d.iter().map(|(t, c)| (*t, wrap(c[row]))).collect())
+            .collect();
+        let sd = self.standard_deviation(row);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in demo_row.iter().flatten() {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        for ((_, m), s) in mean.iter().zip(&sd) {
+            lo = lo.min(m - s);
+            hi = hi.max(m + s);
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Ok(());
+        }
+        let pad = 0.05 * (hi - lo).max(1e-6);
+        let mut chart = ChartBuilder::on(cell)
+            .margin(6)
+            .caption(
+                if row == 0 {
+                    system.to_string()
+                } else {
+                    String::new()
+                },
+                ("sans-serif", 16),
+            )
+            .x_label_area_size(if row == 2 { 30 } else { 12 })
+            .y_label_area_size(60)
+            .build_cartesian_2d(0f64..1f64, (lo - pad)..(hi + pad))?;
+        let yf = tick_formatter(hi - lo + 2.0 * pad);
+        chart
+            .configure_mesh()
+            .y_labels(7)
+            .y_label_formatter(&yf)
+            .x_desc(if row == 2 { "phase" } else { "" })
+            .y_desc(self.labels[row].as_str())
+            .label_style(("sans-serif", 12))
+            .draw()?;
+        for d in &demo_row {
+            chart.draw_series(
+                d.iter()
+                    .map(|p| Circle::new(*p, 1, RGBColor(170, 170, 170).filled())),
+            )?;
+        }
+        let colour = system_colour(system);
+        let upper: Vec<(f64, f64)> = mean
+            .iter()
+            .zip(&sd)
+            .map(|((t, m), s)| (*t, m + s))
+            .collect();
+        let lower: Vec<(f64, f64)> = mean
+            .iter()
+            .zip(&sd)
+            .map(|((t, m), s)| (*t, m - s))
+            .collect();
+        chart.draw_series(LineSeries::new(upper, colour.mix(0.5).stroke_width(1)))?;
+        chart.draw_series(LineSeries::new(lower, colour.mix(0.5).stroke_width(1)))?;
+        chart.draw_series(LineSeries::new(mean, colour.stroke_width(3)))?;
+        if let Some(trial) = self.trial {
+            // The replayed trial, clipped to the panel's range.
+            let points: Vec<(f64, f64)> = trial
+                .iter()
+                .filter_map(|(s, p)| {
+                    let pt = demo_point(system, dimension, p)?;
+                    let v = wrap(plot_coords(system, dimension, &pt)[row]);
+                    Some((*s, v.clamp(lo - pad, hi + pad)))
+                })
+                .collect();
+            chart.draw_series(DashedLineSeries::new(points, 8, 5, BLACK.stroke_width(2)))?;
+        }
+        Ok(())
+    }
+
+    /// The reference's standard deviation of plotted coordinate `row` at each grid phase: the
+    /// tangent coordinate's (spherical: the two S^2 coordinates share the angles; their mean
+    /// variance is shown).
+    fn standard_deviation(&self, row: usize) -> Vec<f64> {
+        self.reference
+            .covariance
+            .iter()
+            .map(|c| {
+                let v = match (self.system, row) {
+                    ("spherical", 1 | 2) if self.dimension == Dimension::Spatial => {
+                        0.5 * (c[(1, 1)] + c[(2, 2)])
+                    }
+                    _ => c[(row, row)],
+                };
+                v.max(0.0).sqrt()
+            })
+            .collect()
+    }
+}
+
+/// The strip of the system selected at each phase, its key to the right of it (not over it);
+/// the key names the replayed trial's dashes where one is drawn.
+fn selection_strip<DB: DrawingBackend>(
+    strip: &DrawingArea<DB, Shift>,
+    a: &Skill,
+    with_trial: bool,
+) -> DrawResult<DB> {
     let (bar, key) = strip.split_horizontally(strip.dim_in_pixel().0.saturating_sub(230));
     let mut chart = ChartBuilder::on(&bar)
         .margin(6)
@@ -737,7 +788,7 @@ fn timelines<DB: DrawingBackend>(
         ))?;
         key.draw(&Text::new(s.to_string(), (32, y), ("sans-serif", 13)))?;
     }
-    if input.trial.is_some() {
+    if with_trial {
         let y = 10 + 18 * seen.len() as i32;
         key.draw(&PathElement::new(
             vec![(12, y + 6), (26, y + 6)],
@@ -749,7 +800,7 @@ fn timelines<DB: DrawingBackend>(
             ("sans-serif", 13),
         ))?;
     }
-    root.present()
+    Ok(())
 }
 
 /// Points `Exp_mu(L u)` of a stage's Gaussian in `system`, for the unit directions `u` over its

@@ -80,7 +80,26 @@ fn guide_figure<DB: DrawingBackend>(
         ),
     )?;
     let (left, right) = area.split_horizontally(560);
-    // Top view.
+    top_view(&left, objects, frames, run, twin, stiffness)?;
+    let (upper, lower) = right.split_vertically(240);
+    let t1 = run.samples.last().map_or(1.0, |s| s.t).max(1e-3);
+    intention_timeline(&upper, frames, objects.len(), run, t1)?;
+    distance_timeline(&lower, run, t1)?;
+    root.present()?;
+    Ok(())
+}
+
+/// The guide figure's top view: the objects' footprints and references, the compliant twin
+/// (dashed grey), the guided path coloured by the recognised object, the operator's goals
+/// (crosses) and the probed stiffness directions (segments as long as the stiffness).
+fn top_view<DB: DrawingBackend>(
+    left: &DrawingArea<DB, Shift>,
+    objects: &[GuideObject<'_>],
+    frames: &[String],
+    run: &GuideRun,
+    twin: &GuideRun,
+    stiffness: &[Stiffness],
+) -> DrawResult<DB> {
     let mut xs = Vec::new();
     let mut ys = Vec::new();
     for s in run.samples.iter().chain(&twin.samples) {
@@ -99,7 +118,7 @@ fn guide_figure<DB: DrawingBackend>(
     let (x0, x1, y0, y1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
     let span = (x1 - x0).max(y1 - y0).max(0.1) * 1.1;
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let mut chart = ChartBuilder::on(&left)
+    let mut chart = ChartBuilder::on(left)
         .caption("From above (robot frame)", ("sans-serif", 16))
         .margin(10)
         .x_label_area_size(35)
@@ -185,11 +204,19 @@ fn guide_figure<DB: DrawingBackend>(
         ))?;
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft, 0.8, 12)?;
-    // Timelines.
-    let (upper, lower) = right.split_vertically(240);
-    let t1 = run.samples.last().map_or(1.0, |s| s.t).max(1e-3);
-    let n = objects.len();
-    let mut chart = ChartBuilder::on(&upper)
+    Ok(())
+}
+
+/// The recognised object over time (dots, every fifth sample) and the operator's goal (line):
+/// a row for each of the `n` objects, named by `frames`, and one for none.
+fn intention_timeline<DB: DrawingBackend>(
+    upper: &DrawingArea<DB, Shift>,
+    frames: &[String],
+    n: usize,
+    run: &GuideRun,
+    t1: f64,
+) -> DrawResult<DB> {
+    let mut chart = ChartBuilder::on(upper)
         .caption(
             "Recognised object (dots) and operator's goal (line)",
             ("sans-serif", 14),
@@ -225,13 +252,23 @@ fn guide_figure<DB: DrawingBackend>(
             .map_or((-1.0, NONE), |i| (i as f64, object_colour(i)));
         Circle::new((s.t, y), 2, c.filled())
     }))?;
+    Ok(())
+}
+
+/// The distance to the nearest reference over time (paper eq. 18), coloured by the recognised
+/// object, with the recognition threshold.
+fn distance_timeline<DB: DrawingBackend>(
+    lower: &DrawingArea<DB, Shift>,
+    run: &GuideRun,
+    t1: f64,
+) -> DrawResult<DB> {
     let dmax = run
         .samples
         .iter()
         .map(|s| s.intention.distance)
         .fold(0.0f64, f64::max)
         .max(0.2);
-    let mut chart = ChartBuilder::on(&lower)
+    let mut chart = ChartBuilder::on(lower)
         .caption(
             "Distance to the nearest reference (eq. 18)",
             ("sans-serif", 14),
@@ -269,7 +306,6 @@ fn guide_figure<DB: DrawingBackend>(
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(1)));
         legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8, 12)?;
     }
-    root.present()?;
     Ok(())
 }
 

@@ -3,7 +3,7 @@
 use crate::error::{Error, Result, RobotError, SettingsError};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
-use super::operator::{OperatorPlan, OperatorSpec, SWITCH_DISTANCE};
+use super::operator::{Goal, OperatorPlan, OperatorSpec, SWITCH_DISTANCE};
 use super::{GuideObject, GuideSettings, Intention, guide_command, recognise};
 use crate::control::{Arm, EndEffector, Period, commanded_wrench, follow_command, frame_pose};
 use crate::coords::Pose3;
@@ -94,20 +94,140 @@ impl GuideRun {
     }
 }
 
-/// Runs one guided trial (module docs) from `home`, with the guides or without.
-pub fn run_guided_trial(
+/// The simulated operator during a trial (paper Sec. 5.6): a spring to a target that walks
+/// towards the current goal's pre-grasp point, turned by a heading error that shrinks with the
+/// way left, then, at the last goal, straight in to the grasp; plus coloured noise.
+struct Walker<'a> {
+    plan: &'a OperatorPlan,
+    spec: &'a OperatorSpec,
+    dt: f64,
+    rng: Rng,
+    /// The spring's anchor.
+    target: Vector3<f64>,
+    goal_index: usize,
+    /// When the operator turned to each goal, s.
+    goal_times: Vec<f64>,
+    /// Where the target's current leg began (the heading error shrinks with the way left).
+    approach_start: Vector3<f64>,
+    /// 0: towards the goal's pre-grasp point; 1: in to the grasp.
+    leg: u8,
+    noise: Vector3<f64>,
+    /// The noise's decay per period and the kick that keeps its standard deviation.
+    decay: f64,
+    kick: f64,
+}
+
+impl<'a> Walker<'a> {
+    fn new(plan: &'a OperatorPlan, spec: &'a OperatorSpec, start: Vector3<f64>, dt: f64) -> Self {
+        let decay = (-dt / spec.noise_time).exp();
+        Self {
+            plan,
+            spec,
+            dt,
+            rng: Rng::new(plan.noise_seed),
+            target: start,
+            goal_index: 0,
+            goal_times: vec![0.0],
+            approach_start: start,
+            leg: 0,
+            noise: Vector3::zeros(),
+            decay,
+            kick: spec.noise * (1.0 - decay * decay).sqrt(),
+        }
+    }
+
+    /// The goal the operator heads to.
+    fn goal(&self) -> Goal {
+        self.plan.goals[self.goal_index]
+    }
+
+    /// Whether the current goal is the last.
+    fn at_last_goal(&self) -> bool {
+        self.goal_index + 1 == self.plan.goals.len()
+    }
+
+    /// The switch: near a goal's pre-grasp point the operator turns to the next, at `t`.
+    fn turn_if_near(&mut self, ee: &Vector3<f64>, t: f64) {
+        let pre = Vector3::from(self.goal().pre_grasp);
+        if !self.at_last_goal() && (ee - pre).norm() < SWITCH_DISTANCE {
+            self.goal_index += 1;
+            self.goal_times.push(t);
+            self.approach_start = self.target;
+            self.leg = 0;
+        }
+    }
+
+    /// Moves the target one period towards the waypoint (the pre-grasp point, then the
+    /// grasp), never beyond the waypoint's distance.
+    fn walk(&mut self) {
+        let goal = self.goal();
+        let waypoint = if self.leg == 0 {
+            Vector3::from(goal.pre_grasp)
+        } else {
+            Vector3::from(goal.position)
+        };
+        let to_goal = waypoint - self.target;
+        let remaining = to_goal.norm();
+        if remaining > 0.0 {
+            let initial = (waypoint - self.approach_start).norm().max(1e-9);
+            let error = if self.leg == 0 {
+                goal.heading_error
+            } else {
+                0.0
+            };
+            let turn = UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                error * (remaining / initial).min(1.0),
+            );
+            let step = (self.spec.speed * self.dt).min(remaining);
+            let dir = turn * (to_goal / remaining);
+            self.target += dir * step;
+            // Never beyond the waypoint's distance: the turned step may not close in; the
+            // last steps go straight.
+            if (waypoint - self.target).norm() >= remaining {
+                self.target = waypoint - to_goal * ((remaining - step).max(0.0) / remaining);
+            }
+        } else if self.leg == 0 && self.at_last_goal() {
+            self.leg = 1;
+            self.approach_start = self.target;
+        }
+    }
+
+    /// The operator's force on the arm at `ee` moving at `v`: the spring and damper to the
+    /// target, plus the noise advanced one period.
+    fn push(&mut self, ee: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        let kick = self.kick;
+        self.noise = self.noise * self.decay
+            + Vector3::new(
+                self.rng.normal(kick),
+                self.rng.normal(kick),
+                self.rng.normal(kick),
+            );
+        (self.target - ee) * self.spec.stiffness - v * self.spec.damping + self.noise
+    }
+
+    /// Whether the target has come to rest on the last goal's grasp.
+    fn holds_last_grasp(&self) -> bool {
+        self.at_last_goal()
+            && self.leg == 1
+            && (self.target - Vector3::from(self.goal().position)).norm() < 1e-12
+    }
+}
+
+/// Checks a trial's inputs: valid settings, a valid home, a plan whose goals name placed
+/// objects. Returns the last goal.
+fn check_trial(
     objects: &[GuideObject<'_>],
     chain: &Chain,
     home: &[f64],
     settings: &GuideSettings,
     operator: &OperatorSpec,
     plan: &OperatorPlan,
-    guides: bool,
-) -> Result<GuideRun> {
+) -> Result<Goal> {
     settings.validate()?;
     operator.validate()?;
     chain.check(home)?;
-    let Some(last_goal) = plan.goals.last() else {
+    let Some(&last_goal) = plan.goals.last() else {
         return Err(SettingsError::Invalid {
             field: "operator",
             reason: "the plan has no goal".into(),
@@ -121,23 +241,27 @@ pub fn run_guided_trial(
         }
         .into());
     }
+    Ok(last_goal)
+}
+
+/// Runs one guided trial (module docs) from `home`, with the guides or without.
+pub fn run_guided_trial(
+    objects: &[GuideObject<'_>],
+    chain: &Chain,
+    home: &[f64],
+    settings: &GuideSettings,
+    operator: &OperatorSpec,
+    plan: &OperatorPlan,
+    guides: bool,
+) -> Result<GuideRun> {
+    let last_goal = check_trial(objects, chain, home, settings, operator, plan)?;
     let imp = &settings.trial.impedance;
     let dt = settings.trial.tracking.dt;
     let inner = (dt / imp.dt).round() as usize;
     let periods = (settings.time_limit / dt).ceil() as usize;
-    let mut noise_rng = Rng::new(plan.noise_seed);
     let mut arm = Arm::at_rest(home);
     let start = frame_pose(chain, &arm.q);
-    let mut target = start.position;
-    let mut goal_index = 0usize;
-    let mut goal_times = vec![0.0];
-    // Where the target's current leg began (the heading error shrinks with the way left).
-    let mut approach_start = start.position;
-    // 0: towards the goal's pre-grasp point; 1: in to the grasp.
-    let mut leg = 0u8;
-    let mut noise = Vector3::zeros();
-    let decay = (-dt / operator.noise_time).exp();
-    let kick = operator.noise * (1.0 - decay * decay).sqrt();
+    let mut walker = Walker::new(plan, operator, start.position, dt);
     let mut samples = Vec::with_capacity(periods + 1);
     let mut settled = false;
     let mut effort = 0.0;
@@ -148,59 +272,15 @@ pub fn run_guided_trial(
             pose: ee_pose,
             twist: arm.twist,
         };
-        // The switch: near the first goal's pre-grasp point the operator turns to the next.
-        let pre = Vector3::from(plan.goals[goal_index].pre_grasp);
-        if goal_index + 1 < plan.goals.len() && (ee_pose.position - pre).norm() < SWITCH_DISTANCE {
-            goal_index += 1;
-            goal_times.push(t);
-            approach_start = target;
-            leg = 0;
-        }
-        let goal = plan.goals[goal_index];
-        let goal_p = Vector3::from(goal.position);
-        let last = goal_index + 1 == plan.goals.len();
+        walker.turn_if_near(&ee_pose.position, t);
+        let goal = walker.goal();
         let intention = recognise(objects, &ee_pose.position, settings.threshold);
         let (command, kp) = guide_command(objects, &intention, &ee_pose, settings, guides)?;
         let guide_wrench = commanded_wrench(&command, &ee, &kp, imp);
-        // The operator: a spring to a target moving towards the pre-grasp point (turned by a
-        // heading error that shrinks with the remaining distance), then, at the last goal,
-        // straight in to the grasp.
-        let waypoint = if leg == 0 {
-            Vector3::from(goal.pre_grasp)
-        } else {
-            goal_p
-        };
-        let to_goal = waypoint - target;
-        let remaining = to_goal.norm();
-        if remaining > 0.0 {
-            let initial = (waypoint - approach_start).norm().max(1e-9);
-            let error = if leg == 0 { goal.heading_error } else { 0.0 };
-            let turn = UnitQuaternion::from_axis_angle(
-                &Vector3::z_axis(),
-                error * (remaining / initial).min(1.0),
-            );
-            let step = (operator.speed * dt).min(remaining);
-            let dir = turn * (to_goal / remaining);
-            target += dir * step;
-            // Never beyond the waypoint's distance: the turned step may not close in; the
-            // last steps go straight.
-            if (waypoint - target).norm() >= remaining {
-                target = waypoint - to_goal * ((remaining - step).max(0.0) / remaining);
-            }
-        } else if leg == 0 && last {
-            leg = 1;
-            approach_start = target;
-        }
-        noise = noise * decay
-            + Vector3::new(
-                noise_rng.normal(kick),
-                noise_rng.normal(kick),
-                noise_rng.normal(kick),
-            );
+        walker.walk();
         let twist = arm.twist;
         let v = Vector3::new(twist[0], twist[1], twist[2]);
-        let f = (target - ee_pose.position) * operator.stiffness - v * operator.damping + noise;
-        let operator_force = [f.x, f.y, f.z];
+        let f = walker.push(&ee_pose.position, &v);
         samples.push(GuideSample {
             t,
             q: arm.q.clone(),
@@ -211,16 +291,13 @@ pub fn run_guided_trial(
             stiffness: kp,
             guide_wrench,
             twist: std::array::from_fn(|i| twist[i]),
-            operator_force,
+            operator_force: [f.x, f.y, f.z],
         });
-        let speed = v.norm();
         let spin = Vector3::new(twist[3], twist[4], twist[5]).norm();
-        if last
-            && leg == 1
-            && (target - goal_p).norm() < 1e-12
-            && (ee_pose.position - goal_p).norm() < GOAL_TOLERANCE
+        if walker.holds_last_grasp()
+            && (ee_pose.position - Vector3::from(goal.position)).norm() < GOAL_TOLERANCE
             && k > 0
-            && speed < settings.trial.settle_linear_speed
+            && v.norm() < settings.trial.settle_linear_speed
             && spin < settings.trial.settle_angular_speed
         {
             settled = true;
@@ -230,33 +307,52 @@ pub fn run_guided_trial(
             break;
         }
         effort += f.norm() * dt;
-        let force = Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
         follow_command(
             chain,
             &mut arm,
             &Period {
                 command,
                 stiffness: kp,
-                wrench: force,
+                wrench: Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0),
                 null_target: Some(home),
                 steps: inner,
             },
             imp,
         );
     }
-    let fin = &objects[last_goal.object];
+    let verdict = final_verdict(&objects[last_goal.object], chain, &start, &samples)?;
+    Ok(GuideRun {
+        guided: guides,
+        plan: plan.clone(),
+        samples,
+        goal_times: walker.goal_times,
+        settled,
+        verdict,
+        effort,
+        threshold: settings.threshold,
+    })
+}
+
+/// The verdict on the final object (DESIGN, "Trials and success"): the path and the last
+/// command in its frame, and the first sample outside a joint limit.
+fn final_verdict(
+    fin: &GuideObject<'_>,
+    chain: &Chain,
+    start: &Pose3,
+    samples: &[GuideSample],
+) -> Result<Verdict> {
     let ow = fin.world_t_object.inverse();
     let poses: Vec<Pose3> = samples.iter().map(|s| ow.compose(&s.ee_world)).collect();
     let final_command = samples
         .last()
-        .map_or(ow.compose(&start), |s| ow.compose(&s.command));
+        .map_or(ow.compose(start), |s| ow.compose(&s.command));
     let limit_violation = samples.iter().find_map(|s| match chain.check(&s.q) {
         Err(Error::Robot(RobotError::JointOutOfLimit { joint, q, lo, hi })) => {
             Some((joint, q, lo, hi))
         }
         _ => None,
     });
-    let verdict = judge(
+    judge(
         &fin.skill.object,
         crate::coords::Dimension::Spatial,
         &fin.skill.end_poses,
@@ -265,15 +361,5 @@ pub fn run_guided_trial(
             final_command,
             limit_violation,
         },
-    )?;
-    Ok(GuideRun {
-        guided: guides,
-        plan: plan.clone(),
-        samples,
-        goal_times,
-        settled,
-        verdict,
-        effort,
-        threshold: settings.threshold,
-    })
+    )
 }

@@ -353,6 +353,8 @@ impl Scan {
         }
     }
 
+    /// Folds one record into the scan (a chunk's records one by one); `offset` is the record's
+    /// position in the file. In a chunk only schemas, channels and messages may appear.
     fn fold<F>(
         &mut self,
         opcode: u8,
@@ -375,130 +377,17 @@ impl Scan {
                 let library = b.string("library")?;
                 self.header = Some((profile, library));
             }
-            op::SCHEMA => {
-                let id = b.u16("id")?;
-                let name = b.string("name")?;
-                let encoding = b.string("encoding")?;
-                let data = b.bytes(false, "data")?;
-                self.schemas.entry(id).or_insert_with(|| SchemaInfo {
-                    id,
-                    name,
-                    encoding,
-                    data: data.to_vec(),
-                });
-            }
-            op::CHANNEL => {
-                let id = b.u16("id")?;
-                let schema_id = b.u16("schema_id")?;
-                let topic = b.string("topic")?;
-                let message_encoding = b.string("message_encoding")?;
-                let metadata = b.string_map("metadata")?;
-                self.channels.entry(id).or_insert(ChannelInfo {
-                    id,
-                    topic,
-                    message_encoding,
-                    schema_id,
-                    metadata,
-                });
-            }
-            op::MESSAGE => {
-                let channel_id = b.u16("channel_id")?;
-                let sequence = b.u32("sequence")?;
-                let log_time = b.u64("log_time")?;
-                let _publish_time = b.u64("publish_time")?;
-                let data = b.rest();
-                let Some(channel) = self.channels.get(&channel_id) else {
-                    return Err(Damage::Record(format!(
-                        "message on channel {channel_id}, which no channel record declares"
-                    )));
-                };
-                let schema = self.schemas.get(&channel.schema_id);
-                on_message(RawMessage {
-                    channel,
-                    schema,
-                    log_time,
-                    sequence,
-                    data,
-                })
-                .map_err(Damage::Caller)?;
-            }
-            op::CHUNK => {
-                let _start = b.u64("message_start_time")?;
-                let _end = b.u64("message_end_time")?;
-                let uncompressed_size = b.u64("uncompressed_size")?;
-                let crc = b.u32("uncompressed_crc")?;
-                let compression = b.string("compression")?;
-                let compressed = b.bytes(true, "records")?;
-                *self.chunks.entry(compression.clone()).or_default() += 1;
-                let records = chunk_records(&compression, compressed, uncompressed_size, crc)?;
-                let mut pos = 0usize;
-                while pos < records.len() {
-                    let mut head = Body {
-                        data: &records[pos..],
-                        pos: 0,
-                    };
-                    let inner_opcode = head.array::<1>("opcode")?[0];
-                    let len = head.len(true, "record length")?;
-                    let inner = head.take(len, &format!("{} record", opcode_name(inner_opcode)))?;
-                    pos += 9 + len;
-                    if let Flow::Stop = self
-                        .on_record(inner_opcode, inner, offset, true, on_message)
-                        .map_err(Damage::Caller)?
-                    {
-                        return Ok(Flow::Stop);
-                    }
-                }
-            }
-            op::ATTACHMENT => {
-                let _log_time = b.u64("log_time")?;
-                let _create_time = b.u64("create_time")?;
-                let name = b.string("name")?;
-                let media_type = b.string("media_type")?;
-                let data = b.bytes(true, "data")?;
-                let end = b.pos;
-                let crc = b.u32("crc")?;
-                if crc != 0 {
-                    let got = crc32fast::hash(&b.data[..end]);
-                    if got != crc {
-                        return Err(Damage::Record(format!(
-                            "CRC-32 {got:08x}, the record says {crc:08x}"
-                        )));
-                    }
-                }
-                self.attachments.push(AttachmentInfo {
-                    name,
-                    media_type,
-                    data: data.to_vec(),
-                });
-            }
+            op::SCHEMA => self.schema(b)?,
+            op::CHANNEL => self.channel(b)?,
+            op::MESSAGE => self.message(b, on_message)?,
+            op::CHUNK => return self.chunk(b, offset, on_message),
+            op::ATTACHMENT => self.attachment(b)?,
             op::METADATA => {
                 let name = b.string("name")?;
                 let map = b.string_map("metadata")?;
                 self.metadata.push((name, map));
             }
-            op::STATISTICS => {
-                let message_count = b.u64("message_count")?;
-                let _schemas = b.u16("schema_count")?;
-                let _channels = b.u32("channel_count")?;
-                let _attachments = b.u32("attachment_count")?;
-                let _metadata = b.u32("metadata_count")?;
-                let chunk_count = b.u32("chunk_count")?;
-                let message_start_time = b.u64("message_start_time")?;
-                let message_end_time = b.u64("message_end_time")?;
-                let channel_message_counts = b.map("channel_message_counts", |m| {
-                    Ok((
-                        m.u16("channel_message_counts")?,
-                        m.u64("channel_message_counts")?,
-                    ))
-                })?;
-                self.statistics = Some(StatisticsInfo {
-                    message_count,
-                    chunk_count,
-                    message_start_time,
-                    message_end_time,
-                    channel_message_counts,
-                });
-            }
+            op::STATISTICS => self.statistics = Some(statistics(b)?),
             op::CHUNK_INDEX => self.chunk_indexes += 1,
             op::FOOTER => {
                 let _summary_start = b.u64("summary_start")?;
@@ -511,6 +400,157 @@ impl Scan {
         }
         Ok(Flow::Go)
     }
+
+    /// A schema record: the first with an id is kept.
+    fn schema(&mut self, b: &mut Body<'_>) -> std::result::Result<(), Damage> {
+        let id = b.u16("id")?;
+        let name = b.string("name")?;
+        let encoding = b.string("encoding")?;
+        let data = b.bytes(false, "data")?;
+        self.schemas.entry(id).or_insert_with(|| SchemaInfo {
+            id,
+            name,
+            encoding,
+            data: data.to_vec(),
+        });
+        Ok(())
+    }
+
+    /// A channel record: the first with an id is kept.
+    fn channel(&mut self, b: &mut Body<'_>) -> std::result::Result<(), Damage> {
+        let id = b.u16("id")?;
+        let schema_id = b.u16("schema_id")?;
+        let topic = b.string("topic")?;
+        let message_encoding = b.string("message_encoding")?;
+        let metadata = b.string_map("metadata")?;
+        self.channels.entry(id).or_insert(ChannelInfo {
+            id,
+            topic,
+            message_encoding,
+            schema_id,
+            metadata,
+        });
+        Ok(())
+    }
+
+    /// A message record, handed to `on_message` with its channel and schema.
+    fn message<F>(
+        &mut self,
+        b: &mut Body<'_>,
+        on_message: &mut F,
+    ) -> std::result::Result<(), Damage>
+    where
+        F: FnMut(RawMessage<'_>) -> Result<()>,
+    {
+        let channel_id = b.u16("channel_id")?;
+        let sequence = b.u32("sequence")?;
+        let log_time = b.u64("log_time")?;
+        let _publish_time = b.u64("publish_time")?;
+        let data = b.rest();
+        let Some(channel) = self.channels.get(&channel_id) else {
+            return Err(Damage::Record(format!(
+                "message on channel {channel_id}, which no channel record declares"
+            )));
+        };
+        let schema = self.schemas.get(&channel.schema_id);
+        on_message(RawMessage {
+            channel,
+            schema,
+            log_time,
+            sequence,
+            data,
+        })
+        .map_err(Damage::Caller)?;
+        Ok(())
+    }
+
+    /// A chunk: its records decompressed, checked against the CRC and folded in one by one.
+    fn chunk<F>(
+        &mut self,
+        b: &mut Body<'_>,
+        offset: u64,
+        on_message: &mut F,
+    ) -> std::result::Result<Flow, Damage>
+    where
+        F: FnMut(RawMessage<'_>) -> Result<()>,
+    {
+        let _start = b.u64("message_start_time")?;
+        let _end = b.u64("message_end_time")?;
+        let uncompressed_size = b.u64("uncompressed_size")?;
+        let crc = b.u32("uncompressed_crc")?;
+        let compression = b.string("compression")?;
+        let compressed = b.bytes(true, "records")?;
+        *self.chunks.entry(compression.clone()).or_default() += 1;
+        let records = chunk_records(&compression, compressed, uncompressed_size, crc)?;
+        let mut pos = 0usize;
+        while pos < records.len() {
+            let mut head = Body {
+                data: &records[pos..],
+                pos: 0,
+            };
+            let inner_opcode = head.array::<1>("opcode")?[0];
+            let len = head.len(true, "record length")?;
+            let inner = head.take(len, &format!("{} record", opcode_name(inner_opcode)))?;
+            pos += 9 + len;
+            if let Flow::Stop = self
+                .on_record(inner_opcode, inner, offset, true, on_message)
+                .map_err(Damage::Caller)?
+            {
+                return Ok(Flow::Stop);
+            }
+        }
+        Ok(Flow::Go)
+    }
+
+    /// An attachment record, its CRC-32 checked where it has one.
+    fn attachment(&mut self, b: &mut Body<'_>) -> std::result::Result<(), Damage> {
+        let _log_time = b.u64("log_time")?;
+        let _create_time = b.u64("create_time")?;
+        let name = b.string("name")?;
+        let media_type = b.string("media_type")?;
+        let data = b.bytes(true, "data")?;
+        let end = b.pos;
+        let crc = b.u32("crc")?;
+        if crc != 0 {
+            let got = crc32fast::hash(&b.data[..end]);
+            if got != crc {
+                return Err(Damage::Record(format!(
+                    "CRC-32 {got:08x}, the record says {crc:08x}"
+                )));
+            }
+        }
+        self.attachments.push(AttachmentInfo {
+            name,
+            media_type,
+            data: data.to_vec(),
+        });
+        Ok(())
+    }
+}
+
+/// A statistics record.
+fn statistics(b: &mut Body<'_>) -> std::result::Result<StatisticsInfo, Damage> {
+    let message_count = b.u64("message_count")?;
+    let _schemas = b.u16("schema_count")?;
+    let _channels = b.u32("channel_count")?;
+    let _attachments = b.u32("attachment_count")?;
+    let _metadata = b.u32("metadata_count")?;
+    let chunk_count = b.u32("chunk_count")?;
+    let message_start_time = b.u64("message_start_time")?;
+    let message_end_time = b.u64("message_end_time")?;
+    let channel_message_counts = b.map("channel_message_counts", |m| {
+        Ok((
+            m.u16("channel_message_counts")?,
+            m.u64("channel_message_counts")?,
+        ))
+    })?;
+    Ok(StatisticsInfo {
+        message_count,
+        chunk_count,
+        message_start_time,
+        message_end_time,
+        channel_message_counts,
+    })
 }
 
 /// Why a record could not be folded in.
