@@ -3,7 +3,8 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use geomimic::jobs::robot::{describe, forward_kinematics, load_robot};
+use geomimic::jobs::robot::{describe, forward_kinematics};
+use geomimic::robot::Robot;
 
 /// Arguments of `geomimic robot`.
 #[derive(Debug, clap::Args)]
@@ -51,7 +52,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     match args.command {
         Command::Fk(a) => {
-            let robot = load_robot(a.urdf.as_deref())?;
+            let robot = Robot::from_urdf_or_panda(a.urdf.as_deref())?;
             let report = forward_kinematics(&robot, a.frame.as_deref(), &a.q)?;
             if a.json {
                 serde_json::to_writer_pretty(&mut out, &report)?;
@@ -72,7 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         }
         Command::Info(a) => {
-            let report = describe(&load_robot(a.urdf.as_deref())?);
+            let report = describe(&Robot::from_urdf_or_panda(a.urdf.as_deref())?);
             if a.json {
                 serde_json::to_writer_pretty(&mut out, &report)?;
                 writeln!(out)?;

@@ -122,10 +122,8 @@ fn read_topic(file: &Path, topic: &str) -> Result<Exported> {
                 if header.is_empty() {
                     header = j.name.clone();
                 }
-                joint_row(file, n, &header, &j).map_err(|e| match e {
-                    Error::Mcap(McapError::MissingPosition { .. }) => at(e),
-                    e => e,
-                })?
+                let indices = joint_indices(file, n, &header, &j)?;
+                positions_at(&j, &header, &indices).map_err(at)?
             }
             other => {
                 return Err(McapError::UnsupportedSchema {
@@ -172,25 +170,47 @@ fn read_topic(file: &Path, topic: &str) -> Result<Exported> {
     })
 }
 
-/// The positions of joint state `j` (message `n` of `file`) matched by name, in `header`'s
-/// order.
-fn joint_row(file: &Path, n: usize, header: &[String], j: &JointState) -> Result<Vec<f64>> {
-    header
+/// Where each of `names` is in joint state `js`, message `n` of `file` (matched by name);
+/// [`McapError::JointMissing`] names the first that is not there.
+pub(crate) fn joint_indices(
+    file: &Path,
+    n: usize,
+    names: &[String],
+    js: &JointState,
+) -> Result<Vec<usize>> {
+    names
         .iter()
-        .map(|h| {
-            let Some(i) = j.name.iter().position(|x| x == h) else {
-                return Err(McapError::JointMissing {
+        .map(|name| {
+            js.name.iter().position(|x| x == name).ok_or_else(|| {
+                McapError::JointMissing {
                     path: file.to_path_buf(),
                     message: n,
-                    joint: h.clone(),
-                    present: j.name.join(", "),
+                    joint: name.clone(),
+                    present: js.name.join(", "),
                 }
-                .into());
-            };
-            j.position
-                .get(i)
-                .copied()
-                .ok_or_else(|| McapError::MissingPosition { joint: h.clone() }.into())
+                .into()
+            })
+        })
+        .collect()
+}
+
+/// The positions of `js` at `indices` (those of [`joint_indices`] for `names`);
+/// [`McapError::MissingPosition`] names a joint whose position the message lacks.
+pub(crate) fn positions_at(
+    js: &JointState,
+    names: &[String],
+    indices: &[usize],
+) -> Result<Vec<f64>> {
+    names
+        .iter()
+        .zip(indices)
+        .map(|(name, &i)| {
+            js.position.get(i).copied().ok_or_else(|| {
+                McapError::MissingPosition {
+                    joint: name.clone(),
+                }
+                .into()
+            })
         })
         .collect()
 }

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use crate::coords::Pose3;
 use crate::ingest::cdr::decode_joint_state;
 use crate::ingest::demos::{order_rows, provenance, sha256_file};
-use crate::ingest::export::at_message;
+use crate::ingest::export::{at_message, joint_indices, positions_at};
 use crate::ingest::{Table, TableFormat};
 use crate::object::ObjectSpec;
 use crate::robot::{Chain, Robot};
@@ -92,8 +92,15 @@ fn read_table(file: &Path, chain: &Chain, sort: bool) -> Result<Samples> {
     Ok(s)
 }
 
+/// Reads the joint states of a bag (or any MCAP file): `topic`, or its one JointState topic.
 fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> {
-    let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
+    let chosen = joint_state_topic(file, topic)?;
+    read_joint_states(file, chain, &chosen)
+}
+
+/// The JointState topic to read: `topic` where the file has it, else the file's only one.
+/// Refuses a damaged file, a missing topic, none and several.
+fn joint_state_topic(file: &Path, topic: Option<&str>) -> Result<String> {
     // First pass over the channels: which JointState topics are there?
     let probe = scan(file, |_| Ok(()))?;
     if let Some(w) = probe.warnings.first() {
@@ -114,7 +121,7 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
         })
         .map(|c| c.topic.as_str())
         .collect();
-    let chosen = match (topic, topics.as_slice()) {
+    Ok(match (topic, topics.as_slice()) {
         (Some(t), _) if topics.contains(&t) => t.to_string(),
         (Some(t), _) => {
             let mut found: Vec<String> = topics.iter().map(|t| t.to_string()).collect();
@@ -145,7 +152,13 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
             }
             .into());
         }
-    };
+    })
+}
+
+/// Every JointState message on `chosen`: the chain's joints matched by name, checked against
+/// their limits, log times strictly increasing.
+fn read_joint_states(file: &Path, chain: &Chain, chosen: &str) -> Result<Samples> {
+    let names: Vec<String> = chain.joint_names().iter().map(|s| s.to_string()).collect();
     let mut s = Samples {
         times: Vec::new(),
         q: Vec::new(),
@@ -157,7 +170,7 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
             return Ok(());
         }
         index += 1;
-        let bad = |source: Error| at_message(file, &chosen, index, m.log_time, source);
+        let bad = |source: Error| at_message(file, chosen, index, m.log_time, source);
         let js: JointState = match m.channel.message_encoding.as_str() {
             "cdr" => decode_joint_state(m.data)
                 .map_err(|reason| bad(McapError::Cdr { reason }.into()))?,
@@ -172,28 +185,14 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
                 .into()));
             }
         };
-        let mut q = Vec::with_capacity(names.len());
-        let mut dq = Vec::with_capacity(names.len());
-        let with_velocity = js.velocity.len() == js.name.len();
-        for n in &names {
-            let Some(i) = js.name.iter().position(|x| x == n) else {
-                return Err(McapError::JointMissing {
-                    path: file.to_path_buf(),
-                    message: index,
-                    joint: n.clone(),
-                    present: js.name.join(", "),
-                }
-                .into());
-            };
-            q.push(
-                *js.position
-                    .get(i)
-                    .ok_or_else(|| bad(McapError::MissingPosition { joint: n.clone() }.into()))?,
-            );
-            if with_velocity {
-                dq.push(js.velocity[i]);
-            }
-        }
+        let at = joint_indices(file, index, &names, &js)?;
+        let q = positions_at(&js, &names, &at).map_err(bad)?;
+        // Velocities where the message has one per joint, matched like the positions.
+        let dq: Vec<f64> = if js.velocity.len() == js.name.len() {
+            at.iter().map(|&i| js.velocity[i]).collect()
+        } else {
+            Vec::new()
+        };
         chain.check(&q).map_err(bad)?;
         if let Some(&prev) = s.times.last()
             && m.log_time <= prev
@@ -223,10 +222,7 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
 
 /// Ingests one robot run into `out_dir/<stem>.mcap`; returns the file written.
 pub fn ingest_robot(file: &Path, out_dir: &Path, opts: &RobotOptions) -> Result<PathBuf> {
-    let robot = match &opts.urdf {
-        Some(p) => Robot::from_urdf_file(p)?,
-        None => Robot::panda()?,
-    };
+    let robot = Robot::from_urdf_or_panda(opts.urdf.as_deref())?;
     let frame = opts
         .frame
         .clone()

@@ -1,19 +1,9 @@
 //! The robot's description and forward kinematics as `geomimic robot info|fk` print them.
 
-use std::path::Path;
-
 use serde::Serialize;
 
 use crate::error::Result;
 use crate::robot::Robot;
-
-/// The built-in Panda, or the robot of a URDF file.
-pub fn load_robot(urdf: Option<&Path>) -> Result<Robot> {
-    match urdf {
-        Some(p) => Robot::from_urdf_file(p),
-        None => Robot::panda(),
-    }
-}
 
 /// A frame's pose and geometric Jacobian at joint values `q`.
 #[derive(Debug, Clone, Serialize)]

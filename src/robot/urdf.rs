@@ -14,6 +14,14 @@ fn rpy_matrix(rpy: [f64; 3]) -> Matrix3<f64> {
 }
 
 impl Robot {
+    /// The robot of a URDF file, or the built-in Panda without one.
+    pub fn from_urdf_or_panda(urdf: Option<&Path>) -> Result<Self> {
+        match urdf {
+            Some(p) => Self::from_urdf_file(p),
+            None => Self::panda(),
+        }
+    }
+
     /// Reads a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
