@@ -119,35 +119,18 @@ pub(super) type DrawResult<DB> =
 fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let metric = a.criterion == Criterion::Metric;
-    let value = |c: &StageCandidate| {
-        c.fit.as_ref().map(|f| {
-            if metric {
-                f.metric_determinant
-            } else {
-                f.determinant
-            }
-        })
-    };
     let values: Vec<f64> = a
         .stages
         .iter()
-        .flat_map(|s| s.candidates.iter().filter_map(value))
+        .flat_map(|s| {
+            s.candidates
+                .iter()
+                .filter_map(|c| plotted_determinant(c, metric))
+        })
         .filter(|v| *v > 0.0)
         .collect();
-    // The axis is log10 of the determinant, whole decades from below the smallest to above the
-    // largest, each decade labelled (every second or third one when there are many).
-    let lo_v = values
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min)
-        .max(1e-300);
-    let hi_v = values.iter().copied().fold(0.0, f64::max).max(lo_v);
-    let lo = lo_v.log10().floor() - 1.0;
-    let hi = (hi_v.log10().ceil() + 1.0).max(lo + 2.0);
-    let decades = (hi - lo).round() as usize;
-    let step = decades.div_ceil(12).max(1);
+    let axis = DecadeAxis::new(&values);
     let n = a.stages.len();
-    let m = a.stages.first().map_or(1, |s| s.candidates.len());
     let mut chart = ChartBuilder::on(root)
         .caption(
             format!(
@@ -160,7 +143,7 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(80)
-        .build_cartesian_2d(0f64..n as f64, lo..hi)?;
+        .build_cartesian_2d(0f64..n as f64, axis.lo..axis.hi)?;
     chart
         .configure_mesh()
         .disable_x_mesh()
@@ -171,17 +154,79 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
         } else {
             "det of the covariance (log scale)"
         })
-        .y_labels(decades + 1)
-        .y_label_formatter(&|v| {
-            let k = v.round();
-            if (v - k).abs() < 1e-6 && ((k - lo).round() as usize).is_multiple_of(step) {
-                format!("1e{k}")
-            } else {
-                String::new()
-            }
-        })
+        .y_labels(axis.decades + 1)
+        .y_label_formatter(&|v| axis.label(*v))
         .label_style(("sans-serif", 14))
         .draw()?;
+    determinant_bars(&mut chart, root, a, metric, axis.lo)?;
+    determinant_keys(&mut chart, root, a, axis.lo, axis.hi)?;
+    legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8, 14)?;
+    root.present()
+}
+
+/// The determinant a candidate is selected by: of the metric-scaled covariance under the
+/// metric criterion, else of the covariance; `None` without a fit.
+fn plotted_determinant(c: &StageCandidate, metric: bool) -> Option<f64> {
+    c.fit.as_ref().map(|f| {
+        if metric {
+            f.metric_determinant
+        } else {
+            f.determinant
+        }
+    })
+}
+
+/// A log10 axis of whole decades from below the smallest value to above the largest, each
+/// decade labelled (every second or third one when there are many).
+struct DecadeAxis {
+    lo: f64,
+    hi: f64,
+    decades: usize,
+    /// Every how many decades a label is written.
+    step: usize,
+}
+
+impl DecadeAxis {
+    fn new(values: &[f64]) -> Self {
+        let lo_v = values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(1e-300);
+        let hi_v = values.iter().copied().fold(0.0, f64::max).max(lo_v);
+        let lo = lo_v.log10().floor() - 1.0;
+        let hi = (hi_v.log10().ceil() + 1.0).max(lo + 2.0);
+        let decades = (hi - lo).round() as usize;
+        Self {
+            lo,
+            hi,
+            decades,
+            step: decades.div_ceil(12).max(1),
+        }
+    }
+
+    /// The label at `v`: `1e<k>` at a labelled decade, else nothing.
+    fn label(&self, v: f64) -> String {
+        let k = v.round();
+        if (v - k).abs() < 1e-6 && ((k - self.lo).round() as usize).is_multiple_of(self.step) {
+            format!("1e{k}")
+        } else {
+            String::new()
+        }
+    }
+}
+
+/// Each stage's group of bars, one per candidate from the axis' bottom `lo` to its
+/// determinant, the selected one outlined, `?` over an unreliable one; the stage's label
+/// centred under its group.
+fn determinant_bars<DB: DrawingBackend>(
+    chart: &mut PlaneChart<'_, DB>,
+    root: &DrawingArea<DB, Shift>,
+    a: &Skill,
+    metric: bool,
+    lo: f64,
+) -> DrawResult<DB> {
+    let m = a.stages.first().map_or(1, |s| s.candidates.len());
     // Each stage's label centred under its group of bars.
     let style = ("sans-serif", 15).into_font().into_text_style(root).pos(
         plotters::style::text_anchor::Pos::new(
@@ -199,7 +244,7 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
     }
     for (s, stage) in a.stages.iter().enumerate() {
         for (j, c) in stage.candidates.iter().enumerate() {
-            let Some(v) = value(c).filter(|v| *v > 0.0) else {
+            let Some(v) = plotted_determinant(c, metric).filter(|v| *v > 0.0) else {
                 continue;
             };
             let x0 = s as f64 + (j as f64 + 0.5) / (m as f64 + 1.0);
@@ -223,6 +268,18 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
             }
         }
     }
+    Ok(())
+}
+
+/// The note on unreliable determinants, where there are any, and a legend entry per
+/// candidate.
+fn determinant_keys<DB: DrawingBackend>(
+    chart: &mut PlaneChart<'_, DB>,
+    root: &DrawingArea<DB, Shift>,
+    a: &Skill,
+    lo: f64,
+    hi: f64,
+) -> DrawResult<DB> {
     if a.stages
         .iter()
         .flat_map(|s| &s.candidates)
@@ -250,8 +307,7 @@ fn determinants<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, a: &Skill) ->
                 });
         }
     }
-    legend(&mut chart, SeriesLabelPosition::UpperRight, 0.8, 14)?;
-    root.present()
+    Ok(())
 }
 
 pub(super) type PlaneChart<'a, DB> = ChartContext<
@@ -955,123 +1011,171 @@ fn planar_ellipses<DB: DrawingBackend>(
             a.name
         ),
     )?;
-    // (stage, system, selected, poses of the ellipse)
-    let mut curves: Vec<(usize, &str, bool, Vec<Pose2>)> = Vec::new();
-    for s in &a.stages {
-        for c in &s.candidates {
-            if let Some(f) = &c.fit {
-                curves.push((
-                    s.index,
-                    c.system.name(),
-                    c.system == s.selected,
-                    planar_ellipse(c.system.name(), f.mean.as_slice(), &f.covariance),
-                ));
-            }
-        }
-    }
+    let curves = ellipse_curves(a);
     let demos: Vec<Vec<Pose2>> = input
         .demos
         .iter()
         .map(|d| d.samples.iter().map(|(_, p)| planar(p)).collect())
         .collect();
-    let polar_xy = |p: &Pose2| -> Option<(f64, f64)> {
-        let r = p.position.norm();
-        (r > crate::coords::MIN_RADIUS).then(|| (p.position.y.atan2(p.position.x), r))
-    };
     let panels = titled.split_evenly((1, 2));
-    for (k, panel) in panels.iter().enumerate() {
-        let project = |p: &Pose2| -> Option<(f64, f64)> {
-            if k == 0 {
-                Some((p.position.x, p.position.y))
-            } else {
-                polar_xy(p)
-            }
-        };
-        let (mut xlo, mut xhi, mut ylo, mut yhi) = (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        );
-        for (x, y) in demos
-            .iter()
-            .flatten()
-            .chain(curves.iter().flat_map(|c| c.3.iter()))
-            .filter_map(project)
-        {
-            xlo = xlo.min(x);
-            xhi = xhi.max(x);
-            ylo = ylo.min(y);
-            yhi = yhi.max(y);
-        }
-        if !(xlo.is_finite() && ylo.is_finite()) {
-            (xlo, xhi, ylo, yhi) = (-1.0, 1.0, -1.0, 1.0);
-        }
-        let (px, py) = (0.05 * (xhi - xlo).max(1e-3), 0.05 * (yhi - ylo).max(1e-3));
-        let mut chart = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
-            .build_cartesian_2d((xlo - px)..(xhi + px), (ylo - py)..(yhi + py))?;
-        let (xd, yd) = if k == 0 {
-            ("x (m)", "y (m)")
-        } else {
-            ("theta (rad)", "r (m)")
-        };
-        chart
-            .configure_mesh()
-            .x_desc(xd)
-            .y_desc(yd)
-            .label_style(("sans-serif", 14))
-            .draw()?;
-        for (d, poses) in demos.iter().enumerate() {
-            let stages = a
-                .assignments
-                .get(d)
-                .map(|x| x.stage.as_slice())
-                .unwrap_or(&[]);
-            chart.draw_series(poses.iter().zip(stages).filter_map(|(p, s)| {
-                let (x, y) = project(p)?;
-                Some(Circle::new((x, y), 2, stage_colour(*s).mix(0.4).filled()))
-            }))?;
-        }
-        for (stage, system, selected, poses) in &curves {
-            let colour = stage_colour(*stage);
-            // Split where the projection wraps (theta jumps by more than pi).
-            let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-            for xy in poses.iter().filter_map(project) {
-                if let Some(last) = pieces.last().and_then(|p| p.last())
-                    && k == 1
-                    && (xy.0 - last.0).abs() > std::f64::consts::PI
-                {
-                    pieces.push(Vec::new());
-                }
-                if let Some(p) = pieces.last_mut() {
-                    p.push(xy);
-                }
-            }
-            let style = if *selected {
-                colour.stroke_width(3)
-            } else {
-                colour.mix(0.6).stroke_width(1)
-            };
-            for (i, piece) in pieces.into_iter().enumerate() {
-                let series = chart.draw_series(LineSeries::new(piece, style))?;
-                if i == 0 && k == 0 {
-                    series
-                        .label(format!(
-                            "stage {stage}: {system}{}",
-                            if *selected { " (selected)" } else { "" }
-                        ))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
-                }
-            }
-        }
-        if k == 0 {
-            legend(&mut chart, SeriesLabelPosition::LowerLeft, 0.8, 12)?;
-        }
+    for (panel, plane) in panels.iter().zip([Plane::Cartesian, Plane::Polar]) {
+        plane_panel(panel, plane, a, &demos, &curves)?;
     }
     root.present()
+}
+
+/// A stage's Gaussian in one candidate system, as a planar ellipse.
+struct EllipseCurve<'a> {
+    stage: usize,
+    system: &'a str,
+    selected: bool,
+    /// The one-standard-deviation ellipse's poses.
+    poses: Vec<Pose2>,
+}
+
+/// The ellipse of every fitted candidate of every stage.
+fn ellipse_curves(a: &Skill) -> Vec<EllipseCurve<'_>> {
+    let mut curves = Vec::new();
+    for s in &a.stages {
+        for c in &s.candidates {
+            if let Some(f) = &c.fit {
+                curves.push(EllipseCurve {
+                    stage: s.index,
+                    system: c.system.name(),
+                    selected: c.system == s.selected,
+                    poses: planar_ellipse(c.system.name(), f.mean.as_slice(), &f.covariance),
+                });
+            }
+        }
+    }
+    curves
+}
+
+/// The two planes of the planar ellipses figure.
+#[derive(Clone, Copy, PartialEq)]
+enum Plane {
+    /// x-y.
+    Cartesian,
+    /// theta-r, where theta wraps at pi.
+    Polar,
+}
+
+impl Plane {
+    /// A pose's point in the plane (`None` at the polar origin).
+    fn project(self, p: &Pose2) -> Option<(f64, f64)> {
+        match self {
+            Plane::Cartesian => Some((p.position.x, p.position.y)),
+            Plane::Polar => {
+                let r = p.position.norm();
+                (r > crate::coords::MIN_RADIUS).then(|| (p.position.y.atan2(p.position.x), r))
+            }
+        }
+    }
+
+    /// The axes' labels.
+    fn labels(self) -> (&'static str, &'static str) {
+        match self {
+            Plane::Cartesian => ("x (m)", "y (m)"),
+            Plane::Polar => ("theta (rad)", "r (m)"),
+        }
+    }
+
+    /// A curve's points in the plane, split where theta wraps (jumps by more than pi).
+    fn pieces(self, poses: &[Pose2]) -> Vec<Vec<(f64, f64)>> {
+        let mut pieces: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for xy in poses.iter().filter_map(|p| self.project(p)) {
+            if let Some(last) = pieces.last().and_then(|p| p.last())
+                && self == Plane::Polar
+                && (xy.0 - last.0).abs() > std::f64::consts::PI
+            {
+                pieces.push(Vec::new());
+            }
+            if let Some(p) = pieces.last_mut() {
+                p.push(xy);
+            }
+        }
+        pieces
+    }
+}
+
+/// One panel of the planar ellipses figure: the demonstrations coloured by stage, every
+/// candidate's ellipse (the selected thick), the legend in the Cartesian panel.
+fn plane_panel<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    plane: Plane,
+    a: &Skill,
+    demos: &[Vec<Pose2>],
+    curves: &[EllipseCurve<'_>],
+) -> DrawResult<DB> {
+    let (mut xlo, mut xhi, mut ylo, mut yhi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in demos
+        .iter()
+        .flatten()
+        .chain(curves.iter().flat_map(|c| c.poses.iter()))
+        .filter_map(|p| plane.project(p))
+    {
+        xlo = xlo.min(x);
+        xhi = xhi.max(x);
+        ylo = ylo.min(y);
+        yhi = yhi.max(y);
+    }
+    if !(xlo.is_finite() && ylo.is_finite()) {
+        (xlo, xhi, ylo, yhi) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    let (px, py) = (0.05 * (xhi - xlo).max(1e-3), 0.05 * (yhi - ylo).max(1e-3));
+    let mut chart = ChartBuilder::on(panel)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d((xlo - px)..(xhi + px), (ylo - py)..(yhi + py))?;
+    let (xd, yd) = plane.labels();
+    chart
+        .configure_mesh()
+        .x_desc(xd)
+        .y_desc(yd)
+        .label_style(("sans-serif", 14))
+        .draw()?;
+    for (d, poses) in demos.iter().enumerate() {
+        let stages = a
+            .assignments
+            .get(d)
+            .map(|x| x.stage.as_slice())
+            .unwrap_or(&[]);
+        chart.draw_series(poses.iter().zip(stages).filter_map(|(p, s)| {
+            let (x, y) = plane.project(p)?;
+            Some(Circle::new((x, y), 2, stage_colour(*s).mix(0.4).filled()))
+        }))?;
+    }
+    for c in curves {
+        let colour = stage_colour(c.stage);
+        let style = if c.selected {
+            colour.stroke_width(3)
+        } else {
+            colour.mix(0.6).stroke_width(1)
+        };
+        for (i, piece) in plane.pieces(&c.poses).into_iter().enumerate() {
+            let series = chart.draw_series(LineSeries::new(piece, style))?;
+            if i == 0 && plane == Plane::Cartesian {
+                series
+                    .label(format!(
+                        "stage {}: {}{}",
+                        c.stage,
+                        c.system,
+                        if c.selected { " (selected)" } else { "" }
+                    ))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], style));
+            }
+        }
+    }
+    if plane == Plane::Cartesian {
+        legend(&mut chart, SeriesLabelPosition::LowerLeft, 0.8, 12)?;
+    }
+    Ok(())
 }
 
 /// Writes `timelines` (SVG and PNG) into `dir`; returns the files.
