@@ -455,6 +455,20 @@ impl<'a> IlqrProblem<'a> {
         settings: &IlqrSettings,
         backward: BackwardPass,
     ) -> Result<Step> {
+        let models = self.models(q, settings)?;
+        match backward {
+            // The Panda: the same recursion on fixed-size 7 x 7 matrices (unrolled).
+            BackwardPass::Recursive if models.n == 7 => {
+                riccati_fixed::<7>(&models, u, &self.r, self.dt)
+            }
+            BackwardPass::Recursive => riccati_dynamic(&models, u, &self.r, self.dt),
+            BackwardPass::Batch => batch_step(&models, u, &self.r, self.dt),
+        }
+    }
+
+    /// The Gauss-Newton model `(H_t, g_t)` of the tracking and barrier costs at every knot of
+    /// the trajectory `q`.
+    fn models(&self, q: &[DVector<f64>], settings: &IlqrSettings) -> Result<Models> {
         let n = self.chain.dof();
         let steps = q.len();
         let mut models = Models {
@@ -473,112 +487,7 @@ impl<'a> IlqrProblem<'a> {
                 &mut models.g[t * n..(t + 1) * n],
             );
         }
-        let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(&self.r)) * 2.0;
-        let dt = self.dt;
-        match backward {
-            // The Panda: the same recursion on fixed-size 7 x 7 matrices (unrolled).
-            BackwardPass::Recursive if n == 7 => riccati_fixed::<7>(&models, u, &self.r, dt),
-            BackwardPass::Recursive => {
-                // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
-                // Q_u = R u + dt s; with W = L^-1 S:
-                // k = -Q_uu^-1 Q_u, K = -dt L^-T W, s <- g + s + dt S k,
-                // S <- H + S - dt^2 S Q_uu^-1 S = H + S - dt^2 W^T W (symmetric by construction).
-                let mut s_mat = models.h(steps - 1).into_owned();
-                let mut s_vec = models.g(steps - 1).into_owned();
-                let mut ks = vec![0.0; (steps - 1) * n];
-                let mut kk = vec![0.0; (steps - 1) * n * n];
-                let mut quu = DMatrix::zeros(n, n);
-                let mut qu = DVector::zeros(n);
-                let mut sk = DVector::zeros(n);
-                let mut wtw = DMatrix::zeros(n, n);
-                let mut predicted = 0.0;
-                for t in (0..steps - 1).rev() {
-                    quu.copy_from(&s_mat);
-                    quu *= dt * dt;
-                    qu.copy_from(&s_vec);
-                    qu *= dt;
-                    for i in 0..n {
-                        quu[(i, i)] += rdiag[(i, i)];
-                        qu[i] += rdiag[(i, i)] * u[t][i];
-                    }
-                    if !cholesky_in_place(&mut quu) {
-                        return Err(Error::NotPositiveDefinite { dimension: n });
-                    }
-                    let k = &mut ks[t * n..(t + 1) * n];
-                    k.copy_from_slice(qu.as_slice());
-                    forward_substitute_in_place(&quu, k);
-                    back_substitute_in_place(&quu, k);
-                    k.iter_mut().for_each(|x| *x = -*x);
-                    // big_k holds W = L^-1 S, then K.
-                    let big_k = &mut kk[t * n * n..(t + 1) * n * n];
-                    big_k.copy_from_slice(s_mat.as_slice());
-                    forward_substitute_in_place(&quu, big_k);
-                    gram_into(big_k, n, &mut wtw);
-                    back_substitute_in_place(&quu, big_k);
-                    big_k.iter_mut().for_each(|x| *x *= -dt);
-                    predicted += 0.5 * qu.iter().zip(k.iter()).map(|(a, b)| a * b).sum::<f64>();
-                    sk.fill(0.0);
-                    for (s_col, &kc) in s_mat.as_slice().chunks_exact(n).zip(k.iter()) {
-                        for (v, &x) in sk.iter_mut().zip(s_col) {
-                            *v += x * kc;
-                        }
-                    }
-                    s_vec += models.g(t);
-                    s_vec.axpy(dt, &sk, 1.0);
-                    s_mat += models.h(t);
-                    s_mat.zip_apply(&wtw, |a, b| *a -= dt * dt * b);
-                }
-                Ok(Step {
-                    n,
-                    k: ks,
-                    gains: kk,
-                    predicted,
-                })
-            }
-            BackwardPass::Batch => {
-                use faer::Mat;
-                use faer::linalg::solvers::Solve;
-                let nu = (steps - 1) * n;
-                // dq_t = dt sum_{s < t} du_s: the Hessian of the model in du is
-                // sum_t S_t^T H_t S_t + R, S_t the selector of du_0..du_{t-1} times dt.
-                let mut a = Mat::<f64>::zeros(nu, nu);
-                let mut b = Mat::<f64>::zeros(nu, 1);
-                // Suffix sums of H and g: H_>s = sum_{t > max(s, s')} H_t.
-                let mut suffix_h = vec![DMatrix::zeros(n, n); steps + 1];
-                let mut suffix_g = vec![DVector::zeros(n); steps + 1];
-                for t in (0..steps).rev() {
-                    suffix_h[t] = &suffix_h[t + 1] + models.h(t);
-                    suffix_g[t] = &suffix_g[t + 1] + models.g(t);
-                }
-                for s1 in 0..steps - 1 {
-                    for s2 in 0..steps - 1 {
-                        let blk = &suffix_h[s1.max(s2) + 1] * (dt * dt);
-                        for i in 0..n {
-                            for j in 0..n {
-                                a[(s1 * n + i, s2 * n + j)] =
-                                    blk[(i, j)] + if s1 == s2 { rdiag[(i, j)] } else { 0.0 };
-                            }
-                        }
-                    }
-                    let g = &suffix_g[s1 + 1] * dt + &rdiag * &u[s1];
-                    for i in 0..n {
-                        b[(s1 * n + i, 0)] = g[i];
-                    }
-                }
-                let llt = a
-                    .llt(faer::Side::Lower)
-                    .map_err(|_| Error::NotPositiveDefinite { dimension: nu })?;
-                let du = llt.solve(&b);
-                let ks: Vec<f64> = (0..nu).map(|i| -du[(i, 0)]).collect();
-                let predicted = -0.5 * (0..nu).map(|i| b[(i, 0)] * du[(i, 0)]).sum::<f64>();
-                Ok(Step {
-                    n,
-                    k: ks,
-                    gains: vec![0.0; (steps - 1) * n * n],
-                    predicted,
-                })
-            }
-        }
+        Ok(models)
     }
 
     /// The first Gauss-Newton step's open-loop control change `du` from the zero-control start,
@@ -631,6 +540,118 @@ fn back_fixed<const N: usize, const C: usize>(l: &SMatrix<f64, N, N>, b: &mut SM
             b[(i, c)] = x / l[(i, i)];
         }
     }
+}
+
+/// The Riccati recursion of the backward pass on dynamically sized matrices, for any number
+/// of joints (the Panda's 7 take [`riccati_fixed`]).
+fn riccati_dynamic(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result<Step> {
+    let n = models.n;
+    let steps = u.len() + 1;
+    let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(r)) * 2.0;
+    // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
+    // Q_u = R u + dt s; with W = L^-1 S:
+    // k = -Q_uu^-1 Q_u, K = -dt L^-T W, s <- g + s + dt S k,
+    // S <- H + S - dt^2 S Q_uu^-1 S = H + S - dt^2 W^T W (symmetric by construction).
+    let mut s_mat = models.h(steps - 1).into_owned();
+    let mut s_vec = models.g(steps - 1).into_owned();
+    let mut ks = vec![0.0; (steps - 1) * n];
+    let mut kk = vec![0.0; (steps - 1) * n * n];
+    let mut quu = DMatrix::zeros(n, n);
+    let mut qu = DVector::zeros(n);
+    let mut sk = DVector::zeros(n);
+    let mut wtw = DMatrix::zeros(n, n);
+    let mut predicted = 0.0;
+    for t in (0..steps - 1).rev() {
+        quu.copy_from(&s_mat);
+        quu *= dt * dt;
+        qu.copy_from(&s_vec);
+        qu *= dt;
+        for i in 0..n {
+            quu[(i, i)] += rdiag[(i, i)];
+            qu[i] += rdiag[(i, i)] * u[t][i];
+        }
+        if !cholesky_in_place(&mut quu) {
+            return Err(Error::NotPositiveDefinite { dimension: n });
+        }
+        let k = &mut ks[t * n..(t + 1) * n];
+        k.copy_from_slice(qu.as_slice());
+        forward_substitute_in_place(&quu, k);
+        back_substitute_in_place(&quu, k);
+        k.iter_mut().for_each(|x| *x = -*x);
+        // big_k holds W = L^-1 S, then K.
+        let big_k = &mut kk[t * n * n..(t + 1) * n * n];
+        big_k.copy_from_slice(s_mat.as_slice());
+        forward_substitute_in_place(&quu, big_k);
+        gram_into(big_k, n, &mut wtw);
+        back_substitute_in_place(&quu, big_k);
+        big_k.iter_mut().for_each(|x| *x *= -dt);
+        predicted += 0.5 * qu.iter().zip(k.iter()).map(|(a, b)| a * b).sum::<f64>();
+        sk.fill(0.0);
+        for (s_col, &kc) in s_mat.as_slice().chunks_exact(n).zip(k.iter()) {
+            for (v, &x) in sk.iter_mut().zip(s_col) {
+                *v += x * kc;
+            }
+        }
+        s_vec += models.g(t);
+        s_vec.axpy(dt, &sk, 1.0);
+        s_mat += models.h(t);
+        s_mat.zip_apply(&wtw, |a, b| *a -= dt * dt * b);
+    }
+    Ok(Step {
+        n,
+        k: ks,
+        gains: kk,
+        predicted,
+    })
+}
+
+/// The batch step: the whole open-loop control change `du` from one dense solve of the
+/// model's normal equations (faer's Cholesky), `K_t = 0`.
+fn batch_step(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result<Step> {
+    let n = models.n;
+    let steps = u.len() + 1;
+    let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(r)) * 2.0;
+    use faer::Mat;
+    use faer::linalg::solvers::Solve;
+    let nu = (steps - 1) * n;
+    // dq_t = dt sum_{s < t} du_s: the Hessian of the model in du is
+    // sum_t S_t^T H_t S_t + R, S_t the selector of du_0..du_{t-1} times dt.
+    let mut a = Mat::<f64>::zeros(nu, nu);
+    let mut b = Mat::<f64>::zeros(nu, 1);
+    // Suffix sums of H and g: H_>s = sum_{t > max(s, s')} H_t.
+    let mut suffix_h = vec![DMatrix::zeros(n, n); steps + 1];
+    let mut suffix_g = vec![DVector::zeros(n); steps + 1];
+    for t in (0..steps).rev() {
+        suffix_h[t] = &suffix_h[t + 1] + models.h(t);
+        suffix_g[t] = &suffix_g[t + 1] + models.g(t);
+    }
+    for s1 in 0..steps - 1 {
+        for s2 in 0..steps - 1 {
+            let blk = &suffix_h[s1.max(s2) + 1] * (dt * dt);
+            for i in 0..n {
+                for j in 0..n {
+                    a[(s1 * n + i, s2 * n + j)] =
+                        blk[(i, j)] + if s1 == s2 { rdiag[(i, j)] } else { 0.0 };
+                }
+            }
+        }
+        let g = &suffix_g[s1 + 1] * dt + &rdiag * &u[s1];
+        for i in 0..n {
+            b[(s1 * n + i, 0)] = g[i];
+        }
+    }
+    let llt = a
+        .llt(faer::Side::Lower)
+        .map_err(|_| Error::NotPositiveDefinite { dimension: nu })?;
+    let du = llt.solve(&b);
+    let ks: Vec<f64> = (0..nu).map(|i| -du[(i, 0)]).collect();
+    let predicted = -0.5 * (0..nu).map(|i| b[(i, 0)] * du[(i, 0)]).sum::<f64>();
+    Ok(Step {
+        n,
+        k: ks,
+        gains: vec![0.0; (steps - 1) * n * n],
+        predicted,
+    })
 }
 
 /// The recursive backward pass of [`IlqrProblem`] (module docs) on `N x N` fixed-size

@@ -11,6 +11,7 @@ use crate::coords::{Pose3, System};
 use crate::replay::record::{TOPIC_REPLAY_COMMAND, TOPIC_REPLAY_STATE, TRIAL_METADATA};
 use crate::skill::Strategy;
 use crate::store::schema::{TOPIC_ROBOT_EE_POSE, TOPIC_TF};
+use crate::store::take::{StampedPose, Take};
 use crate::store::{read_take, scan};
 
 /// One sample of a recorded trial.
@@ -116,56 +117,10 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
         field: "seed",
         reason: format!("{}: not a whole number", path.display()),
     })?;
-    let tf = take
-        .transforms
-        .first()
-        .ok_or_else(|| McapError::NoSuchTopic {
-            path: path.to_path_buf(),
-            topic: TOPIC_TF.into(),
-            kind: "the file's".into(),
-            found: take.poses.keys().cloned().collect(),
-        })?
-        .1
-        .clone();
-    let t = tf.translation;
-    // `/tf` world -> object: the object's pose in the world.
-    let object_t_world =
-        crate::store::take::pose_of(nalgebra::Vector3::new(t.x, t.y, t.z), &tf.rotation).inverse();
-    let mut states = Vec::new();
-    let mut n = 0;
-    scan(path, |m| {
-        if m.channel.topic == TOPIC_REPLAY_STATE {
-            n += 1;
-            let s: State =
-                serde_json::from_slice(m.data).map_err(|source| McapError::AtMessage {
-                    path: path.to_path_buf(),
-                    topic: m.channel.topic.clone(),
-                    message: n,
-                    log_time: m.log_time,
-                    source: Box::new(Error::Json { source }),
-                })?;
-            states.push(s);
-        }
-        Ok(())
-    })?;
-    let ee = take
-        .poses
-        .get(TOPIC_ROBOT_EE_POSE)
-        .ok_or_else(|| McapError::NoSuchTopic {
-            path: path.to_path_buf(),
-            topic: TOPIC_ROBOT_EE_POSE.into(),
-            kind: "foxglove.PoseInFrame".into(),
-            found: take.poses.keys().cloned().collect(),
-        })?;
-    let command = take
-        .poses
-        .get(TOPIC_REPLAY_COMMAND)
-        .ok_or_else(|| McapError::NoSuchTopic {
-            path: path.to_path_buf(),
-            topic: TOPIC_REPLAY_COMMAND.into(),
-            kind: "foxglove.PoseInFrame".into(),
-            found: take.poses.keys().cloned().collect(),
-        })?;
+    let object_t_world = object_placement(path, &take)?.inverse();
+    let states = replay_states(path)?;
+    let ee = pose_topic(path, &take, TOPIC_ROBOT_EE_POSE)?;
+    let command = pose_topic(path, &take, TOPIC_REPLAY_COMMAND)?;
     let samples = ee
         .iter()
         .zip(states)
@@ -198,6 +153,60 @@ pub fn read_run(path: &Path) -> Result<RecordedRun> {
         success: get("success")? == "true",
         world_t_object: object_t_world.inverse(),
         samples,
+    })
+}
+
+/// The object's pose in the world: the first `/tf` transform, world -> object.
+fn object_placement(path: &Path, take: &Take) -> Result<Pose3> {
+    let tf = &take
+        .transforms
+        .first()
+        .ok_or_else(|| McapError::NoSuchTopic {
+            path: path.to_path_buf(),
+            topic: TOPIC_TF.into(),
+            kind: "the file's".into(),
+            found: take.poses.keys().cloned().collect(),
+        })?
+        .1;
+    let t = tf.translation;
+    Ok(crate::store::take::pose_of(
+        nalgebra::Vector3::new(t.x, t.y, t.z),
+        &tf.rotation,
+    ))
+}
+
+/// The controller's state at each period, from `/replay/state`.
+fn replay_states(path: &Path) -> Result<Vec<State>> {
+    let mut states = Vec::new();
+    let mut n = 0;
+    scan(path, |m| {
+        if m.channel.topic == TOPIC_REPLAY_STATE {
+            n += 1;
+            let s: State =
+                serde_json::from_slice(m.data).map_err(|source| McapError::AtMessage {
+                    path: path.to_path_buf(),
+                    topic: m.channel.topic.clone(),
+                    message: n,
+                    log_time: m.log_time,
+                    source: Box::new(Error::Json { source }),
+                })?;
+            states.push(s);
+        }
+        Ok(())
+    })?;
+    Ok(states)
+}
+
+/// The poses on `topic`, which the run must have.
+fn pose_topic<'a>(path: &Path, take: &'a Take, topic: &str) -> Result<&'a [StampedPose]> {
+    take.poses.get(topic).map(Vec::as_slice).ok_or_else(|| {
+        McapError::NoSuchTopic {
+            path: path.to_path_buf(),
+            topic: topic.into(),
+            kind: "foxglove.PoseInFrame".into(),
+            found: take.poses.keys().cloned().collect(),
+        }
+        .into()
     })
 }
 

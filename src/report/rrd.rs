@@ -500,108 +500,121 @@ fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]
     let systems = System::candidates(skill.dimension);
     let mut offset = 0.0;
     for run in runs {
-        let entity = format!("world/trials/{}/{}", run.strategy, run.name());
-        let start = offset;
-        let at = |t: f64| sim_time(start + t);
-        for parent in [
-            "world/object",
-            "world/demos",
-            "world/stages",
-            "world/reference",
-        ] {
-            w.rows(
-                parent,
-                &[(
-                    at(run.samples.first().map_or(0.0, |s| s.t)),
-                    transform(&run.world_t_object),
-                )],
-            )?;
-        }
-        let trail: Vec<[f32; 3]> = run
-            .samples
-            .iter()
-            .map(|s| v32(&s.ee_world.position))
-            .collect();
-        let c = if run.success {
-            Color::from_rgb(44, 160, 44)
-        } else {
-            Color::from_rgb(214, 39, 40)
-        };
-        w.fixed(
-            &entity,
-            ar::LineStrips3D::new([trail.clone()])
-                .with_colors([c])
-                .with_radii([0.002f32])
-                .with_labels([format!(
-                    "{} {} {}",
-                    run.strategy,
-                    run.trial,
-                    if run.success { "success" } else { "failure" }
-                )]),
+        log_trial(w, &frames, systems, run, offset)?;
+        let end = offset + run.samples.last().map_or(0.0, |s| s.t);
+        offset = end + GAP;
+    }
+    Ok(())
+}
+
+/// One recorded trial under `world/trials/<strategy>/<name>`, its time shifted by `start` (s):
+/// the object's placement, the trail (green for a success, red for a failure), the tool
+/// centre point, the robot, the command, the force and the scalars (`systems` numbers the
+/// selected system).
+fn log_trial(
+    w: &mut Writer,
+    frames: &LinkFrames,
+    systems: &[System],
+    run: &RecordedRun,
+    start: f64,
+) -> Result<()> {
+    let entity = format!("world/trials/{}/{}", run.strategy, run.name());
+    let at = |t: f64| sim_time(start + t);
+    for parent in [
+        "world/object",
+        "world/demos",
+        "world/stages",
+        "world/reference",
+    ] {
+        w.rows(
+            parent,
+            &[(
+                at(run.samples.first().map_or(0.0, |s| s.t)),
+                transform(&run.world_t_object),
+            )],
         )?;
-        let tcp: Vec<(TimePoint, ar::Points3D)> = run
+    }
+    let trail: Vec<[f32; 3]> = run
+        .samples
+        .iter()
+        .map(|s| v32(&s.ee_world.position))
+        .collect();
+    let c = if run.success {
+        Color::from_rgb(44, 160, 44)
+    } else {
+        Color::from_rgb(214, 39, 40)
+    };
+    w.fixed(
+        &entity,
+        ar::LineStrips3D::new([trail.clone()])
+            .with_colors([c])
+            .with_radii([0.002f32])
+            .with_labels([format!(
+                "{} {} {}",
+                run.strategy,
+                run.trial,
+                if run.success { "success" } else { "failure" }
+            )]),
+    )?;
+    let tcp: Vec<(TimePoint, ar::Points3D)> = run
+        .samples
+        .iter()
+        .zip(&trail)
+        .map(|(s, p)| {
+            (
+                at(s.t),
+                ar::Points3D::new([*p])
+                    .with_radii([0.008f32])
+                    .with_colors([c]),
+            )
+        })
+        .collect();
+    w.rows(&format!("{entity}/tcp"), &tcp)?;
+    if run.samples.iter().any(|s| !s.q.is_empty()) {
+        let rows: Vec<(TimePoint, &[f64])> = run
             .samples
             .iter()
-            .zip(&trail)
-            .map(|(s, p)| {
-                (
-                    at(s.t),
-                    ar::Points3D::new([*p])
-                        .with_radii([0.008f32])
-                        .with_colors([c]),
-                )
-            })
+            .map(|s| (at(s.t), s.q.as_slice()))
             .collect();
-        w.rows(&format!("{entity}/tcp"), &tcp)?;
-        if run.samples.iter().any(|s| !s.q.is_empty()) {
-            let rows: Vec<(TimePoint, &[f64])> = run
+        log_robot(w, frames, &rows)?;
+    }
+    let command: Vec<(TimePoint, Vector3<f64>)> = run
+        .samples
+        .iter()
+        .map(|s| (at(s.t), run.world_t_object.compose(&s.command).position))
+        .collect();
+    log_command(w, &command)?;
+    let force: Vec<_> = run
+        .samples
+        .iter()
+        .map(|s| {
+            let f =
+                run.world_t_object.orientation * Vector3::new(s.force[0], s.force[1], s.force[2]);
+            (at(s.t), s.ee_world.position, f)
+        })
+        .collect();
+    log_force(w, "world/force", &force)?;
+    let scalar =
+        |w: &mut Writer, name: &str, f: &dyn Fn(&crate::replay::runs::RunSample) -> Option<f64>| {
+            let rows: Vec<(TimePoint, ar::Scalars)> = run
                 .samples
                 .iter()
-                .map(|s| (at(s.t), s.q.as_slice()))
+                .filter_map(|s| {
+                    f(s).filter(|v| v.is_finite())
+                        .map(|v| (at(s.t), ar::Scalars::new([v])))
+                })
                 .collect();
-            log_robot(w, &frames, &rows)?;
-        }
-        let command: Vec<(TimePoint, Vector3<f64>)> = run
-            .samples
+            w.rows(&format!("plots/{name}/{}", run.strategy), &rows)
+        };
+    scalar(w, "phase", &|s| Some(s.phase))?;
+    scalar(w, "stage", &|s| Some(s.stage as f64))?;
+    scalar(w, "system", &|s| {
+        systems
             .iter()
-            .map(|s| (at(s.t), run.world_t_object.compose(&s.command).position))
-            .collect();
-        log_command(w, &command)?;
-        let force: Vec<_> = run
-            .samples
-            .iter()
-            .map(|s| {
-                let f = run.world_t_object.orientation
-                    * Vector3::new(s.force[0], s.force[1], s.force[2]);
-                (at(s.t), s.ee_world.position, f)
-            })
-            .collect();
-        log_force(w, "world/force", &force)?;
-        let scalar =
-            |w: &mut Writer,
-             name: &str,
-             f: &dyn Fn(&crate::replay::runs::RunSample) -> Option<f64>| {
-                let rows: Vec<(TimePoint, ar::Scalars)> = run
-                    .samples
-                    .iter()
-                    .filter_map(|s| {
-                        f(s).filter(|v| v.is_finite())
-                            .map(|v| (at(s.t), ar::Scalars::new([v])))
-                    })
-                    .collect();
-                w.rows(&format!("plots/{name}/{}", run.strategy), &rows)
-            };
-        scalar(w, "phase", &|s| Some(s.phase))?;
-        scalar(w, "stage", &|s| Some(s.stage as f64))?;
-        scalar(w, "system", &|s| {
-            systems
-                .iter()
-                .position(|c| *c == s.system)
-                .map(|i| i as f64)
-        })?;
-        scalar(w, "cost", &|s| s.cost)?;
-        offset = start + run.samples.last().map_or(0.0, |s| s.t) + GAP;
-    }
+            .position(|c| *c == s.system)
+            .map(|i| i as f64)
+    })?;
+    scalar(w, "cost", &|s| s.cost)?;
     Ok(())
 }
 
@@ -687,14 +700,6 @@ pub fn guide_recording(
     robot: &Robot,
     runs: &[(String, &crate::shared_control::GuideRun)],
 ) -> Result<Vec<u8>> {
-    let palette = [
-        Color::from_rgb(214, 39, 40),
-        Color::from_rgb(31, 119, 180),
-        Color::from_rgb(44, 160, 44),
-        Color::from_rgb(148, 103, 189),
-    ];
-    let grey = Color::from_rgb(150, 150, 150);
-    let colour = |o: Option<usize>| o.map_or(grey, |i| palette[i % palette.len()]);
     let mut w = Writer::new(path, "guide")?;
     w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     for (i, (o, frame)) in objects.iter().zip(frames).enumerate() {
@@ -705,7 +710,7 @@ pub fn guide_recording(
         w.fixed(
             &format!("{entity}/reference"),
             ar::LineStrips3D::new([path])
-                .with_colors([palette[i % palette.len()]])
+                .with_colors([object_colour(Some(i))])
                 .with_radii([0.001f32]),
         )?;
     }
@@ -718,84 +723,110 @@ pub fn guide_recording(
     let links = LinkFrames::new(robot, &names)?;
     let mut offset = 0.0;
     for (label, run) in runs {
-        let entity = format!("world/trials/{label}");
-        let start = offset;
-        let at = |t: f64| sim_time(start + t);
-        let trail: Vec<Vec<[f32; 3]>> = run
-            .samples
-            .windows(2)
-            .map(|p| vec![v32(&p[0].ee_world.position), v32(&p[1].ee_world.position)])
-            .collect();
-        let colours: Vec<Color> = run
-            .samples
-            .iter()
-            .take(trail.len())
-            .map(|s| colour(s.intention.object))
-            .collect();
-        w.fixed(
-            &entity,
-            ar::LineStrips3D::new(trail)
-                .with_colors(colours)
-                .with_radii([0.002f32]),
-        )?;
-        let tcp: Vec<(TimePoint, ar::Points3D)> = run
-            .samples
-            .iter()
-            .map(|s| {
-                (
-                    at(s.t),
-                    ar::Points3D::new([v32(&s.ee_world.position)])
-                        .with_radii([0.008f32])
-                        .with_colors([colour(s.intention.object)]),
-                )
-            })
-            .collect();
-        w.rows(&format!("{entity}/tcp"), &tcp)?;
-        let rows: Vec<(TimePoint, &[f64])> = run
-            .samples
-            .iter()
-            .map(|s| (at(s.t), s.q.as_slice()))
-            .collect();
-        log_robot(&mut w, &links, &rows)?;
-        let command: Vec<(TimePoint, Vector3<f64>)> = run
-            .samples
-            .iter()
-            .map(|s| (at(s.t), s.command.position))
-            .collect();
-        log_command(&mut w, &command)?;
-        let force: Vec<_> = run
-            .samples
-            .iter()
-            .map(|s| {
-                (
-                    at(s.t),
-                    s.ee_world.position,
-                    Vector3::from(s.operator_force),
-                )
-            })
-            .collect();
-        log_force(&mut w, "world/operator_force", &force)?;
-        type Of = dyn Fn(&crate::shared_control::GuideSample) -> f64;
-        let scalars: [(&str, &Of); 4] = [
-            ("distance", &|s| s.intention.distance),
-            ("phase", &|s| s.intention.phase),
-            ("recognised", &|s| {
-                s.intention.object.map_or(-1.0, |i| i as f64)
-            }),
-            ("stiffness", &|s| s.stiffness[0]),
-        ];
-        for (name, f) in scalars {
-            let rows: Vec<(TimePoint, ar::Scalars)> = run
-                .samples
-                .iter()
-                .map(f)
-                .zip(&run.samples)
-                .filter(|(v, _)| v.is_finite())
-                .map(|(v, s)| (at(s.t), ar::Scalars::new([v])))
-                .collect();
-            w.rows(&format!("plots/{name}/{label}"), &rows)?;
-        }
-        offset = start + run.samples.last().map_or(0.0, |s| s.t) + GAP;
+        log_guided_run(&mut w, &links, label, run, offset)?;
+        let end = offset + run.samples.last().map_or(0.0, |s| s.t);
+        offset = end + GAP;
     }
     w.finish()
+}
+
+/// The colour of a recognised object (by index) in the guide recording; grey for none.
+fn object_colour(object: Option<usize>) -> Color {
+    let palette = [
+        Color::from_rgb(214, 39, 40),
+        Color::from_rgb(31, 119, 180),
+        Color::from_rgb(44, 160, 44),
+        Color::from_rgb(148, 103, 189),
+    ];
+    object.map_or(Color::from_rgb(150, 150, 150), |i| {
+        palette[i % palette.len()]
+    })
+}
+
+/// One guided trial under `world/trials/<label>`, its time shifted by `start` (s): the trail,
+/// the tool centre point, the robot, the command, the operator's force and the scalars.
+fn log_guided_run(
+    w: &mut Writer,
+    links: &LinkFrames,
+    label: &str,
+    run: &crate::shared_control::GuideRun,
+    start: f64,
+) -> Result<()> {
+    let entity = format!("world/trials/{label}");
+    let at = |t: f64| sim_time(start + t);
+    let trail: Vec<Vec<[f32; 3]>> = run
+        .samples
+        .windows(2)
+        .map(|p| vec![v32(&p[0].ee_world.position), v32(&p[1].ee_world.position)])
+        .collect();
+    let colours: Vec<Color> = run
+        .samples
+        .iter()
+        .take(trail.len())
+        .map(|s| object_colour(s.intention.object))
+        .collect();
+    w.fixed(
+        &entity,
+        ar::LineStrips3D::new(trail)
+            .with_colors(colours)
+            .with_radii([0.002f32]),
+    )?;
+    let tcp: Vec<(TimePoint, ar::Points3D)> = run
+        .samples
+        .iter()
+        .map(|s| {
+            (
+                at(s.t),
+                ar::Points3D::new([v32(&s.ee_world.position)])
+                    .with_radii([0.008f32])
+                    .with_colors([object_colour(s.intention.object)]),
+            )
+        })
+        .collect();
+    w.rows(&format!("{entity}/tcp"), &tcp)?;
+    let rows: Vec<(TimePoint, &[f64])> = run
+        .samples
+        .iter()
+        .map(|s| (at(s.t), s.q.as_slice()))
+        .collect();
+    log_robot(w, links, &rows)?;
+    let command: Vec<(TimePoint, Vector3<f64>)> = run
+        .samples
+        .iter()
+        .map(|s| (at(s.t), s.command.position))
+        .collect();
+    log_command(w, &command)?;
+    let force: Vec<_> = run
+        .samples
+        .iter()
+        .map(|s| {
+            (
+                at(s.t),
+                s.ee_world.position,
+                Vector3::from(s.operator_force),
+            )
+        })
+        .collect();
+    log_force(w, "world/operator_force", &force)?;
+    type Of = dyn Fn(&crate::shared_control::GuideSample) -> f64;
+    let scalars: [(&str, &Of); 4] = [
+        ("distance", &|s| s.intention.distance),
+        ("phase", &|s| s.intention.phase),
+        ("recognised", &|s| {
+            s.intention.object.map_or(-1.0, |i| i as f64)
+        }),
+        ("stiffness", &|s| s.stiffness[0]),
+    ];
+    for (name, f) in scalars {
+        let rows: Vec<(TimePoint, ar::Scalars)> = run
+            .samples
+            .iter()
+            .map(f)
+            .zip(&run.samples)
+            .filter(|(v, _)| v.is_finite())
+            .map(|(v, s)| (at(s.t), ar::Scalars::new([v])))
+            .collect();
+        w.rows(&format!("plots/{name}/{label}"), &rows)?;
+    }
+    Ok(())
 }
