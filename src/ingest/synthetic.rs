@@ -489,16 +489,47 @@ fn write_demo(
 
 /// Writes `dataset` into `out/<dataset>/` with `seed`; returns the files written.
 pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<Generated> {
-    let index = Dataset::ALL
-        .iter()
-        .position(|d| *d == dataset)
-        .unwrap_or_default();
-    let dir = out.join(dataset.name());
-    std::fs::create_dir_all(&dir).map_err(|source| Error::Io {
-        path: dir.clone(),
+    let g = Generator {
+        dataset,
+        seed,
+        index: Dataset::ALL
+            .iter()
+            .position(|d| *d == dataset)
+            .unwrap_or_default(),
+        dir: out.join(dataset.name()),
+        force,
+    };
+    std::fs::create_dir_all(&g.dir).map_err(|source| Error::Io {
+        path: g.dir.clone(),
         source,
     })?;
-    let base = |task: &str, spec: &str| -> Result<RecordingMeta> {
+    let files = match dataset {
+        Dataset::PlanarGrasp => g.planar_grasps()?,
+        Dataset::PlanarBoxOpening => g.planar_lid()?,
+        Dataset::Grasp3d => g.grasps_3d()?,
+        Dataset::BoxOpening3d => g.lids_3d()?,
+    };
+    Ok(Generated {
+        dataset: dataset.to_string(),
+        files,
+    })
+}
+
+/// What the demonstrations of one dataset are written with.
+struct Generator {
+    dataset: Dataset,
+    seed: u64,
+    /// The dataset's place in [`Dataset::ALL`], which separates the datasets' streams.
+    index: usize,
+    /// `out/<dataset>`.
+    dir: PathBuf,
+    force: bool,
+}
+
+impl Generator {
+    /// The metadata of a demonstration of `task` with the object `spec`.
+    fn meta(&self, task: &str, spec: &str) -> Result<RecordingMeta> {
+        let dataset = self.dataset;
         let mut m = RecordingMeta::new(
             RecordingKind::Demonstration,
             &format!("geomimic generate {dataset}"),
@@ -506,108 +537,120 @@ pub fn generate(dataset: Dataset, seed: u64, out: &Path, force: bool) -> Result<
         );
         m.task = task.to_string();
         m.object = spec.parse::<ObjectSpec>()?;
-        m.seed = Some(seed);
+        m.seed = Some(self.seed);
         m.extra.insert("dataset".into(), dataset.name().to_string());
         m.dimension = dataset.dimension();
         Ok(m)
-    };
-    let rng_for = |k: u64| {
+    }
+
+    /// The random stream of demonstration `k` of the dataset.
+    fn rng(&self, k: u64) -> Rng {
         Rng::new(
-            seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)
+            self.seed
+                ^ (self.index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)
                 ^ k.wrapping_mul(0x8CB9_2BA7_2F3D_8DD7),
         )
-    };
-    let mut files = Vec::new();
-    match dataset {
-        Dataset::PlanarGrasp => {
-            let mut m = base("grasp", "cylinder:radius=0.0375,height=0.23")?;
-            m.object.name = "chips_can".into();
+    }
 
-            for k in 0..6 {
-                let mut rng = rng_for(k);
-                let poses = sample(&planar_grasp(&mut rng), &mut rng);
-                let poses: Vec<Pose3> = poses
-                    .into_iter()
-                    .map(|mut p| {
-                        p.position.z = 0.0;
-                        // Keep the heading a pure rotation about z.
-                        let yaw = p.to_planar().heading;
-                        p.orientation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
-                        p
-                    })
-                    .collect();
-                files.push(write_demo(
-                    &dir,
-                    &format!("demo-{}", k + 1),
-                    &poses,
-                    &m,
-                    force,
-                )?);
-            }
-        }
-        Dataset::PlanarBoxOpening => {
-            let mut m = base("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
-            m.object.name = "box_lid".into();
-            // The lid turns about z through the origin (the planar rotation), 0.2 m handle.
-            m.object.hinge = Some(crate::object::Hinge {
-                axis: [0.0, 0.0, 1.0],
-                point: [0.0, 0.0, 0.0],
-                radius: PLANAR_LID_RADIUS,
-                opening_deg: PLANAR_LID_OPENING_DEG,
-            });
+    /// Six planar grasps of the chips can, headings pure rotations about z.
+    fn planar_grasps(&self) -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        let mut m = self.meta("grasp", "cylinder:radius=0.0375,height=0.23")?;
+        m.object.name = "chips_can".into();
 
-            let mut rng = rng_for(0);
+        for k in 0..6 {
+            let mut rng = self.rng(k);
+            let poses = sample(&planar_grasp(&mut rng), &mut rng);
+            let poses: Vec<Pose3> = poses
+                .into_iter()
+                .map(|mut p| {
+                    p.position.z = 0.0;
+                    // Keep the heading a pure rotation about z.
+                    let yaw = p.to_planar().heading;
+                    p.orientation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
+                    p
+                })
+                .collect();
             files.push(write_demo(
-                &dir,
-                "demo-1",
-                &planar_box_arc(&mut rng),
+                &self.dir,
+                &format!("demo-{}", k + 1),
+                &poses,
                 &m,
-                force,
+                self.force,
             )?);
         }
-        Dataset::Grasp3d => {
-            for (oi, o) in OBJECTS.iter().enumerate() {
-                let mut m = base("grasp", o.spec)?;
-                m.object.name = o.name.into();
-                for k in 0..6 {
-                    let mut rng = rng_for((oi * 6 + k) as u64);
-                    let keys = (o.keys)(&mut rng);
-                    let poses = sample(&keys, &mut rng);
-                    files.push(write_demo(
-                        &dir,
-                        &format!("{}-demo-{}", o.name, k + 1),
-                        &poses,
-                        &m,
-                        force,
-                    )?);
-                }
-            }
-        }
-        Dataset::BoxOpening3d => {
-            let mut m = base("box-opening", "box:x=0.3,y=0.15,z=0.1")?;
-            m.object.name = "box_lid".into();
-            m.object.hinge = Some(crate::object::Hinge {
-                axis: [1.0, 0.0, 0.0],
-                point: [0.0, 0.0, 0.0],
-                radius: LID_DEPTH,
-                opening_deg: LID_OPENING_DEG,
-            });
+        Ok(files)
+    }
+
+    /// One planar opening of the box's lid about z.
+    fn planar_lid(&self) -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        let mut m = self.meta("box-opening", "box:x=0.3,y=0.2,z=0.1")?;
+        m.object.name = "box_lid".into();
+        // The lid turns about z through the origin (the planar rotation), 0.2 m handle.
+        m.object.hinge = Some(crate::object::Hinge {
+            axis: [0.0, 0.0, 1.0],
+            point: [0.0, 0.0, 0.0],
+            radius: PLANAR_LID_RADIUS,
+            opening_deg: PLANAR_LID_OPENING_DEG,
+        });
+
+        let mut rng = self.rng(0);
+        files.push(write_demo(
+            &self.dir,
+            "demo-1",
+            &planar_box_arc(&mut rng),
+            &m,
+            self.force,
+        )?);
+        Ok(files)
+    }
+
+    /// Six grasps of each object of [`OBJECTS`].
+    fn grasps_3d(&self) -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        for (oi, o) in OBJECTS.iter().enumerate() {
+            let mut m = self.meta("grasp", o.spec)?;
+            m.object.name = o.name.into();
             for k in 0..6 {
-                let mut rng = rng_for(k as u64);
-                let keys = box_opening(&mut rng, k, 6);
+                let mut rng = self.rng((oi * 6 + k) as u64);
+                let keys = (o.keys)(&mut rng);
                 let poses = sample(&keys, &mut rng);
                 files.push(write_demo(
-                    &dir,
-                    &format!("demo-{}", k + 1),
+                    &self.dir,
+                    &format!("{}-demo-{}", o.name, k + 1),
                     &poses,
                     &m,
-                    force,
+                    self.force,
                 )?);
             }
         }
+        Ok(files)
     }
-    Ok(Generated {
-        dataset: dataset.to_string(),
-        files,
-    })
+
+    /// Six openings of the box's lid about x.
+    fn lids_3d(&self) -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        let mut m = self.meta("box-opening", "box:x=0.3,y=0.15,z=0.1")?;
+        m.object.name = "box_lid".into();
+        m.object.hinge = Some(crate::object::Hinge {
+            axis: [1.0, 0.0, 0.0],
+            point: [0.0, 0.0, 0.0],
+            radius: LID_DEPTH,
+            opening_deg: LID_OPENING_DEG,
+        });
+        for k in 0..6 {
+            let mut rng = self.rng(k as u64);
+            let keys = box_opening(&mut rng, k, 6);
+            let poses = sample(&keys, &mut rng);
+            files.push(write_demo(
+                &self.dir,
+                &format!("demo-{}", k + 1),
+                &poses,
+                &m,
+                self.force,
+            )?);
+        }
+        Ok(files)
+    }
 }

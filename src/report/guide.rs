@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::figures::{DrawResult, figure_error, legend, prepare, titled};
+use super::figures::{DrawResult, PlaneChart, figure_error, legend, prepare, titled};
 use crate::error::Result;
 use crate::object::Shape;
 use crate::shared_control::summary::GuideSummary;
@@ -100,24 +100,7 @@ fn top_view<DB: DrawingBackend>(
     twin: &GuideRun,
     stiffness: &[Stiffness],
 ) -> DrawResult<DB> {
-    let mut xs = Vec::new();
-    let mut ys = Vec::new();
-    for s in run.samples.iter().chain(&twin.samples) {
-        xs.push(s.ee_world.position.x);
-        ys.push(s.ee_world.position.y);
-    }
-    for o in objects {
-        for (_, p) in &o.path {
-            let w = o.world_t_object.transform(p);
-            xs.push(w.x);
-            ys.push(w.y);
-        }
-    }
-    let lo = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let (x0, x1, y0, y1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
-    let span = (x1 - x0).max(y1 - y0).max(0.1) * 1.1;
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let (cx, cy, span) = top_view_square(objects, run, twin);
     let mut chart = ChartBuilder::on(left)
         .caption("From above (robot frame)", ("sans-serif", 16))
         .margin(10)
@@ -186,7 +169,45 @@ fn top_view<DB: DrawingBackend>(
             object_colour(g.object).stroke_width(2),
         )))?;
     }
-    // Stiffness directions: a segment along each probed direction, its length the stiffness.
+    stiffness_segments(&mut chart, objects, stiffness)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 0.8, 12)?;
+    Ok(())
+}
+
+/// The square the top view shows: its centre and side, 10 % beyond the paths and the
+/// references, at least 11 cm.
+fn top_view_square(
+    objects: &[GuideObject<'_>],
+    run: &GuideRun,
+    twin: &GuideRun,
+) -> (f64, f64, f64) {
+    let mut xs = Vec::new();
+    let mut ys = Vec::new();
+    for s in run.samples.iter().chain(&twin.samples) {
+        xs.push(s.ee_world.position.x);
+        ys.push(s.ee_world.position.y);
+    }
+    for o in objects {
+        for (_, p) in &o.path {
+            let w = o.world_t_object.transform(p);
+            xs.push(w.x);
+            ys.push(w.y);
+        }
+    }
+    let lo = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let (x0, x1, y0, y1) = (lo(&xs), hi(&xs), lo(&ys), hi(&ys));
+    let span = (x1 - x0).max(y1 - y0).max(0.1) * 1.1;
+    (0.5 * (x0 + x1), 0.5 * (y0 + y1), span)
+}
+
+/// The probed stiffness directions: a segment along each, centred where it was probed, as long
+/// as the stiffness (`STIFFNESS_SCALE` m per N/cm).
+fn stiffness_segments<DB: DrawingBackend>(
+    chart: &mut PlaneChart<'_, DB>,
+    objects: &[GuideObject<'_>],
+    stiffness: &[Stiffness],
+) -> DrawResult<DB> {
     for st in stiffness {
         let Some(i) = objects.iter().position(|o| o.skill.name == st.object) else {
             continue;
@@ -203,7 +224,6 @@ fn top_view<DB: DrawingBackend>(
             BLACK.stroke_width(2),
         ))?;
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft, 0.8, 12)?;
     Ok(())
 }
 

@@ -259,23 +259,85 @@ pub fn fit_riemannian_gmm(
         }
         .into());
     }
+    let (mut r, lo) = time_slices(times, k);
+    let mut gmm: Option<RiemannianGmm> = None;
+    let mut history = Vec::new();
+    let mut ll = f64::NEG_INFINITY;
+    let mut status = EmStatus::MaxIterations;
+    let mut iterations = 0;
+    let m_step = MStep {
+        manifold,
+        times,
+        points,
+        lo,
+        settings,
+        mean_settings,
+    };
+    for it in 0..=settings.max_iterations {
+        let next = m_step.run(&r, gmm.as_ref())?;
+        let (r2, ll2) = next.responsibilities(times, points)?;
+        history.push(ll2);
+        let converged = it > 0 && (ll2 - ll).abs() <= settings.tolerance * ll.abs();
+        r = r2;
+        ll = ll2;
+        gmm = Some(next);
+        if it > 0 {
+            iterations = it;
+        }
+        if converged {
+            status = EmStatus::Converged;
+            break;
+        }
+    }
+    let gmm = gmm.ok_or(SettingsError::Invalid {
+        field: "max_iterations",
+        reason: "must be at least 1".into(),
+    })?;
+    Ok(RiemannianGmmFit {
+        gmm,
+        log_likelihood: ll,
+        iterations,
+        status,
+        history,
+    })
+}
+
+/// The time-based start of the EM: `k` equal slices of the time span, each sample's
+/// responsibility 1 for its slice. Also returns the earliest time.
+fn time_slices(times: &[f64], k: usize) -> (DMatrix<f64>, f64) {
     let (lo, hi) = times
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
             (a.min(*t), b.max(*t))
         });
     let span = (hi - lo).max(f64::MIN_POSITIVE);
-    let mut r = DMatrix::zeros(n, k);
+    let mut r = DMatrix::zeros(times.len(), k);
     for (i, t) in times.iter().enumerate() {
         r[(i, (((t - lo) / span * k as f64) as usize).min(k - 1))] = 1.0;
     }
-    let mut gmm: Option<RiemannianGmm> = None;
-    let mut history = Vec::new();
-    let mut ll = f64::NEG_INFINITY;
-    let mut status = EmStatus::MaxIterations;
-    let mut iterations = 0;
-    for it in 0..=settings.max_iterations {
-        // M-step.
+    (r, lo)
+}
+
+/// The M-step of [`fit_riemannian_gmm`].
+struct MStep<'a> {
+    manifold: &'a KnownManifold,
+    times: &'a [f64],
+    points: &'a Points,
+    /// The earliest time: an empty component's time mean before it had one.
+    lo: f64,
+    settings: &'a GmmSettings,
+    mean_settings: &'a MeanSettings,
+}
+
+impl MStep<'_> {
+    /// The mixture that the responsibilities `r` (one column per component) weight: weights,
+    /// time means, Fréchet means (eq. 10) and joint covariances (+ lambda I). A component
+    /// without weight keeps its previous parameters (`prev`; at the start the first point and
+    /// the identity) with weight 0.
+    fn run(&self, r: &DMatrix<f64>, prev: Option<&RiemannianGmm>) -> Result<RiemannianGmm> {
+        let (manifold, times, points) = (self.manifold, self.times, self.points);
+        let (settings, mean_settings, lo) = (self.settings, self.mean_settings, self.lo);
+        let (n, k) = (points.len(), r.ncols());
         let d = manifold.dim();
         let mut next = RiemannianGmm {
             manifold: manifold.clone(),
@@ -288,7 +350,6 @@ pub fn fit_riemannian_gmm(
             let w: Vec<f64> = r.column(c).iter().copied().collect();
             let nk: f64 = w.iter().sum();
             if nk <= f64::MIN_POSITIVE * n as f64 {
-                let prev = gmm.as_ref();
                 next.weights.push(0.0);
                 next.time_means.push(prev.map_or(lo, |g| g.time_means[c]));
                 next.means
@@ -318,29 +379,6 @@ pub fn fit_riemannian_gmm(
             super::linalg::add_to_diagonal(&mut cov, settings.regularization);
             next.covariances[c] = cov;
         }
-        let (r2, ll2) = next.responsibilities(times, points)?;
-        history.push(ll2);
-        let converged = it > 0 && (ll2 - ll).abs() <= settings.tolerance * ll.abs();
-        r = r2;
-        ll = ll2;
-        gmm = Some(next);
-        if it > 0 {
-            iterations = it;
-        }
-        if converged {
-            status = EmStatus::Converged;
-            break;
-        }
+        Ok(next)
     }
-    let gmm = gmm.ok_or(SettingsError::Invalid {
-        field: "max_iterations",
-        reason: "must be at least 1".into(),
-    })?;
-    Ok(RiemannianGmmFit {
-        gmm,
-        log_likelihood: ll,
-        iterations,
-        status,
-        history,
-    })
 }
