@@ -552,6 +552,11 @@ impl Generator {
         )
     }
 
+    /// Writes one demonstration `name` of the dataset's folder.
+    fn write(&self, name: &str, poses: &[Pose3], meta: &RecordingMeta) -> Result<PathBuf> {
+        write_demo(&self.dir, name, poses, meta, self.force)
+    }
+
     /// Six planar grasps of the chips can, headings pure rotations about z.
     fn planar_grasps(&self) -> Result<Vec<PathBuf>> {
         let mut files = Vec::new();
@@ -571,13 +576,7 @@ impl Generator {
                     p
                 })
                 .collect();
-            files.push(write_demo(
-                &self.dir,
-                &format!("demo-{}", k + 1),
-                &poses,
-                &m,
-                self.force,
-            )?);
+            files.push(self.write(&format!("demo-{}", k + 1), &poses, &m)?);
         }
         Ok(files)
     }
@@ -596,13 +595,7 @@ impl Generator {
         });
 
         let mut rng = self.rng(0);
-        files.push(write_demo(
-            &self.dir,
-            "demo-1",
-            &planar_box_arc(&mut rng),
-            &m,
-            self.force,
-        )?);
+        files.push(self.write("demo-1", &planar_box_arc(&mut rng), &m)?);
         Ok(files)
     }
 
@@ -616,13 +609,7 @@ impl Generator {
                 let mut rng = self.rng((oi * 6 + k) as u64);
                 let keys = (o.keys)(&mut rng);
                 let poses = sample(&keys, &mut rng);
-                files.push(write_demo(
-                    &self.dir,
-                    &format!("{}-demo-{}", o.name, k + 1),
-                    &poses,
-                    &m,
-                    self.force,
-                )?);
+                files.push(self.write(&format!("{}-demo-{}", o.name, k + 1), &poses, &m)?);
             }
         }
         Ok(files)
@@ -643,13 +630,7 @@ impl Generator {
             let mut rng = self.rng(k as u64);
             let keys = box_opening(&mut rng, k, 6);
             let poses = sample(&keys, &mut rng);
-            files.push(write_demo(
-                &self.dir,
-                &format!("demo-{}", k + 1),
-                &poses,
-                &m,
-                self.force,
-            )?);
+            files.push(self.write(&format!("demo-{}", k + 1), &poses, &m)?);
         }
         Ok(files)
     }
