@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long, default_value = "all")]
     strategies: String,
     /// Trials per strategy.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = geomimic::replay::sweep::PAPER_TRIALS)]
     trials: usize,
     /// Seed of the trials' starts (trial k draws from its own stream of this seed).
     #[arg(long, default_value_t = 0)]

@@ -20,7 +20,7 @@ pub struct Args {
     /// Analysis files (default: every `analyses/*.toml`, in name order).
     analyses: Vec<PathBuf>,
     /// Trials per strategy.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = geomimic::replay::sweep::PAPER_TRIALS)]
     trials: usize,
     /// Seed of the trials' starts.
     #[arg(long, default_value_t = 0)]

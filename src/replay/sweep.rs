@@ -462,6 +462,10 @@ pub fn parse_perturbation(spec: &str) -> Result<Perturbation> {
     Ok(p)
 }
 
+/// Trials per strategy unless told otherwise: the paper's 50 random poses per object
+/// (Sec. 5.4, Table 4).
+pub const PAPER_TRIALS: usize = 50;
+
 /// The header of `tables/trials.csv`.
 pub const TRIALS_HEADER: &str = "strategy,trial,seed,success,failed_criterion,position_error_m,orientation_error_deg,min_signed_distance_m,duration_s,start_redraws,placement_redraws,run";
 
