@@ -28,6 +28,16 @@
 //! `u_t' = u_t + alpha k_t + K_t (q_t' - q_t)`: `alpha` halves from 1 until
 //! `c(alpha) <= c(0) + 1e-4 alpha Delta`, `Delta` the model's predicted change; the cost never
 //! increases. The result carries a status and the cost history.
+//!
+//! **Penalty continuation.** The barrier is an exterior penalty: a weight too small lets the
+//! tracking pull joints past their limits, one too large from the start slows the descent. The
+//! iteration starts with `w`; while the plan it ends with leaves a joint's limits, `w` grows by
+//! `barrier_growth` (up to `max_barrier_weight`) and the iteration resumes from that plan with
+//! a fresh iteration budget (Nocedal and Wright, Numerical Optimization, Sec. 17.1). Within a
+//! weight the cost never increases; where the weight grows, the history records the same plan's
+//! cost under the new weight ([`IlqrResult::weight_raised_at`]). On the bundled grasps (50
+//! trials each, seed 0, `replay --controller ilqr`) this took the plans from 35-47 of 50 with
+//! `w = 1e4` and no growth to 40-50 (measured in the issue 23 note).
 
 use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView, SMatrix, SVector, Vector3};
@@ -63,12 +73,67 @@ pub struct IlqrSettings {
     pub armijo: f64,
     /// Halvings of the step before the line search fails. Default 20.
     pub max_halvings: usize,
-    /// Barrier weight `w`. Default 1e4.
+    /// Barrier weight `w` to start with. Default 3e4.
     pub barrier_weight: f64,
+    /// The factor by which `w` grows while the plan leaves a joint's limits (module docs);
+    /// 1 keeps `w`. Default 10.
+    pub barrier_growth: f64,
+    /// The largest `w` the growth reaches. Default 1e6.
+    pub max_barrier_weight: f64,
     /// Barrier margin `m` inside each limit (rad or m). Default 0.05.
     pub barrier_margin: f64,
     /// The backward pass. Default recursive.
     pub backward: BackwardPass,
+}
+
+impl IlqrSettings {
+    /// Checks ranges: a positive tolerance, Armijo's constant in (0, 1), a positive barrier
+    /// weight no larger than its maximum, a growth of at least 1, a non-negative margin.
+    pub fn validate(&self) -> Result<()> {
+        let invalid = |field, reason: String| Err(SettingsError::Invalid { field, reason }.into());
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.tolerance) {
+            return invalid(
+                "ilqr.tolerance",
+                format!("must be positive, got {}", self.tolerance),
+            );
+        }
+        if !(self.armijo > 0.0 && self.armijo < 1.0) {
+            return invalid(
+                "ilqr.armijo",
+                format!("must be in (0, 1), got {}", self.armijo),
+            );
+        }
+        if !positive(self.barrier_weight) {
+            return invalid(
+                "ilqr.barrier_weight",
+                format!("must be positive, got {}", self.barrier_weight),
+            );
+        }
+        if !(self.barrier_growth.is_finite() && self.barrier_growth >= 1.0) {
+            return invalid(
+                "ilqr.barrier_growth",
+                format!("must be at least 1, got {}", self.barrier_growth),
+            );
+        }
+        if !(self.max_barrier_weight.is_finite() && self.max_barrier_weight >= self.barrier_weight)
+        {
+            return invalid(
+                "ilqr.max_barrier_weight",
+                format!(
+                    "must be at least the barrier weight {}, got {}",
+                    self.barrier_weight, self.max_barrier_weight
+                ),
+            );
+        }
+        if !(self.barrier_margin.is_finite() && self.barrier_margin >= 0.0) {
+            return invalid(
+                "ilqr.barrier_margin",
+                format!("must be non-negative, got {}", self.barrier_margin),
+            );
+        }
+        Ok(())
+    }
 }
 
 impl Default for IlqrSettings {
@@ -78,7 +143,9 @@ impl Default for IlqrSettings {
             tolerance: 1e-9,
             armijo: 1e-4,
             max_halvings: 20,
-            barrier_weight: 1e4,
+            barrier_weight: 3e4,
+            barrier_growth: 10.0,
+            max_barrier_weight: 1e6,
             barrier_margin: 0.05,
             backward: BackwardPass::Recursive,
         }
@@ -136,8 +203,13 @@ pub struct IlqrResult {
     pub history: Vec<f64>,
     /// Iterations run.
     pub iterations: usize,
-    /// How it ended.
+    /// How it ended (the last weight's iteration).
     pub status: IlqrStatus,
+    /// The barrier weight in force at the end.
+    pub barrier_weight: f64,
+    /// The indices into `history` at which the barrier weight grew (module docs): the cost there
+    /// is the previous plan's under the new weight, and may be higher than the one before it.
+    pub weight_raised_at: Vec<usize>,
 }
 
 /// The three parts of the cost.
@@ -706,55 +778,75 @@ fn riccati_fixed<const N: usize>(
 /// Solves the problem from zero controls (the robot held at `q_0`).
 pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<IlqrResult> {
     problem.validate()?;
+    settings.validate()?;
     let n = problem.chain.dof();
     let steps = problem.track.knots.len();
+    let mut weighted = settings.clone();
     let mut u = vec![DVector::zeros(n); steps - 1];
     let mut q = problem.rollout(&u);
-    let mut cost = problem.cost(&q, &u, settings)?;
+    let mut cost = problem.cost(&q, &u, &weighted)?;
     let mut history = vec![cost.total()];
-    let mut status = IlqrStatus::MaxIterations;
+    let mut weight_raised_at = Vec::new();
+    let mut status;
     let mut iterations = 0;
-    for _ in 0..settings.max_iterations {
-        iterations += 1;
-        let step = match problem.step(&q, &u, settings, settings.backward) {
-            Ok(step) => step,
-            Err(Error::NotPositiveDefinite { .. }) => {
-                status = IlqrStatus::BackwardPassFailed;
+    loop {
+        let settings = &weighted;
+        status = IlqrStatus::MaxIterations;
+        for _ in 0..settings.max_iterations {
+            iterations += 1;
+            let step = match problem.step(&q, &u, settings, settings.backward) {
+                Ok(step) => step,
+                Err(Error::NotPositiveDefinite { .. }) => {
+                    status = IlqrStatus::BackwardPassFailed;
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
+            let predicted = step.predicted;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            for _ in 0..=settings.max_halvings {
+                let mut q_new = vec![q[0].clone()];
+                let mut u_new = Vec::with_capacity(u.len());
+                for t in 0..u.len() {
+                    let ut = &u[t] + step.k(t) * alpha + step.gain(t) * (&q_new[t] - &q[t]);
+                    let next = &q_new[t] + &ut * problem.dt;
+                    u_new.push(ut);
+                    q_new.push(next);
+                }
+                if let Ok(c) = problem.cost(&q_new, &u_new, settings)
+                    && c.total() <= cost.total() + settings.armijo * alpha * predicted.min(0.0)
+                {
+                    accepted = Some((q_new, u_new, c));
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some((q_new, u_new, c)) = accepted else {
+                status = IlqrStatus::LineSearchFailed;
+                break;
+            };
+            let decrease = cost.total() - c.total();
+            q = q_new;
+            u = u_new;
+            cost = c;
+            history.push(cost.total());
+            if decrease <= settings.tolerance * cost.total().max(1e-300) {
+                status = IlqrStatus::Converged;
                 break;
             }
-            Err(e) => return Err(e),
-        };
-        let predicted = step.predicted;
-        let mut alpha = 1.0;
-        let mut accepted = None;
-        for _ in 0..=settings.max_halvings {
-            let mut q_new = vec![q[0].clone()];
-            let mut u_new = Vec::with_capacity(u.len());
-            for t in 0..u.len() {
-                let ut = &u[t] + step.k(t) * alpha + step.gain(t) * (&q_new[t] - &q[t]);
-                let next = &q_new[t] + &ut * problem.dt;
-                u_new.push(ut);
-                q_new.push(next);
-            }
-            if let Ok(c) = problem.cost(&q_new, &u_new, settings)
-                && c.total() <= cost.total() + settings.armijo * alpha * predicted.min(0.0)
-            {
-                accepted = Some((q_new, u_new, c));
-                break;
-            }
-            alpha *= 0.5;
         }
-        let Some((q_new, u_new, c)) = accepted else {
-            status = IlqrStatus::LineSearchFailed;
-            break;
-        };
-        let decrease = cost.total() - c.total();
-        q = q_new;
-        u = u_new;
-        cost = c;
-        history.push(cost.total());
-        if decrease <= settings.tolerance * cost.total().max(1e-300) {
-            status = IlqrStatus::Converged;
+        let next = weighted.barrier_weight * weighted.barrier_growth;
+        if next > weighted.barrier_weight
+            && next <= weighted.max_barrier_weight
+            && q.iter()
+                .any(|qt| problem.chain.check(qt.as_slice()).is_err())
+        {
+            weighted.barrier_weight = next;
+            cost = problem.cost(&q, &u, &weighted)?;
+            weight_raised_at.push(history.len());
+            history.push(cost.total());
+        } else {
             break;
         }
     }
@@ -768,5 +860,7 @@ pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<
         history,
         iterations,
         status,
+        barrier_weight: weighted.barrier_weight,
+        weight_raised_at,
     })
 }

@@ -102,6 +102,10 @@ pub struct Plan {
     pub cost: f64,
     /// The cost after each iteration.
     pub history: Vec<f64>,
+    /// The barrier weight in force at the end.
+    pub barrier_weight: f64,
+    /// Where in `history` the barrier weight grew (the cost may rise there).
+    pub weight_raised_at: Vec<usize>,
     /// Iterations run.
     pub iterations: usize,
     /// How the solver ended.
@@ -187,6 +191,8 @@ pub fn plan(skill: &Skill, settings: &PlanSettings) -> Result<Plan> {
         barrier_cost: result.barrier_cost,
         cost: result.cost,
         history: result.history,
+        barrier_weight: result.barrier_weight,
+        weight_raised_at: result.weight_raised_at,
         iterations: result.iterations,
         status: result.status,
         final_residual,

@@ -787,11 +787,13 @@ mod impedance {
 }
 
 mod ilqr {
+    use geomimic::Error;
     use geomimic::control::{
         BackwardPass, IlqrProblem, IlqrSettings, IlqrStatus, Track, frame_pose, solve_ilqr,
     };
     use geomimic::coords::Pose3;
-    use geomimic::robot::{Chain, PANDA_HOME, Robot};
+    use geomimic::error::SettingsError;
+    use geomimic::robot::{Chain, PANDA_HOME, PLANAR_HOME, Robot};
     use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
 
     use crate::common::Rng;
@@ -886,6 +888,109 @@ mod ilqr {
         assert_passes_agree(&problem(&chain, &t, 0.05));
     }
 
+    /// The cost history never rises but where the barrier's weight grew (the same plan's cost
+    /// under the new weight), and there the weight did grow.
+    fn assert_rises_only_where_the_weight_grew(res: &geomimic::control::IlqrResult) {
+        for (i, w) in res.history.windows(2).enumerate() {
+            assert!(
+                w[1] <= w[0] || res.weight_raised_at.contains(&(i + 1)),
+                "history rises at {}: {:?}",
+                i + 1,
+                res.history
+            );
+        }
+    }
+
+    /// The largest distance of a plan's joints beyond their limits (0 within them).
+    fn worst_violation(chain: &Chain, q: &[DVector<f64>]) -> f64 {
+        q.iter()
+            .flat_map(|qt| {
+                chain.joints.iter().zip(qt.iter()).map(|(j, &v)| {
+                    let (lo, hi) = j.bounds();
+                    (lo - v).max(v - hi).max(0.0)
+                })
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_barrier_grows_while_the_plan_leaves_the_limits() {
+        // The planar arm (limits +-2.9 rad) reaching the pose of q = (0.3, 0.8, 3.3): joint 3
+        // 0.4 rad past its upper limit (and, as 3.3 - 2 pi, past its lower one). A weak barrier
+        // gives way to the tracking (precision 1e6 on the position at the end, 1e4 on the
+        // orientation); at w = 1e6 the barrier outweighs the orientation's pull.
+        let robot = Robot::planar_arm().expect("planar arm");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let target = frame_pose(&chain, &[0.3, 0.8, 3.3]);
+        let t = track(&target, 40, 0.0, 1e6);
+        let p = IlqrProblem {
+            chain: &chain,
+            track: &t,
+            world_t_object: Pose3 {
+                position: Vector3::zeros(),
+                orientation: UnitQuaternion::identity(),
+            },
+            dt: 0.05,
+            r: vec![1e-2; 3],
+            q0: PLANAR_HOME.to_vec(),
+        };
+        let fixed = IlqrSettings {
+            barrier_weight: 1e2,
+            barrier_growth: 1.0,
+            ..IlqrSettings::default()
+        };
+        let weak = solve_ilqr(&p, &fixed).expect("solve");
+        assert!(weak.weight_raised_at.is_empty() && weak.barrier_weight == 1e2);
+        let before = worst_violation(&chain, &weak.q);
+        assert!(
+            before > 1e-3,
+            "the weak barrier holds: {before}; {:?} {:?} q_end {:?}",
+            weak.status,
+            weak.history.last(),
+            weak.q.last()
+        );
+        let growing = IlqrSettings {
+            barrier_growth: 10.0,
+            max_barrier_weight: 1e6,
+            ..fixed
+        };
+        let res = solve_ilqr(&p, &growing).expect("solve");
+        // The weight grew by whole factors of 10 from 1e2, once per entry of weight_raised_at.
+        let raised = res.weight_raised_at.len();
+        assert!(raised >= 1, "{:?}", res.history);
+        assert!(
+            (res.barrier_weight - 1e2 * 10f64.powi(raised as i32)).abs()
+                <= 1e-9 * res.barrier_weight
+        );
+        assert!(res.barrier_weight <= 1e6);
+        assert_rises_only_where_the_weight_grew(&res);
+        // The exterior penalty's violation shrinks about as 1/w: at least tenfold here.
+        let after = worst_violation(&chain, &res.q);
+        assert!(after < 0.1 * before, "{before} -> {after}");
+        // Growth stops at the maximum, and bad growth settings are refused by name.
+        for (bad, field) in [
+            (
+                IlqrSettings {
+                    barrier_growth: 0.5,
+                    ..growing.clone()
+                },
+                "ilqr.barrier_growth",
+            ),
+            (
+                IlqrSettings {
+                    max_barrier_weight: 10.0,
+                    ..growing.clone()
+                },
+                "ilqr.max_barrier_weight",
+            ),
+        ] {
+            assert!(matches!(
+                solve_ilqr(&p, &bad),
+                Err(Error::Settings(SettingsError::Invalid { field: f, .. })) if f == field
+            ));
+        }
+    }
+
     /// The recursive and the batch first steps of `p` agree to 1e-8 of their size (not zero).
     fn assert_passes_agree(p: &IlqrProblem<'_>) {
         let s = IlqrSettings::default();
@@ -942,11 +1047,7 @@ mod ilqr {
                 "{backward:?}: {:?}",
                 res.history
             );
-            assert!(
-                res.history.windows(2).all(|w| w[1] <= w[0]),
-                "{:?}",
-                res.history
-            );
+            assert_rises_only_where_the_weight_grew(&res);
             for q in &res.q {
                 chain.check(q.as_slice()).expect("within limits");
             }
@@ -981,11 +1082,13 @@ fn the_plan_job_plans_every_knot_and_names_bad_starts() {
     }
     assert_eq!(last.u, vec![0.0; 3], "no command from the last knot");
     assert_eq!(p.r, vec![settings.r; 3]);
-    assert!(
-        p.history.windows(2).all(|w| w[1] <= w[0]),
-        "{:?}",
-        p.history
-    );
+    for (i, w) in p.history.windows(2).enumerate() {
+        assert!(
+            w[1] <= w[0] || p.weight_raised_at.contains(&(i + 1)),
+            "{:?}",
+            p.history
+        );
+    }
     let parts = p.tracking_cost + p.effort_cost + p.barrier_cost;
     assert!((parts - p.cost).abs() <= 1e-9 * parts.max(1.0));
     // The JSON names the object's pose as DESIGN does.
