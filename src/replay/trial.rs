@@ -44,6 +44,9 @@ pub struct TrialSettings {
     pub impedance: ImpedanceSettings,
     /// The phase estimate.
     pub phase: PhaseSettings,
+    /// The iLQR of the open-loop plan (`--controller ilqr`, and the posture of
+    /// `[impedance] null_space = "plan"`).
+    pub ilqr: IlqrSettings,
     /// Where the object stands and where the robot starts. Default
     /// [`Placement::Upright`].
     pub placement: Placement,
@@ -61,6 +64,7 @@ impl Default for TrialSettings {
             tracking: TrackingSettings::default(),
             impedance: ImpedanceSettings::default(),
             phase: PhaseSettings::default(),
+            ilqr: IlqrSettings::default(),
             placement: Placement::default(),
             timeout: 1.5,
             settle_linear_speed: 0.01,
@@ -82,6 +86,7 @@ impl TrialSettings {
     pub fn validate(&self) -> Result<()> {
         self.impedance.validate()?;
         self.phase.validate()?;
+        self.ilqr.validate()?;
         let ratio = self.tracking.dt / self.impedance.dt;
         if !(ratio.is_finite() && ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9) {
             return Err(SettingsError::Invalid {
@@ -424,7 +429,7 @@ fn plan(
         r: vec![settings.tracking.r; setup.chain.dof()],
         q0: placed.q.clone(),
     };
-    let result = solve_ilqr(&problem, &IlqrSettings::default())?;
+    let result = solve_ilqr(&problem, &settings.ilqr)?;
     let q = result
         .q
         .iter()
