@@ -35,9 +35,9 @@
 //! `barrier_growth` (up to `max_barrier_weight`) and the iteration resumes from that plan with
 //! a fresh iteration budget (Nocedal and Wright, Numerical Optimization, Sec. 17.1). Within a
 //! weight the cost never increases; where the weight grows, the history records the same plan's
-//! cost under the new weight ([`IlqrResult::weight_raised_at`]). On the bundled grasps (50
-//! trials each, seed 0, `replay --controller ilqr`) this took the plans from 35-47 of 50 with
-//! `w = 1e4` and no growth to 40-50 (measured in the issue 23 note).
+//! cost under the new weight ([`IlqrResult::weight_raised_at`]). On the six bundled grasps (optimal,
+//! 50 trials each, seed 0, `replay --controller ilqr`) the plans succeed in 35-47 of 50 with
+//! `w = 1e4` held and 100 iterations, and in 40-48 with these defaults (README, Table 4).
 
 use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView, SMatrix, SVector, Vector3};
@@ -65,7 +65,7 @@ pub enum BackwardPass {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IlqrSettings {
-    /// Gauss-Newton iterations at most. Default 100.
+    /// Gauss-Newton iterations at most, for each barrier weight. Default 200.
     pub max_iterations: usize,
     /// Converged when the relative decrease of the cost falls below this. Default 1e-9.
     pub tolerance: f64,
@@ -139,7 +139,7 @@ impl IlqrSettings {
 impl Default for IlqrSettings {
     fn default() -> Self {
         Self {
-            max_iterations: 100,
+            max_iterations: 200,
             tolerance: 1e-9,
             armijo: 1e-4,
             max_halvings: 20,
