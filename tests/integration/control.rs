@@ -1451,3 +1451,31 @@ fn dls_at_a_limit_gives_the_clamped_joints_share_to_the_others() {
         .collect();
     assert_eq!(dls_step(&chain, &home, &twist, None, &settings), free);
 }
+
+#[test]
+fn trial_settings_files_set_the_plans_ilqr_and_name_a_bad_value() {
+    use geomimic::replay::TrialSettings;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("trial.toml");
+    std::fs::write(&path, "[ilqr]\nmax_iterations = 50\nbarrier_growth = 1.0\n").expect("write");
+    let s = TrialSettings::from_file(&path).expect("settings");
+    assert_eq!((s.ilqr.max_iterations, s.ilqr.barrier_growth), (50, 1.0));
+    // What the file leaves out keeps its default.
+    assert_eq!(
+        s.ilqr.barrier_weight,
+        geomimic::control::IlqrSettings::default().barrier_weight
+    );
+    std::fs::write(&path, "[ilqr]\nmax_barrier_weight = 1.0\n").expect("write");
+    assert!(matches!(
+        TrialSettings::from_file(&path),
+        Err(Error::Settings(SettingsError::Invalid {
+            field: "ilqr.max_barrier_weight",
+            ..
+        }))
+    ));
+    std::fs::write(&path, "[ilqr]\nbarrier = 1.0\n").expect("write");
+    assert!(matches!(
+        TrialSettings::from_file(&path),
+        Err(Error::Settings(SettingsError::Toml { .. }))
+    ));
+}
