@@ -782,85 +782,121 @@ pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<
     let n = problem.chain.dof();
     let steps = problem.track.knots.len();
     let mut weighted = settings.clone();
-    let mut u = vec![DVector::zeros(n); steps - 1];
-    let mut q = problem.rollout(&u);
-    let mut cost = problem.cost(&q, &u, &weighted)?;
-    let mut history = vec![cost.total()];
+    let u = vec![DVector::zeros(n); steps - 1];
+    let q = problem.rollout(&u);
+    let cost = problem.cost(&q, &u, &weighted)?;
+    let mut d = Descent {
+        history: vec![cost.total()],
+        q,
+        u,
+        cost,
+        iterations: 0,
+    };
     let mut weight_raised_at = Vec::new();
-    let mut status;
-    let mut iterations = 0;
     loop {
-        let settings = &weighted;
-        status = IlqrStatus::MaxIterations;
+        let status = d.iterate(problem, &weighted)?;
+        let next = weighted.barrier_weight * weighted.barrier_growth;
+        let leaves_limits = || {
+            d.q.iter()
+                .any(|qt| problem.chain.check(qt.as_slice()).is_err())
+        };
+        if next > weighted.barrier_weight && next <= weighted.max_barrier_weight && leaves_limits()
+        {
+            weighted.barrier_weight = next;
+            d.cost = problem.cost(&d.q, &d.u, &weighted)?;
+            weight_raised_at.push(d.history.len());
+            d.history.push(d.cost.total());
+            continue;
+        }
+        return Ok(IlqrResult {
+            tracking_cost: d.cost.tracking,
+            effort_cost: d.cost.effort,
+            barrier_cost: d.cost.barrier,
+            cost: d.cost.total(),
+            q: d.q,
+            u: d.u,
+            history: d.history,
+            iterations: d.iterations,
+            status,
+            barrier_weight: weighted.barrier_weight,
+            weight_raised_at,
+        });
+    }
+}
+
+/// A rolled-out plan: `q`, `u` and their cost.
+type Rollout = (Vec<DVector<f64>>, Vec<DVector<f64>>, Cost);
+
+/// The Gauss-Newton descent's state: the plan, its cost under the barrier weight in force, the
+/// cost history and the iterations run.
+struct Descent {
+    q: Vec<DVector<f64>>,
+    u: Vec<DVector<f64>>,
+    cost: Cost,
+    history: Vec<f64>,
+    iterations: usize,
+}
+
+impl Descent {
+    /// Up to `settings.max_iterations` Gauss-Newton steps, each with Armijo's line search;
+    /// how they ended.
+    fn iterate(
+        &mut self,
+        problem: &IlqrProblem<'_>,
+        settings: &IlqrSettings,
+    ) -> Result<IlqrStatus> {
         for _ in 0..settings.max_iterations {
-            iterations += 1;
-            let step = match problem.step(&q, &u, settings, settings.backward) {
+            self.iterations += 1;
+            let step = match problem.step(&self.q, &self.u, settings, settings.backward) {
                 Ok(step) => step,
                 Err(Error::NotPositiveDefinite { .. }) => {
-                    status = IlqrStatus::BackwardPassFailed;
-                    break;
+                    return Ok(IlqrStatus::BackwardPassFailed);
                 }
                 Err(e) => return Err(e),
             };
-            let predicted = step.predicted;
-            let mut alpha = 1.0;
-            let mut accepted = None;
-            for _ in 0..=settings.max_halvings {
-                let mut q_new = vec![q[0].clone()];
-                let mut u_new = Vec::with_capacity(u.len());
-                for t in 0..u.len() {
-                    let ut = &u[t] + step.k(t) * alpha + step.gain(t) * (&q_new[t] - &q[t]);
-                    let next = &q_new[t] + &ut * problem.dt;
-                    u_new.push(ut);
-                    q_new.push(next);
-                }
-                if let Ok(c) = problem.cost(&q_new, &u_new, settings)
-                    && c.total() <= cost.total() + settings.armijo * alpha * predicted.min(0.0)
-                {
-                    accepted = Some((q_new, u_new, c));
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            let Some((q_new, u_new, c)) = accepted else {
-                status = IlqrStatus::LineSearchFailed;
-                break;
+            let Some((q, u, c)) = self.line_search(problem, settings, &step) else {
+                return Ok(IlqrStatus::LineSearchFailed);
             };
-            let decrease = cost.total() - c.total();
-            q = q_new;
-            u = u_new;
-            cost = c;
-            history.push(cost.total());
-            if decrease <= settings.tolerance * cost.total().max(1e-300) {
-                status = IlqrStatus::Converged;
-                break;
+            let decrease = self.cost.total() - c.total();
+            self.q = q;
+            self.u = u;
+            self.cost = c;
+            self.history.push(self.cost.total());
+            if decrease <= settings.tolerance * self.cost.total().max(1e-300) {
+                return Ok(IlqrStatus::Converged);
             }
         }
-        let next = weighted.barrier_weight * weighted.barrier_growth;
-        if next > weighted.barrier_weight
-            && next <= weighted.max_barrier_weight
-            && q.iter()
-                .any(|qt| problem.chain.check(qt.as_slice()).is_err())
-        {
-            weighted.barrier_weight = next;
-            cost = problem.cost(&q, &u, &weighted)?;
-            weight_raised_at.push(history.len());
-            history.push(cost.total());
-        } else {
-            break;
-        }
+        Ok(IlqrStatus::MaxIterations)
     }
-    Ok(IlqrResult {
-        q,
-        u,
-        tracking_cost: cost.tracking,
-        effort_cost: cost.effort,
-        barrier_cost: cost.barrier,
-        cost: cost.total(),
-        history,
-        iterations,
-        status,
-        barrier_weight: weighted.barrier_weight,
-        weight_raised_at,
-    })
+
+    /// Armijo's rule on the nonlinear rollout `u_t' = u_t + alpha k_t + K_t (q_t' - q_t)`
+    /// (module docs): the plan and cost of the first `alpha = 1, 1/2, ...` with
+    /// `c(alpha) <= c(0) + armijo alpha Delta`; `None` after `max_halvings`.
+    fn line_search(
+        &self,
+        problem: &IlqrProblem<'_>,
+        settings: &IlqrSettings,
+        step: &Step,
+    ) -> Option<Rollout> {
+        let (q, u) = (&self.q, &self.u);
+        let mut alpha = 1.0;
+        for _ in 0..=settings.max_halvings {
+            let mut q_new = vec![q[0].clone()];
+            let mut u_new = Vec::with_capacity(u.len());
+            for t in 0..u.len() {
+                let ut = &u[t] + step.k(t) * alpha + step.gain(t) * (&q_new[t] - &q[t]);
+                let next = &q_new[t] + &ut * problem.dt;
+                u_new.push(ut);
+                q_new.push(next);
+            }
+            if let Ok(c) = problem.cost(&q_new, &u_new, settings)
+                && c.total()
+                    <= self.cost.total() + settings.armijo * alpha * step.predicted.min(0.0)
+            {
+                return Some((q_new, u_new, c));
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
 }
