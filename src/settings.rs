@@ -24,3 +24,31 @@ pub fn read_toml<T: DeserializeOwned>(path: &Path, what: &'static str) -> Result
         .into()
     })
 }
+
+/// `Ok` for a finite `value > 0`, else [`SettingsError::Invalid`] naming `field`:
+/// `must be positive, got <value>`.
+pub fn positive(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SettingsError::Invalid {
+            field,
+            reason: format!("must be positive, got {value}"),
+        }
+        .into())
+    }
+}
+
+/// `Ok` for a finite `value >= 0`, else [`SettingsError::Invalid`] naming `field`:
+/// `must be non-negative, got <value>`.
+pub fn non_negative(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(SettingsError::Invalid {
+            field,
+            reason: format!("must be non-negative, got {value}"),
+        }
+        .into())
+    }
+}

@@ -40,6 +40,7 @@
 //! `w = 1e4` held and 100 iterations, and in 40-48 with these defaults (README, Table 4).
 
 use crate::error::{Error, Result, SettingsError};
+use crate::settings::{non_negative, positive};
 use nalgebra::{DMatrix, DMatrixView, DVector, DVectorView, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -90,49 +91,34 @@ impl IlqrSettings {
     /// Checks ranges: a positive tolerance, Armijo's constant in (0, 1), a positive barrier
     /// weight no larger than its maximum, a growth of at least 1, a non-negative margin.
     pub fn validate(&self) -> Result<()> {
-        let invalid = |field, reason: String| Err(SettingsError::Invalid { field, reason }.into());
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(self.tolerance) {
-            return invalid(
-                "ilqr.tolerance",
-                format!("must be positive, got {}", self.tolerance),
-            );
-        }
+        positive("ilqr.tolerance", self.tolerance)?;
         if !(self.armijo > 0.0 && self.armijo < 1.0) {
-            return invalid(
-                "ilqr.armijo",
-                format!("must be in (0, 1), got {}", self.armijo),
-            );
+            return Err(SettingsError::Invalid {
+                field: "ilqr.armijo",
+                reason: format!("must be in (0, 1), got {}", self.armijo),
+            }
+            .into());
         }
-        if !positive(self.barrier_weight) {
-            return invalid(
-                "ilqr.barrier_weight",
-                format!("must be positive, got {}", self.barrier_weight),
-            );
-        }
+        positive("ilqr.barrier_weight", self.barrier_weight)?;
         if !(self.barrier_growth.is_finite() && self.barrier_growth >= 1.0) {
-            return invalid(
-                "ilqr.barrier_growth",
-                format!("must be at least 1, got {}", self.barrier_growth),
-            );
+            return Err(SettingsError::Invalid {
+                field: "ilqr.barrier_growth",
+                reason: format!("must be at least 1, got {}", self.barrier_growth),
+            }
+            .into());
         }
         if !(self.max_barrier_weight.is_finite() && self.max_barrier_weight >= self.barrier_weight)
         {
-            return invalid(
-                "ilqr.max_barrier_weight",
-                format!(
+            return Err(SettingsError::Invalid {
+                field: "ilqr.max_barrier_weight",
+                reason: format!(
                     "must be at least the barrier weight {}, got {}",
                     self.barrier_weight, self.max_barrier_weight
                 ),
-            );
+            }
+            .into());
         }
-        if !(self.barrier_margin.is_finite() && self.barrier_margin >= 0.0) {
-            return invalid(
-                "ilqr.barrier_margin",
-                format!("must be non-negative, got {}", self.barrier_margin),
-            );
-        }
-        Ok(())
+        non_negative("ilqr.barrier_margin", self.barrier_margin)
     }
 }
 

@@ -32,6 +32,7 @@
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
 
 use crate::error::{Result, SettingsError};
+use crate::settings::{non_negative, positive};
 use nalgebra::{DVector, Matrix6, Matrix6xX, UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -127,28 +128,10 @@ impl ImpedanceSettings {
                 format!("must be positive, got {:?}", self.inertia),
             );
         }
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad("impedance.dt", format!("must be positive, got {}", self.dt));
-        }
-        if !(self.dls_damping.is_finite() && self.dls_damping > 0.0) {
-            return bad(
-                "impedance.dls_damping",
-                format!("must be positive, got {}", self.dls_damping),
-            );
-        }
-        if !(self.plan_period.is_finite() && self.plan_period > 0.0) {
-            return bad(
-                "impedance.plan_period",
-                format!("must be positive, got {}", self.plan_period),
-            );
-        }
-        if !(self.null_space_gain.is_finite() && self.null_space_gain >= 0.0) {
-            return bad(
-                "impedance.null_space_gain",
-                format!("must be non-negative, got {}", self.null_space_gain),
-            );
-        }
-        Ok(())
+        positive("impedance.dt", self.dt)?;
+        positive("impedance.dls_damping", self.dls_damping)?;
+        positive("impedance.plan_period", self.plan_period)?;
+        non_negative("impedance.null_space_gain", self.null_space_gain)
     }
 }
 

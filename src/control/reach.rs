@@ -60,9 +60,7 @@ impl ReachSettings {
         let bad = |field: &'static str, reason: String| {
             Err(SettingsError::Invalid { field, reason }.into())
         };
-        if !(self.dt.is_finite() && self.dt > 0.0) {
-            return bad("dt", format!("must be positive, got {}", self.dt));
-        }
+        crate::settings::positive("dt", self.dt)?;
         if !(self.duration.is_finite() && self.duration >= self.dt) {
             return bad(
                 "duration",
@@ -90,9 +88,7 @@ impl ReachSettings {
                 format!("entries must be finite and non-negative, got {v}"),
             );
         }
-        if !(self.r.is_finite() && self.r > 0.0) {
-            return bad("r", format!("must be positive, got {}", self.r));
-        }
+        crate::settings::positive("r", self.r)?;
         Ok(())
     }
 }

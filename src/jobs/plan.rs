@@ -46,14 +46,7 @@ impl PlanSettings {
             }
             .into());
         }
-        if !(self.r.is_finite() && self.r > 0.0) {
-            return Err(SettingsError::Invalid {
-                field: "r",
-                reason: format!("must be positive, got {}", self.r),
-            }
-            .into());
-        }
-        Ok(())
+        crate::settings::positive("r", self.r)
     }
 }
 

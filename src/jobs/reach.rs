@@ -66,9 +66,7 @@ impl ReachStudy {
         if self.starts == 0 {
             return invalid("starts", "must be at least 1".into());
         }
-        if !(self.spread.is_finite() && self.spread > 0.0) {
-            return invalid("spread", format!("must be positive, got {}", self.spread));
-        }
+        crate::settings::positive("spread", self.spread)?;
         if self.weightings.is_empty() {
             return invalid("q", "no weighting".into());
         }

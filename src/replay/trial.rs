@@ -103,13 +103,7 @@ impl TrialSettings {
             ("settle_linear_speed", self.settle_linear_speed),
             ("settle_angular_speed", self.settle_angular_speed),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SettingsError::Invalid {
-                    field,
-                    reason: format!("must be positive, got {v}"),
-                }
-                .into());
-            }
+            crate::settings::positive(field, v)?;
         }
         Ok(())
     }

@@ -153,12 +153,7 @@ impl AnalysisSettings {
         if self.stages == 0 {
             return bad("stages", "must be at least 1".into());
         }
-        if !(self.regularization.is_finite() && self.regularization > 0.0) {
-            return bad(
-                "regularization",
-                format!("must be positive, got {}", self.regularization),
-            );
-        }
+        crate::settings::positive("regularization", self.regularization)?;
         if self.reference_points < 2 {
             return bad("reference_points", "must be at least 2".into());
         }

@@ -827,6 +827,16 @@ mod ilqr {
 
     /// The Panda from home tracking `track` (object frame = world frame), `dt` 0.05 s, `R = r I`.
     fn problem<'a>(chain: &'a Chain, track: &'a Track, r: f64) -> IlqrProblem<'a> {
+        problem_from(chain, track, PANDA_HOME.to_vec(), r)
+    }
+
+    /// `chain` from `q0` tracking `track` (object frame = world frame), `dt` 0.05 s, `R = r I`.
+    fn problem_from<'a>(
+        chain: &'a Chain,
+        track: &'a Track,
+        q0: Vec<f64>,
+        r: f64,
+    ) -> IlqrProblem<'a> {
         IlqrProblem {
             chain,
             track,
@@ -835,8 +845,8 @@ mod ilqr {
                 orientation: UnitQuaternion::identity(),
             },
             dt: 0.05,
-            r: vec![r; 7],
-            q0: PANDA_HOME.to_vec(),
+            r: vec![r; q0.len()],
+            q0,
         }
     }
 
@@ -923,17 +933,7 @@ mod ilqr {
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let target = frame_pose(&chain, &[0.3, 0.8, 3.3]);
         let t = track(&target, 40, 0.0, 1e6);
-        let p = IlqrProblem {
-            chain: &chain,
-            track: &t,
-            world_t_object: Pose3 {
-                position: Vector3::zeros(),
-                orientation: UnitQuaternion::identity(),
-            },
-            dt: 0.05,
-            r: vec![1e-2; 3],
-            q0: PLANAR_HOME.to_vec(),
-        };
+        let p = problem_from(&chain, &t, PLANAR_HOME.to_vec(), 1e-2);
         let fixed = IlqrSettings {
             barrier_weight: 1e2,
             barrier_growth: 1.0,
@@ -1015,17 +1015,7 @@ mod ilqr {
         let q0 = PANDA_HOME[..6].to_vec();
         let target = frame_pose(&chain, &[0.2, -0.4, 0.1, -2.0, 0.2, 1.6]);
         let t = track(&target, 12, 10.0, 1000.0);
-        let p = IlqrProblem {
-            chain: &chain,
-            track: &t,
-            world_t_object: Pose3 {
-                position: Vector3::zeros(),
-                orientation: UnitQuaternion::identity(),
-            },
-            dt: 0.05,
-            r: vec![0.05; 6],
-            q0,
-        };
+        let p = problem_from(&chain, &t, q0, 0.05);
         assert_passes_agree(&p);
     }
 
