@@ -3,12 +3,19 @@
 //!
 //! State `q_t` (joint angles), control `u_t = qdot_t`, dynamics `q_{t+1} = q_t + u_t dt`, cost
 //!
-//! `c = sum_t |r_t(q_t)|^2_{Q_t} + sum_t u_t^T R u_t + sum_t b(q_t)`,
+//! `c = sum_t |r_t(q_t)|^2_{Q_t} + sum_t u_t^T R u_t + sum_t b(q_t) + sum_t b_u(u_t)`,
 //!
 //! with the residual `r_t(q) = Log_{mu_t}(phi_{n_t}(T_wo^-1 FK(q)))` of knot `t` in its system
-//! `n_t` (tangent coordinates at the reference `mu_t`, the pose in the object frame) and the
+//! `n_t` (tangent coordinates at the reference `mu_t`, the pose in the object frame), the
 //! joint-limit barrier `b(q) = w sum_j (max(0, lo_j + m - q_j)^2 + max(0, q_j - hi_j + m)^2)`
-//! (margin `m`, weight `w`).
+//! (margin `m`, weight `w`) and the speed barrier `b_u(u) = w sum_j max(0, |u_j| - (v_j - m))^2`
+//! over the joints' speed limits `v_j` (the URDF's `velocity`; the Panda's 2.175 rad/s on
+//! joints 1-4 and 2.61 rad/s on 5-7). Without the speed barrier a plan is free to move as fast
+//! as the tracking asks, since `R` is small: on the baseball (optimal, 50 trials, seed 0) every
+//! plan moved some joint 24-129 times faster than its limit (joint 7 by 3.6 rad in 0.19 s), so
+//! the plans could not be run on an arm, and 44 of them succeeded. With it the plans keep to
+//! the limits (the largest excess 1.1 times a limit, where the weight stops growing) and 42
+//! succeed; on the bowl, whose plans stalled in a slow descent, 49 against 40.
 //!
 //! **Gauss-Newton.** Around the current trajectory, `r_t(q + dq) ~ r_t + J_t dq` with the
 //! residual Jacobian by the chain rule, `J_t = D_t Ad J_geo(q_t)`: the geometric Jacobian (world
@@ -16,7 +23,8 @@
 //! of the coordinate map and of `Log` with respect to a twist of the pose (central differences
 //! of that cheap map, step 1e-6). The quadratic model
 //! `sum (r_t + J_t dq_t)^T Q_t (r_t + J_t dq_t) + (u_t + du_t)^T R (u_t + du_t)` plus the
-//! barrier's Gauss-Newton model is minimised over `du` subject to `dq_{t+1} = dq_t + dt du_t`,
+//! barriers' Gauss-Newton models (each active term `w e^2` contributes `2 w` to the Hessian's
+//! diagonal and `2 w e de/dx` to the gradient) is minimised over `du` subject to `dq_{t+1} = dq_t + dt du_t`,
 //! `dq_0 = 0`:
 //! - **recursive** (the backward Riccati pass with affine terms): `k_t`, `K_t` and the step
 //!   `du_t = alpha k_t + K_t dq_t`;
@@ -31,13 +39,15 @@
 //!
 //! **Penalty continuation.** The barrier is an exterior penalty: a weight too small lets the
 //! tracking pull joints past their limits, one too large from the start slows the descent. The
-//! iteration starts with `w`; while the plan it ends with leaves a joint's limits, `w` grows by
+//! iteration starts with `w`; while the plan it ends with leaves a joint's limits (a position
+//! outside its range or a velocity beyond its speed limit), `w` grows by
 //! `barrier_growth` (up to `max_barrier_weight`) and the iteration resumes from that plan with
 //! a fresh iteration budget (Nocedal and Wright, Numerical Optimization, Sec. 17.1). Within a
 //! weight the cost never increases; where the weight grows, the history records the same plan's
 //! cost under the new weight ([`IlqrResult::weight_raised_at`]). On the six bundled grasps (optimal,
 //! 50 trials each, seed 0, `replay --controller ilqr`) the plans succeed in 35-47 of 50 with
-//! `w = 1e4` held and 100 iterations, and in 40-48 with these defaults (README, Table 4).
+//! `w = 1e4` held and 100 iterations, in 40-48 with these defaults before the speed barrier,
+//! and in 42-49 with it (README, Table 4).
 
 use crate::error::{Error, Result, SettingsError};
 use crate::settings::{non_negative, positive};
@@ -81,8 +91,12 @@ pub struct IlqrSettings {
     pub barrier_growth: f64,
     /// The largest `w` the growth reaches. Default 1e6.
     pub max_barrier_weight: f64,
-    /// Barrier margin `m` inside each limit (rad or m). Default 0.05.
+    /// Barrier margin `m` inside each limit (rad or m; rad/s or m/s for the speed limits).
+    /// Default 0.05.
     pub barrier_margin: f64,
+    /// Whether the barrier also keeps the joint velocities `u_t` within the joints' speed limits
+    /// (module docs). Default true; false plans without them (the plans before the limits).
+    pub joint_speed_limits: bool,
     /// The backward pass. Default recursive.
     pub backward: BackwardPass,
 }
@@ -133,6 +147,7 @@ impl Default for IlqrSettings {
             barrier_growth: 10.0,
             max_barrier_weight: 1e6,
             barrier_margin: 0.05,
+            joint_speed_limits: true,
             backward: BackwardPass::Recursive,
         }
     }
@@ -239,11 +254,15 @@ impl Step {
     }
 }
 
-/// The knots' quadratic models `(H_t, g_t)`, stored flat (`H_t` column-major).
+/// The knots' quadratic models `(H_t, g_t)` in the state, stored flat (`H_t` column-major),
+/// and the controls' diagonal models `(diag H^u_t, g^u_t)` of the effort and the speed barrier:
+/// `H^u_t = 2 R + diag(b_u'')`, `g^u_t = 2 R u_t + b_u'`.
 struct Models {
     n: usize,
     h: Vec<f64>,
     g: Vec<f64>,
+    hu: Vec<f64>,
+    gu: Vec<f64>,
 }
 
 impl Models {
@@ -258,6 +277,14 @@ impl Models {
 
     fn g(&self, t: usize) -> DVectorView<'_, f64> {
         DVectorView::from_slice(&self.g[t * self.n..(t + 1) * self.n], self.n)
+    }
+
+    fn hu(&self, t: usize) -> &[f64] {
+        &self.hu[t * self.n..(t + 1) * self.n]
+    }
+
+    fn gu(&self, t: usize) -> &[f64] {
+        &self.gu[t * self.n..(t + 1) * self.n]
     }
 }
 
@@ -387,6 +414,52 @@ impl<'a> IlqrProblem<'a> {
         b
     }
 
+    /// The speed barrier of the controls `u` (module docs):
+    /// `b_u(u) = w sum_j max(0, |u_j| - (v_j - m))^2` over the joints with a speed limit `v_j`,
+    /// with `derivatives(j, b_u', b_u'')` per joint; 0 without [`IlqrSettings::joint_speed_limits`].
+    fn speed_barrier(
+        &self,
+        u: &[f64],
+        settings: &IlqrSettings,
+        mut derivatives: impl FnMut(usize, f64, f64),
+    ) -> f64 {
+        let mut b = 0.0;
+        let (w, m) = (settings.barrier_weight, settings.barrier_margin);
+        for (i, (joint, &ui)) in self.chain.joints.iter().zip(u).enumerate() {
+            let (mut g, mut h) = (0.0, 0.0);
+            if let Some(v) = joint.speed_limit().filter(|_| settings.joint_speed_limits) {
+                let excess = ui.abs() - (v - m).max(0.0);
+                if excess > 0.0 {
+                    b += w * excess * excess;
+                    g = 2.0 * w * excess * ui.signum();
+                    h = 2.0 * w;
+                }
+            }
+            derivatives(i, g, h);
+        }
+        b
+    }
+
+    /// Whether a plan leaves the joints' limits: a position outside its range, or with
+    /// [`IlqrSettings::joint_speed_limits`] a velocity beyond its speed limit.
+    pub fn leaves_limits(
+        &self,
+        q: &[DVector<f64>],
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+    ) -> bool {
+        let too_fast = |ut: &DVector<f64>| {
+            settings.joint_speed_limits
+                && self
+                    .chain
+                    .joints
+                    .iter()
+                    .zip(ut.iter())
+                    .any(|(j, v)| j.speed_limit().is_some_and(|limit| v.abs() > limit))
+        };
+        q.iter().any(|qt| self.chain.check(qt.as_slice()).is_err()) || u.iter().any(too_fast)
+    }
+
     /// The cost of a trajectory.
     pub fn cost(
         &self,
@@ -406,6 +479,7 @@ impl<'a> IlqrProblem<'a> {
         }
         for ut in u {
             c.effort += ut.iter().zip(&self.r).map(|(v, r)| r * v * v).sum::<f64>();
+            c.barrier += self.speed_barrier(ut.as_slice(), settings, |_, _, _| {});
         }
         Ok(c)
     }
@@ -471,7 +545,7 @@ impl<'a> IlqrProblem<'a> {
     }
 
     /// The gradient of the cost with respect to the controls `u` (for tests and diagnostics):
-    /// `dc/du_s = 2 R u_s + dt sum_{t > s} (2 J_t^T Q_t r_t + grad b(q_t))`.
+    /// `dc/du_s = 2 R u_s + grad b_u(u_s) + dt sum_{t > s} (2 J_t^T Q_t r_t + grad b(q_t))`.
     pub fn gradient(
         &self,
         q: &[DVector<f64>],
@@ -490,7 +564,9 @@ impl<'a> IlqrProblem<'a> {
         let mut acc = DVector::zeros(n);
         for s in (0..u.len()).rev() {
             acc += &g_q[s + 1];
-            out[s] = DVector::from_fn(n, |i, _| 2.0 * self.r[i] * u[s][i]) + &acc * self.dt;
+            let mut speed = DVector::zeros(n);
+            self.speed_barrier(u[s].as_slice(), settings, |i, g, _| speed[i] = g);
+            out[s] = DVector::from_fn(n, |i, _| 2.0 * self.r[i] * u[s][i]) + speed + &acc * self.dt;
         }
         Ok(out)
     }
@@ -513,27 +589,42 @@ impl<'a> IlqrProblem<'a> {
         settings: &IlqrSettings,
         backward: BackwardPass,
     ) -> Result<Step> {
-        let models = self.models(q, settings)?;
+        let models = self.models(q, u, settings)?;
         match backward {
             // The Panda: the same recursion on fixed-size 7 x 7 matrices (unrolled).
-            BackwardPass::Recursive if models.n == 7 => {
-                riccati_fixed::<7>(&models, u, &self.r, self.dt)
-            }
-            BackwardPass::Recursive => riccati_dynamic(&models, u, &self.r, self.dt),
-            BackwardPass::Batch => batch_step(&models, u, &self.r, self.dt),
+            BackwardPass::Recursive if models.n == 7 => riccati_fixed::<7>(&models, self.dt),
+            BackwardPass::Recursive => riccati_dynamic(&models, self.dt),
+            BackwardPass::Batch => batch_step(&models, self.dt),
         }
     }
 
     /// The Gauss-Newton model `(H_t, g_t)` of the tracking and barrier costs at every knot of
-    /// the trajectory `q`.
-    fn models(&self, q: &[DVector<f64>], settings: &IlqrSettings) -> Result<Models> {
+    /// the trajectory `q`, and the controls' model of the effort and the speed barrier at `u`.
+    fn models(
+        &self,
+        q: &[DVector<f64>],
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+    ) -> Result<Models> {
         let n = self.chain.dof();
         let steps = q.len();
         let mut models = Models {
             n,
             h: vec![0.0; steps * n * n],
             g: vec![0.0; steps * n],
+            hu: vec![0.0; u.len() * n],
+            gu: vec![0.0; u.len() * n],
         };
+        for (t, ut) in u.iter().enumerate() {
+            let (hu, gu) = (
+                &mut models.hu[t * n..(t + 1) * n],
+                &mut models.gu[t * n..(t + 1) * n],
+            );
+            self.speed_barrier(ut.as_slice(), settings, |i, g, h| {
+                hu[i] = 2.0 * self.r[i] + h;
+                gu[i] = 2.0 * self.r[i] * ut[i] + g;
+            });
+        }
         let mut l = self.workspace();
         for (t, qt) in q.iter().enumerate() {
             self.linearise(t, qt.as_slice(), settings, &mut l)?;
@@ -555,10 +646,33 @@ impl<'a> IlqrProblem<'a> {
         settings: &IlqrSettings,
         backward: BackwardPass,
     ) -> Result<Vec<DVector<f64>>> {
-        self.validate()?;
         let u = vec![DVector::zeros(self.chain.dof()); self.track.knots.len() - 1];
-        let q = self.rollout(&u);
-        let step = self.step(&q, &u, settings, backward)?;
+        self.step_from(&u, settings, backward)
+    }
+
+    /// The Gauss-Newton step's open-loop control change `du` from the controls `u` (one per
+    /// knot but the last), by the given backward pass (for the tests that both passes agree
+    /// where the speed barrier is active).
+    pub fn step_from(
+        &self,
+        u: &[DVector<f64>],
+        settings: &IlqrSettings,
+        backward: BackwardPass,
+    ) -> Result<Vec<DVector<f64>>> {
+        self.validate()?;
+        let n = self.chain.dof();
+        if u.len() + 1 != self.track.knots.len() || u.iter().any(|ut| ut.len() != n) {
+            return Err(SettingsError::Invalid {
+                field: "u",
+                reason: format!(
+                    "needs {} controls of {n} values (one per knot but the last)",
+                    self.track.knots.len() - 1
+                ),
+            }
+            .into());
+        }
+        let q = self.rollout(u);
+        let step = self.step(&q, u, settings, backward)?;
         // Linear rollout of du_t = k_t + K_t dq_t.
         let mut dq = DVector::zeros(self.chain.dof());
         let mut out = Vec::with_capacity(u.len());
@@ -602,12 +716,11 @@ fn back_fixed<const N: usize, const C: usize>(l: &SMatrix<f64, N, N>, b: &mut SM
 
 /// The Riccati recursion of the backward pass on dynamically sized matrices, for any number
 /// of joints (the Panda's 7 take [`riccati_fixed`]).
-fn riccati_dynamic(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result<Step> {
+fn riccati_dynamic(models: &Models, dt: f64) -> Result<Step> {
     let n = models.n;
-    let steps = u.len() + 1;
-    let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(r)) * 2.0;
-    // With A = I and B = dt I: Q_uu = R + dt^2 S = L L^T, Q_ux = dt S,
-    // Q_u = R u + dt s; with W = L^-1 S:
+    let steps = models.hu.len() / n + 1;
+    // With A = I and B = dt I: Q_uu = H^u + dt^2 S = L L^T, Q_ux = dt S,
+    // Q_u = g^u + dt s; with W = L^-1 S:
     // k = -Q_uu^-1 Q_u, K = -dt L^-T W, s <- g + s + dt S k,
     // S <- H + S - dt^2 S Q_uu^-1 S = H + S - dt^2 W^T W (symmetric by construction).
     let mut s_mat = models.h(steps - 1).into_owned();
@@ -624,9 +737,9 @@ fn riccati_dynamic(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> R
         quu *= dt * dt;
         qu.copy_from(&s_vec);
         qu *= dt;
-        for i in 0..n {
-            quu[(i, i)] += rdiag[(i, i)];
-            qu[i] += rdiag[(i, i)] * u[t][i];
+        for (i, (&h, &g)) in models.hu(t).iter().zip(models.gu(t)).enumerate() {
+            quu[(i, i)] += h;
+            qu[i] += g;
         }
         if !cholesky_in_place(&mut quu) {
             return Err(Error::NotPositiveDefinite { dimension: n });
@@ -665,10 +778,9 @@ fn riccati_dynamic(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> R
 
 /// The batch step: the whole open-loop control change `du` from one dense solve of the
 /// model's normal equations (faer's Cholesky), `K_t = 0`.
-fn batch_step(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result<Step> {
+fn batch_step(models: &Models, dt: f64) -> Result<Step> {
     let n = models.n;
-    let steps = u.len() + 1;
-    let rdiag = DMatrix::from_diagonal(&DVector::from_column_slice(r)) * 2.0;
+    let steps = models.hu.len() / n + 1;
     use faer::Mat;
     use faer::linalg::solvers::Solve;
     let nu = (steps - 1) * n;
@@ -688,12 +800,16 @@ fn batch_step(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result
             let blk = &suffix_h[s1.max(s2) + 1] * (dt * dt);
             for i in 0..n {
                 for j in 0..n {
-                    a[(s1 * n + i, s2 * n + j)] =
-                        blk[(i, j)] + if s1 == s2 { rdiag[(i, j)] } else { 0.0 };
+                    a[(s1 * n + i, s2 * n + j)] = blk[(i, j)]
+                        + if s1 == s2 && i == j {
+                            models.hu(s1)[i]
+                        } else {
+                            0.0
+                        };
                 }
             }
         }
-        let g = &suffix_g[s1 + 1] * dt + &rdiag * &u[s1];
+        let g = &suffix_g[s1 + 1] * dt + DVectorView::from_slice(models.gu(s1), n);
         for i in 0..n {
             b[(s1 * n + i, 0)] = g[i];
         }
@@ -714,17 +830,12 @@ fn batch_step(models: &Models, u: &[DVector<f64>], r: &[f64], dt: f64) -> Result
 
 /// The recursive backward pass of [`IlqrProblem`] (module docs) on `N x N` fixed-size
 /// matrices: `Q_uu = R + dt^2 S = L L^T`, `W = L^-1 S`, `k = -Q_uu^-1 Q_u`, `K = -dt L^-T W`,
-/// `s <- g + s + dt S k`, `S <- H + S - dt^2 W^T W`. `r` holds the diagonal of `R / 2`.
-fn riccati_fixed<const N: usize>(
-    models: &Models,
-    u: &[DVector<f64>],
-    r: &[f64],
-    dt: f64,
-) -> Result<Step> {
-    let steps = u.len() + 1;
+/// `s <- g + s + dt S k`, `S <- H + S - dt^2 W^T W`, with `H^u_t` and `g^u_t` the controls'
+/// model ([`Models`]).
+fn riccati_fixed<const N: usize>(models: &Models, dt: f64) -> Result<Step> {
+    let steps = models.hu.len() / N + 1;
     let m = |t: usize| SMatrix::<f64, N, N>::from_column_slice(models.h_slice(t));
     let v = |a: &[f64]| SVector::<f64, N>::from_column_slice(a);
-    let r2 = SVector::<f64, N>::from_fn(|i, _| 2.0 * r[i]);
     let not_pd = || Error::NotPositiveDefinite { dimension: N };
     let mut s_mat = m(steps - 1);
     let mut s_vec = v(&models.g[(steps - 1) * N..]);
@@ -733,10 +844,10 @@ fn riccati_fixed<const N: usize>(
     let mut predicted = 0.0;
     for t in (0..steps - 1).rev() {
         let mut quu = s_mat * (dt * dt);
-        for i in 0..N {
-            quu[(i, i)] += r2[i];
+        for (i, h) in models.hu(t).iter().enumerate() {
+            quu[(i, i)] += h;
         }
-        let qu = s_vec * dt + r2.component_mul(&v(u[t].as_slice()));
+        let qu = s_vec * dt + v(models.gu(t));
         let l = quu.cholesky().ok_or_else(not_pd)?.unpack();
         let mut k = qu;
         forward_fixed(&l, &mut k);
@@ -782,10 +893,7 @@ pub fn solve_ilqr(problem: &IlqrProblem<'_>, settings: &IlqrSettings) -> Result<
     loop {
         let status = d.iterate(problem, &weighted)?;
         let next = weighted.barrier_weight * weighted.barrier_growth;
-        let leaves_limits = || {
-            d.q.iter()
-                .any(|qt| problem.chain.check(qt.as_slice()).is_err())
-        };
+        let leaves_limits = || problem.leaves_limits(&d.q, &d.u, &weighted);
         if next > weighted.barrier_weight && next <= weighted.max_barrier_weight && leaves_limits()
         {
             weighted.barrier_weight = next;

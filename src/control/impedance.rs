@@ -30,6 +30,16 @@
 //! ([`NULL_SPACE_EPS`]): its eigenvalues `eps / (sigma^2 + eps)` lie in (0, 1] whatever the
 //! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
+//!
+//! **Joint speed limits.** A real arm refuses joint velocities beyond its limits (libfranka
+//! aborts the motion with a velocity violation), so the replay keeps to them: where the step's
+//! `qdot` exceeds a joint's limit `v_j` (the URDF's `velocity`; the Panda's 2.175 rad/s on
+//! joints 1-4 and 2.61 rad/s on 5-7), the whole step is scaled by
+//! `s = min(1, min_j v_j / |qdot_j|)` ([`Chain::speed_scale`]): `q <- q + s dt qdot`. The
+//! direction is kept, so the end effector stays on its path and slows down, and the simulated
+//! twist is scaled with it (`v <- s v`), so that the damping acts on the speed the arm really
+//! has. Without the limit the recorded Table-4 trials of the baseball exceeded them by a
+//! factor of 1.1-5.4, and in more than half of the steps of some trials.
 
 use crate::error::{Result, SettingsError};
 use crate::settings::{non_negative, positive};
@@ -85,6 +95,10 @@ pub struct ImpedanceSettings {
     /// The time between the knots of the posture plan of [`NullSpace::Plan`], s. Default 0.1
     /// (a tenth of the knots of one per command period: the posture changes slowly).
     pub plan_period: f64,
+    /// Whether the joints keep to their speed limits (the URDF's `velocity`; module docs,
+    /// "Joint speed limits"). Default true; false lets the joints move as fast as the damped
+    /// least squares asks (the replays before the limits, for comparison).
+    pub joint_speed_limits: bool,
 }
 
 impl Default for ImpedanceSettings {
@@ -98,6 +112,7 @@ impl Default for ImpedanceSettings {
             null_space_gain: 1.0,
             null_space: NullSpace::Home,
             plan_period: 0.1,
+            joint_speed_limits: true,
         }
     }
 }
@@ -227,7 +242,8 @@ pub struct Period<'a> {
 /// One command period of the closed loop, shared by the replays and the guided trials:
 /// `period.steps` impedance steps of `settings.dt` towards the command with its stiffness under
 /// its external wrench, the joints following each step's twist by damped least squares within
-/// their limits ([`dls_step`]) with the period's null-space attractor.
+/// their limits ([`dls_step`]) with the period's null-space attractor, and within their speed
+/// limits ([`ImpedanceSettings::joint_speed_limits`], module docs).
 pub fn follow_command(
     chain: &Chain,
     arm: &mut Arm,
@@ -246,8 +262,25 @@ pub fn follow_command(
             &period.wrench,
             settings,
         );
-        arm.q = dls_step(chain, &arm.q, &next.twist, period.null_target, settings);
-        arm.twist = next.twist;
+        let q = dls_step(chain, &arm.q, &next.twist, period.null_target, settings);
+        let scale = if settings.joint_speed_limits {
+            let qdot: Vec<f64> = q
+                .iter()
+                .zip(&arm.q)
+                .map(|(a, b)| (a - b) / settings.dt)
+                .collect();
+            chain.speed_scale(&qdot)
+        } else {
+            1.0
+        };
+        if scale < 1.0 {
+            for (qi, target) in arm.q.iter_mut().zip(&q) {
+                *qi += scale * (target - *qi);
+            }
+        } else {
+            arm.q = q;
+        }
+        arm.twist = next.twist * scale;
     }
 }
 

@@ -140,6 +140,18 @@ impl Chain {
         self.joints.iter().map(|j| j.name.as_str()).collect()
     }
 
+    /// The largest factor `s` in `(0, 1]` that brings the joint velocities `qdot` within the
+    /// joints' speed limits: `s = min(1, min_j v_j / |qdot_j|)` over the joints with a limit
+    /// ([`Joint::speed_limit`]). Scaling every joint by the same `s` keeps the direction of the
+    /// motion, so the end effector stays on its path and only slows down.
+    pub fn speed_scale(&self, qdot: &[f64]) -> f64 {
+        self.joints
+            .iter()
+            .zip(qdot)
+            .filter_map(|(j, &v)| j.speed_limit().map(|limit| limit / v.abs()))
+            .fold(1.0, f64::min)
+    }
+
     /// Checks that `q` has one finite value per joint, each within its limits.
     pub fn check(&self, q: &[f64]) -> Result<()> {
         if q.len() != self.dof() {

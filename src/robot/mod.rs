@@ -139,6 +139,12 @@ impl Joint {
         let (lo, hi) = self.bounds();
         q.is_finite() && q >= lo && q <= hi
     }
+
+    /// The speed limit `|qdot| <= v` (rad/s or m/s): the URDF's `velocity`, or `None` where
+    /// it is not positive (URDF leaves it 0 when unknown).
+    pub fn speed_limit(&self) -> Option<f64> {
+        (self.velocity.is_finite() && self.velocity > 0.0).then_some(self.velocity)
+    }
 }
 
 /// A robot: its links and joints.

@@ -630,8 +630,8 @@ mod phase {
 
 mod impedance {
     use geomimic::control::{
-        Damping, EndEffector, ImpedanceSettings, dls_step, dls_velocities, frame_pose,
-        impedance_step, pose_error,
+        Arm, Damping, EndEffector, ImpedanceSettings, Period, dls_step, dls_velocities,
+        follow_command, frame_pose, impedance_step, pose_error,
     };
     use geomimic::coords::Pose3;
     use geomimic::robot::{PANDA_HOME, Robot};
@@ -644,6 +644,70 @@ mod impedance {
             pose,
             twist: Vector6::zeros(),
         }
+    }
+
+    /// A command 90 degrees about the flange axis and 30 cm away from the home pose pulls the
+    /// free arm's joints beyond their speed limits in its first 100 ms. With the limits on, no
+    /// joint moves more than `v_j dt` in any 1 ms step (the Panda's 2.175 and 2.61 rad/s), and the
+    /// arm still closes most of the error over 2 s: the motion is slowed, not stopped.
+    #[test]
+    fn the_closed_loop_keeps_to_the_joints_speed_limits() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let home = frame_pose(&chain, &PANDA_HOME);
+        let command = Pose3 {
+            position: home.position + Vector3::new(0.0, 0.3, -0.1),
+            orientation: home.orientation
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2),
+        };
+        let period = |steps| Period {
+            command,
+            stiffness: ImpedanceSettings::default().stiffness,
+            wrench: Vector6::zeros(),
+            null_target: Some(&PANDA_HOME),
+            steps,
+        };
+        // The largest |dq_j| / (v_j dt) over 100 single steps.
+        let fastest = |s: &ImpedanceSettings| {
+            let mut arm = Arm::at_rest(&PANDA_HOME);
+            let mut worst: f64 = 0.0;
+            for _ in 0..100 {
+                let before = arm.q.clone();
+                follow_command(&chain, &mut arm, &period(1), s);
+                for ((j, a), b) in chain.joints.iter().zip(&arm.q).zip(&before) {
+                    let limit = j.speed_limit().expect("the Panda's limits");
+                    worst = worst.max((a - b).abs() / (limit * s.dt));
+                }
+            }
+            worst
+        };
+        let free = ImpedanceSettings {
+            joint_speed_limits: false,
+            ..ImpedanceSettings::default()
+        };
+        assert!(fastest(&free) > 1.2, "{}", fastest(&free));
+        let limited = ImpedanceSettings::default();
+        assert!(fastest(&limited) <= 1.0 + 1e-9, "{}", fastest(&limited));
+        let mut arm = Arm::at_rest(&PANDA_HOME);
+        let start = pose_error(&command, &home).norm();
+        follow_command(&chain, &mut arm, &period(2000), &limited);
+        let end = pose_error(&command, &frame_pose(&chain, &arm.q)).norm();
+        assert!(end < 0.1 * start, "{start} -> {end}");
+    }
+
+    /// `speed_scale` is `min(1, min_j v_j / |qdot_j|)`: by hand on the Panda's limits.
+    #[test]
+    fn the_speed_scale_is_the_tightest_joints_ratio() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        assert_eq!(chain.speed_scale(&[0.0; 7]), 1.0);
+        assert_eq!(
+            chain.speed_scale(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 2.6]),
+            1.0
+        );
+        // Joint 2 at twice its 2.175 rad/s, joint 7 at 1.5 times its 2.61 rad/s.
+        let s = chain.speed_scale(&[0.0, -4.35, 0.0, 0.0, 0.0, 0.0, 3.915]);
+        assert!((s - 0.5).abs() < 1e-15, "{s}");
     }
 
     #[test]
@@ -852,15 +916,43 @@ mod ilqr {
 
     #[test]
     fn gradient_matches_central_differences() {
+        assert_gradient_matches_central_differences(0.3);
+    }
+
+    /// Controls of 3 rad/s standard deviation: many beyond the Panda's speed limits (2.175 and
+    /// 2.61 rad/s), so the speed barrier's gradient is part of what is checked.
+    #[test]
+    fn gradient_matches_central_differences_beyond_the_speed_limits() {
+        assert_gradient_matches_central_differences(3.0);
+    }
+
+    /// Controls `u ~ N(0, sd^2)` (seeded) for the 8-knot problem of the gradient tests.
+    fn random_controls(sd: f64) -> Vec<DVector<f64>> {
+        let mut rng = Rng::new(5);
+        (0..7)
+            .map(|_| DVector::from_fn(7, |_, _| rng.normal(sd)))
+            .collect()
+    }
+
+    /// Whether some control exceeds its joint's speed limit.
+    fn too_fast(chain: &Chain, u: &[DVector<f64>]) -> bool {
+        u.iter().any(|ut| {
+            chain
+                .joints
+                .iter()
+                .zip(ut.iter())
+                .any(|(j, v)| j.speed_limit().is_some_and(|l| v.abs() > l))
+        })
+    }
+
+    fn assert_gradient_matches_central_differences(sd: f64) {
         let (robot, target) = setup();
         let chain = robot.chain(robot.default_frame()).expect("chain");
         let t = track(&target, 8, 50.0, 500.0);
         let p = problem(&chain, &t, 0.1);
         let s = IlqrSettings::default();
-        let mut rng = Rng::new(5);
-        let u: Vec<DVector<f64>> = (0..7)
-            .map(|_| DVector::from_fn(7, |_, _| rng.normal(0.3)))
-            .collect();
+        let u = random_controls(sd);
+        assert_eq!(too_fast(&chain, &u), sd > 1.0, "sd {sd}");
         let roll = |u: &[DVector<f64>]| {
             let mut q = vec![DVector::from_column_slice(&PANDA_HOME)];
             for ut in u {
@@ -991,6 +1083,86 @@ mod ilqr {
         }
     }
 
+    /// From controls beyond the speed limits (the speed barrier's Hessian in `Q_uu`), the
+    /// recursive and the batch steps still agree; both move the controls back towards the
+    /// limits.
+    #[test]
+    fn batch_and_recursive_steps_agree_beyond_the_speed_limits() {
+        let (robot, target) = setup();
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let t = track(&target, 8, 10.0, 1000.0);
+        let p = problem(&chain, &t, 0.05);
+        let u = random_controls(3.0);
+        assert!(too_fast(&chain, &u));
+        let s = IlqrSettings::default();
+        let a = p
+            .step_from(&u, &s, BackwardPass::Recursive)
+            .expect("recursive");
+        let b = p.step_from(&u, &s, BackwardPass::Batch).expect("batch");
+        assert_steps_agree(&a, &b);
+        let stepped: Vec<DVector<f64>> = u.iter().zip(&a).map(|(x, d)| x + d).collect();
+        let excess =
+            |u: &[DVector<f64>]| {
+                u.iter()
+                    .flat_map(|ut| {
+                        chain.joints.iter().zip(ut.iter()).map(|(j, v)| {
+                            (v.abs() - j.speed_limit().unwrap_or(f64::INFINITY)).max(0.0)
+                        })
+                    })
+                    .sum::<f64>()
+            };
+        assert!(
+            excess(&stepped) < 0.1 * excess(&u),
+            "{} -> {}",
+            excess(&u),
+            excess(&stepped)
+        );
+        // A control vector of the wrong length is refused by name.
+        assert!(matches!(
+            p.step_from(&u[1..], &s, BackwardPass::Recursive),
+            Err(Error::Settings(SettingsError::Invalid { field: "u", .. }))
+        ));
+    }
+
+    /// A target 1.2 rad away on joint 1 and 1.5 rad on joint 4, to be reached in 0.4 s: 1.4 and
+    /// 1.7 times the Panda's 2.175 rad/s. Without the speed barrier the plan goes as fast as the
+    /// tracking asks and arrives; with it every joint keeps to its limit (within 5 %, where the
+    /// weight stops growing) and the plan ends short of the target.
+    #[test]
+    fn plans_keep_to_the_joints_speed_limits() {
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let mut goal = PANDA_HOME.to_vec();
+        goal[0] += 1.2;
+        goal[3] += 1.5;
+        let target = frame_pose(&chain, &goal);
+        let t = track(&target, 9, 0.0, 1e6);
+        let p = problem(&chain, &t, 1e-3);
+        let fastest = |u: &[DVector<f64>]| {
+            u.iter()
+                .flat_map(|ut| {
+                    chain
+                        .joints
+                        .iter()
+                        .zip(ut.iter())
+                        .map(|(j, v)| v.abs() / j.speed_limit().expect("the Panda's limits"))
+                })
+                .fold(0.0, f64::max)
+        };
+        let free = IlqrSettings {
+            joint_speed_limits: false,
+            ..IlqrSettings::default()
+        };
+        let fast = solve_ilqr(&p, &free).expect("solve");
+        assert!(fastest(&fast.u) > 1.5, "{}", fastest(&fast.u));
+        let reached = frame_pose(&chain, fast.q.last().expect("q").as_slice());
+        assert!((reached.position - target.position).norm() < 1e-3);
+        let limited = solve_ilqr(&p, &IlqrSettings::default()).expect("solve");
+        assert!(fastest(&limited.u) <= 1.05, "{}", fastest(&limited.u));
+        assert_rises_only_where_the_weight_grew(&limited);
+        assert!(limited.tracking_cost > 10.0 * fast.tracking_cost);
+    }
+
     /// The recursive and the batch first steps of `p` agree to 1e-8 of their size (not zero).
     fn assert_passes_agree(p: &IlqrProblem<'_>) {
         let s = IlqrSettings::default();
@@ -998,9 +1170,14 @@ mod ilqr {
             .first_step(&s, BackwardPass::Recursive)
             .expect("recursive");
         let b = p.first_step(&s, BackwardPass::Batch).expect("batch");
+        assert_steps_agree(&a, &b);
+    }
+
+    /// Two steps agree to 1e-8 of their size (not zero).
+    fn assert_steps_agree(a: &[DVector<f64>], b: &[DVector<f64>]) {
         let scale = a.iter().map(|v| v.amax()).fold(0.0, f64::max);
         assert!(scale > 0.0);
-        for (x, y) in a.iter().zip(&b) {
+        for (x, y) in a.iter().zip(b) {
             assert!((x - y).amax() <= 1e-8 * scale, "{:e}", (x - y).amax());
         }
     }
