@@ -646,6 +646,13 @@ fn time_matches(x: &[f64], y: &[f64]) -> Vec<Match> {
 /// Largest `n x m` dynamic time warping accepts (a 40-million-cell cost table).
 pub const DTW_MAX_CELLS: usize = 40_000_000;
 
+/// The rotation angle between two orientations (rad), 0 exactly where they are equal: the
+/// composition's angle near 1 gives rounding noise of about 1e-16 rad, and two equal runs must
+/// compare as `same`.
+fn angle_between(a: &nalgebra::UnitQuaternion<f64>, b: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    if a == b { 0.0 } else { a.angle_to(b) }
+}
+
 /// Dynamic time warping of the two paths (Euclidean distance of the positions):
 /// `D(i, j) = d(i, j) + min(D(i-1, j), D(i, j-1), D(i-1, j-1))`; each sample of `x` meets the
 /// first sample of `y` the optimal warping path pairs it with.
@@ -743,13 +750,7 @@ fn deviation(
         };
         let p = &x.pose[i];
         let d = (p.position - position).norm();
-        // Equal orientations are 0 degrees apart exactly (acos near 1 would give rounding
-        // noise, and two equal runs must compare as `same`).
-        let deg = if p.orientation == orientation {
-            0.0
-        } else {
-            p.orientation.angle_to(&orientation).to_degrees()
-        };
+        let deg = angle_between(&p.orientation, &orientation).to_degrees();
         sum += d * d;
         sum_deg += deg * deg;
         max = max.max(d);

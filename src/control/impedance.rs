@@ -31,6 +31,39 @@
 //! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
 //!
+//! **Free directions** (an option, `limit_gain`). Where the task does not care (round a can,
+//! round a bowl, the angle about a planar object), the arm may move without leaving the task,
+//! and the closed loop can use that to stay clear of the joint limits. With `P` the projector
+//! onto the twists the task is precise about (the track's precision pulled back to the twist at
+//! the measured pose, `H = sum_n D_n^T P_n D_n`,
+//! [`crate::control::ManifoldLqr::precise_directions`]),
+//!
+//! `qdot += (I - (P J)^T (P J (P J)^T + eps I)^-1 P J) k_lim g(q)`,
+//! `g_i = max(0, lo_i + f (h_i - lo_i) - q_i) - max(0, q_i - hi_i + f (hi_i - h_i))`,
+//!
+//! a push out of the band that starts the fraction `f` ([`ImpedanceSettings::limit_band`]) of
+//! the way from the null-space attractor `h` (home) to each limit, projected so that it moves
+//! only along the free directions and the arm's null space: the Liegeois gradient of
+//! joint-limit avoidance, given the task's own null space rather than only the arm's.
+//!
+//! Without it the closed loop is local. On `planar-grasp` trial 1 it turned the gripper by
+//! 256 degrees at a fixed angle round the object until joints 2 and 3 met their limits; the
+//! plan moved 186 degrees round the object instead. With `k_lim = 30`, `f = 0.5` (optimal,
+//! closed loop, 50 trials, seeds 0, 1 and 2), against the default:
+//! - chips can 49, 45, 48 (43, 46, 45);
+//! - baseball 42, 40, 43 (39, 41, 43);
+//! - planar grasp 45, 46, 46 (40, 43, 44);
+//! - cracker box 49 in each (47 in each);
+//! - pitcher 50, 50, 49 (50, 49, 47);
+//! - box opening 49, 50, 50 (50 in each);
+//! - the others within 1.
+//!
+//! It is not the default because it spends the same freedom a push uses. Fig. 14's push round
+//! the can (`Placement::Home`, seeds 100-104) is kept in 3 of 5 with it, against 4 of 5 without:
+//! where the pushed arm stands in a band, the slide takes it back round the can. With
+//! `k_lim = 5` or `10`, 2 of 5 are kept. The chips can is also sensitive to `f`: 49, 42 and 32
+//! of 50 at 0.5, 0.6 and 0.7 (seed 0).
+//!
 //! **Joint speed limits.** A real arm refuses joint velocities beyond its limits (libfranka
 //! aborts the motion with a velocity violation), so the replay keeps to them: where the step's
 //! `qdot` exceeds a joint's limit `v_j` (the URDF's `velocity`; the Panda's 2.175 rad/s on
@@ -99,6 +132,17 @@ pub struct ImpedanceSettings {
     /// "Joint speed limits"). Default true; false lets the joints move as fast as the damped
     /// least squares asks (the replays before the limits, for comparison).
     pub joint_speed_limits: bool,
+    /// Gain `k_lim` (1/s) of the joints' slide away from their limits along the track's
+    /// do-not-matter directions (module docs, "Free directions"). Default 0 (off: a push along
+    /// a do-not-matter direction is then kept, Fig. 14); 30 is the measured choice.
+    pub limit_gain: f64,
+    /// Where the slide starts: at this fraction of the way from the null-space attractor
+    /// (home) to each limit. Default 0.5.
+    pub limit_band: f64,
+    /// The precise directions' threshold: eigenvalues of the precision pulled back to the
+    /// twist above this fraction of the largest ([`crate::control::ManifoldLqr::precise_directions`]).
+    /// Default 1e-6.
+    pub free_threshold: f64,
 }
 
 impl Default for ImpedanceSettings {
@@ -113,6 +157,9 @@ impl Default for ImpedanceSettings {
             null_space: NullSpace::Home,
             plan_period: 0.1,
             joint_speed_limits: true,
+            limit_gain: 0.0,
+            limit_band: 0.5,
+            free_threshold: 1e-6,
         }
     }
 }
@@ -146,6 +193,19 @@ impl ImpedanceSettings {
         positive("impedance.dt", self.dt)?;
         positive("impedance.dls_damping", self.dls_damping)?;
         positive("impedance.plan_period", self.plan_period)?;
+        non_negative("impedance.limit_gain", self.limit_gain)?;
+        if !(self.limit_band > 0.0 && self.limit_band < 1.0) {
+            return bad(
+                "impedance.limit_band",
+                format!("must be in (0, 1), got {}", self.limit_band),
+            );
+        }
+        if !(self.free_threshold > 0.0 && self.free_threshold < 1.0) {
+            return bad(
+                "impedance.free_threshold",
+                format!("must be in (0, 1), got {}", self.free_threshold),
+            );
+        }
         non_negative("impedance.null_space_gain", self.null_space_gain)
     }
 }
@@ -235,6 +295,10 @@ pub struct Period<'a> {
     pub wrench: Vector6<f64>,
     /// The null-space attractor of the damped least squares.
     pub null_target: Option<&'a [f64]>,
+    /// The projector onto the twists the task is precise about (world axes): the joints slide
+    /// away from their limits in its complement ([`ImpedanceSettings::limit_gain`]). `None`:
+    /// every direction is precise (no slide).
+    pub precise: Option<Matrix6<f64>>,
     /// Impedance steps of `settings.dt` in the period.
     pub steps: usize,
 }
@@ -262,7 +326,14 @@ pub fn follow_command(
             &period.wrench,
             settings,
         );
-        let q = dls_step(chain, &arm.q, &next.twist, period.null_target, settings);
+        let q = dls_step_within(
+            chain,
+            &arm.q,
+            &next.twist,
+            period.null_target,
+            period.precise.as_ref(),
+            settings,
+        );
         let scale = if settings.joint_speed_limits {
             let qdot: Vec<f64> = q
                 .iter()
@@ -328,13 +399,52 @@ pub fn dls_velocities(
     let mut qdot = jacobian.tr_mul(&chol.solve(twist));
     if let Some(home) = q_home {
         let z = DVector::from_fn(n, |i, _| settings.null_space_gain * (home[i] - q[i]));
-        if let Some(near) = (jjt + Matrix6::identity() * NULL_SPACE_EPS).cholesky() {
-            // (I - J^T (J J^T + eps I)^-1 J) z.
-            let jz: Vector6<f64> = jacobian * &z;
-            qdot += &z - jacobian.tr_mul(&near.solve(&jz));
+        if let Some(free) = null_space_projection(jacobian, &z) {
+            qdot += free;
         }
     }
     qdot
+}
+
+/// `(I - A^T (A A^T + eps I)^-1 A) z`: `z` projected onto the null space of the rows `A`
+/// (module docs; `eps` = [`NULL_SPACE_EPS`]). `None` where `A A^T + eps I` cannot be factored.
+fn null_space_projection(a: &Matrix6xX<f64>, z: &DVector<f64>) -> Option<DVector<f64>> {
+    let mut aat = Matrix6::zeros();
+    for c in a.column_iter() {
+        aat.ger(1.0, &c, &c, 1.0);
+    }
+    let near = (aat + Matrix6::identity() * NULL_SPACE_EPS).cholesky()?;
+    let az: Vector6<f64> = a * z;
+    Some(z - a.tr_mul(&near.solve(&az)))
+}
+
+/// The joints' slide away from their limits along the free directions (module docs, "Free
+/// directions"): `N_P k_lim g(q)`, `g_i = max(0, lo_i + b - q_i) - max(0, q_i - hi_i + b)`
+/// within the band `b` of each limit, `N_P` the null space of the precise rows `P J`.
+fn limit_slide(
+    chain: &Chain,
+    q: &[f64],
+    home: &[f64],
+    precise_rows: &Matrix6xX<f64>,
+    settings: &ImpedanceSettings,
+) -> DVector<f64> {
+    let f = settings.limit_band;
+    let g = DVector::from_fn(q.len(), |i, _| {
+        let (lo, hi) = chain.joints[i].bounds();
+        let h = home[i].clamp(lo, hi);
+        let below = if lo.is_finite() {
+            (lo + f * (h - lo) - q[i]).max(0.0)
+        } else {
+            0.0
+        };
+        let above = if hi.is_finite() {
+            (q[i] - hi + f * (hi - h)).max(0.0)
+        } else {
+            0.0
+        };
+        settings.limit_gain * (below - above)
+    });
+    null_space_projection(precise_rows, &g).unwrap_or_else(|| DVector::zeros(q.len()))
 }
 
 /// One DLS step of the chain: `q <- q + dt qdot` for the twist `v` within the joint limits;
@@ -353,15 +463,38 @@ pub fn dls_step(
     q_home: Option<&[f64]>,
     settings: &ImpedanceSettings,
 ) -> Vec<f64> {
+    dls_step_within(chain, q, twist, q_home, None, settings)
+}
+
+/// [`dls_step`] with the joints' slide away from their limits along the twists outside the
+/// range of the projector `precise` (world axes; module docs, "Free directions"), where
+/// [`ImpedanceSettings::limit_gain`] is positive.
+pub fn dls_step_within(
+    chain: &Chain,
+    q: &[f64],
+    twist: &Vector6<f64>,
+    q_home: Option<&[f64]>,
+    precise: Option<&Matrix6<f64>>,
+    settings: &ImpedanceSettings,
+) -> Vec<f64> {
     let n = q.len();
     let state = chain.forward_unchecked(q, true);
     let mut jac = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(n));
     let mut v = *twist;
+    let slide = match (precise, q_home) {
+        (Some(p), Some(home)) if settings.limit_gain > 0.0 => {
+            Some(limit_slide(chain, q, home, &(p * &jac), settings))
+        }
+        _ => None,
+    };
     let dt = settings.dt;
     // The velocity of each joint held at a limit.
     let mut held: Vec<Option<f64>> = vec![None; n];
     for _ in 0..=n {
         let mut qdot = dls_velocities(&jac, &v, q, q_home, settings);
+        if let Some(slide) = &slide {
+            qdot += slide;
+        }
         for (i, h) in held.iter().enumerate() {
             if let Some(h) = h {
                 qdot[i] = *h;

@@ -24,8 +24,8 @@ pub use ik::{IkSettings, IkSolution, IkStatus, inverse_kinematics};
 pub use ilqr::{BackwardPass, Cost, IlqrProblem, IlqrResult, IlqrSettings, IlqrStatus, solve_ilqr};
 pub use impedance::{
     Arm, Damping, EndEffector, ImpedanceSettings, NULL_SPACE_EPS, NullSpace, Period,
-    commanded_wrench, dls_step, dls_velocities, follow_command, frame_pose, impedance_step,
-    impedance_step_with, pose_error,
+    commanded_wrench, dls_step, dls_step_within, dls_velocities, follow_command, frame_pose,
+    impedance_step, impedance_step_with, pose_error,
 };
 pub use lqr::{LqrProblem, LqrSolution, LqrStatus, Rollout};
 pub use phase::{Knot, PhaseEstimate, PhaseSettings, Track, estimate_phase};

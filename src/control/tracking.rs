@@ -44,7 +44,7 @@
 //! a GMR of many components it swings round at several rad/s, and the command went with it.
 
 use crate::error::{Error, Result, SettingsError};
-use nalgebra::{DMatrix, UnitQuaternion};
+use nalgebra::{DMatrix, Matrix6, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use crate::control::impedance::ImpedanceSettings;
@@ -252,6 +252,52 @@ impl ManifoldLqr {
         let point = &point[..n];
         let target = next.system.decode_lifted(self.track.dimension, point)?;
         Ok(self.limited(x, target, cost))
+    }
+
+    /// The projector `V_+ V_+^T` onto the twists at the measured pose `x` (object axes,
+    /// `[v; omega]`, the pose moved to `(p + v, exp(omega) q)`) that the track's cost at phase
+    /// `s` is precise about: the eigenvectors of `H = sum_n D_n^T P_n(s) D_n` (each part's
+    /// precision pulled back through its coordinate map's Jacobian `D_n` at `x`, as in the
+    /// hand-over) whose eigenvalues exceed `tau` times the largest. Its complement holds the
+    /// do-not-matter directions: round a can, round a ball, the heading about a planar object.
+    pub fn precise_directions(&self, x: &Pose3, s: f64, tau: f64) -> Result<Matrix6<f64>> {
+        let mut h = Matrix6::<f64>::zeros();
+        for part in self.track.parts() {
+            let knot = part.reference(s);
+            let n = knot.system.ambient_dim(part.dimension);
+            let (_, jac) = part
+                .residual_jacobian_at(knot.system, &knot.point[..n], x)
+                .ok_or_else(|| Error::Unrepresentable {
+                    system: knot.system.name(),
+                    reason: format!("the measured pose at phase {s:.3}"),
+                })?;
+            let d = part.knots[knot.lo].precision.nrows();
+            for i in 0..d {
+                for j in 0..d {
+                    let lo = part.knots[knot.lo].precision[(i, j)];
+                    let hi = part.knots[knot.hi].precision[(i, j)];
+                    let w = (1.0 - knot.weight) * lo + knot.weight * hi;
+                    if w == 0.0 {
+                        continue;
+                    }
+                    for a in 0..6 {
+                        for b in 0..6 {
+                            h[(a, b)] += jac[i][a] * w * jac[j][b];
+                        }
+                    }
+                }
+            }
+        }
+        let eig = nalgebra::SymmetricEigen::new(h);
+        let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(*v));
+        let mut p = Matrix6::<f64>::zeros();
+        for (k, lambda) in eig.eigenvalues.iter().enumerate() {
+            if top > 0.0 && *lambda > tau * top {
+                let v = eig.eigenvectors.column(k);
+                p += v * v.transpose();
+            }
+        }
+        Ok(p)
     }
 
     /// The command where the track's cost has several parts, each in its own system (the

@@ -272,6 +272,17 @@ pub fn run_trial(
         if k == periods {
             break;
         }
+        // The precise twists in world axes: A P A^T, A = diag(R_wo, R_wo).
+        let precise = if settings.impedance.limit_gain > 0.0 {
+            let p = lqr.precise_directions(&ee_object, s, settings.impedance.free_threshold)?;
+            let r = wo.orientation.to_rotation_matrix().into_inner();
+            let mut a = nalgebra::Matrix6::<f64>::zeros();
+            a.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+            a.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+            Some(a * p * a.transpose())
+        } else {
+            None
+        };
         // The wrench in world axes.
         let f = wo.orientation * Vector3::new(wrench[0], wrench[1], wrench[2]);
         let tau = wo.orientation * Vector3::new(wrench[3], wrench[4], wrench[5]);
@@ -284,6 +295,7 @@ pub fn run_trial(
                 stiffness: settings.impedance.stiffness,
                 wrench: wrench_world,
                 null_target: Some(posture.as_ref().map_or(setup.home, |p| p.at(s))),
+                precise,
                 steps: inner,
             },
             &settings.impedance,

@@ -315,6 +315,7 @@ pub fn run_guided_trial(
                 stiffness: kp,
                 wrench: Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0),
                 null_target: Some(home),
+                precise: None,
                 steps: inner,
             },
             imp,

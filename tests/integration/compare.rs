@@ -459,31 +459,38 @@ fn dynamic_time_warping_forgives_a_wait_that_time_alignment_does_not() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let a = bundle(&tmp.path().join("a"));
     let src = a.join("runs/optimal/trial-0.mcap");
-    // The same path after the robot waited 0.5 s at its start (50 extra samples at 100 Hz).
+    // The run's path as read (`same.mcap`), and the same path after the robot waited 0.5 s at
+    // its start (50 extra samples at 100 Hz). Both are written from the poses as read, so that
+    // the reader's normalisation of the quaternions, which can move their last bits, treats
+    // both alike.
     let take = geomimic::store::read_take(&src).expect("read");
     let ee = &take.poses["/robot/ee_pose"];
+    let write = |path: &std::path::Path, wait: u64| {
+        let mut w = RecordingWriter::create(path, false).expect("create");
+        for k in 0..wait {
+            w.write_pose(
+                "/robot/ee_pose",
+                &ee[0].frame_id,
+                ee[0].time + k * 10_000_000,
+                &ee[0].pose,
+            )
+            .expect("pose");
+        }
+        for p in ee {
+            w.write_pose(
+                "/robot/ee_pose",
+                &p.frame_id,
+                p.time + wait * 10_000_000,
+                &p.pose,
+            )
+            .expect("pose");
+        }
+        w.finish().expect("finish");
+    };
+    let src = tmp.path().join("same.mcap");
+    write(&src, 0);
     let dst = tmp.path().join("waited.mcap");
-    let mut w = RecordingWriter::create(&dst, false).expect("create");
-    let wait = 50u64;
-    for k in 0..wait {
-        w.write_pose(
-            "/robot/ee_pose",
-            &ee[0].frame_id,
-            ee[0].time + k * 10_000_000,
-            &ee[0].pose,
-        )
-        .expect("pose");
-    }
-    for p in ee {
-        w.write_pose(
-            "/robot/ee_pose",
-            &p.frame_id,
-            p.time + wait * 10_000_000,
-            &p.pose,
-        )
-        .expect("pose");
-    }
-    w.finish().expect("finish");
+    write(&dst, 50);
     let run = |align: &str| {
         let (code, out, err) = compare(&[
             &src.display().to_string(),

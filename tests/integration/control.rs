@@ -665,6 +665,7 @@ mod impedance {
             stiffness: ImpedanceSettings::default().stiffness,
             wrench: Vector6::zeros(),
             null_target: Some(&PANDA_HOME),
+            precise: None,
             steps,
         };
         // The largest |dq_j| / (v_j dt) over 100 single steps.
@@ -693,6 +694,99 @@ mod impedance {
         follow_command(&chain, &mut arm, &period(2000), &limited);
         let end = pose_error(&command, &frame_pose(&chain, &arm.q)).norm();
         assert!(end < 0.1 * start, "{start} -> {end}");
+    }
+
+    /// The limit slide moves a joint that stands past its band back towards home, only along
+    /// the free twists: with the orientation free (`P` = the position rows), joint 7 at 2.8 rad
+    /// (its limit 2.8973, home 0.785, so its band starts at 1.84) turns back while the flange's
+    /// position stays put (to first order: `|dp|` under 1e-3 of the joints' travel); with every
+    /// direction precise only the arm's self-motion is left; without a slide nothing moves.
+    #[test]
+    fn the_limit_slide_moves_only_along_the_free_directions() {
+        use geomimic::control::dls_step_within;
+        use nalgebra::Matrix6;
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let mut q = PANDA_HOME.to_vec();
+        q[6] = 2.8;
+        let s = ImpedanceSettings {
+            limit_gain: 30.0,
+            null_space_gain: 0.0,
+            ..ImpedanceSettings::default()
+        };
+        let mut position_rows = Matrix6::zeros();
+        for i in 0..3 {
+            position_rows[(i, i)] = 1.0;
+        }
+        let zero = Vector6::zeros();
+        let step = |p: Option<&Matrix6<f64>>, s: &ImpedanceSettings| {
+            dls_step_within(&chain, &q, &zero, Some(&PANDA_HOME), p, s)
+        };
+        let moved = step(Some(&position_rows), &s);
+        let dq: Vec<f64> = moved.iter().zip(&q).map(|(a, b)| a - b).collect();
+        // g_7 = -30 (2.8 - 2.8973 + 0.5 (2.8973 - 0.785)) = -28.1 rad/s before the projection.
+        assert!(dq[6] < -1e-3, "{dq:?}");
+        let before = frame_pose(&chain, &q);
+        let after = frame_pose(&chain, &moved);
+        let travel: f64 = dq.iter().map(|v| v.abs()).sum();
+        assert!(
+            (after.position - before.position).norm() < 1e-3 * travel,
+            "{} m for {travel} rad",
+            (after.position - before.position).norm()
+        );
+        // Every direction precise: only the arm's own null space is left, the flange's whole
+        // pose stays put.
+        let selfmotion = step(Some(&Matrix6::identity()), &s);
+        let travel: f64 = selfmotion.iter().zip(&q).map(|(a, b)| (a - b).abs()).sum();
+        let pose = frame_pose(&chain, &selfmotion);
+        assert!(pose_error(&pose, &before).norm() < 1e-3 * travel.max(1e-12));
+        for (p, settings) in [
+            (
+                Some(&position_rows),
+                ImpedanceSettings {
+                    limit_gain: 0.0,
+                    ..s.clone()
+                },
+            ),
+            (None, s.clone()),
+        ] {
+            let still = step(p, &settings);
+            let change = still
+                .iter()
+                .zip(&q)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(change < 1e-9, "{change}");
+        }
+        // Settings out of range are refused by name.
+        for (bad, field) in [
+            (
+                ImpedanceSettings {
+                    limit_band: 1.0,
+                    ..s.clone()
+                },
+                "impedance.limit_band",
+            ),
+            (
+                ImpedanceSettings {
+                    limit_gain: -1.0,
+                    ..s.clone()
+                },
+                "impedance.limit_gain",
+            ),
+            (
+                ImpedanceSettings {
+                    free_threshold: 0.0,
+                    ..s.clone()
+                },
+                "impedance.free_threshold",
+            ),
+        ] {
+            assert!(matches!(
+                bad.validate(),
+                Err(geomimic::Error::Settings(geomimic::error::SettingsError::Invalid { field: f, .. })) if f == field
+            ));
+        }
     }
 
     /// `speed_scale` is `min(1, min_j v_j / |qdot_j|)`: by hand on the Panda's limits.
@@ -1368,6 +1462,45 @@ mod tracking {
     use geomimic::coords::{Axis, Pose3, System};
     use geomimic::skill::Strategy;
     use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+
+    /// The precise directions of a Cartesian track are those its precision weights: with the
+    /// x position's precision zero (and the rest positive), the projector is `I - e_x e_x^T`
+    /// (the Cartesian residual's position block is the identity in the twist, decoupled from
+    /// the orientation), symmetric and idempotent; with a full precision, `I`.
+    #[test]
+    fn precise_directions_leave_the_unweighted_twists_free() {
+        let pose = |_: f64| Pose3 {
+            position: Vector3::new(0.4, -0.1, 0.3),
+            orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.2, -0.4, 0.7)),
+        };
+        let x = Pose3 {
+            position: Vector3::new(0.35, 0.0, 0.25),
+            orientation: UnitQuaternion::from_scaled_axis(Vector3::new(0.1, -0.3, 0.9)),
+        };
+        let free_x = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[
+            0.0, 1e3, 1e3, 10.0, 10.0, 10.0,
+        ]));
+        for (precision, expected_rank) in [(free_x, 5), (DMatrix::identity(6, 6) * 1e3, 6)] {
+            let track = super::cartesian_track(10, pose, |_| precision.clone());
+            let c = ManifoldLqr::new(track, 2.0, TrackingSettings::default()).expect("lqr");
+            let p = c.precise_directions(&x, 0.5, 1e-6).expect("projector");
+            assert!((p - p.transpose()).amax() < 1e-12);
+            assert!((p * p - p).amax() < 1e-9);
+            assert!(
+                (p.trace() - expected_rank as f64).abs() < 1e-9,
+                "{}",
+                p.trace()
+            );
+            if expected_rank == 5 {
+                let mut e = nalgebra::Vector6::zeros();
+                e[0] = 1.0;
+                assert!((p * e).norm() < 1e-9, "{}", p * e);
+                e[0] = 0.0;
+                e[1] = 1.0;
+                assert!((p * e - e).norm() < 1e-9);
+            }
+        }
+    }
 
     #[test]
     fn the_point_mass_follows_a_moving_reference_within_the_rate_limit() {
