@@ -419,8 +419,10 @@ fn null_space_projection(a: &Matrix6xX<f64>, z: &DVector<f64>) -> Option<DVector
 }
 
 /// The joints' slide away from their limits along the free directions (module docs, "Free
-/// directions"): `N_P k_lim g(q)`, `g_i = max(0, lo_i + b - q_i) - max(0, q_i - hi_i + b)`
-/// within the band `b` of each limit, `N_P` the null space of the precise rows `P J`.
+/// directions"): `N_P k_lim g(q)`, with
+/// `g_i = max(0, lo_i + f (h_i - lo_i) - q_i) - max(0, q_i - hi_i + f (hi_i - h_i))` (`h` the
+/// null-space attractor, `f` [`ImpedanceSettings::limit_band`]) and `N_P` the null space of the
+/// precise rows `P J`.
 fn limit_slide(
     chain: &Chain,
     q: &[f64],
