@@ -15,7 +15,7 @@
 //! `T_(mu_M^k)` to `T_m` in coordinates and `d_k = Log_m(y_k)`.
 
 use crate::error::{Error, Result, SettingsError};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, DVectorView};
 use serde::Serialize;
 
 use crate::manifold::{KnownManifold, Manifold, Points};
@@ -132,38 +132,99 @@ pub struct ManifoldPrediction {
     pub covariance: DMatrix<f64>,
 }
 
+/// The joint residuals `[t_i - mu_t; Log_mu(x_i)]` (tangent coordinates) of every sample for
+/// every component: component `c`'s `n` rows of `1 + d` values from `c n (1 + d)` on. The
+/// M-step's covariance and the E-step that follows it use the same means, so one Log per
+/// sample and component serves both.
+struct Residuals {
+    width: usize,
+    n: usize,
+    data: Vec<f64>,
+}
+
+impl Residuals {
+    fn get(&self, c: usize, i: usize) -> DVectorView<'_, f64> {
+        let at = (c * self.n + i) * self.width;
+        DVectorView::from_slice(&self.data[at..at + self.width], self.width)
+    }
+}
+
 impl RiemannianGmm {
-    fn joint_residual(&self, k: usize, t: f64, x: &[f64], buf: &mut [f64]) -> DVector<f64> {
+    /// `[t - mu_t; Log_mu(x)]` of component `k` into `out` (`1 + d` values).
+    fn joint_residual_into(&self, k: usize, t: f64, x: &[f64], buf: &mut [f64], out: &mut [f64]) {
         let d = self.manifold.dim();
-        let mut c = DVector::zeros(1 + d);
-        c[0] = t - self.time_means[k];
+        out[0] = t - self.time_means[k];
         self.manifold.log_into(&self.means[k], x, buf);
         self.manifold
-            .to_coords_into(&self.means[k], buf, &mut c.as_mut_slice()[1..=d]);
-        c
+            .to_coords_into(&self.means[k], buf, &mut out[1..=d]);
+    }
+
+    /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`).
+    fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
+        let width = 1 + self.manifold.dim();
+        let mut buf = vec![0.0; self.manifold.ambient_dim()];
+        for (i, row) in out.chunks_exact_mut(width).enumerate() {
+            self.joint_residual_into(c, times[i], points.get(i), &mut buf, row);
+        }
+    }
+
+    /// Every component's joint residuals of `(times, points)`.
+    fn residuals(&self, times: &[f64], points: &Points) -> Residuals {
+        let (n, k, width) = (points.len(), self.weights.len(), 1 + self.manifold.dim());
+        let mut data = vec![0.0; k * n * width];
+        for (c, block) in data.chunks_exact_mut(n * width).enumerate() {
+            self.component_residuals(c, times, points, block);
+        }
+        Residuals { width, n, data }
     }
 
     /// Responsibilities (n x K) and log-likelihood of `(times, points)` with the densities of
     /// eq. (8) on `R x M`.
     pub fn responsibilities(&self, times: &[f64], points: &Points) -> Result<(DMatrix<f64>, f64)> {
+        self.responsibilities_of(&self.residuals(times, points))
+    }
+
+    /// [`RiemannianGmm::responsibilities`] from the joint residuals.
+    fn responsibilities_of(&self, residuals: &Residuals) -> Result<(DMatrix<f64>, f64)> {
         let k = self.weights.len();
-        let n = points.len();
+        let (n, width) = (residuals.n, residuals.width);
         let chols = factors(&self.covariances)?;
+        if chols
+            .iter()
+            .any(|(l, _)| (0..width).any(|j| l[(j, j)] == 0.0))
+        {
+            return Err(Error::NotPositiveDefinite { dimension: width });
+        }
+        // Per component: ln pi_c, and width ln 2 pi + ln det Sigma_c (the order of the sums as
+        // written out in full below, so the values are the same to the last bit).
+        let log_w: Vec<f64> = self
+            .weights
+            .iter()
+            .map(|w| w.max(f64::MIN_POSITIVE).ln())
+            .collect();
+        let constants: Vec<f64> = chols
+            .iter()
+            .map(|(_, ld)| width as f64 * LN_2PI + ld)
+            .collect();
         let mut r = DMatrix::zeros(n, k);
         let mut ll = 0.0;
-        let mut buf = vec![0.0; self.manifold.ambient_dim()];
         let mut lj = vec![0.0; k];
+        let mut y = vec![0.0; width];
         for i in 0..n {
             for c in 0..k {
-                let res = self.joint_residual(c, times[i], points.get(i), &mut buf);
-                let (l, ld) = &chols[c];
-                let y = l
-                    .solve_lower_triangular(&res)
-                    .ok_or(Error::NotPositiveDefinite {
-                        dimension: res.len(),
-                    })?;
-                lj[c] = self.weights[c].max(f64::MIN_POSITIVE).ln()
-                    - 0.5 * (res.len() as f64 * LN_2PI + ld + y.norm_squared());
+                // y = L^-1 res by forward substitution in place: y_j /= L_jj, then
+                // y_m -= y_j L_mj below it (the order of nalgebra's solve).
+                y.copy_from_slice(residuals.get(c, i).as_slice());
+                let l = &chols[c].0;
+                for j in 0..width {
+                    let coeff = y[j] / l[(j, j)];
+                    y[j] = coeff;
+                    for m in j + 1..width {
+                        y[m] -= coeff * l[(m, j)];
+                    }
+                }
+                let q = y.iter().fold(0.0, |acc, v| acc + v * v);
+                lj[c] = log_w[c] - 0.5 * (constants[c] + q);
             }
             let lse = log_sum_exp(&lj);
             ll += lse;
@@ -274,8 +335,8 @@ pub fn fit_riemannian_gmm(
         mean_settings,
     };
     for it in 0..=settings.max_iterations {
-        let next = m_step.run(&r, gmm.as_ref())?;
-        let (r2, ll2) = next.responsibilities(times, points)?;
+        let (next, residuals) = m_step.run(&r, gmm.as_ref())?;
+        let (r2, ll2) = next.responsibilities_of(&residuals)?;
         history.push(ll2);
         let converged = it > 0 && (ll2 - ll).abs() <= settings.tolerance * ll.abs();
         r = r2;
@@ -334,7 +395,11 @@ impl MStep<'_> {
     /// time means, Fréchet means (eq. 10) and joint covariances (+ lambda I). A component
     /// without weight keeps its previous parameters (`prev`; at the start the first point and
     /// the identity) with weight 0.
-    fn run(&self, r: &DMatrix<f64>, prev: Option<&RiemannianGmm>) -> Result<RiemannianGmm> {
+    fn run(
+        &self,
+        r: &DMatrix<f64>,
+        prev: Option<&RiemannianGmm>,
+    ) -> Result<(RiemannianGmm, Residuals)> {
         let (manifold, times, points) = (self.manifold, self.times, self.points);
         let (settings, mean_settings, lo) = (self.settings, self.mean_settings, self.lo);
         let (n, k) = (points.len(), r.ncols());
@@ -346,7 +411,14 @@ impl MStep<'_> {
             means: Vec::with_capacity(k),
             covariances: Vec::with_capacity(k),
         };
+        let width = 1 + d;
+        let mut residuals = Residuals {
+            width,
+            n,
+            data: vec![0.0; k * n * width],
+        };
         for c in 0..k {
+            let block = &mut residuals.data[c * n * width..(c + 1) * n * width];
             let w: Vec<f64> = r.column(c).iter().copied().collect();
             let nk: f64 = w.iter().sum();
             if nk <= f64::MIN_POSITIVE * n as f64 {
@@ -358,6 +430,7 @@ impl MStep<'_> {
                     || DMatrix::identity(1 + d, 1 + d),
                     |g| g.covariances[c].clone(),
                 ));
+                next.component_residuals(c, times, points, block);
                 continue;
             }
             let tm = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
@@ -366,19 +439,24 @@ impl MStep<'_> {
             next.time_means.push(tm);
             next.means.push(mu);
             next.covariances.push(DMatrix::zeros(1 + d, 1 + d));
-            let mut buf = vec![0.0; manifold.ambient_dim()];
+            next.component_residuals(c, times, points, block);
+            // cov += (res res^T) w_i, element by element in place (the same products and sums
+            // as the matrix expression, without a matrix per sample).
             let mut cov = DMatrix::zeros(1 + d, 1 + d);
-            for i in 0..n {
+            for (i, row) in block.chunks_exact(width).enumerate() {
                 if w[i] == 0.0 {
                     continue;
                 }
-                let res = next.joint_residual(c, times[i], points.get(i), &mut buf);
-                cov += &res * res.transpose() * w[i];
+                for (b, rb) in row.iter().enumerate() {
+                    for (a, ra) in row.iter().enumerate() {
+                        cov[(a, b)] += ra * rb * w[i];
+                    }
+                }
             }
             cov /= nk;
             super::linalg::add_to_diagonal(&mut cov, settings.regularization);
             next.covariances[c] = cov;
         }
-        Ok(next)
+        Ok((next, residuals))
     }
 }
