@@ -276,47 +276,61 @@ fn stage(
     })
 }
 
-/// Step 4: a reference per candidate by Riemannian GMR over phase, on `grid`.
+/// Step 4: a reference per candidate by Riemannian GMR over phase, on `grid`. The candidates'
+/// fits are independent and run in parallel; the references come out in the candidates' order,
+/// the same with any number of threads.
 fn references(
     settings: &AnalysisSettings,
     systems: &[System],
     s: &Samples,
     grid: &[f64],
 ) -> Result<Vec<Reference>> {
+    use rayon::prelude::*;
     let everything = s.set(0..s.len());
-    let mut out = Vec::with_capacity(systems.len());
-    for &system in systems {
-        let Ok(points) = encode_poses(system, &everything)? else {
-            // A system that cannot represent every sample has no reference.
-            continue;
-        };
-        let manifold = system.manifold(s.dimension)?;
-        let fit = fit_riemannian_gmm(
-            &manifold,
-            &s.phase,
-            &points,
-            &GmmSettings {
-                components: settings.reference_component_count(),
-                regularization: settings.regularization,
-                seed: settings.seed,
-                ..GmmSettings::default()
-            },
-            &MeanSettings::default(),
-        )?;
-        let mut r = Reference {
-            system,
-            phase: grid.to_vec(),
-            mean: Vec::with_capacity(grid.len()),
-            covariance: Vec::with_capacity(grid.len()),
-        };
-        for &t in grid {
-            let p = fit.gmm.regress(t, &MeanSettings::default())?;
-            r.mean.push(nalgebra::DVector::from_vec(p.mean));
-            r.covariance.push(p.covariance);
-        }
-        out.push(r);
+    let references: Vec<Option<Reference>> = systems
+        .par_iter()
+        .map(|&system| reference(settings, system, s, &everything, grid))
+        .collect::<Result<_>>()?;
+    Ok(references.into_iter().flatten().collect())
+}
+
+/// The reference of one candidate `system` (step 4), or `None` where the system cannot
+/// represent every sample.
+fn reference(
+    settings: &AnalysisSettings,
+    system: System,
+    s: &Samples,
+    everything: &PoseSet,
+    grid: &[f64],
+) -> Result<Option<Reference>> {
+    let Ok(points) = encode_poses(system, everything)? else {
+        return Ok(None);
+    };
+    let manifold = system.manifold(s.dimension)?;
+    let fit = fit_riemannian_gmm(
+        &manifold,
+        &s.phase,
+        &points,
+        &GmmSettings {
+            components: settings.reference_component_count(),
+            regularization: settings.regularization,
+            seed: settings.seed,
+            ..GmmSettings::default()
+        },
+        &MeanSettings::default(),
+    )?;
+    let mut r = Reference {
+        system,
+        phase: grid.to_vec(),
+        mean: Vec::with_capacity(grid.len()),
+        covariance: Vec::with_capacity(grid.len()),
+    };
+    for &t in grid {
+        let p = fit.gmm.regress(t, &MeanSettings::default())?;
+        r.mean.push(nalgebra::DVector::from_vec(p.mean));
+        r.covariance.push(p.covariance);
     }
-    Ok(out)
+    Ok(Some(r))
 }
 
 /// Step 5: the `optimal` precision on the grid: at each phase the responsibilities, the system of
