@@ -335,12 +335,7 @@ pub fn follow_command(
             settings,
         );
         let scale = if settings.joint_speed_limits {
-            let qdot: Vec<f64> = q
-                .iter()
-                .zip(&arm.q)
-                .map(|(a, b)| (a - b) / settings.dt)
-                .collect();
-            chain.speed_scale(&qdot)
+            chain.speed_scale(q.iter().zip(&arm.q).map(|(a, b)| (a - b) / settings.dt))
         } else {
             1.0
         };

@@ -144,11 +144,11 @@ impl Chain {
     /// joints' speed limits: `s = min(1, min_j v_j / |qdot_j|)` over the joints with a limit
     /// ([`Joint::speed_limit`]). Scaling every joint by the same `s` keeps the direction of the
     /// motion, so the end effector stays on its path and only slows down.
-    pub fn speed_scale(&self, qdot: &[f64]) -> f64 {
+    pub fn speed_scale(&self, qdot: impl IntoIterator<Item = f64>) -> f64 {
         self.joints
             .iter()
             .zip(qdot)
-            .filter_map(|(j, &v)| j.speed_limit().map(|limit| limit / v.abs()))
+            .filter_map(|(j, v)| j.speed_limit().map(|limit| limit / v.abs()))
             .fold(1.0, f64::min)
     }
 

@@ -794,13 +794,10 @@ mod impedance {
     fn the_speed_scale_is_the_tightest_joints_ratio() {
         let robot = Robot::panda().expect("panda");
         let chain = robot.chain(robot.default_frame()).expect("chain");
-        assert_eq!(chain.speed_scale(&[0.0; 7]), 1.0);
-        assert_eq!(
-            chain.speed_scale(&[1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 2.6]),
-            1.0
-        );
+        assert_eq!(chain.speed_scale([0.0; 7]), 1.0);
+        assert_eq!(chain.speed_scale([1.0, -2.0, 0.0, 0.0, 0.0, 0.0, 2.6]), 1.0);
         // Joint 2 at twice its 2.175 rad/s, joint 7 at 1.5 times its 2.61 rad/s.
-        let s = chain.speed_scale(&[0.0, -4.35, 0.0, 0.0, 0.0, 0.0, 3.915]);
+        let s = chain.speed_scale([0.0, -4.35, 0.0, 0.0, 0.0, 0.0, 3.915]);
         assert!((s - 0.5).abs() < 1e-15, "{s}");
     }
 
