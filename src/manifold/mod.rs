@@ -24,7 +24,7 @@ mod sphere;
 pub use euclidean::Euclidean;
 pub use product::Product;
 pub use quaternion::UnitQuaternions;
-pub use sphere::{Sphere, atan2_branchless, atan2_nonnegative, atan2_over_y_block};
+pub use sphere::{Sphere, atan2_branchless, atan2_nonnegative, atan2_over_y_block, log_block};
 
 use crate::error::{Error, Result};
 
@@ -187,6 +187,53 @@ impl KnownManifold {
         }
     }
 
+    /// `Log_base(x_i)` (ambient coordinates) of the points `first..first + count` of `points`
+    /// (`count` at most [`LOG_BLOCK`]), row by row into `out`: the same bits as
+    /// [`Manifold::log_into`] point by point, with the sphere and quaternion factors of
+    /// `S^1`, `S^2` and `S^3` done a block at a time ([`log_block`]: their arc tangents in one
+    /// pass).
+    pub fn log_rows_into(
+        &self,
+        base: &[f64],
+        points: &Points,
+        first: usize,
+        count: usize,
+        out: &mut [f64],
+    ) {
+        let na = self.ambient_dim();
+        let (factors, ranges): (&[KnownManifold], Vec<std::ops::Range<usize>>) = match self {
+            Self::Product(p) => (
+                p.factors(),
+                (0..p.factors().len()).map(|i| p.ambient_range(i)).collect(),
+            ),
+            _ => (std::slice::from_ref(self), std::iter::once(0..na).collect()),
+        };
+        for (f, r) in factors.iter().zip(ranges) {
+            let done = match f {
+                Self::Sphere(s) if s.dim() == 1 => {
+                    log_factor_block::<2>(base, points, first, count, &r, false, out, na)
+                }
+                Self::Sphere(s) if s.dim() == 2 => {
+                    log_factor_block::<3>(base, points, first, count, &r, false, out, na)
+                }
+                Self::Sphere(s) if s.dim() == 3 => {
+                    log_factor_block::<4>(base, points, first, count, &r, false, out, na)
+                }
+                Self::Quaternion(_) => {
+                    log_factor_block::<4>(base, points, first, count, &r, true, out, na)
+                }
+                _ => [false; LOG_BLOCK],
+            };
+            for (k, done) in done.iter().enumerate().take(count) {
+                if !done {
+                    let x = &points.get(first + k)[r.clone()];
+                    let o = &mut out[k * na + r.start..k * na + r.end];
+                    f.log_into(&base[r.clone()], x, o);
+                }
+            }
+        }
+    }
+
     /// The one-letter kind used in reports: `R` Euclidean, `S` sphere, `Q` quaternion, `P`
     /// product.
     pub fn kind(&self) -> &'static str {
@@ -197,6 +244,48 @@ impl KnownManifold {
             Self::Product(_) => "P",
         }
     }
+}
+
+/// The most points [`KnownManifold::log_rows_into`] takes at once.
+pub const LOG_BLOCK: usize = 8;
+
+/// One sphere (or, `aligned`, quaternion) factor's logs for [`KnownManifold::log_rows_into`]:
+/// the factor's coordinates `r` of each point (brought into the base's hemisphere first for a
+/// quaternion, as its `log_into` does) through [`log_block`]; which points it did.
+#[allow(clippy::too_many_arguments)]
+fn log_factor_block<const N: usize>(
+    base: &[f64],
+    points: &Points,
+    first: usize,
+    count: usize,
+    r: &std::ops::Range<usize>,
+    aligned: bool,
+    out: &mut [f64],
+    na: usize,
+) -> [bool; LOG_BLOCK] {
+    let Ok(b) = <[f64; N]>::try_from(&base[r.clone()]) else {
+        return [false; LOG_BLOCK];
+    };
+    let mut ys = [[0.0; N]; LOG_BLOCK];
+    for (k, y) in ys.iter_mut().enumerate().take(count) {
+        let x = &points.get(first + k)[r.clone()];
+        if aligned {
+            let a = quaternion::aligned(&b, x);
+            y.copy_from_slice(&a[..N]);
+        } else {
+            y.copy_from_slice(x);
+        }
+    }
+    let mut logs = [[0.0; N]; LOG_BLOCK];
+    let mut done = log_block(&b, &ys, &mut logs);
+    for (k, log) in logs.iter().enumerate() {
+        if k >= count {
+            done[k] = false;
+        } else if done[k] {
+            out[k * na + r.start..k * na + r.end].copy_from_slice(log);
+        }
+    }
+    done
 }
 
 macro_rules! dispatch {

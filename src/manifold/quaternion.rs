@@ -14,7 +14,7 @@ pub struct UnitQuaternions;
 const S3: Sphere = Sphere::new_const(3);
 
 /// `q` or `-q`, whichever lies in the hemisphere of `base`.
-fn aligned(base: &[f64], q: &[f64]) -> [f64; 4] {
+pub(super) fn aligned(base: &[f64], q: &[f64]) -> [f64; 4] {
     let s = if dot(base, q) < 0.0 { -1.0 } else { 1.0 };
     [s * q[0], s * q[1], s * q[2], s * q[3]]
 }

@@ -88,6 +88,45 @@ fn log_fixed<const N: usize>(base: &[f64], x: &[f64], out: &mut [f64]) -> bool {
     true
 }
 
+/// `Log_b(y_k)` (eq. 6) of a block of `B` points on `S^(N-1)` at one base `b`:
+/// the arithmetic of the sphere's `Log` for one point, bit for bit, with the arc tangents of
+/// the block in one pass
+/// ([`atan2_over_y_block`]), so that their divisions overlap. Returns, per point, whether it
+/// was done; a point at the base or its antipode (`|y - (b.y) b|` zero or subnormal) is left
+/// to [`Manifold::log_into`](crate::manifold::Manifold::log_into), which treats those cases.
+pub fn log_block<const N: usize, const B: usize>(
+    base: &[f64; N],
+    ys: &[[f64; N]; B],
+    out: &mut [[f64; N]; B],
+) -> [bool; B] {
+    let mut c = [0.0; B];
+    let mut s = [0.0; B];
+    for k in 0..B {
+        let mut ck = 0.0;
+        for i in 0..N {
+            ck += base[i] * ys[k][i];
+        }
+        let mut s2 = 0.0;
+        for i in 0..N {
+            let w = ys[k][i] - ck * base[i];
+            out[k][i] = w;
+            s2 += w * w;
+        }
+        c[k] = ck;
+        s[k] = s2.sqrt();
+    }
+    let mut f = [0.0; B];
+    atan2_over_y_block(&s, &c, 0.0, &mut f);
+    let mut done = [false; B];
+    for k in 0..B {
+        done[k] = s[k] > f64::MIN_POSITIVE;
+        for o in out[k].iter_mut() {
+            *o *= f[k];
+        }
+    }
+    done
+}
+
 /// Cephes' rational approximation of `atan` (numerator, highest power first).
 pub(crate) const ATAN_P: [f64; 5] = [
     -8.750_608_600_031_904e-1,

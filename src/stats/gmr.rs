@@ -18,7 +18,7 @@ use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector, DVectorView};
 use serde::Serialize;
 
-use crate::manifold::{KnownManifold, Manifold, Points};
+use crate::manifold::{KnownManifold, LOG_BLOCK, Manifold, Points};
 use crate::stats::gaussian::frechet_mean_known;
 use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
 use crate::stats::mean::MeanSettings;
@@ -150,21 +150,26 @@ impl Residuals {
 }
 
 impl RiemannianGmm {
-    /// `[t - mu_t; Log_mu(x)]` of component `k` into `out` (`1 + d` values).
-    fn joint_residual_into(&self, k: usize, t: f64, x: &[f64], buf: &mut [f64], out: &mut [f64]) {
-        let d = self.manifold.dim();
-        out[0] = t - self.time_means[k];
-        self.manifold.log_into(&self.means[k], x, buf);
-        self.manifold
-            .to_coords_into(&self.means[k], buf, &mut out[1..=d]);
-    }
-
-    /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`).
+    /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`): the
+    /// Logs a block of points at a time ([`KnownManifold::log_rows_into`], the same bits as
+    /// one `log_into` per point), then `to_coords` per point.
     fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
-        let width = 1 + self.manifold.dim();
-        let mut buf = vec![0.0; self.manifold.ambient_dim()];
-        for (i, row) in out.chunks_exact_mut(width).enumerate() {
-            self.joint_residual_into(c, times[i], points.get(i), &mut buf, row);
+        let (width, na) = (1 + self.manifold.dim(), self.manifold.ambient_dim());
+        let base = &self.means[c];
+        let mut logs = vec![0.0; LOG_BLOCK * na];
+        let mut first = 0;
+        while first < points.len() {
+            let count = (points.len() - first).min(LOG_BLOCK);
+            self.manifold
+                .log_rows_into(base, points, first, count, &mut logs);
+            for k in 0..count {
+                let i = first + k;
+                let row = &mut out[i * width..(i + 1) * width];
+                row[0] = times[i] - self.time_means[c];
+                self.manifold
+                    .to_coords_into(base, &logs[k * na..(k + 1) * na], &mut row[1..]);
+            }
+            first += count;
         }
     }
 

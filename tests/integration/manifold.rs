@@ -268,3 +268,71 @@ proptest! {
         prop_assert!(jac.iter().all(|v| v.is_finite()));
     }
 }
+
+/// The block Logs equal the point-by-point ones bit for bit, on the products the coordinate
+/// systems use (R^3 x S^3, S^1 x R^2 x S^3, S^2 x R x S^3, R^2 x S^1) and lone factors, with
+/// points at the base, at the sphere's antipode and in the quaternion's other hemisphere among
+/// them, and blocks shorter than `LOG_BLOCK`.
+#[test]
+fn block_logs_equal_point_logs_bit_for_bit() {
+    use geomimic::manifold::{LOG_BLOCK, Points};
+    let q = KnownManifold::quaternion;
+    let manifolds = [
+        KnownManifold::product(vec![KnownManifold::euclidean(3), q()]),
+        KnownManifold::product(vec![
+            KnownManifold::sphere(1),
+            KnownManifold::euclidean(2),
+            q(),
+        ]),
+        KnownManifold::product(vec![
+            KnownManifold::sphere(2),
+            KnownManifold::euclidean(1),
+            q(),
+        ]),
+        KnownManifold::product(vec![KnownManifold::euclidean(2), KnownManifold::sphere(1)]),
+        KnownManifold::sphere(2),
+        q(),
+        KnownManifold::euclidean(2),
+    ];
+    let mut rng = crate::common::Rng::new(17);
+    for m in &manifolds {
+        let na = m.ambient_dim();
+        let random_point = |rng: &mut crate::common::Rng| {
+            let raw: Vec<f64> = (0..na).map(|_| rng.normal(1.0)).collect();
+            let mut p = vec![0.0; na];
+            assert!(m.project_into(&raw, &mut p));
+            p
+        };
+        let base = random_point(&mut rng);
+        let mut points = Points::new(na);
+        points.push(&base).expect("push");
+        // The antipode of the base in every factor: a sphere's cut locus, the same rotation for
+        // a quaternion; and the base's negation (the quaternion's other hemisphere).
+        let neg: Vec<f64> = base.iter().map(|v| -v).collect();
+        points.push(&neg).expect("push");
+        for _ in 0..19 {
+            points.push(&random_point(&mut rng)).expect("push");
+        }
+        let n = points.len();
+        let mut block = vec![0.0; LOG_BLOCK * na];
+        let mut one = vec![0.0; na];
+        let mut first = 0;
+        while first < n {
+            let count = (n - first).min(LOG_BLOCK);
+            m.log_rows_into(&base, &points, first, count, &mut block);
+            for k in 0..count {
+                m.log_into(&base, points.get(first + k), &mut one);
+                let got = &block[k * na..(k + 1) * na];
+                assert!(
+                    got.iter()
+                        .zip(&one)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{}: point {}: {got:?} against {one:?}",
+                    m.name(),
+                    first + k
+                );
+            }
+            first += count;
+        }
+    }
+}
