@@ -382,11 +382,7 @@ pub fn dls_velocities(
 ) -> DVector<f64> {
     let n = jacobian.ncols();
     let mu2 = settings.dls_damping * settings.dls_damping;
-    // J J^T as a sum of the columns' outer products: a fixed-size 6 x 6 without allocation.
-    let mut jjt = Matrix6::zeros();
-    for c in jacobian.column_iter() {
-        jjt.ger(1.0, &c, &c, 1.0);
-    }
+    let jjt = gram(jacobian);
     // J J^T + mu^2 I is symmetric positive definite for mu > 0.
     let Some(chol) = (jjt + Matrix6::identity() * mu2).cholesky() else {
         return DVector::zeros(n);
@@ -394,20 +390,30 @@ pub fn dls_velocities(
     let mut qdot = jacobian.tr_mul(&chol.solve(twist));
     if let Some(home) = q_home {
         let z = DVector::from_fn(n, |i, _| settings.null_space_gain * (home[i] - q[i]));
-        if let Some(free) = null_space_projection(jacobian, &z) {
+        if let Some(free) = null_space_projection(jacobian, &jjt, &z) {
             qdot += free;
         }
     }
     qdot
 }
 
-/// `(I - A^T (A A^T + eps I)^-1 A) z`: `z` projected onto the null space of the rows `A`
-/// (module docs; `eps` = [`NULL_SPACE_EPS`]). `None` where `A A^T + eps I` cannot be factored.
-fn null_space_projection(a: &Matrix6xX<f64>, z: &DVector<f64>) -> Option<DVector<f64>> {
+/// `A A^T` as a sum of the columns' outer products: a fixed-size 6 x 6 without allocation.
+fn gram(a: &Matrix6xX<f64>) -> Matrix6<f64> {
     let mut aat = Matrix6::zeros();
     for c in a.column_iter() {
         aat.ger(1.0, &c, &c, 1.0);
     }
+    aat
+}
+
+/// `(I - A^T (A A^T + eps I)^-1 A) z`: `z` projected onto the null space of the rows `A`, with
+/// `aat` = `A A^T` ([`gram`]; module docs; `eps` = [`NULL_SPACE_EPS`]). `None` where
+/// `A A^T + eps I` cannot be factored.
+fn null_space_projection(
+    a: &Matrix6xX<f64>,
+    aat: &Matrix6<f64>,
+    z: &DVector<f64>,
+) -> Option<DVector<f64>> {
     let near = (aat + Matrix6::identity() * NULL_SPACE_EPS).cholesky()?;
     let az: Vector6<f64> = a * z;
     Some(z - a.tr_mul(&near.solve(&az)))
@@ -441,7 +447,8 @@ fn limit_slide(
         };
         settings.limit_gain * (below - above)
     });
-    null_space_projection(precise_rows, &g).unwrap_or_else(|| DVector::zeros(q.len()))
+    null_space_projection(precise_rows, &gram(precise_rows), &g)
+        .unwrap_or_else(|| DVector::zeros(q.len()))
 }
 
 /// One DLS step of the chain: `q <- q + dt qdot` for the twist `v` within the joint limits;

@@ -272,21 +272,11 @@ impl ManifoldLqr {
                     reason: format!("the measured pose at phase {s:.3}"),
                 })?;
             let d = part.knots[knot.lo].precision.nrows();
-            for i in 0..d {
-                for j in 0..d {
-                    let lo = part.knots[knot.lo].precision[(i, j)];
-                    let hi = part.knots[knot.hi].precision[(i, j)];
-                    let w = (1.0 - knot.weight) * lo + knot.weight * hi;
-                    if w == 0.0 {
-                        continue;
-                    }
-                    for a in 0..6 {
-                        for b in 0..6 {
-                            h[(a, b)] += jac[i][a] * w * jac[j][b];
-                        }
-                    }
+            pull_back(part, &knot, d, |i, a, w, j| {
+                for b in 0..6 {
+                    h[(a, b)] += jac[i][a] * w * jac[j][b];
                 }
-            }
+            });
         }
         let eig = nalgebra::SymmetricEigen::new(h);
         let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(*v));
@@ -339,25 +329,12 @@ impl ManifoldLqr {
             let (r, jac) = part
                 .residual_jacobian_at(knot.system, &base[..n], x)
                 .ok_or_else(unrepresentable)?;
-            let precision = |i: usize, j: usize| {
-                let lo = part.knots[knot.lo].precision[(i, j)];
-                let hi = part.knots[knot.hi].precision[(i, j)];
-                (1.0 - knot.weight) * lo + knot.weight * hi
-            };
-            for i in 0..d {
-                for j in 0..d {
-                    let w = precision(i, j);
-                    if w == 0.0 {
-                        continue;
-                    }
-                    for a in 0..6 {
-                        g[a] += jac[i][a] * w * (e_next[j] - r[j]);
-                        for b in 0..6 {
-                            h[(a, b)] += jac[i][a] * w * jac[j][b];
-                        }
-                    }
+            pull_back(part, &knot, d, |i, a, w, j| {
+                g[a] += jac[i][a] * w * (e_next[j] - r[j]);
+                for b in 0..6 {
+                    h[(a, b)] += jac[i][a] * w * jac[j][b];
                 }
-            }
+            });
         }
         let eig = nalgebra::SymmetricEigen::new(h);
         let top = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(*v));
@@ -400,6 +377,31 @@ impl ManifoldLqr {
             pose,
             cost,
             limited: scale_p < 1.0 || scale_r < 1.0,
+        }
+    }
+}
+
+/// The loop that pulls a part's precision `P(s)` back through the residual's Jacobian `D` at
+/// the measured pose, `D^T P D` (and the hand-over's `D^T P (e' - r)`): `visit(i, a, w, j)`
+/// for every nonzero `w = P_ij` (the knot's two grid precisions blended by its weight) and
+/// twist coordinate `a`, in the order the sums are taken.
+fn pull_back(
+    part: &Track,
+    knot: &Reference,
+    d: usize,
+    mut visit: impl FnMut(usize, usize, f64, usize),
+) {
+    for i in 0..d {
+        for j in 0..d {
+            let lo = part.knots[knot.lo].precision[(i, j)];
+            let hi = part.knots[knot.hi].precision[(i, j)];
+            let w = (1.0 - knot.weight) * lo + knot.weight * hi;
+            if w == 0.0 {
+                continue;
+            }
+            for a in 0..6 {
+                visit(i, a, w, j);
+            }
         }
     }
 }

@@ -724,7 +724,7 @@ mod impedance {
         };
         let moved = step(Some(&position_rows), &s);
         let dq: Vec<f64> = moved.iter().zip(&q).map(|(a, b)| a - b).collect();
-        // g_7 = -30 (2.8 - 2.8973 + 0.5 (2.8973 - 0.785)) = -28.1 rad/s before the projection.
+        // g_7 = -30 (2.8 - 2.8973 + 0.5 (2.8973 - 0.785)) = -28.8 rad/s before the projection.
         assert!(dq[6] < -1e-3, "{dq:?}");
         let before = frame_pose(&chain, &q);
         let after = frame_pose(&chain, &moved);
