@@ -10,6 +10,10 @@
 //! times, their ratio and the largest relative difference of the ten determinants (both
 //! criteria, five candidates), which must be below 1e-9. Exit code 1 if it is not, or if the
 //! selections differ.
+//!
+//! numpy runs at full speed: `OPENBLAS_CORETYPE` and `OPENBLAS_L2_SIZE`, which some machines
+//! set and which slow a current numpy's OpenBLAS, are removed from the peer's environment
+//! alone, and the kernel its OpenBLAS then chooses is printed (threadpoolctl, when installed).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -87,6 +91,28 @@ fn timed(cmd: &mut Command) -> (f64, Vec<u8>) {
     (t, out.stdout)
 }
 
+/// Variables that slow a current numpy's OpenBLAS where a machine sets them.
+const PEER_UNSET: [&str; 2] = ["OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE"];
+
+/// numpy's version and its BLAS: library, version, the kernel chosen (threadpoolctl's
+/// `architecture`) and threads.
+const NUMPY_INFO: &str = "import numpy\n\
+try:\n    import threadpoolctl\n    \
+b = [i for i in threadpoolctl.threadpool_info() if i.get('user_api') == 'blas']\n    \
+k = ', '.join(f\"{i.get('internal_api')} {i.get('version')} kernel {i.get('architecture')} \
+threads {i.get('num_threads')}\" for i in b) or 'no BLAS loaded'\n\
+except ImportError:\n    k = 'kernel unknown (pip install threadpoolctl)'\n\
+print(f'numpy {numpy.__version__}, {k}')";
+
+/// `python3` with [`PEER_UNSET`] removed from its environment.
+fn peer_command() -> Command {
+    let mut c = Command::new("python3");
+    for var in PEER_UNSET {
+        c.env_remove(var);
+    }
+    c
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -139,15 +165,20 @@ fn main() {
     std::fs::create_dir_all(&dir).expect("folder");
     let peer = root.join("benches/peer/select_numpy.py");
     let geomimic = env!("CARGO_BIN_EXE_geomimic");
-    let numpy = Command::new("python3")
-        .args(["-c", "import numpy; print(numpy.__version__)"])
+    let numpy = peer_command()
+        .args(["-c", NUMPY_INFO])
         .output()
         .expect("python3");
     println!(
-        "{n} poses, {rounds} rounds, numpy {}, {} cores",
+        "{n} poses, {rounds} rounds, {}, {} cores",
         String::from_utf8_lossy(&numpy.stdout).trim(),
         std::thread::available_parallelism().map_or(1, |c| c.get())
     );
+    for var in PEER_UNSET {
+        if let Ok(v) = std::env::var(var) {
+            println!("{var}={v} is set here and removed for the peer");
+        }
+    }
     println!(
         "{:<6} {:>12} {:>12} {:>8} {:>14}  selected",
         "poses", "geomimic s", "numpy s", "ratio", "max rel diff"
@@ -165,7 +196,7 @@ fn main() {
             c
         };
         let theirs = || {
-            let mut c = Command::new("python3");
+            let mut c = peer_command();
             c.arg(&peer).arg(&file).arg("metric");
             c
         };
