@@ -1,51 +1,101 @@
-//! The whole analysis of `grasp-3d` (six objects) and one EM run of a staging GMM.
+//! Every bundled analysis (`analyses/*.toml`) as `geomimic analyze` runs it, less the process:
+//! the recordings read, the analysis, `analysis.json` and its figures written (into a
+//! temporary folder). Then the Riemannian EM on its own: the chips can's spherical reference
+//! mixture started and taken one iteration (`max_iterations = 1`: the time-based start's
+//! M-step and E-step, then one M-step and E-step), and the staging GMM's whole EM.
+//!
+//! `cargo bench --bench analyze [-- FILTER]`
 
 use std::hint::black_box;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use geomimic::skill::{AnalysisSettings, TakeData, analyze_takes};
-use geomimic::stats::{GmmSettings, fit_gmm};
-use geomimic::store::expand_recordings;
+use geomimic::coords::{PoseSet, System};
+use geomimic::select::encode_poses;
+use geomimic::skill::{AnalysisSettings, TakeData, analyze};
+use geomimic::stats::{GmmSettings, MeanSettings, fit_gmm, fit_riemannian_gmm};
 use nalgebra::DMatrix;
 
-const OBJECTS: [&str; 6] = [
-    "chips_can",
-    "baseball",
-    "bowl",
-    "rubiks_cube",
-    "cracker_box",
-    "pitcher_handle",
-];
+/// The bundled analysis files, sorted.
+fn analysis_files(root: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root.join("analyses"))
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
+}
 
-fn takes(object: &str) -> Option<Vec<TakeData>> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("recordings/grasp-3d");
-    let files = expand_recordings(&[dir.join(format!("{object}-demo-*.mcap"))]).ok()?;
-    files.iter().map(|f| TakeData::read(f).ok()).collect()
+/// The analysis, its JSON and its figures into `dir`.
+fn analyze_and_write(settings: &AnalysisSettings, dir: &Path) {
+    let (skill, takes) = analyze(settings).expect("analysis");
+    std::fs::create_dir_all(dir).expect("folder");
+    std::fs::write(dir.join("analysis.json"), skill.to_json().expect("json")).expect("write");
+    geomimic::jobs::report::analysis_figures(dir, &skill, &takes).expect("figures");
 }
 
 fn bench(c: &mut Criterion) {
-    let Some(all): Option<Vec<(String, Vec<TakeData>)>> = OBJECTS
-        .iter()
-        .map(|o| Some((o.to_string(), takes(o)?)))
-        .collect()
-    else {
-        return;
-    };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let out = std::env::temp_dir().join(format!("geomimic-bench-analyze-{}", std::process::id()));
     let mut group = c.benchmark_group("analyze");
     group.sample_size(10);
-    group.bench_function("grasp_3d_six_objects", |b| {
+    for file in analysis_files(&root) {
+        let settings = AnalysisSettings::from_file(&file).expect("analysis file");
+        let dir = out.join(&settings.name);
+        group.bench_function(settings.name.clone(), |b| {
+            b.iter(|| analyze_and_write(black_box(&settings), &dir))
+        });
+    }
+    let _ = std::fs::remove_dir_all(&out);
+
+    // The chips can's demonstrations, as the analysis collects them.
+    let chips = AnalysisSettings::from_file(&root.join("analyses/grasp-3d-chips_can.toml"))
+        .expect("analysis file");
+    let files = geomimic::store::expand_recordings(&chips.recordings).expect("recordings");
+    let takes: Vec<TakeData> = files
+        .iter()
+        .map(|f| TakeData::read(f).expect("take"))
+        .collect();
+    let mut phases = Vec::new();
+    let mut poses = Vec::new();
+    for take in &takes {
+        phases.extend(take.phases());
+        poses.extend(take.samples.iter().map(|s| s.1));
+    }
+    let poses = PoseSet::Spatial(poses);
+    let system = System::Spherical;
+    let points = encode_poses(system, &poses)
+        .expect("encode")
+        .expect("every pose representable");
+    let manifold = system
+        .manifold(geomimic::coords::Dimension::Spatial)
+        .expect("manifold");
+    let em = GmmSettings {
+        components: chips.reference_component_count(),
+        regularization: chips.regularization,
+        seed: chips.seed,
+        max_iterations: 1,
+        ..GmmSettings::default()
+    };
+    group.bench_function("riemannian_em_one_iteration_chips_can_spherical", |b| {
         b.iter(|| {
-            for (name, t) in &all {
-                let s = AnalysisSettings::new(name.clone(), vec![PathBuf::from(name)]);
-                let _ = black_box(analyze_takes(&s, t));
-            }
+            fit_riemannian_gmm(
+                &manifold,
+                black_box(&phases),
+                black_box(&points),
+                &em,
+                &MeanSettings::default(),
+            )
+            .expect("em")
         })
     });
-    // One EM run: the chips can's staging GMM on [phase, x, y, z].
-    let t = &all[0].1;
+
+    // The staging GMM's EM on [phase, x, y, z].
     let mut rows = Vec::new();
-    for take in t {
+    for take in &takes {
         for ((_, p), s) in take.samples.iter().zip(take.phases()) {
             rows.extend([s, p.position.x, p.position.y, p.position.z]);
         }
