@@ -187,6 +187,59 @@ impl KnownManifold {
         }
     }
 
+    /// [`Manifold::to_coords_into`] of `count` ambient tangent vectors at the one `base`: row
+    /// `k` of `logs` (`ambient_dim` values from `k * ambient_dim`) into `out[k * stride + offset..]`
+    /// (`dim` values). The same bits as one `to_coords_into` per row: a product's factors are
+    /// taken one at a time over the rows, each with its own type's method.
+    pub fn coords_rows_into(
+        &self,
+        base: &[f64],
+        logs: &[f64],
+        count: usize,
+        out: &mut [f64],
+        stride: usize,
+        offset: usize,
+    ) {
+        let (na, nt) = (self.ambient_dim(), self.dim());
+        let factors: &[KnownManifold] = match self {
+            Self::Product(p) => p.factors(),
+            _ => std::slice::from_ref(self),
+        };
+        let (mut a0, mut t0) = (0, offset);
+        for f in factors {
+            let (ra, rt) = (a0..a0 + f.ambient_dim(), t0..t0 + f.dim());
+            (a0, t0) = (ra.end, rt.end);
+            let b = &base[ra.clone()];
+            let rows = logs
+                .chunks_exact(na)
+                .zip(out.chunks_mut(stride))
+                .take(count);
+            match f {
+                Self::Euclidean(m) => {
+                    for (v, o) in rows {
+                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
+                    }
+                }
+                Self::Sphere(m) => {
+                    for (v, o) in rows {
+                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
+                    }
+                }
+                Self::Quaternion(m) => {
+                    for (v, o) in rows {
+                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
+                    }
+                }
+                Self::Product(m) => {
+                    for (v, o) in rows {
+                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
+                    }
+                }
+            }
+        }
+        debug_assert_eq!((a0, t0), (na, offset + nt));
+    }
+
     /// `Log_base(x_i)` (ambient coordinates) of the points `first..first + count` of `points`
     /// (`count` at most [`LOG_BLOCK`]), row by row into `out`: the same bits as
     /// [`Manifold::log_into`] point by point, with the sphere and quaternion factors of
@@ -201,14 +254,14 @@ impl KnownManifold {
         out: &mut [f64],
     ) {
         let na = self.ambient_dim();
-        let (factors, ranges): (&[KnownManifold], Vec<std::ops::Range<usize>>) = match self {
-            Self::Product(p) => (
-                p.factors(),
-                (0..p.factors().len()).map(|i| p.ambient_range(i)).collect(),
-            ),
-            _ => (std::slice::from_ref(self), std::iter::once(0..na).collect()),
+        let factors: &[KnownManifold] = match self {
+            Self::Product(p) => p.factors(),
+            _ => std::slice::from_ref(self),
         };
-        for (f, r) in factors.iter().zip(ranges) {
+        let mut start = 0;
+        for f in factors {
+            let r = start..start + f.ambient_dim();
+            start = r.end;
             let done = match f {
                 Self::Sphere(s) if s.dim() == 1 => {
                     log_factor_block::<2>(base, points, first, count, &r, false, out, na)

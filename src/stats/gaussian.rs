@@ -80,47 +80,101 @@ pub fn frechet_mean_known(
     weights: Option<&[f64]>,
     settings: &MeanSettings,
 ) -> Result<FrechetMean> {
-    let KnownManifold::Product(p) = m else {
-        if matches!(m, KnownManifold::Sphere(_) | KnownManifold::Quaternion(_)) {
-            let (total, start) = mean_start(m, points, weights, settings)?;
-            if let Some(fm) =
-                super::sphere_mean::newton_mean(m, points, weights, total, &start, settings, false)
-            {
-                return Ok(fm);
-            }
+    MeanLayout::new(m, points).mean(m, points, weights, settings)
+}
+
+/// Points laid out once for the [`frechet_mean_known`] of many weights, the same points
+/// (the EM's M-steps): a product's factors split apart, each sphere factor's columns or angles
+/// ([`super::sphere_mean`]). The means are those of [`frechet_mean_known`], bit for bit: the
+/// same arithmetic on a copy made once instead of once per mean.
+#[derive(Debug, Clone)]
+pub(crate) enum MeanLayout {
+    /// A product's factors: each one's points and layout.
+    Product(Vec<(Points, MeanLayout)>),
+    /// S^1, S^2, S^3 or unit quaternions.
+    Sphere(super::sphere_mean::SphereLayout),
+    /// Anything else (Euclidean factors, or points that do not fit the manifold: the mean
+    /// then says what is wrong).
+    Plain,
+}
+
+impl MeanLayout {
+    /// The layout of `points` on `m`.
+    pub(crate) fn new(m: &KnownManifold, points: &Points) -> Self {
+        if points.ambient_dim() != m.ambient_dim() {
+            return Self::Plain;
         }
-        return frechet_mean(m, points, weights, settings);
-    };
-    settings.validate()?;
-    check_data(m, points, weights)?;
-    let mut mean = vec![0.0; m.ambient_dim()];
-    let mut history: Vec<f64> = Vec::new();
-    let mut status = MeanStatus::Converged;
-    for (i, f) in p.factors().iter().enumerate() {
-        let r = p.ambient_range(i);
-        let mut sub = Points::with_capacity(r.len(), points.len());
-        for x in points.iter() {
-            sub.push(&x[r.clone()])?;
-        }
-        let fm = frechet_mean_known(f, &sub, weights, settings)?;
-        mean[r].copy_from_slice(&fm.mean);
-        if fm.status != MeanStatus::Converged {
-            status = MeanStatus::MaxIterations;
-        }
-        if history.len() < fm.history.len() {
-            history.resize(fm.history.len(), 0.0);
-        }
-        for (h, e) in history.iter_mut().zip(&fm.history) {
-            *h = (*h * *h + e * e).sqrt();
+        match m {
+            KnownManifold::Product(p) => Self::Product(
+                p.factors()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, f)| {
+                        let r = p.ambient_range(i);
+                        let mut sub = Points::with_capacity(r.len(), points.len());
+                        for x in points.iter() {
+                            // The width is the factor's, checked above.
+                            let _ = sub.push(&x[r.clone()]);
+                        }
+                        let layout = Self::new(f, &sub);
+                        (sub, layout)
+                    })
+                    .collect(),
+            ),
+            _ => super::sphere_mean::SphereLayout::new(m, points).map_or(Self::Plain, Self::Sphere),
         }
     }
-    Ok(FrechetMean {
-        mean,
-        status,
-        iterations: history.len(),
-        final_step: history.last().copied().unwrap_or(0.0),
-        history,
-    })
+
+    /// [`frechet_mean_known`] of `points` (the points this layout was made of) on `m`.
+    pub(crate) fn mean(
+        &self,
+        m: &KnownManifold,
+        points: &Points,
+        weights: Option<&[f64]>,
+        settings: &MeanSettings,
+    ) -> Result<FrechetMean> {
+        let (KnownManifold::Product(p), Self::Product(parts)) = (m, self) else {
+            if let Self::Sphere(layout) = self {
+                let (total, start) = mean_start(m, points, weights, settings)?;
+                return Ok(layout.mean(m, weights, total, &start, settings, false));
+            }
+            return frechet_mean(m, points, weights, settings);
+        };
+        settings.validate()?;
+        let total = check_data(m, points, weights)?;
+        let mut mean = vec![0.0; m.ambient_dim()];
+        let mut history: Vec<f64> = Vec::new();
+        let mut status = MeanStatus::Converged;
+        for (i, (f, (sub, layout))) in p.factors().iter().zip(parts).enumerate() {
+            let fm = match layout {
+                // The factor's points are the product's, so its checks and weight sum are the
+                // product's: only the start is left to find (`mean_start`'s extrinsic mean).
+                Self::Sphere(sphere) => {
+                    let mut start = vec![0.0; f.ambient_dim()];
+                    f.extrinsic_mean_into(sub.as_slice(), f.ambient_dim(), 0, weights, &mut start);
+                    sphere.mean(f, weights, total, &start, settings, false)
+                }
+                _ => layout.mean(f, sub, weights, settings)?,
+            };
+            mean[p.ambient_range(i)].copy_from_slice(&fm.mean);
+            if fm.status != MeanStatus::Converged {
+                status = MeanStatus::MaxIterations;
+            }
+            if history.len() < fm.history.len() {
+                history.resize(fm.history.len(), 0.0);
+            }
+            for (h, e) in history.iter_mut().zip(&fm.history) {
+                *h = (*h * *h + e * e).sqrt();
+            }
+        }
+        Ok(FrechetMean {
+            mean,
+            status,
+            iterations: history.len(),
+            final_step: history.last().copied().unwrap_or(0.0),
+            history,
+        })
+    }
 }
 
 /// The tangent covariance `Sigma = sum_n w_n c_n c_n^T / sum_n w_n` with

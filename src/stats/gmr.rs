@@ -15,11 +15,11 @@
 //! `T_(mu_M^k)` to `T_m` in coordinates and `d_k = Log_m(y_k)`.
 
 use crate::error::{Error, Result, SettingsError};
-use nalgebra::{DMatrix, DVector, DVectorView};
+use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 use crate::manifold::{KnownManifold, LOG_BLOCK, Manifold, Points};
-use crate::stats::gaussian::frechet_mean_known;
+use crate::stats::gaussian::{MeanLayout, frechet_mean_known};
 use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
 use crate::stats::mean::MeanSettings;
 
@@ -142,17 +142,10 @@ struct Residuals {
     data: Vec<f64>,
 }
 
-impl Residuals {
-    fn get(&self, c: usize, i: usize) -> DVectorView<'_, f64> {
-        let at = (c * self.n + i) * self.width;
-        DVectorView::from_slice(&self.data[at..at + self.width], self.width)
-    }
-}
-
 impl RiemannianGmm {
     /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`): the
     /// Logs a block of points at a time ([`KnownManifold::log_rows_into`], the same bits as
-    /// one `log_into` per point), then `to_coords` per point.
+    /// one `log_into` per point), then their coordinates ([`KnownManifold::coords_rows_into`]).
     fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
         let (width, na) = (1 + self.manifold.dim(), self.manifold.ambient_dim());
         let base = &self.means[c];
@@ -162,13 +155,12 @@ impl RiemannianGmm {
             let count = (points.len() - first).min(LOG_BLOCK);
             self.manifold
                 .log_rows_into(base, points, first, count, &mut logs);
-            for k in 0..count {
-                let i = first + k;
-                let row = &mut out[i * width..(i + 1) * width];
-                row[0] = times[i] - self.time_means[c];
-                self.manifold
-                    .to_coords_into(base, &logs[k * na..(k + 1) * na], &mut row[1..]);
+            let rows = &mut out[first * width..(first + count) * width];
+            for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
+                row[0] = t - self.time_means[c];
             }
+            self.manifold
+                .coords_rows_into(base, &logs, count, rows, width, 1);
             first += count;
         }
     }
@@ -211,25 +203,24 @@ impl RiemannianGmm {
             .iter()
             .map(|(_, ld)| width as f64 * LN_2PI + ld)
             .collect();
+        // q[c n + i] = |L_c^-1 res_ci|^2, a block of samples at a time.
+        let mut q = vec![0.0; k * n];
+        let arch = pulp::Arch::new();
+        for (c, out) in q.chunks_exact_mut(n).enumerate() {
+            let l = &chols[c].0;
+            arch.dispatch(Quadratics {
+                l: l.as_slice(),
+                width,
+                residuals: &residuals.data[c * n * width..(c + 1) * n * width],
+                out,
+            });
+        }
         let mut r = DMatrix::zeros(n, k);
         let mut ll = 0.0;
         let mut lj = vec![0.0; k];
-        let mut y = vec![0.0; width];
         for i in 0..n {
             for c in 0..k {
-                // y = L^-1 res by forward substitution in place: y_j /= L_jj, then
-                // y_m -= y_j L_mj below it (the order of nalgebra's solve).
-                y.copy_from_slice(residuals.get(c, i).as_slice());
-                let l = &chols[c].0;
-                for j in 0..width {
-                    let coeff = y[j] / l[(j, j)];
-                    y[j] = coeff;
-                    for m in j + 1..width {
-                        y[m] -= coeff * l[(m, j)];
-                    }
-                }
-                let q = y.iter().fold(0.0, |acc, v| acc + v * v);
-                lj[c] = log_w[c] - 0.5 * (constants[c] + q);
+                lj[c] = log_w[c] - 0.5 * (constants[c] + q[c * n + i]);
             }
             let lse = log_sum_exp(&lj);
             ll += lse;
@@ -292,6 +283,114 @@ impl RiemannianGmm {
     }
 }
 
+/// `sum_i w_i res_i res_i^T` of the rows `res_i` (`width` values each) of `block`, each entry
+/// summed in sample order as `(res_a res_b) w_i` (the products and sums of the matrix
+/// expression, without a matrix per sample). `res_a res_b = res_b res_a` exactly, so the
+/// upper triangle is summed and mirrored.
+fn weighted_scatter(block: &[f64], width: usize, w: &[f64]) -> DMatrix<f64> {
+    let mut upper = vec![0.0; width * width];
+    for (row, &wi) in block.chunks_exact(width).zip(w) {
+        if wi == 0.0 {
+            continue;
+        }
+        for (b, rb) in row.iter().enumerate() {
+            let column = &mut upper[b * width..b * width + b + 1];
+            for (acc, ra) in column.iter_mut().zip(row) {
+                *acc += ra * rb * wi;
+            }
+        }
+    }
+    DMatrix::from_fn(width, width, |a, b| {
+        let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
+        upper[hi * width + lo]
+    })
+}
+
+/// Samples per block of the E-step's quadratic forms.
+const QUAD_BLOCK: usize = 8;
+
+/// The widest joint residual the blocked quadratic forms take (`1 + dim M` up to 7 for the
+/// known manifolds; wider ones take the same arithmetic one sample at a time).
+const QUAD_WIDTH: usize = 8;
+
+/// The quadratic forms `q_i = |y_i|^2`, `L y_i = res_i` (forward substitution), of one
+/// component's residuals (`width` values per sample), as an operation that pulp compiles once
+/// per instruction set. Per sample the arithmetic is nalgebra's solve, operation for operation
+/// (`y_j /= L_jj`, then `y_m -= y_j L_mj` below it; `q = ((0 + y_0^2) + y_1^2) + ...`): a block
+/// of [`QUAD_BLOCK`] samples runs it in vector lanes, no multiply-add fused, so the bits do not
+/// depend on the instruction set or the block.
+struct Quadratics<'a> {
+    /// The Cholesky factor, column-major `width x width`.
+    l: &'a [f64],
+    width: usize,
+    residuals: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Quadratics<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Self {
+            l,
+            width,
+            residuals,
+            out,
+        } = self;
+        if width > QUAD_WIDTH {
+            for (row, q) in residuals.chunks_exact(width).zip(out.iter_mut()) {
+                let mut y = row.to_vec();
+                for j in 0..width {
+                    let coeff = y[j] / l[j * width + j];
+                    y[j] = coeff;
+                    for m in j + 1..width {
+                        y[m] -= coeff * l[j * width + m];
+                    }
+                }
+                *q = y.iter().fold(0.0, |acc, v| acc + v * v);
+            }
+            return;
+        }
+        let mut y = [[0.0f64; QUAD_BLOCK]; QUAD_WIDTH];
+        for (rows, qs) in residuals
+            .chunks(QUAD_BLOCK * width)
+            .zip(out.chunks_mut(QUAD_BLOCK))
+        {
+            let len = qs.len();
+            for (k, row) in rows.chunks_exact(width).enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    y[j][k] = *v;
+                }
+            }
+            for yj in y.iter_mut().take(width) {
+                yj[len..].fill(0.0);
+            }
+            for j in 0..width {
+                let d = l[j * width + j];
+                let (done, below) = y.split_at_mut(j + 1);
+                let yj = &mut done[j];
+                for v in yj.iter_mut() {
+                    *v /= d;
+                }
+                for (m, ym) in below.iter_mut().take(width - j - 1).enumerate() {
+                    let lmj = l[j * width + j + 1 + m];
+                    for (a, b) in ym.iter_mut().zip(yj.iter()) {
+                        *a -= *b * lmj;
+                    }
+                }
+            }
+            let mut acc = [0.0f64; QUAD_BLOCK];
+            for yj in y.iter().take(width) {
+                for (a, v) in acc.iter_mut().zip(yj) {
+                    *a += v * v;
+                }
+            }
+            qs.copy_from_slice(&acc[..len]);
+        }
+    }
+}
+
 /// EM for a Gaussian mixture on `R x M` (time x manifold): E-step with the tangent-space
 /// densities of eq. (8), M-step with weighted arithmetic time means, weighted Fréchet means on
 /// M (eq. 10) and joint covariances of `[t - mu_t, Log_mu(x)]` (+ lambda I). Initialised
@@ -338,6 +437,7 @@ pub fn fit_riemannian_gmm(
         lo,
         settings,
         mean_settings,
+        layout: MeanLayout::new(manifold, points),
     };
     for it in 0..=settings.max_iterations {
         let (next, residuals) = m_step.run(&r, gmm.as_ref())?;
@@ -393,6 +493,8 @@ struct MStep<'a> {
     lo: f64,
     settings: &'a GmmSettings,
     mean_settings: &'a MeanSettings,
+    /// The points laid out once for the M-steps' Fréchet means.
+    layout: MeanLayout,
 }
 
 impl MStep<'_> {
@@ -439,25 +541,16 @@ impl MStep<'_> {
                 continue;
             }
             let tm = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
-            let mu = frechet_mean_known(manifold, points, Some(&w), mean_settings)?.mean;
+            let mu = self
+                .layout
+                .mean(manifold, points, Some(&w), mean_settings)?
+                .mean;
             next.weights.push(nk / n as f64);
             next.time_means.push(tm);
             next.means.push(mu);
             next.covariances.push(DMatrix::zeros(1 + d, 1 + d));
             next.component_residuals(c, times, points, block);
-            // cov += (res res^T) w_i, element by element in place (the same products and sums
-            // as the matrix expression, without a matrix per sample).
-            let mut cov = DMatrix::zeros(1 + d, 1 + d);
-            for (i, row) in block.chunks_exact(width).enumerate() {
-                if w[i] == 0.0 {
-                    continue;
-                }
-                for (b, rb) in row.iter().enumerate() {
-                    for (a, ra) in row.iter().enumerate() {
-                        cov[(a, b)] += ra * rb * w[i];
-                    }
-                }
-            }
+            let mut cov = weighted_scatter(block, width, &w);
             cov /= nk;
             super::linalg::add_to_diagonal(&mut cov, settings.regularization);
             next.covariances[c] = cov;

@@ -90,7 +90,8 @@ const BLOCK: usize = 128;
 
 /// The points' coordinates as columns (structure of arrays), so that the loops over points
 /// vectorise: `cols[i][n]` is coordinate `i` of point `n`.
-struct Columns<const A: usize> {
+#[derive(Debug, Clone)]
+pub(super) struct Columns<const A: usize> {
     cols: [Vec<f64>; A],
 }
 
@@ -429,7 +430,7 @@ fn sums<const A: usize>(
 #[allow(clippy::too_many_arguments)]
 fn newton<const A: usize>(
     manifold: &KnownManifold,
-    points: &Points,
+    columns: &Columns<A>,
     weights: Option<&[f64]>,
     total: f64,
     start: &[f64],
@@ -437,7 +438,6 @@ fn newton<const A: usize>(
     antipodal: bool,
     portable: bool,
 ) -> FrechetMean {
-    let columns = Columns::<A>::new(points);
     let mut mu = SVector::<f64, A>::from_column_slice(start);
     let mut history = Vec::new();
     let mut status = MeanStatus::MaxIterations;
@@ -447,7 +447,7 @@ fn newton<const A: usize>(
     let mut kept: Option<Option<nalgebra::Cholesky<f64, nalgebra::Const<A>>>> = None;
     for iteration in 0..settings.max_iterations {
         let fresh = iteration < 2 || kept.is_none();
-        let s = sums(manifold, &mu, &columns, weights, antipodal, fresh, portable);
+        let s = sums(manifold, &mu, columns, weights, antipodal, fresh, portable);
         let e = s.e / total;
         let size = e.norm();
         if fresh {
@@ -490,17 +490,13 @@ fn newton<const A: usize>(
 /// subtraction per point instead of an arc tangent (points all around the circle take many
 /// steps). The mean is `(cos phi, sin phi)`.
 fn circle(
-    points: &Points,
+    angles: &[f64],
     weights: Option<&[f64]>,
     total: f64,
     start: &[f64],
     settings: &MeanSettings,
 ) -> FrechetMean {
     use std::f64::consts::{PI, TAU};
-    let angles: Vec<f64> = points
-        .iter()
-        .map(|x| crate::manifold::atan2_branchless(x[1], x[0]))
-        .collect();
     let mut phi = crate::manifold::atan2_branchless(start[1], start[0]);
     let mut history = Vec::new();
     let mut status = MeanStatus::MaxIterations;
@@ -569,22 +565,69 @@ pub(super) fn newton_mean(
     settings: &MeanSettings,
     portable: bool,
 ) -> Option<FrechetMean> {
-    let a = manifold.ambient_dim();
-    let antipodal = match manifold {
-        KnownManifold::Quaternion(_) => true,
-        KnownManifold::Sphere(_) => false,
-        _ => return None,
-    };
-    Some(match a {
-        2 if !antipodal => circle(points, weights, total, start, settings),
-        3 => newton::<3>(
-            manifold, points, weights, total, start, settings, antipodal, portable,
-        ),
-        4 => newton::<4>(
-            manifold, points, weights, total, start, settings, antipodal, portable,
-        ),
-        _ => return None,
-    })
+    let layout = SphereLayout::new(manifold, points)?;
+    Some(layout.mean(manifold, weights, total, start, settings, portable))
+}
+
+/// A sphere's or unit quaternions' points laid out once for the Newton means of many weights
+/// (the EM's M-steps reweigh the same points): the columns of S^2, S^3 and the quaternions,
+/// the angles of S^1.
+#[derive(Debug, Clone)]
+pub(super) enum SphereLayout {
+    /// S^1: each point's angle `atan2(y, x)`.
+    Circle(Vec<f64>),
+    /// S^2.
+    Columns3(Columns<3>),
+    /// S^3 and unit quaternions.
+    Columns4(Columns<4>),
+}
+
+impl SphereLayout {
+    /// The layout of `points` on `manifold`; `None` for manifolds other than S^1, S^2, S^3 and
+    /// unit quaternions (or points of another width).
+    pub(super) fn new(manifold: &KnownManifold, points: &Points) -> Option<Self> {
+        let antipodal = match manifold {
+            KnownManifold::Quaternion(_) => true,
+            KnownManifold::Sphere(_) => false,
+            _ => return None,
+        };
+        if points.ambient_dim() != manifold.ambient_dim() {
+            return None;
+        }
+        Some(match manifold.ambient_dim() {
+            2 if !antipodal => Self::Circle(
+                points
+                    .iter()
+                    .map(|x| crate::manifold::atan2_branchless(x[1], x[0]))
+                    .collect(),
+            ),
+            3 => Self::Columns3(Columns::new(points)),
+            4 => Self::Columns4(Columns::new(points)),
+            _ => return None,
+        })
+    }
+
+    /// The Newton mean of the laid-out points with `weights` (sum `total`) from `start`.
+    pub(super) fn mean(
+        &self,
+        manifold: &KnownManifold,
+        weights: Option<&[f64]>,
+        total: f64,
+        start: &[f64],
+        settings: &MeanSettings,
+        portable: bool,
+    ) -> FrechetMean {
+        let antipodal = matches!(manifold, KnownManifold::Quaternion(_));
+        match self {
+            Self::Circle(angles) => circle(angles, weights, total, start, settings),
+            Self::Columns3(c) => newton::<3>(
+                manifold, c, weights, total, start, settings, antipodal, portable,
+            ),
+            Self::Columns4(c) => newton::<4>(
+                manifold, c, weights, total, start, settings, antipodal, portable,
+            ),
+        }
+    }
 }
 
 /// The instruction set pulp's runtime dispatch chooses on this CPU for the mean's chunks, as

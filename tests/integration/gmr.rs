@@ -118,3 +118,118 @@ fn riemannian_gmr_on_the_sphere_follows_a_known_geodesic() {
         }
     }
 }
+
+/// The Riemannian EM against a direct computation of its equations, on R^3 x S^3 (the
+/// Cartesian system's manifold) with spread data: the E-step's densities (eq. 8 with
+/// `[t - mu_t; Log_mu(x)]`, Cholesky solve and log-determinant by nalgebra) and the M-step
+/// that follows (weights, time means, weighted Fréchet means, eq. 10, and joint covariances
+/// `sum_i r_i res_i res_i^T / N_k + lambda I`), taken from the responsibilities of the fit one
+/// iteration shorter.
+#[test]
+fn riemannian_em_steps_match_their_equations() {
+    let m = KnownManifold::product(vec![
+        KnownManifold::euclidean(3),
+        KnownManifold::quaternion(),
+    ]);
+    let mut rng = Rng::new(11);
+    let mut times = Vec::new();
+    let mut points = Points::new(7);
+    for i in 0..300 {
+        let t = i as f64 / 299.0;
+        let raw: Vec<f64> = (0..4).map(|_| rng.normal(1.0)).collect();
+        let n = raw.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut x = vec![t, 0.3 * t * t + rng.normal(0.05), rng.normal(0.1)];
+        x.extend(raw.iter().map(|v| v / n));
+        times.push(t);
+        points.push(&x).expect("point");
+    }
+    let settings = |iterations| GmmSettings {
+        components: 4,
+        regularization: 1e-4,
+        max_iterations: iterations,
+        tolerance: 1e-300,
+        ..GmmSettings::default()
+    };
+    let fit = |iterations| {
+        fit_riemannian_gmm(
+            &m,
+            &times,
+            &points,
+            &settings(iterations),
+            &MeanSettings::default(),
+        )
+        .expect("fit")
+    };
+    let (before, after) = (fit(2), fit(3));
+    let d = m.dim();
+    // E-step: responsibilities and log-likelihood of `before`.
+    let direct = |g: &geomimic::stats::RiemannianGmm| {
+        let k = g.weights.len();
+        let mut r = DMatrix::zeros(points.len(), k);
+        let mut ll = 0.0;
+        for i in 0..points.len() {
+            let lj: Vec<f64> = (0..k)
+                .map(|c| {
+                    let mut res = vec![times[i] - g.time_means[c]];
+                    res.extend(m.log_coords(&g.means[c], points.get(i)));
+                    let chol = g.covariances[c].clone().cholesky().expect("SPD");
+                    let y = chol
+                        .l()
+                        .solve_lower_triangular(&nalgebra::DVector::from_vec(res));
+                    let y = y.expect("solve");
+                    let log_det = 2.0 * chol.l().diagonal().map(f64::ln).sum();
+                    g.weights[c].ln()
+                        - 0.5
+                            * ((1 + d) as f64 * (2.0 * std::f64::consts::PI).ln()
+                                + log_det
+                                + y.norm_squared())
+                })
+                .collect();
+            let top = lj.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let lse = top + lj.iter().map(|v| (v - top).exp()).sum::<f64>().ln();
+            ll += lse;
+            for c in 0..k {
+                r[(i, c)] = (lj[c] - lse).exp();
+            }
+        }
+        (r, ll)
+    };
+    let (r, ll) = direct(&before.gmm);
+    assert!(
+        (ll - before.log_likelihood).abs() <= 1e-12 * ll.abs(),
+        "log-likelihood {} against {ll}",
+        before.log_likelihood
+    );
+    let (r_fit, _) = before
+        .gmm
+        .responsibilities(&times, &points)
+        .expect("E-step");
+    assert!((&r - &r_fit).amax() < 1e-12, "responsibilities");
+    // M-step from those responsibilities: `after`'s parameters.
+    for c in 0..4 {
+        let w: Vec<f64> = r.column(c).iter().copied().collect();
+        let nk: f64 = w.iter().sum();
+        let g = &after.gmm;
+        assert!((g.weights[c] - nk / points.len() as f64).abs() < 1e-12);
+        let tm = w.iter().zip(&times).map(|(a, b)| a * b).sum::<f64>() / nk;
+        assert!((g.time_means[c] - tm).abs() < 1e-12);
+        let mu =
+            geomimic::stats::frechet_mean_known(&m, &points, Some(&w), &MeanSettings::default())
+                .expect("mean")
+                .mean;
+        assert!(m.dist(&mu, &g.means[c]) < 1e-10, "component {c}: mean");
+        let mut cov = DMatrix::<f64>::identity(1 + d, 1 + d) * 1e-4;
+        for (i, wi) in w.iter().enumerate() {
+            let mut res = vec![times[i] - tm];
+            res.extend(m.log_coords(&mu, points.get(i)));
+            let v = nalgebra::DVector::from_vec(res);
+            cov += &v * v.transpose() * (wi / nk);
+        }
+        let err = (&cov - &g.covariances[c]).amax();
+        assert!(
+            err < 1e-10 * cov.amax(),
+            "component {c}: covariance off by {err}"
+        );
+        assert_eq!(g.covariances[c], g.covariances[c].transpose(), "symmetric");
+    }
+}

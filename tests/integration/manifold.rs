@@ -272,7 +272,8 @@ proptest! {
 /// The block Logs equal the point-by-point ones bit for bit, on the products the coordinate
 /// systems use (R^3 x S^3, S^1 x R^2 x S^3, S^2 x R x S^3, R^2 x S^1) and lone factors, with
 /// points at the base, at the sphere's antipode and in the quaternion's other hemisphere among
-/// them, and blocks shorter than `LOG_BLOCK`.
+/// them, and blocks shorter than `LOG_BLOCK`; and so do their coordinates
+/// (`coords_rows_into` against `to_coords_into`).
 #[test]
 fn block_logs_equal_point_logs_bit_for_bit() {
     use geomimic::manifold::{LOG_BLOCK, Points};
@@ -320,6 +321,23 @@ fn block_logs_equal_point_logs_bit_for_bit() {
         while first < n {
             let count = (n - first).min(LOG_BLOCK);
             m.log_rows_into(&base, &points, first, count, &mut block);
+            // Their coordinates, a block at once against one row at a time.
+            let (nt, stride) = (m.dim(), m.dim() + 2);
+            let mut coords = vec![f64::NAN; LOG_BLOCK * stride];
+            m.coords_rows_into(&base, &block, count, &mut coords, stride, 2);
+            let mut one_coords = vec![0.0; nt];
+            for k in 0..count {
+                m.to_coords_into(&base, &block[k * na..(k + 1) * na], &mut one_coords);
+                let got = &coords[k * stride + 2..k * stride + 2 + nt];
+                assert!(
+                    got.iter()
+                        .zip(&one_coords)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{}: coordinates of point {}: {got:?} against {one_coords:?}",
+                    m.name(),
+                    first + k
+                );
+            }
             for k in 0..count {
                 m.log_into(&base, points.get(first + k), &mut one);
                 let got = &block[k * na..(k + 1) * na];
