@@ -289,14 +289,21 @@ impl RiemannianGmm {
 /// upper triangle is summed and mirrored.
 fn weighted_scatter(block: &[f64], width: usize, w: &[f64]) -> DMatrix<f64> {
     let mut upper = vec![0.0; width * width];
-    for (row, &wi) in block.chunks_exact(width).zip(w) {
-        if wi == 0.0 {
-            continue;
-        }
-        for (b, rb) in row.iter().enumerate() {
-            let column = &mut upper[b * width..b * width + b + 1];
-            for (acc, ra) in column.iter_mut().zip(row) {
-                *acc += ra * rb * wi;
+    // The widths of the known systems (1 + 6 in 3-D, 1 + 3 planar) with the loops unrolled.
+    match width {
+        7 => scatter_fixed::<7>(block, w, &mut upper),
+        4 => scatter_fixed::<4>(block, w, &mut upper),
+        _ => {
+            for (row, &wi) in block.chunks_exact(width).zip(w) {
+                if wi == 0.0 {
+                    continue;
+                }
+                for (b, rb) in row.iter().enumerate() {
+                    let column = &mut upper[b * width..b * width + b + 1];
+                    for (acc, ra) in column.iter_mut().zip(row) {
+                        *acc += ra * rb * wi;
+                    }
+                }
             }
         }
     }
@@ -304,6 +311,27 @@ fn weighted_scatter(block: &[f64], width: usize, w: &[f64]) -> DMatrix<f64> {
         let (lo, hi) = if a <= b { (a, b) } else { (b, a) };
         upper[hi * width + lo]
     })
+}
+
+/// [`weighted_scatter`]'s sums for rows of `W` values (`upper[b W + a]`, `a <= b`).
+fn scatter_fixed<const W: usize>(block: &[f64], w: &[f64], upper: &mut [f64]) {
+    let mut acc = [[0.0f64; W]; W];
+    for (row, &wi) in block.chunks_exact(W).zip(w) {
+        if wi == 0.0 {
+            continue;
+        }
+        let Ok(row) = <&[f64; W]>::try_from(row) else {
+            continue;
+        };
+        for b in 0..W {
+            for a in 0..=b {
+                acc[b][a] += row[a] * row[b] * wi;
+            }
+        }
+    }
+    for (b, column) in acc.iter().enumerate() {
+        upper[b * W..b * W + b + 1].copy_from_slice(&column[..=b]);
+    }
 }
 
 /// Samples per block of the E-step's quadratic forms.
