@@ -78,6 +78,46 @@ pub struct Timings {
     pub analyze: f64,
     /// The replay sweep, its runs and figures.
     pub replay: f64,
+    /// Where those went (absent in bundles written before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parts: Option<TimingParts>,
+}
+
+/// The parts of a bundle's [`Timings`], wall-clock seconds unless said.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimingParts {
+    /// Reading the recordings and the analysis itself.
+    pub read_and_analyse: f64,
+    /// `analysis.json`, the determinants table and the analysis figures.
+    pub analysis_outputs: f64,
+    /// The trials, in parallel, with their MCAP runs written as they finish.
+    pub trials: f64,
+    /// Writing the MCAP runs, summed over the threads that wrote them (thread seconds, part of
+    /// `trials`).
+    pub runs_thread_s: f64,
+    /// The success and trial tables.
+    pub tables: f64,
+    /// The replay figures.
+    pub replay_figures: f64,
+    /// The Rerun recording.
+    pub rrd: f64,
+}
+
+impl TimingParts {
+    /// Every part rounded to the millisecond.
+    pub fn rounded(self) -> Self {
+        let r = |v: f64| (v * 1e3).round() / 1e3;
+        Self {
+            read_and_analyse: r(self.read_and_analyse),
+            analysis_outputs: r(self.analysis_outputs),
+            trials: r(self.trials),
+            runs_thread_s: r(self.runs_thread_s),
+            tables: r(self.tables),
+            replay_figures: r(self.replay_figures),
+            rrd: r(self.rrd),
+        }
+    }
 }
 
 /// Provenance of a bundle.

@@ -12,7 +12,7 @@ use std::time::Instant;
 use super::Progress;
 use super::replay::{Outputs, sweep_into};
 use crate::coords::{Dimension, System};
-use crate::metrics::{self, Metrics, Provenance, Timings, TrialMetrics};
+use crate::metrics::{self, Metrics, Provenance, TimingParts, Timings, TrialMetrics};
 use crate::replay::sweep::{Controller, Record, SweepPlan, strategies};
 use crate::replay::{Placement, TrialSettings};
 use crate::report::bundle as pages;
@@ -226,6 +226,7 @@ fn build(
         .collect::<Result<Vec<_>>>()?;
     let skill = analyze_takes(s, &takes)?;
     let hashes = metrics::recording_hashes(&recordings)?;
+    let read_and_analyse = t0.elapsed().as_secs_f64();
     let mut files = write_analysis(job, dir, &skill, &takes)?;
     let analyze_s = t0.elapsed().as_secs_f64();
 
@@ -250,9 +251,11 @@ fn build(
     files.extend(sweep.files.iter().cloned());
     files.sort();
     files.dedup();
+    let t2 = Instant::now();
     if !job.lean {
         super::report::write_rrd(dir, &skill, &takes, true, false)?;
     }
+    let rrd = t2.elapsed().as_secs_f64();
     let replay_s = t1.elapsed().as_secs_f64();
 
     let metrics = Metrics::new(
@@ -266,6 +269,18 @@ fn build(
         Timings {
             analyze: (analyze_s * 1e3).round() / 1e3,
             replay: (replay_s * 1e3).round() / 1e3,
+            parts: Some(
+                TimingParts {
+                    read_and_analyse,
+                    analysis_outputs: analyze_s - read_and_analyse,
+                    trials: sweep.timings.trials,
+                    runs_thread_s: sweep.timings.runs_thread_s,
+                    tables: sweep.timings.tables,
+                    replay_figures: sweep.timings.figures,
+                    rrd,
+                }
+                .rounded(),
+            ),
         },
         Provenance {
             geomimic: env!("CARGO_PKG_VERSION").into(),

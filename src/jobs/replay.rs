@@ -85,6 +85,22 @@ pub struct SweepOutcome {
     /// The tables, figures, manifest and recording written.
     #[serde(skip)]
     pub files: Vec<PathBuf>,
+    /// Where the time went.
+    #[serde(skip)]
+    pub timings: SweepTimings,
+}
+
+/// Where a sweep's time went, seconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SweepTimings {
+    /// The trials (wall clock), their runs written as they finish.
+    pub trials: f64,
+    /// Writing the runs, summed over threads.
+    pub runs_thread_s: f64,
+    /// The tables (and a shard's manifest).
+    pub tables: f64,
+    /// The figures.
+    pub figures: f64,
 }
 
 /// Runs `geomimic replay`: each analysis' sweep written into its folder. Existing results are
@@ -198,9 +214,12 @@ pub fn sweep_into(
     let (robot, home) = super::robot_for(skill)?;
     let chain = robot.chain(robot.default_frame())?;
     let perturbed = !plan.perturbations.is_empty();
+    let started = std::time::Instant::now();
+    let writing_ns = std::sync::atomic::AtomicU64::new(0);
     let rows: Vec<TrialRow> = run_sweep(skill, &chain, &home, plan, |t: SweepTrial| {
         let mut run = String::new();
         if outputs.record.includes(t.trial) {
+            let writing = std::time::Instant::now();
             let info = TrialInfo {
                 analysis: &skill.name,
                 strategy: t.strategy,
@@ -223,6 +242,8 @@ pub fn sweep_into(
                 };
                 write_trial_run(&path, skill, &robot, &chain, &info, twin, outputs.force)?;
             }
+            let ns = u64::try_from(writing.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            writing_ns.fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
         }
         progress.step(&skill.name);
         Ok(TrialRow::new(&t, &run))
@@ -232,6 +253,12 @@ pub fn sweep_into(
         file: None,
         source: Box::new(source),
     })?;
+    let mut timings = SweepTimings {
+        trials: started.elapsed().as_secs_f64(),
+        runs_thread_s: writing_ns.into_inner() as f64 * 1e-9,
+        ..SweepTimings::default()
+    };
+    let started = std::time::Instant::now();
     let order = plan.strategies.clone();
     let files = super::write_tables(dir, &order, &rows, outputs.force)?;
     let counts = super::counts(&order, &rows);
@@ -255,11 +282,14 @@ pub fn sweep_into(
         write_file_atomic(&path, &manifest.to_json()?, outputs.force)?;
         files.push(path);
     }
+    timings.tables = started.elapsed().as_secs_f64();
+    let started = std::time::Instant::now();
     if outputs.figures {
         files.extend(super::report::replay_figures(
             dir, skill, takes, &order, &counts,
         )?);
     }
+    timings.figures = started.elapsed().as_secs_f64();
     progress.clear();
     Ok(SweepOutcome {
         name: skill.name.clone(),
@@ -271,5 +301,6 @@ pub fn sweep_into(
         success: counts,
         perturbed,
         files,
+        timings,
     })
 }

@@ -208,11 +208,46 @@ fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
     assert_eq!(m["trials"]["per_strategy"], 3);
     assert_eq!(m["trials"]["seed"], 7);
     assert_eq!(m["trials"]["controller"], "impedance");
-    // Timings: exactly the two parts, in seconds (not milliseconds): each non-negative and
-    // together within the process's wall time as measured here.
+    // Timings: the two parts and their breakdown, in seconds (not milliseconds): each
+    // non-negative and together within the process's wall time as measured here.
     let timings = m["timings_s"].as_object().expect("timings_s");
     let keys: Vec<&str> = timings.keys().map(String::as_str).collect();
-    assert_eq!(keys, ["analyze", "replay"]);
+    assert_eq!(keys, ["analyze", "parts", "replay"]);
+    let parts = m["timings_s"]["parts"].as_object().expect("parts");
+    let mut names: Vec<&str> = parts.keys().map(String::as_str).collect();
+    names.sort_unstable();
+    assert_eq!(
+        names,
+        [
+            "analysis_outputs",
+            "read_and_analyse",
+            "replay_figures",
+            "rrd",
+            "runs_thread_s",
+            "tables",
+            "trials"
+        ]
+    );
+    let sub = |k: &str| parts[k].as_f64().expect("seconds");
+    assert!(names.iter().all(|k| sub(k) >= 0.0), "{parts:?}");
+    // Each part's rounding is at most half a millisecond.
+    assert!(
+        (sub("read_and_analyse") + sub("analysis_outputs")
+            - m["timings_s"]["analyze"].as_f64().expect("s"))
+        .abs()
+            < 0.0021,
+        "{parts:?}"
+    );
+    assert!(
+        sub("trials") + sub("tables") + sub("replay_figures") + sub("rrd")
+            <= m["timings_s"]["replay"].as_f64().expect("s") + 0.003,
+        "{parts:?}"
+    );
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as f64;
+    assert!(
+        sub("runs_thread_s") <= sub("trials") * threads + 0.001,
+        "{parts:?}"
+    );
     let part = |k: &str| m["timings_s"][k].as_f64().expect("seconds");
     assert!(part("analyze") >= 0.0 && part("replay") >= 0.0);
     assert!(
@@ -283,6 +318,7 @@ fn without_timings(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
                 let mut v: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
                 v["timings_s"]["analyze"] = 0.0.into();
                 v["timings_s"]["replay"] = 0.0.into();
+                v["timings_s"]["parts"] = serde_json::Value::Null;
                 (p, serde_json::to_vec(&v).expect("json"))
             } else {
                 (p, bytes)
