@@ -247,6 +247,15 @@ def check_rrd(bundle):
         fail(f"{rrd}: no tool centre point on sim_time")
     times, tcp = first_tcp
     at = dict(zip(times, tcp))
+    # A rigid link's length is static, its pose on sim_time; a prismatic one's length is
+    # logged with its pose.
+    static_lengths = {}
+    for c in chunks:
+        e = str(c.entity_path)
+        if e.startswith("/world/robot/") and c.is_static:
+            b = c.to_record_batch()
+            if "Capsules3D:lengths" in b.schema.names:
+                static_lengths[e] = b.column("Capsules3D:lengths").to_pylist()[-1]
     best = None
     for c in chunks:
         if not str(c.entity_path).startswith("/world/robot/") or c.is_static:
@@ -254,10 +263,16 @@ def check_rrd(bundle):
         b = c.to_record_batch()
         worst = 0.0
         n = 0
+        if "Capsules3D:lengths" in b.schema.names:
+            lengths = b.column("Capsules3D:lengths").to_pylist()
+        else:
+            lengths = [static_lengths.get(str(c.entity_path))] * b.num_rows
         for t, tr, q, ln in zip(b.column("sim_time").to_pylist(),
                                 b.column("Capsules3D:translations").to_pylist(),
                                 b.column("Capsules3D:quaternions").to_pylist(),
-                                b.column("Capsules3D:lengths").to_pylist()):
+                                lengths):
+            if ln is None:
+                fail(f"{rrd}: {c.entity_path} has no capsule length")
             if t not in at:
                 continue
             x, y, z, w = q[0]

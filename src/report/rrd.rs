@@ -364,6 +364,9 @@ struct Link {
     /// For each of the chain's joints, its index in the logged joint positions (`None`: not
     /// logged, placed at 0).
     q_index: Vec<Option<usize>>,
+    /// The distance from the parent's origin to the link's, `|origin translation|`, where it
+    /// is constant: every joint but a prismatic one moves the link about its own origin.
+    length: Option<f32>,
 }
 
 impl LinkFrames {
@@ -384,6 +387,10 @@ impl LinkFrames {
                 parent: None,
                 chain,
                 q_index: map,
+                length: match j.kind {
+                    crate::robot::JointKind::Linear { .. } => None,
+                    _ => Some(j.origin_translation.norm() as f32),
+                },
             });
             index.push(j.child.as_str());
         }
@@ -414,22 +421,63 @@ impl LinkFrames {
     }
 }
 
+/// The grey of the robot's links.
+fn link_colour() -> Color {
+    Color::from_rgb(200, 200, 205)
+}
+
+/// The static part of the robot's links: each rigid link's capsule length, radius and colour,
+/// once, under `world/robot/<link>` ([`log_robot`] logs their poses).
+fn log_robot_geometry(w: &mut Writer, links: &LinkFrames) -> Result<()> {
+    for link in &links.links {
+        if let Some(length) = link.length {
+            w.fixed(
+                &format!("world/robot/{}", link.name),
+                ar::Capsules3D::from_lengths_and_radii([length], [LINK_RADIUS])
+                    .with_colors([link_colour()]),
+            )?;
+        }
+    }
+    Ok(())
+}
+
 /// The robot's links at each `(time, q)`: a capsule from each link's parent origin to its own,
-/// under `world/robot/<link>`.
+/// under `world/robot/<link>`. A rigid link (its joint not prismatic) has only its pose logged
+/// at each time, its length statically ([`log_robot_geometry`]); a prismatic one its whole
+/// capsule.
 fn log_robot(w: &mut Writer, links: &LinkFrames, rows: &[(TimePoint, &[f64])]) -> Result<()> {
     let origins: Vec<Vec<Vector3<f64>>> = rows.iter().map(|(_, q)| links.origins(q)).collect();
     let root = Vector3::zeros();
-    let grey = Color::from_rgb(200, 200, 205);
     for (k, link) in links.links.iter().enumerate() {
-        let caps: Vec<(TimePoint, ar::Capsules3D)> = rows
-            .iter()
-            .zip(&origins)
-            .map(|((t, _), o)| {
-                let a = link.parent.map_or(&root, |p| &o[p]);
-                (t.clone(), capsule(a, &o[k], grey))
-            })
-            .collect();
-        w.rows(&format!("world/robot/{}", link.name), &caps)?;
+        let entity = format!("world/robot/{}", link.name);
+        let ends = |o: &[Vector3<f64>]| (*link.parent.map_or(&root, |p| &o[p]), o[k]);
+        if link.length.is_some() {
+            let poses: Vec<(TimePoint, ar::Capsules3D)> = rows
+                .iter()
+                .zip(&origins)
+                .map(|((t, _), o)| {
+                    let (a, b) = ends(o);
+                    let (translation, rotation) = capsule_pose(&a, &b);
+                    (
+                        t.clone(),
+                        ar::Capsules3D::update_fields()
+                            .with_translations([translation])
+                            .with_quaternions([rotation]),
+                    )
+                })
+                .collect();
+            w.rows(&entity, &poses)?;
+        } else {
+            let caps: Vec<(TimePoint, ar::Capsules3D)> = rows
+                .iter()
+                .zip(&origins)
+                .map(|((t, _), o)| {
+                    let (a, b) = ends(o);
+                    (t.clone(), capsule(&a, &b, link_colour()))
+                })
+                .collect();
+            w.rows(&entity, &caps)?;
+        }
     }
     Ok(())
 }
@@ -474,19 +522,24 @@ fn log_force(
 
 /// A capsule from `a` to `b` (Rerun's capsules run along +z from their translation).
 fn capsule(a: &Vector3<f64>, b: &Vector3<f64>, c: Color) -> ar::Capsules3D {
+    let (translation, rotation) = capsule_pose(a, b);
+    ar::Capsules3D::from_lengths_and_radii([(b - a).norm() as f32], [LINK_RADIUS])
+        .with_translations([translation])
+        .with_quaternions([rotation])
+        .with_colors([c])
+}
+
+/// The pose of a capsule from `a` to `b`: at `a`, its +z turned onto `b - a`.
+fn capsule_pose(a: &Vector3<f64>, b: &Vector3<f64>) -> ([f32; 3], rerun::Quaternion) {
     let d = b - a;
-    let length = d.norm();
-    let rot = if length > 1e-12 {
+    let rot = if d.norm() > 1e-12 {
         UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| {
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
         })
     } else {
         UnitQuaternion::identity()
     };
-    ar::Capsules3D::from_lengths_and_radii([length as f32], [LINK_RADIUS])
-        .with_translations([v32(a)])
-        .with_quaternions([quat(&rot)])
-        .with_colors([c])
+    (v32(a), quat(&rot))
 }
 
 fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]) -> Result<()> {
@@ -497,6 +550,9 @@ fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]
         .map(|s| s.to_string())
         .collect();
     let frames = LinkFrames::new(robot, &names)?;
+    if !runs.is_empty() {
+        log_robot_geometry(w, &frames)?;
+    }
     let systems = System::candidates(skill.dimension);
     let mut offset = 0.0;
     for run in runs {
@@ -721,6 +777,7 @@ pub fn guide_recording(
         .map(|s| s.to_string())
         .collect();
     let links = LinkFrames::new(robot, &names)?;
+    log_robot_geometry(&mut w, &links)?;
     let mut offset = 0.0;
     for (label, run) in runs {
         log_guided_run(&mut w, &links, label, run, offset)?;
