@@ -56,13 +56,7 @@ pub fn frechet_mean<M: Manifold>(
             break;
         }
     }
-    Ok(FrechetMean {
-        mean,
-        status,
-        iterations: history.len(),
-        final_step: history.last().copied().unwrap_or(0.0),
-        history,
-    })
+    Ok(FrechetMean::ended(mean, status, history))
 }
 
 /// [`frechet_mean`] for the known manifolds: on S^1, S^2, S^3 and unit quaternions by
@@ -167,13 +161,7 @@ impl MeanLayout {
                 *h = (*h * *h + e * e).sqrt();
             }
         }
-        Ok(FrechetMean {
-            mean,
-            status,
-            iterations: history.len(),
-            final_step: history.last().copied().unwrap_or(0.0),
-            history,
-        })
+        Ok(FrechetMean::ended(mean, status, history))
     }
 }
 

@@ -72,6 +72,19 @@ pub struct FrechetMean {
     pub history: Vec<f64>,
 }
 
+impl FrechetMean {
+    /// The result of an iteration that ended with `status` after the steps of `history`.
+    pub(super) fn ended(mean: Vec<f64>, status: MeanStatus, history: Vec<f64>) -> Self {
+        Self {
+            mean,
+            status,
+            iterations: history.len(),
+            final_step: history.last().copied().unwrap_or(0.0),
+            history,
+        }
+    }
+}
+
 /// Checks the points' dimension and the weights; the total weight (the count when
 /// unweighted).
 pub(super) fn check_data<M: Manifold>(

@@ -475,13 +475,7 @@ fn newton<const A: usize>(
             break;
         }
     }
-    FrechetMean {
-        mean: mu.as_slice().to_vec(),
-        status,
-        iterations: history.len(),
-        final_step: history.last().copied().unwrap_or(0.0),
-        history,
-    }
+    FrechetMean::ended(mu.as_slice().to_vec(), status, history)
 }
 
 /// Eq. (10) on the circle S^1, where Newton's step is eq. (10)'s (the tangent space is the
@@ -530,13 +524,7 @@ fn circle(
             break;
         }
     }
-    FrechetMean {
-        mean: vec![phi.cos(), phi.sin()],
-        status,
-        iterations: history.len(),
-        final_step: history.last().copied().unwrap_or(0.0),
-        history,
-    }
+    FrechetMean::ended(vec![phi.cos(), phi.sin()], status, history)
 }
 
 /// The Newton mean of a sphere or unit quaternions (the fit's mean there) computed with the
