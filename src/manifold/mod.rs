@@ -214,27 +214,23 @@ impl KnownManifold {
                 .chunks_exact(na)
                 .zip(out.chunks_mut(stride))
                 .take(count);
+            // Each factor's own type, so that its method is inlined into the loop.
+            fn each<'a, M: Manifold>(
+                m: &M,
+                b: &[f64],
+                rows: impl Iterator<Item = (&'a [f64], &'a mut [f64])>,
+                ra: &std::ops::Range<usize>,
+                rt: &std::ops::Range<usize>,
+            ) {
+                for (v, o) in rows {
+                    m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
+                }
+            }
             match f {
-                Self::Euclidean(m) => {
-                    for (v, o) in rows {
-                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
-                    }
-                }
-                Self::Sphere(m) => {
-                    for (v, o) in rows {
-                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
-                    }
-                }
-                Self::Quaternion(m) => {
-                    for (v, o) in rows {
-                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
-                    }
-                }
-                Self::Product(m) => {
-                    for (v, o) in rows {
-                        m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
-                    }
-                }
+                Self::Euclidean(m) => each(m, b, rows, &ra, &rt),
+                Self::Sphere(m) => each(m, b, rows, &ra, &rt),
+                Self::Quaternion(m) => each(m, b, rows, &ra, &rt),
+                Self::Product(m) => each(m, b, rows, &ra, &rt),
             }
         }
         debug_assert_eq!((a0, t0), (na, offset + nt));
