@@ -134,7 +134,11 @@ fn run_one(s: &AnalysisSettings, out: &Path, force: bool, rerun: bool) -> anyhow
     let figures = geomimic::jobs::report::analysis_figures(&dir, &analysis, &takes)?;
     let rrd = if rerun {
         Some(geomimic::jobs::report::write_rrd(
-            &dir, &analysis, &takes, false, force,
+            &dir,
+            &analysis,
+            &takes,
+            &[],
+            force,
         )?)
     } else {
         None

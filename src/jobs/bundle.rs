@@ -253,7 +253,7 @@ fn build(
     files.dedup();
     let t2 = Instant::now();
     if !job.lean {
-        super::report::write_rrd(dir, &skill, &takes, true, false)?;
+        super::report::write_rrd(dir, &skill, &takes, &sweep.recorded_runs()?, false)?;
     }
     let rrd = t2.elapsed().as_secs_f64();
     let replay_s = t1.elapsed().as_secs_f64();

@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::Progress;
 use super::shard::{SHARD_MANIFEST, ShardManifest};
 use crate::replay::record::{TrialInfo, write_trial_run};
+use crate::replay::runs::{RecordedRun, read_runs};
 use crate::replay::sweep::{
     Controller, Record, Shard, SuccessCount, SweepPlan, SweepTrial, TrialRow, parse_perturbation,
     run_path, run_sweep, strategies,
@@ -88,6 +89,20 @@ pub struct SweepOutcome {
     /// Where the time went.
     #[serde(skip)]
     pub timings: SweepTimings,
+    /// The recorded runs as read back for the figures (`None` without figures), so that the
+    /// `.rrd` does not read them again.
+    #[serde(skip)]
+    pub runs: Option<Vec<RecordedRun>>,
+}
+
+impl SweepOutcome {
+    /// The recorded runs: those read for the figures, or read now.
+    pub fn recorded_runs(&self) -> Result<std::borrow::Cow<'_, [RecordedRun]>> {
+        match &self.runs {
+            Some(r) => Ok(std::borrow::Cow::Borrowed(r)),
+            None => Ok(std::borrow::Cow::Owned(read_runs(&self.out)?)),
+        }
+    }
 }
 
 /// Where a sweep's time went, seconds.
@@ -179,7 +194,8 @@ pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutco
     for (((skill, takes), (plan, dir)), input) in loaded.iter().zip(&plans).zip(&job.analyses) {
         let mut outcome = sweep_into(skill, takes, input, dir, plan, &outputs, progress)?;
         if job.rerun {
-            let rrd = super::report::write_rrd(dir, skill, takes, true, job.force)?;
+            let rrd =
+                super::report::write_rrd(dir, skill, takes, &outcome.recorded_runs()?, job.force)?;
             outcome.files.push(rrd);
         }
         outcomes.push(outcome);
@@ -284,11 +300,15 @@ pub fn sweep_into(
     }
     timings.tables = started.elapsed().as_secs_f64();
     let started = std::time::Instant::now();
-    if outputs.figures {
+    let runs = if outputs.figures {
+        let runs = read_runs(dir)?;
         files.extend(super::report::replay_figures(
-            dir, skill, takes, &order, &counts,
+            dir, skill, takes, &order, &counts, &runs,
         )?);
-    }
+        Some(runs)
+    } else {
+        None
+    };
     timings.figures = started.elapsed().as_secs_f64();
     progress.clear();
     Ok(SweepOutcome {
@@ -302,5 +322,6 @@ pub fn sweep_into(
         perturbed,
         files,
         timings,
+        runs,
     })
 }

@@ -6,7 +6,7 @@ use crate::error::{Error, Result, SettingsError};
 use std::path::{Path, PathBuf};
 
 use crate::metrics::Metrics;
-use crate::replay::runs::read_runs;
+use crate::replay::runs::{RecordedRun, read_runs};
 use crate::replay::sweep::SuccessCount;
 use crate::report::{FigureInput, bundle};
 use crate::skill::{Skill, Strategy, TakeData};
@@ -31,6 +31,11 @@ pub fn rebuild(dir: &Path, rerun: bool) -> Result<Vec<PathBuf>> {
     let skill = Skill::read(&dir.join("analysis.json"))?;
     let takes = read_takes(&metrics, &metrics_path)?;
     let mut files = analysis_figures(dir, &skill, &takes)?;
+    let runs = if rerun || !metrics.success.is_empty() {
+        read_runs(dir)?
+    } else {
+        Vec::new()
+    };
     if !metrics.success.is_empty() {
         let order: Vec<Strategy> = metrics.success.iter().map(|c| c.strategy).collect();
         files.extend(replay_figures(
@@ -39,10 +44,11 @@ pub fn rebuild(dir: &Path, rerun: bool) -> Result<Vec<PathBuf>> {
             &takes,
             &order,
             &metrics.success,
+            &runs,
         )?);
     }
     if rerun {
-        files.push(write_rrd(dir, &skill, &takes, true, true)?);
+        files.push(write_rrd(dir, &skill, &takes, &runs, true)?);
     }
     files.extend(write_pages(dir, &files)?);
     Ok(files)
@@ -91,33 +97,28 @@ pub fn replay_figures(
     takes: &[TakeData],
     order: &[Strategy],
     counts: &[SuccessCount],
+    runs: &[RecordedRun],
 ) -> Result<Vec<PathBuf>> {
     let figures = dir.join("figures");
     let mut files = crate::report::write_success_figure(&figures, &skill.name, counts)?;
-    let runs = read_runs(dir)?;
     files.extend(crate::report::write_replay_figures(
-        &figures, skill, takes, order, &runs,
+        &figures, skill, takes, order, runs,
     )?);
     Ok(files)
 }
 
-/// The bundle's `<name>.rrd` from its analysis and its takes, with the recorded runs of the
-/// bundle when `with_runs`.
+/// The bundle's `<name>.rrd` from its analysis, its takes and `runs` (the bundle's recorded
+/// runs, [`read_runs`], or none).
 pub fn write_rrd(
     dir: &Path,
     skill: &Skill,
     takes: &[TakeData],
-    with_runs: bool,
+    runs: &[RecordedRun],
     force: bool,
 ) -> Result<PathBuf> {
-    let runs = if with_runs {
-        read_runs(dir)?
-    } else {
-        Vec::new()
-    };
     let (robot, _) = super::robot_for(skill)?;
     let path = dir.join(format!("{}.rrd", skill.name));
-    let bytes = crate::report::rrd::bundle_recording(&path, skill, takes, &robot, &runs)?;
+    let bytes = crate::report::rrd::bundle_recording(&path, skill, takes, &robot, runs)?;
     write_file_atomic(&path, &bytes, force)?;
     Ok(path)
 }

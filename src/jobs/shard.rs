@@ -133,6 +133,7 @@ pub fn merge(shards: &[PathBuf], out: &Path, force: bool) -> Result<MergeOutcome
         &takes,
         &first.strategies,
         &counts,
+        &crate::replay::runs::read_runs(out)?,
     )?);
     Ok(MergeOutcome {
         analysis: first.analysis.clone(),
