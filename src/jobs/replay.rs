@@ -215,6 +215,42 @@ fn clear_trials(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Writes trial `t`'s run (and a pushed trial's unpushed twin beside it) into `dir`; returns
+/// the run's path relative to `dir`.
+fn record_trial(
+    skill: &Skill,
+    (robot, chain): (&crate::robot::Robot, &crate::robot::Chain),
+    dir: &Path,
+    plan: &SweepPlan,
+    t: &SweepTrial,
+    perturbed: bool,
+    force: bool,
+) -> Result<String> {
+    let info = TrialInfo {
+        analysis: &skill.name,
+        strategy: t.strategy,
+        trial: t.trial,
+        seed: t.seed,
+        controller: plan.controller,
+        perturbed,
+    };
+    let run = run_path(t.strategy, t.trial, false);
+    let path = dir.join(&run);
+    if let Some(parent) = path.parent() {
+        super::create_dir(parent)?;
+    }
+    write_trial_run(&path, skill, robot, chain, &info, &t.run, force)?;
+    if let Some(twin) = &t.twin {
+        let path = dir.join(run_path(t.strategy, t.trial, true));
+        let info = TrialInfo {
+            perturbed: false,
+            ..info
+        };
+        write_trial_run(&path, skill, robot, chain, &info, twin, force)?;
+    }
+    Ok(run)
+}
+
 /// One analysis' sweep written into `dir`: its recorded runs, `tables/success.csv` and
 /// `tables/trials.csv`, for a shard its manifest (naming `input`, the analysis as given), and
 /// with `outputs.figures` the replay figures.
@@ -236,28 +272,8 @@ pub fn sweep_into(
         let mut run = String::new();
         if outputs.record.includes(t.trial) {
             let writing = std::time::Instant::now();
-            let info = TrialInfo {
-                analysis: &skill.name,
-                strategy: t.strategy,
-                trial: t.trial,
-                seed: t.seed,
-                controller: plan.controller,
-                perturbed,
-            };
-            run = run_path(t.strategy, t.trial, false);
-            let path = dir.join(&run);
-            if let Some(parent) = path.parent() {
-                super::create_dir(parent)?;
-            }
-            write_trial_run(&path, skill, &robot, &chain, &info, &t.run, outputs.force)?;
-            if let Some(twin) = &t.twin {
-                let path = dir.join(run_path(t.strategy, t.trial, true));
-                let info = TrialInfo {
-                    perturbed: false,
-                    ..info
-                };
-                write_trial_run(&path, skill, &robot, &chain, &info, twin, outputs.force)?;
-            }
+            let arm = (&robot, &chain);
+            run = record_trial(skill, arm, dir, plan, &t, perturbed, outputs.force)?;
             let ns = u64::try_from(writing.elapsed().as_nanos()).unwrap_or(u64::MAX);
             writing_ns.fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
         }
