@@ -326,26 +326,23 @@ fn block_logs_equal_point_logs_bit_for_bit() {
             let mut coords = vec![f64::NAN; LOG_BLOCK * stride];
             m.coords_rows_into(&base, &block, count, &mut coords, stride, 2);
             let mut one_coords = vec![0.0; nt];
-            for k in 0..count {
-                m.to_coords_into(&base, &block[k * na..(k + 1) * na], &mut one_coords);
-                let got = &coords[k * stride + 2..k * stride + 2 + nt];
-                assert!(
-                    got.iter()
-                        .zip(&one_coords)
-                        .all(|(a, b)| a.to_bits() == b.to_bits()),
-                    "{}: coordinates of point {}: {got:?} against {one_coords:?}",
-                    m.name(),
-                    first + k
-                );
-            }
+            let same_bits = |a: &[f64], b: &[f64]| {
+                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+            };
             for k in 0..count {
                 m.log_into(&base, points.get(first + k), &mut one);
                 let got = &block[k * na..(k + 1) * na];
                 assert!(
-                    got.iter()
-                        .zip(&one)
-                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    same_bits(got, &one),
                     "{}: point {}: {got:?} against {one:?}",
+                    m.name(),
+                    first + k
+                );
+                m.to_coords_into(&base, got, &mut one_coords);
+                let got = &coords[k * stride + 2..k * stride + 2 + nt];
+                assert!(
+                    same_bits(got, &one_coords),
+                    "{}: coordinates of point {}: {got:?} against {one_coords:?}",
                     m.name(),
                     first + k
                 );
