@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::Progress;
-use super::replay::{Outputs, sweep_into};
+use super::replay::{Outputs, SweepOutcome, sweep_into};
 use crate::coords::{Dimension, System};
 use crate::metrics::{self, Metrics, Provenance, TimingParts, Timings, TrialMetrics};
 use crate::replay::sweep::{Controller, Record, SweepPlan, strategies};
@@ -113,10 +113,7 @@ pub fn run(job: &BundleJob, progress: &dyn Progress) -> Result<RunOutcome> {
         total += steps(s, job.trials)?;
     }
     progress.begin(total);
-    let mut bundles = Vec::new();
-    for (file, s) in &list {
-        bundles.push(one_bundle(job, file, s, &settings, progress)?);
-    }
+    let bundles = build_all(job, &list, &settings, progress)?;
     let index = super::report::write_reports_index(&job.out)?;
     Ok(RunOutcome { bundles, index })
 }
@@ -161,32 +158,102 @@ fn steps(s: &AnalysisSettings, trials: usize) -> Result<usize> {
     Ok(1 + (systems + 1) * trials)
 }
 
-/// One analysis' bundle, built in a hidden folder and swapped into place: the old bundle goes
-/// only once the new one is there.
-fn one_bundle(
+/// A bundle whose analysis and trials are done, in its hidden staging folder: what is left is
+/// its recording, metrics and pages ([`finish`]).
+struct Staged<'a> {
+    file: &'a Path,
+    settings: &'a AnalysisSettings,
+    staging: PathBuf,
+    skill: Skill,
+    takes: Vec<TakeData>,
+    hashes: Vec<metrics::RecordingHash>,
+    sweep: SweepOutcome,
+    /// The figures and tables written so far, sorted.
+    files: Vec<PathBuf>,
+    read_and_analyse: f64,
+    analyze_s: f64,
+    sweep_s: f64,
+}
+
+/// Builds the bundles of `list` in order. Each bundle's recording, metrics and pages
+/// ([`finish`], single-threaded) are written on a thread of their own while the next bundle's
+/// analysis and trials run, so that both cores stay busy; at most one bundle waits to be
+/// finished. The first error in the order of `list` is returned, and no half-built bundle is
+/// left behind.
+fn build_all(
     job: &BundleJob,
-    file: &Path,
-    s: &AnalysisSettings,
+    list: &[(PathBuf, AnalysisSettings)],
     settings: &TrialSettings,
     progress: &dyn Progress,
-) -> Result<BundleOutcome> {
+) -> Result<Vec<BundleOutcome>> {
+    std::thread::scope(|scope| {
+        let mut bundles = Vec::with_capacity(list.len());
+        let mut pending = None;
+        for (file, s) in list {
+            let staged = stage(job, file, s, settings, progress);
+            if let Some(finishing) = pending.take() {
+                match joined(finishing) {
+                    Ok(b) => bundles.push(b),
+                    Err(e) => {
+                        if let Ok(st) = staged {
+                            // Its folder is of no use without the run.
+                            let _ = std::fs::remove_dir_all(&st.staging);
+                        }
+                        return Err(e);
+                    }
+                }
+            }
+            let staged = staged?;
+            pending = Some(scope.spawn(move || finish(job, staged)));
+        }
+        if let Some(finishing) = pending {
+            bundles.push(joined(finishing)?);
+        }
+        Ok(bundles)
+    })
+}
+
+/// The outcome of a finishing thread; its panic, if any, goes on in this thread.
+fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    handle
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+/// The error of building `s`'s bundle, with the analysis named; the half-built bundle at
+/// `staging` is removed (it is of no use; the error is what matters).
+fn failed(file: &Path, s: &AnalysisSettings, staging: &Path, source: Error) -> Error {
+    let _ = std::fs::remove_dir_all(staging);
+    Error::InAnalysis {
+        name: s.name.clone(),
+        file: Some(file.to_path_buf()),
+        source: Box::new(source),
+    }
+}
+
+/// The first part of one analysis' bundle, in a hidden folder beside its place: the analysis,
+/// its outputs and the trials with their tables and figures.
+fn stage<'a>(
+    job: &BundleJob,
+    file: &'a Path,
+    s: &'a AnalysisSettings,
+    settings: &TrialSettings,
+    progress: &dyn Progress,
+) -> Result<Staged<'a>> {
     progress.step(&s.name);
-    let dest = job.out.join(&s.name);
-    let staging = crate::store::temporary(&dest);
+    let staging = crate::store::temporary(&job.out.join(&s.name));
     super::remove(&staging)?;
     super::create_dir(&staging)?;
-    let built = match build(job, file, s, settings, &staging, progress) {
-        Ok(b) => b,
-        Err(source) => {
-            // The half-built bundle is of no use; the error is what matters.
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(Error::InAnalysis {
-                name: s.name.clone(),
-                file: Some(file.to_path_buf()),
-                source: Box::new(source),
-            });
-        }
-    };
+    analyse_and_replay(job, file, s, settings, staging.clone(), progress)
+        .map_err(|source| failed(file, s, &staging, source))
+}
+
+/// The last part of a bundle ([`finish_in`]), then the swap: the old bundle goes only once the
+/// new one is in place.
+fn finish(job: &BundleJob, staged: Staged<'_>) -> Result<BundleOutcome> {
+    let (file, s, staging) = (staged.file, staged.settings, staged.staging.clone());
+    let metrics = finish_in(job, staged).map_err(|source| failed(file, s, &staging, source))?;
+    let dest = job.out.join(&s.name);
     let old = job
         .out
         .join(format!(".{}.{}.old", s.name, std::process::id()));
@@ -204,20 +271,20 @@ fn one_bundle(
     Ok(BundleOutcome {
         name: s.name.clone(),
         dir: dest,
-        metrics: built,
+        metrics,
     })
 }
 
-/// Builds the bundle of one analysis in `dir`: analysis, tables, sweep, recording, metrics and
-/// pages; returns its metrics.
-fn build(
+/// Analyses `s`'s recordings and runs its trials into `dir`: analysis, tables, sweep and
+/// figures.
+fn analyse_and_replay<'a>(
     job: &BundleJob,
-    file: &Path,
-    s: &AnalysisSettings,
+    file: &'a Path,
+    s: &'a AnalysisSettings,
     settings: &TrialSettings,
-    dir: &Path,
+    dir: PathBuf,
     progress: &dyn Progress,
-) -> Result<Metrics> {
+) -> Result<Staged<'a>> {
     let t0 = Instant::now();
     let recordings = crate::store::expand_recordings(&s.recordings)?;
     let takes = recordings
@@ -227,7 +294,7 @@ fn build(
     let skill = analyze_takes(s, &takes)?;
     let hashes = metrics::recording_hashes(&recordings)?;
     let read_and_analyse = t0.elapsed().as_secs_f64();
-    let mut files = write_analysis(job, dir, &skill, &takes)?;
+    let mut files = write_analysis(job, &dir, &skill, &takes)?;
     let analyze_s = t0.elapsed().as_secs_f64();
 
     let t1 = Instant::now();
@@ -247,16 +314,47 @@ fn build(
         perturb: &[],
         figures: !job.lean,
     };
-    let sweep = sweep_into(&skill, &takes, file, dir, &plan, &outputs, progress)?;
+    let sweep = sweep_into(&skill, &takes, file, &dir, &plan, &outputs, progress)?;
     files.extend(sweep.files.iter().cloned());
     files.sort();
     files.dedup();
+    Ok(Staged {
+        file,
+        settings: s,
+        staging: dir,
+        skill,
+        takes,
+        hashes,
+        sweep,
+        files,
+        read_and_analyse,
+        analyze_s,
+        sweep_s: t1.elapsed().as_secs_f64(),
+    })
+}
+
+/// Writes a staged bundle's recording (unless lean), `metrics.json` and pages into its folder;
+/// returns its metrics. The replay's time is the sweep's plus the recording's.
+fn finish_in(job: &BundleJob, staged: Staged<'_>) -> Result<Metrics> {
+    let Staged {
+        file,
+        staging: dir,
+        skill,
+        takes,
+        hashes,
+        sweep,
+        files,
+        read_and_analyse,
+        analyze_s,
+        sweep_s,
+        ..
+    } = staged;
     let t2 = Instant::now();
     if !job.lean {
-        super::report::write_rrd(dir, &skill, &takes, &sweep.recorded_runs()?, false)?;
+        super::report::write_rrd(&dir, &skill, &takes, &sweep.recorded_runs()?, false)?;
     }
     let rrd = t2.elapsed().as_secs_f64();
-    let replay_s = t1.elapsed().as_secs_f64();
+    let replay_s = sweep_s + rrd;
 
     let metrics = Metrics::new(
         &skill,
@@ -292,7 +390,7 @@ fn build(
         },
     );
     write_file_atomic(&dir.join("metrics.json"), &metrics.to_json()?, false)?;
-    super::report::write_pages(dir, &files)?;
+    super::report::write_pages(&dir, &files)?;
     Ok(metrics)
 }
 
