@@ -31,7 +31,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rerun::archetypes as ar;
-use rerun::log::{Chunk, ChunkId, RowId};
+use rerun::log::{Chunk, ChunkId, RowId, TimeColumn};
 use rerun::{AsComponents, Color, TimePoint, Timeline};
 
 use crate::coords::Dimension;
@@ -113,6 +113,31 @@ impl Writer {
         Ok(())
     }
 
+    /// One chunk of `entity` built column by column: a row per entry of `times`, and the
+    /// component `columns` of an archetype whose every component has one entry per row
+    /// (`columns_of_unit_batches`). The same chunk as [`Self::rows`] of the rows, without
+    /// serialising and joining each row on its own.
+    fn columns(
+        &mut self,
+        entity: &str,
+        times: TimeColumn,
+        columns: rerun::SerializationResult<impl Iterator<Item = rerun::SerializedComponentColumn>>,
+    ) -> Result<()> {
+        let n = times.num_rows();
+        if n == 0 {
+            return Ok(());
+        }
+        let id = ChunkId::from_u128(self.id());
+        let row_ids: Vec<RowId> = (0..n).map(|_| RowId::from_u128(self.id())).collect();
+        let components = columns.map_err(|e| self.error(e))?.collect();
+        let timelines = std::iter::once((*times.timeline().name(), times)).collect();
+        let chunk =
+            Chunk::from_native_row_ids(id, entity.into(), None, &row_ids, timelines, components)
+                .map_err(|e| self.error(e))?;
+        self.rec.send_chunk(chunk);
+        Ok(())
+    }
+
     /// Static data of `entity` (visible on every timeline at every time).
     fn fixed<A: AsComponents>(&mut self, entity: &str, a: A) -> Result<()> {
         self.rows(entity, &[(TimePoint::default(), a)])
@@ -140,8 +165,14 @@ fn sim_time(t: f64) -> TimePoint {
     TimePoint::from([(Timeline::new_duration("sim_time"), (t * 1e9).round() as i64)])
 }
 
-fn phase_time(s: f64) -> TimePoint {
-    TimePoint::from([(Timeline::new_sequence("phase"), (s * 1e3).round() as i64)])
+/// The `sim_time` column of the times `t` (s), as [`sim_time`] gives each.
+fn sim_times(t: impl IntoIterator<Item = f64>) -> TimeColumn {
+    TimeColumn::new_duration_nanos("sim_time", t.into_iter().map(|t| (t * 1e9).round() as i64))
+}
+
+/// The `phase` column (a sequence in thousandths) of the phases `s`.
+fn phase_times(s: impl IntoIterator<Item = f64>) -> TimeColumn {
+    TimeColumn::new_sequence("phase", s.into_iter().map(|s| (s * 1e3).round() as i64))
 }
 
 /// The object's primitive in its own frame.
@@ -227,17 +258,14 @@ fn log_demos(w: &mut Writer, skill: &Skill, takes: &[TakeData]) -> Result<()> {
             )?;
         }
         let phases = take.phases();
-        let rows: Vec<(TimePoint, ar::Points3D)> = phases
-            .iter()
-            .zip(&pos)
-            .map(|(s, p)| {
-                (
-                    phase_time(*s),
-                    ar::Points3D::new([*p]).with_radii([0.006f32]),
-                )
-            })
-            .collect();
-        w.rows(&format!("{entity}/pose"), &rows)?;
+        let n = phases.len().min(pos.len());
+        w.columns(
+            &format!("{entity}/pose"),
+            phase_times(phases[..n].iter().copied()),
+            ar::Points3D::new(pos[..n].iter().copied())
+                .with_radii(vec![0.006f32; n])
+                .columns_of_unit_batches(),
+        )?;
     }
     Ok(())
 }
@@ -331,18 +359,15 @@ fn log_references(w: &mut Writer, skill: &Skill) -> Result<()> {
                 .with_radii([0.002f32])
                 .with_labels([r.system.name()]),
         )?;
-        let rows: Vec<(TimePoint, ar::Points3D)> = points
-            .iter()
-            .map(|(s, p)| {
-                (
-                    phase_time(*s),
-                    ar::Points3D::new([*p])
-                        .with_radii([0.008f32])
-                        .with_colors([c]),
-                )
-            })
-            .collect();
-        w.rows(&format!("{entity}/pose"), &rows)?;
+        let n = points.len();
+        w.columns(
+            &format!("{entity}/pose"),
+            phase_times(points.iter().map(|p| p.0)),
+            ar::Points3D::new(points.iter().map(|p| p.1))
+                .with_radii(vec![0.008f32; n])
+                .with_colors(vec![c; n])
+                .columns_of_unit_batches(),
+        )?;
     }
     Ok(())
 }
@@ -441,92 +466,99 @@ fn log_robot_geometry(w: &mut Writer, links: &LinkFrames) -> Result<()> {
     Ok(())
 }
 
-/// The robot's links at each `(time, q)`: a capsule from each link's parent origin to its own,
-/// under `world/robot/<link>`. A rigid link (its joint not prismatic) has only its pose logged
-/// at each time, its length statically ([`log_robot_geometry`]); a prismatic one its whole
-/// capsule.
-fn log_robot(w: &mut Writer, links: &LinkFrames, rows: &[(TimePoint, &[f64])]) -> Result<()> {
-    let origins: Vec<Vec<Vector3<f64>>> = rows.iter().map(|(_, q)| links.origins(q)).collect();
+/// The robot's links at each time of `times` (one per entry of `qs`, the joint positions): a
+/// capsule from each link's parent origin to its own, under `world/robot/<link>`. A rigid link
+/// (its joint not prismatic) has only its pose logged at each time, its length statically
+/// ([`log_robot_geometry`]); a prismatic one its whole capsule.
+fn log_robot(w: &mut Writer, links: &LinkFrames, times: &TimeColumn, qs: &[&[f64]]) -> Result<()> {
+    let origins: Vec<Vec<Vector3<f64>>> = qs.iter().map(|q| links.origins(q)).collect();
     let root = Vector3::zeros();
+    let n = origins.len();
     for (k, link) in links.links.iter().enumerate() {
         let entity = format!("world/robot/{}", link.name);
         let ends = |o: &[Vector3<f64>]| (*link.parent.map_or(&root, |p| &o[p]), o[k]);
-        if link.length.is_some() {
-            let poses: Vec<(TimePoint, ar::Capsules3D)> = rows
-                .iter()
-                .zip(&origins)
-                .map(|((t, _), o)| {
-                    let (a, b) = ends(o);
-                    let (translation, rotation) = capsule_pose(&a, &b);
-                    (
-                        t.clone(),
-                        ar::Capsules3D::update_fields()
-                            .with_translations([translation])
-                            .with_quaternions([rotation]),
-                    )
-                })
-                .collect();
-            w.rows(&entity, &poses)?;
+        let (translations, quaternions): (Vec<[f32; 3]>, Vec<rerun::Quaternion>) = origins
+            .iter()
+            .map(|o| {
+                let (a, b) = ends(o);
+                capsule_pose(&a, &b)
+            })
+            .unzip();
+        let poses = ar::Capsules3D::update_fields()
+            .with_translations(translations)
+            .with_quaternions(quaternions);
+        let columns = if link.length.is_some() {
+            poses.columns_of_unit_batches()
         } else {
-            let caps: Vec<(TimePoint, ar::Capsules3D)> = rows
+            let lengths: Vec<f32> = origins
                 .iter()
-                .zip(&origins)
-                .map(|((t, _), o)| {
+                .map(|o| {
                     let (a, b) = ends(o);
-                    (t.clone(), capsule(&a, &b, link_colour()))
+                    (b - a).norm() as f32
                 })
                 .collect();
-            w.rows(&entity, &caps)?;
-        }
+            poses
+                .with_lengths(lengths)
+                .with_radii(vec![LINK_RADIUS; n])
+                .with_colors(vec![link_colour(); n])
+                .columns_of_unit_batches()
+        };
+        w.columns(&entity, times.clone(), columns)?;
     }
     Ok(())
 }
 
-/// The command's position (world frame) at each time, under `world/command`.
-fn log_command(w: &mut Writer, rows: &[(TimePoint, Vector3<f64>)]) -> Result<()> {
-    let points: Vec<(TimePoint, ar::Points3D)> = rows
-        .iter()
-        .map(|(t, p)| {
-            (
-                t.clone(),
-                ar::Points3D::new([v32(p)])
-                    .with_radii([0.01f32])
-                    .with_colors([Color::from_rgb(255, 200, 0)])
-                    .with_labels(["command"]),
-            )
-        })
-        .collect();
-    w.rows("world/command", &points)
+/// The command's position (world frame) at each time of `times`, under `world/command`.
+fn log_command(w: &mut Writer, times: TimeColumn, positions: &[Vector3<f64>]) -> Result<()> {
+    let n = positions.len();
+    w.columns(
+        "world/command",
+        times,
+        ar::Points3D::new(positions.iter().map(v32))
+            .with_radii(vec![0.01f32; n])
+            .with_colors(vec![Color::from_rgb(255, 200, 0); n])
+            .with_labels(vec!["command"; n])
+            .columns_of_unit_batches(),
+    )
 }
 
-/// A force (N, world axes) drawn from a point at each time, [`FORCE_SCALE`] m per N, under
-/// `entity`.
+/// A force (N, world axes) drawn from a point at each time of `times`, [`FORCE_SCALE`] m per
+/// N, under `entity`: `(point, force)` per row.
 fn log_force(
     w: &mut Writer,
     entity: &str,
-    rows: &[(TimePoint, Vector3<f64>, Vector3<f64>)],
+    times: TimeColumn,
+    rows: &[(Vector3<f64>, Vector3<f64>)],
 ) -> Result<()> {
-    let arrows: Vec<(TimePoint, ar::Arrows3D)> = rows
-        .iter()
-        .map(|(t, at, f)| {
-            (
-                t.clone(),
-                ar::Arrows3D::from_vectors([v32(&(f * FORCE_SCALE))])
-                    .with_origins([v32(at)])
-                    .with_colors([Color::from_rgb(0, 190, 220)]),
-            )
-        })
-        .collect();
-    w.rows(entity, &arrows)
+    let n = rows.len();
+    w.columns(
+        entity,
+        times,
+        ar::Arrows3D::from_vectors(rows.iter().map(|(_, f)| v32(&(f * FORCE_SCALE))))
+            .with_origins(rows.iter().map(|(at, _)| v32(at)))
+            .with_colors(vec![Color::from_rgb(0, 190, 220); n])
+            .columns_of_unit_batches(),
+    )
 }
 
-/// A capsule from `a` to `b` (Rerun's capsules run along +z from their translation).
-fn capsule(a: &Vector3<f64>, b: &Vector3<f64>, c: Color) -> ar::Capsules3D {
-    let (translation, rotation) = capsule_pose(a, b);
-    ar::Capsules3D::from_lengths_and_radii([(b - a).norm() as f32], [LINK_RADIUS])
-        .with_translations([translation])
-        .with_quaternions([rotation])
-        .with_colors([c])
+/// The finite values of `values` (one per entry of `t`, seconds on `sim_time`) under `entity`,
+/// one scalar per row.
+fn log_scalars(
+    w: &mut Writer,
+    entity: &str,
+    t: &[f64],
+    values: impl Iterator<Item = Option<f64>>,
+) -> Result<()> {
+    let (times, values): (Vec<f64>, Vec<f64>) = t
+        .iter()
+        .zip(values)
+        .filter_map(|(t, v)| v.filter(|v| v.is_finite()).map(|v| (*t, v)))
+        .unzip();
+    w.columns(
+        entity,
+        sim_times(times),
+        ar::Scalars::new(values).columns_of_unit_batches(),
+    )
 }
 
 /// The pose of a capsule from `a` to `b`: at `a`, its +z turned onto `b - a`.
@@ -612,65 +644,58 @@ fn log_trial(
                 if run.success { "success" } else { "failure" }
             )]),
     )?;
-    let tcp: Vec<(TimePoint, ar::Points3D)> = run
-        .samples
-        .iter()
-        .zip(&trail)
-        .map(|(s, p)| {
-            (
-                at(s.t),
-                ar::Points3D::new([*p])
-                    .with_radii([0.008f32])
-                    .with_colors([c]),
-            )
-        })
-        .collect();
-    w.rows(&format!("{entity}/tcp"), &tcp)?;
+    let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
+    let times = sim_times(t.iter().copied());
+    let n = t.len();
+    w.columns(
+        &format!("{entity}/tcp"),
+        times.clone(),
+        ar::Points3D::new(trail.iter().copied())
+            .with_radii(vec![0.008f32; n])
+            .with_colors(vec![c; n])
+            .columns_of_unit_batches(),
+    )?;
     if run.samples.iter().any(|s| !s.q.is_empty()) {
-        let rows: Vec<(TimePoint, &[f64])> = run
-            .samples
-            .iter()
-            .map(|s| (at(s.t), s.q.as_slice()))
-            .collect();
-        log_robot(w, frames, &rows)?;
+        let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
+        log_robot(w, frames, &times, &qs)?;
     }
-    let command: Vec<(TimePoint, Vector3<f64>)> = run
+    let command: Vec<Vector3<f64>> = run
         .samples
         .iter()
-        .map(|s| (at(s.t), run.world_t_object.compose(&s.command).position))
+        .map(|s| run.world_t_object.compose(&s.command).position)
         .collect();
-    log_command(w, &command)?;
+    log_command(w, times.clone(), &command)?;
     let force: Vec<_> = run
         .samples
         .iter()
         .map(|s| {
             let f =
                 run.world_t_object.orientation * Vector3::new(s.force[0], s.force[1], s.force[2]);
-            (at(s.t), s.ee_world.position, f)
+            (s.ee_world.position, f)
         })
         .collect();
-    log_force(w, "world/force", &force)?;
-    let scalar =
-        |w: &mut Writer, name: &str, f: &dyn Fn(&crate::replay::runs::RunSample) -> Option<f64>| {
-            let rows: Vec<(TimePoint, ar::Scalars)> = run
-                .samples
+    log_force(w, "world/force", times, &force)?;
+    let plot = |name: &str| format!("plots/{name}/{}", run.strategy);
+    let samples = || run.samples.iter();
+    log_scalars(w, &plot("phase"), &t, samples().map(|s| Some(s.phase)))?;
+    log_scalars(
+        w,
+        &plot("stage"),
+        &t,
+        samples().map(|s| Some(s.stage as f64)),
+    )?;
+    log_scalars(
+        w,
+        &plot("system"),
+        &t,
+        samples().map(|s| {
+            systems
                 .iter()
-                .filter_map(|s| {
-                    f(s).filter(|v| v.is_finite())
-                        .map(|v| (at(s.t), ar::Scalars::new([v])))
-                })
-                .collect();
-            w.rows(&format!("plots/{name}/{}", run.strategy), &rows)
-        };
-    scalar(w, "phase", &|s| Some(s.phase))?;
-    scalar(w, "stage", &|s| Some(s.stage as f64))?;
-    scalar(w, "system", &|s| {
-        systems
-            .iter()
-            .position(|c| *c == s.system)
-            .map(|i| i as f64)
-    })?;
-    scalar(w, "cost", &|s| s.cost)?;
+                .position(|c| *c == s.system)
+                .map(|i| i as f64)
+        }),
+    )?;
+    log_scalars(w, &plot("cost"), &t, samples().map(|s| s.cost))?;
     Ok(())
 }
 
@@ -720,20 +745,15 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
                     .with_colors([c])
                     .with_radii([0.002f32]),
             )?;
-            let rows: Vec<(TimePoint, ar::Points3D)> = track
-                .t
-                .iter()
-                .zip(&trail)
-                .map(|(t, q)| {
-                    (
-                        sim_time(offset + t),
-                        ar::Points3D::new([*q])
-                            .with_radii([0.008f32])
-                            .with_colors([c]),
-                    )
-                })
-                .collect();
-            w.rows(&format!("{entity}/tcp"), &rows)?;
+            let n = track.t.len().min(trail.len());
+            w.columns(
+                &format!("{entity}/tcp"),
+                sim_times(track.t[..n].iter().map(|t| offset + t)),
+                ar::Points3D::new(trail[..n].iter().copied())
+                    .with_radii(vec![0.008f32; n])
+                    .with_colors(vec![c; n])
+                    .columns_of_unit_batches(),
+            )?;
             end = end.max(track.t.last().copied().unwrap_or(0.0));
         }
         offset += end + GAP;
@@ -810,7 +830,6 @@ fn log_guided_run(
     start: f64,
 ) -> Result<()> {
     let entity = format!("world/trials/{label}");
-    let at = |t: f64| sim_time(start + t);
     let trail: Vec<Vec<[f32; 3]>> = run
         .samples
         .windows(2)
@@ -828,43 +847,31 @@ fn log_guided_run(
             .with_colors(colours)
             .with_radii([0.002f32]),
     )?;
-    let tcp: Vec<(TimePoint, ar::Points3D)> = run
-        .samples
-        .iter()
-        .map(|s| {
-            (
-                at(s.t),
-                ar::Points3D::new([v32(&s.ee_world.position)])
-                    .with_radii([0.008f32])
-                    .with_colors([object_colour(s.intention.object)]),
+    let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
+    let times = sim_times(t.iter().copied());
+    let n = t.len();
+    w.columns(
+        &format!("{entity}/tcp"),
+        times.clone(),
+        ar::Points3D::new(run.samples.iter().map(|s| v32(&s.ee_world.position)))
+            .with_radii(vec![0.008f32; n])
+            .with_colors(
+                run.samples
+                    .iter()
+                    .map(|s| object_colour(s.intention.object)),
             )
-        })
-        .collect();
-    w.rows(&format!("{entity}/tcp"), &tcp)?;
-    let rows: Vec<(TimePoint, &[f64])> = run
-        .samples
-        .iter()
-        .map(|s| (at(s.t), s.q.as_slice()))
-        .collect();
-    log_robot(w, links, &rows)?;
-    let command: Vec<(TimePoint, Vector3<f64>)> = run
-        .samples
-        .iter()
-        .map(|s| (at(s.t), s.command.position))
-        .collect();
-    log_command(w, &command)?;
+            .columns_of_unit_batches(),
+    )?;
+    let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
+    log_robot(w, links, &times, &qs)?;
+    let command: Vec<Vector3<f64>> = run.samples.iter().map(|s| s.command.position).collect();
+    log_command(w, times.clone(), &command)?;
     let force: Vec<_> = run
         .samples
         .iter()
-        .map(|s| {
-            (
-                at(s.t),
-                s.ee_world.position,
-                Vector3::from(s.operator_force),
-            )
-        })
+        .map(|s| (s.ee_world.position, Vector3::from(s.operator_force)))
         .collect();
-    log_force(w, "world/operator_force", &force)?;
+    log_force(w, "world/operator_force", times, &force)?;
     type Of = dyn Fn(&crate::shared_control::GuideSample) -> f64;
     let scalars: [(&str, &Of); 4] = [
         ("distance", &|s| s.intention.distance),
@@ -875,15 +882,8 @@ fn log_guided_run(
         ("stiffness", &|s| s.stiffness[0]),
     ];
     for (name, f) in scalars {
-        let rows: Vec<(TimePoint, ar::Scalars)> = run
-            .samples
-            .iter()
-            .map(f)
-            .zip(&run.samples)
-            .filter(|(v, _)| v.is_finite())
-            .map(|(v, s)| (at(s.t), ar::Scalars::new([v])))
-            .collect();
-        w.rows(&format!("plots/{name}/{label}"), &rows)?;
+        let values = run.samples.iter().map(|s| Some(f(s)));
+        log_scalars(w, &format!("plots/{name}/{label}"), &t, values)?;
     }
     Ok(())
 }
