@@ -390,6 +390,63 @@ fn run_refuses_an_existing_bundle_and_force_replaces_it_as_a_whole() {
     assert_eq!(json(&b.join("metrics.json"))["trials"]["per_strategy"], 2);
 }
 
+/// A bundle that fails mid-run while the one before it is still being finished on its own
+/// thread: the one before is complete, the failing one leaves nothing, and the error names the
+/// damaged file.
+#[test]
+fn a_failing_bundle_leaves_the_finished_one_before_it_whole() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let recs = tmp.path().join("recs");
+    std::fs::create_dir(&recs).expect("mkdir");
+    let source = root().join("recordings/planar-grasp");
+    for i in 1..=6 {
+        let name = format!("demo-{i}.mcap");
+        std::fs::copy(source.join(&name), recs.join(&name)).expect("copy");
+    }
+    // The first recording is read before anything runs; the last one only by the analysis.
+    let last = recs.join("demo-6.mcap");
+    let bytes = std::fs::read(&last).expect("read");
+    std::fs::write(&last, &bytes[..bytes.len() / 2]).expect("write");
+    let toml = |name: &str, dir: &Path| {
+        let file = tmp.path().join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(root().join("analyses/planar-grasp.toml"))
+            .expect("read")
+            .replace("name = \"planar-grasp\"", &format!("name = \"{name}\""))
+            .replace(
+                "recordings = [\"../recordings/planar-grasp\"]",
+                &format!("recordings = [{:?}]", dir.display().to_string()),
+            );
+        assert!(text.contains(name), "{text}");
+        std::fs::write(&file, text).expect("write");
+        file.display().to_string()
+    };
+    let good = toml("aa-good", &source);
+    let broken = toml("bb-broken", &recs);
+    let reports = tmp.path().join("reports");
+    fails(
+        &[
+            "run",
+            &good,
+            &broken,
+            "--trials",
+            "2",
+            "--out",
+            &reports.display().to_string(),
+        ],
+        &["bb-broken", "demo-6.mcap"],
+    );
+    let done = reports.join("aa-good");
+    for f in ["metrics.json", "index.html", "README.md", "aa-good.rrd"] {
+        assert!(done.join(f).is_file(), "{f} of the finished bundle");
+    }
+    let mut left: Vec<String> = std::fs::read_dir(&reports)
+        .expect("read_dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["aa-good"], "no half-built bundle and no hidden folder");
+}
+
 #[test]
 fn report_and_run_name_what_is_wrong() {
     let tmp = tempfile::tempdir().expect("tempdir");
