@@ -14,7 +14,8 @@ pub use protocol::{
     PLACEMENT_BOX, Placement, StartDraw, StartSampler, TrialStart, place_object, place_trial,
 };
 pub use trial::{
-    Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_ilqr_trial, run_trial,
+    Perturbation, TrialRun, TrialSample, TrialSettings, TrialSetup, run_ilqr_trial,
+    run_ilqr_trial_from, run_trial, run_trial_from, trial_start,
 };
 
 pub use success::{

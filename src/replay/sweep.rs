@@ -13,7 +13,8 @@ use std::str::FromStr;
 use rayon::prelude::*;
 
 use crate::replay::{
-    Perturbation, TrialRun, TrialSettings, TrialSetup, Verdict, run_ilqr_trial, run_trial,
+    Perturbation, TrialRun, TrialSettings, TrialSetup, TrialStart, Verdict, run_ilqr_trial_from,
+    run_trial_from, trial_start,
 };
 use crate::rng::Rng;
 use crate::robot::Chain;
@@ -358,23 +359,48 @@ where
             take: skill.takes.first().cloned().unwrap_or_default(),
         });
     }
-    plan.jobs()
-        .into_par_iter()
+    let setup = |strategy| TrialSetup {
+        skill,
+        strategy,
+        chain,
+        home,
+        object: &skill.object,
+    };
+    let jobs = plan.jobs();
+    // Each trial's start and placement, drawn once from its stream for all its strategies
+    // (and its unperturbed twin): they depend on neither. The first error in trial order.
+    let mut firsts: Vec<(usize, usize)> = jobs.iter().map(|&(si, k)| (k, si)).collect();
+    firsts.sort_unstable();
+    firsts.dedup_by_key(|(k, _)| *k);
+    let starts: Vec<Result<TrialStart>> = firsts
+        .par_iter()
+        .map(|&(k, si)| {
+            let mut rng = Rng::new(trial_seed(plan.seed, k));
+            trial_start(&setup(plan.strategies[si]), &plan.settings, &mut rng)
+        })
+        .collect();
+    let starts = starts.into_iter().collect::<Result<Vec<_>>>()?;
+    let start_of = |k: usize| {
+        firsts
+            .binary_search_by_key(&k, |(k, _)| *k)
+            .ok()
+            .and_then(|i| starts.get(i))
+    };
+    jobs.into_par_iter()
         .map(|(si, k)| {
             let strategy = plan.strategies[si];
-            let setup = TrialSetup {
-                skill,
-                strategy,
-                chain,
-                home,
-                object: &skill.object,
-            };
+            let setup = setup(strategy);
             let seed = trial_seed(plan.seed, k);
+            let placed = start_of(k).ok_or(Error::Length {
+                what: "trial starts",
+                expected: k + 1,
+                got: starts.len(),
+            })?;
             let once = |push: &[Perturbation]| -> Result<TrialRun> {
-                let mut rng = Rng::new(seed);
+                let placed = placed.clone();
                 match plan.controller {
-                    Controller::Impedance => run_trial(&setup, &plan.settings, push, &mut rng),
-                    Controller::Ilqr => run_ilqr_trial(&setup, &plan.settings, &mut rng),
+                    Controller::Impedance => run_trial_from(&setup, &plan.settings, push, placed),
+                    Controller::Ilqr => run_ilqr_trial_from(&setup, &plan.settings, placed),
                 }
             };
             let run = once(&plan.perturbations)?;

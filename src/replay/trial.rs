@@ -209,7 +209,19 @@ pub fn run_trial(
     perturbations: &[Perturbation],
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    let placed = begin(setup, settings, rng)?;
+    let placed = trial_start(setup, settings, rng)?;
+    run_trial_from(setup, settings, perturbations, placed)
+}
+
+/// [`run_trial`] from a start already drawn ([`trial_start`]): the start does not depend on the
+/// strategy or the perturbations, so a sweep draws each trial's once for all its strategies.
+pub fn run_trial_from(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    perturbations: &[Perturbation],
+    placed: TrialStart,
+) -> Result<TrialRun> {
+    settings.validate()?;
     let wo = placed.world_t_object;
     let skill = setup.skill;
     let ow = wo.inverse();
@@ -304,9 +316,13 @@ pub fn run_trial(
     finish(setup, placed, samples, settled, None)
 }
 
-/// The start draw and the placement of a trial (after checking the settings and the home
-/// configuration).
-fn begin(setup: &TrialSetup<'_>, settings: &TrialSettings, rng: &mut Rng) -> Result<TrialStart> {
+/// The start draw and the placement of a trial from its random stream `rng` (after checking
+/// the settings and the home configuration): the same for every strategy of the skill.
+pub fn trial_start(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    rng: &mut Rng,
+) -> Result<TrialStart> {
     settings.validate()?;
     setup.chain.check(setup.home)?;
     let shape = Shape::from_spec(setup.object)?;
@@ -361,7 +377,17 @@ pub fn run_ilqr_trial(
     settings: &TrialSettings,
     rng: &mut Rng,
 ) -> Result<TrialRun> {
-    let placed = begin(setup, settings, rng)?;
+    let placed = trial_start(setup, settings, rng)?;
+    run_ilqr_trial_from(setup, settings, placed)
+}
+
+/// [`run_ilqr_trial`] from a start already drawn ([`trial_start`]).
+pub fn run_ilqr_trial_from(
+    setup: &TrialSetup<'_>,
+    settings: &TrialSettings,
+    placed: TrialStart,
+) -> Result<TrialRun> {
+    settings.validate()?;
     let ow = placed.world_t_object.inverse();
     let knots = knots_every(setup.skill.duration, settings.tracking.dt);
     let (track, plan) = plan(setup, settings, &placed, knots)?;

@@ -444,7 +444,11 @@ fn a_failing_bundle_leaves_the_finished_one_before_it_whole() {
         .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
         .collect();
     left.sort();
-    assert_eq!(left, ["aa-good"], "no half-built bundle and no hidden folder");
+    assert_eq!(
+        left,
+        ["aa-good"],
+        "no half-built bundle and no hidden folder"
+    );
 }
 
 #[test]
