@@ -315,10 +315,18 @@ pub fn follow_command(
     settings: &ImpedanceSettings,
 ) {
     for _ in 0..period.steps {
+        // One forward kinematics per step: the pose for the impedance, the Jacobian for the DLS.
+        let state = chain.forward_unchecked(&arm.q, true);
         let ee = EndEffector {
-            pose: frame_pose(chain, &arm.q),
+            pose: Pose3 {
+                position: state.position,
+                orientation: state.orientation(),
+            },
             twist: arm.twist,
         };
+        let jacobian = state
+            .jacobian
+            .unwrap_or_else(|| Matrix6xX::zeros(arm.q.len()));
         let next = impedance_step_with(
             &ee,
             &period.command,
@@ -326,9 +334,10 @@ pub fn follow_command(
             &period.wrench,
             settings,
         );
-        let q = dls_step_within(
+        let q = dls_step_from(
             chain,
             &arm.q,
+            jacobian,
             &next.twist,
             period.null_target,
             period.precise.as_ref(),
@@ -481,9 +490,22 @@ pub fn dls_step_within(
     precise: Option<&Matrix6<f64>>,
     settings: &ImpedanceSettings,
 ) -> Vec<f64> {
-    let n = q.len();
     let state = chain.forward_unchecked(q, true);
-    let mut jac = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(n));
+    let jacobian = state.jacobian.unwrap_or_else(|| Matrix6xX::zeros(q.len()));
+    dls_step_from(chain, q, jacobian, twist, q_home, precise, settings)
+}
+
+/// [`dls_step_within`] with the frame's Jacobian at `q` already computed.
+fn dls_step_from(
+    chain: &Chain,
+    q: &[f64],
+    mut jac: Matrix6xX<f64>,
+    twist: &Vector6<f64>,
+    q_home: Option<&[f64]>,
+    precise: Option<&Matrix6<f64>>,
+    settings: &ImpedanceSettings,
+) -> Vec<f64> {
+    let n = q.len();
     let mut v = *twist;
     let slide = match (precise, q_home) {
         (Some(p), Some(home)) if settings.limit_gain > 0.0 => {
