@@ -321,6 +321,44 @@ pub enum Error {
         reason: String,
     },
 
+    /// A key or value of a sweep file's `[grid]` that cannot be run.
+    #[error("{}: grid key `{key}`: {reason}", path.display())]
+    BadGrid {
+        /// The sweep file.
+        path: PathBuf,
+        /// The dotted key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+
+    /// `sweep --resume` on a folder that holds the work of another sweep file.
+    #[error(
+        "{}: holds the work of {} (sha256 {found}), not of this sweep file (sha256 {expected}); \
+         give another --out, or --force to replace it",
+        dir.display(),
+        other.display()
+    )]
+    OtherSweep {
+        /// The output folder.
+        dir: PathBuf,
+        /// The sweep file its work is of.
+        other: PathBuf,
+        /// That file's sha256.
+        found: String,
+        /// This file's sha256.
+        expected: String,
+    },
+
+    /// A unit of a sweep's work on disk that is not what its place says.
+    #[error("{}: {reason}", path.display())]
+    BadUnit {
+        /// The unit file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// A table of demonstrations that cannot be read.
     #[error(transparent)]
     Table(#[from] TableError),

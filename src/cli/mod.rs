@@ -16,6 +16,7 @@ mod report;
 mod robot;
 mod run;
 mod select;
+mod sweep;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
@@ -57,6 +58,8 @@ enum Command {
     Report(report::Args),
     /// Compare two report bundles; exit 0 within tolerance, 1 on a regression, 2 on trouble.
     Compare(compare::Args),
+    /// Every strategy and trial of a replay, once per cell of a grid of trial settings.
+    Sweep(sweep::Args),
     /// Join the shards of a replay sweep (`replay --shard I/N`) into one result.
     Merge(merge::Args),
     /// Forward kinematics and description of the robot (the built-in Panda or a URDF).
@@ -146,6 +149,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Reach(args) => reach::run(args),
         Command::Plan(args) => plan::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Sweep(args) => sweep::run(args),
         Command::Guide(args) => guide::run(args),
         Command::Merge(args) => merge::run(args),
         Command::Run(args) => run::run(args),

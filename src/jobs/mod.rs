@@ -6,6 +6,7 @@
 //! Jobs sit at the edge: they use every other module and none uses them.
 
 pub mod bundle;
+pub mod grid;
 pub mod guide;
 pub mod plan;
 pub mod reach;

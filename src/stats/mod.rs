@@ -5,6 +5,7 @@ mod gmm;
 mod gmr;
 pub mod linalg;
 mod mean;
+pub mod proportion;
 mod search;
 pub mod sphere_mean;
 

@@ -1,0 +1,810 @@
+//! Parameter sweeps (`geomimic sweep SWEEP.toml`): every analysis, strategy and trial of a
+//! replay, run once per cell of a grid of trial settings.
+//!
+//! The sweep file names the analyses (relative to the file's folder), the strategies (`"all"`
+//! or a list), the trials per strategy, the seed, the controller, optionally a base settings
+//! file (`settings`, as `replay --settings`; the defaults without one) and the `[grid]`: dotted
+//! keys into the trial settings, each with a list of values. The cells are the Cartesian
+//! product of the keys' values in the file's order, the first key varying slowest. A cell runs
+//! exactly the trials `replay --settings` would run with its settings, seed for seed
+//! ([`run_sweep`]).
+//!
+//! Layout of the output folder:
+//! - `progress/sweep.json`: the sweep file and its sha256, written first; `--resume` refuses a
+//!   folder of another file;
+//! - `progress/<analysis>/cell-<c>.json` (`cell-<c>.shard-<I>-of-<N>.json` for a shard): one
+//!   unit of work, the trials of one analysis and cell, written atomically when it is complete,
+//!   so that `--resume` after an interruption redoes only the units not written;
+//! - `runs/<analysis>/cell-<c>/<strategy>/trial-0.mcap`: the first trial of each cell;
+//! - `cells/<analysis>/cell-<c>.csv`: each cell's trials, as `replay`'s `tables/trials.csv`;
+//! - `sweep.csv` and `sweep.json`: one row per analysis, cell and strategy with the cell's
+//!   values, the successes, the trials, the 95 % Wilson interval and the failed criteria counted.
+
+use crate::error::{Error, Result, SettingsError};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::Progress;
+use crate::replay::TrialSettings;
+use crate::replay::record::{TrialInfo, write_trial_run};
+use crate::replay::sweep::{
+    Controller, Shard, SweepPlan, SweepTrial, TrialRow, run_sweep, strategies, trials_csv,
+};
+use crate::skill::{Skill, Strategy};
+use crate::stats::proportion::{Z95, wilson_interval};
+use crate::store::write_file_atomic;
+
+/// Trials per strategy and cell when the sweep file gives none.
+pub const DEFAULT_TRIALS: usize = 20;
+
+/// A sweep file as written (TOML).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    /// Analysis files (`analyses/*.toml`, analysed first) or stored `analysis.json` files,
+    /// relative to the sweep file's folder.
+    pub analyses: Vec<PathBuf>,
+    /// `"all"`, a comma-separated list, or a list of strategies.
+    #[serde(default)]
+    pub strategies: StrategyList,
+    /// Trials per strategy and cell. Default [`DEFAULT_TRIALS`].
+    #[serde(default = "default_trials")]
+    pub trials: usize,
+    /// The seed of every cell's trials (trial `k` draws from its own stream of it).
+    #[serde(default)]
+    pub seed: u64,
+    /// The controller.
+    #[serde(default)]
+    pub controller: Controller,
+    /// A base trial settings file (relative to the sweep file's folder); the defaults without.
+    #[serde(default)]
+    pub settings: Option<PathBuf>,
+    /// Dotted keys into the trial settings, each with its list of values, in the file's order.
+    #[serde(default)]
+    pub grid: toml::Table,
+}
+
+fn default_trials() -> usize {
+    DEFAULT_TRIALS
+}
+
+/// The strategies of a sweep file: a name (`"all"`, or a comma-separated list) or a list.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum StrategyList {
+    /// `"all"` or `"optimal,cartesian"`.
+    Named(String),
+    /// `["optimal", "cartesian"]`.
+    List(Vec<String>),
+}
+
+impl Default for StrategyList {
+    fn default() -> Self {
+        Self::Named("all".into())
+    }
+}
+
+impl StrategyList {
+    /// The list as [`strategies`] reads it.
+    pub fn spec(&self) -> String {
+        match self {
+            Self::Named(s) => s.clone(),
+            Self::List(v) => v.join(","),
+        }
+    }
+}
+
+/// One key of the grid with its values.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GridKey {
+    /// The dotted key (`tracking.r`).
+    pub key: String,
+    /// Its values, in the file's order.
+    pub values: Vec<toml::Value>,
+}
+
+/// One cell of the grid: a value of every key, and the trial settings it makes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// Its index in the grid's order.
+    pub index: usize,
+    /// One value per key of the grid.
+    pub values: Vec<toml::Value>,
+    /// The base settings with the cell's values set.
+    pub settings: TrialSettings,
+}
+
+/// A sweep file read and checked: every cell's settings are valid trial settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// The file as given.
+    pub file: PathBuf,
+    /// Its bytes' sha256.
+    pub sha256: String,
+    /// What it says.
+    pub spec: SweepFile,
+    /// The analyses, resolved against the file's folder.
+    pub analyses: Vec<PathBuf>,
+    /// The grid's keys and values.
+    pub keys: Vec<GridKey>,
+    /// The cells, in order.
+    pub cells: Vec<Cell>,
+}
+
+impl Sweep {
+    /// Reads and checks the sweep file `path`: a key that is not a trial setting, a value of
+    /// the wrong type or out of range, an empty list, an empty grid or a missing analysis is
+    /// refused, naming the key or the file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let toml_error = |source: toml::de::Error| {
+            Error::from(SettingsError::Toml {
+                path: path.to_path_buf(),
+                what: "sweep file",
+                source: Box::new(source),
+            })
+        };
+        let text = String::from_utf8_lossy(&bytes);
+        let spec: SweepFile = toml::from_str(&text).map_err(toml_error)?;
+        let invalid = |field: &'static str, reason: String| {
+            Error::from(SettingsError::Invalid { field, reason })
+        };
+        if spec.trials == 0 {
+            return Err(invalid("trials", "must be at least 1, got 0".into()));
+        }
+        if spec.analyses.is_empty() {
+            return Err(invalid("analyses", "the sweep names no analysis".into()));
+        }
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let analyses: Vec<PathBuf> = spec.analyses.iter().map(|a| dir.join(a)).collect();
+        for a in &analyses {
+            if !a.is_file() {
+                return Err(Error::Io {
+                    path: a.clone(),
+                    source: std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        "analysis named by the sweep file not found",
+                    ),
+                });
+            }
+        }
+        let base = match &spec.settings {
+            Some(s) => TrialSettings::from_file(&dir.join(s))?,
+            None => TrialSettings::default(),
+        };
+        let base = settings_table(&base)?;
+        let keys = grid_keys(path, &spec.grid, &base)?;
+        let cells = grid_cells(path, &keys, &base)?;
+        Ok(Self {
+            file: path.to_path_buf(),
+            sha256: crate::ingest::sha256_hex(&bytes),
+            spec,
+            analyses,
+            keys,
+            cells,
+        })
+    }
+}
+
+/// The trial settings as a TOML table (every field present).
+fn settings_table(s: &TrialSettings) -> Result<toml::Table> {
+    toml::Table::try_from(s).map_err(|e| {
+        SettingsError::Invalid {
+            field: "settings",
+            reason: format!("cannot be written as TOML: {e}"),
+        }
+        .into()
+    })
+}
+
+/// A grid error naming the sweep file and the key.
+fn bad_grid(path: &Path, key: &str, reason: String) -> Error {
+    Error::BadGrid {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        reason,
+    }
+}
+
+/// Sets the dotted `key` of `table` to `value`; the key must name a setting (not a section).
+fn set_key(
+    table: &mut toml::Table,
+    key: &str,
+    value: toml::Value,
+) -> std::result::Result<(), String> {
+    let mut parts = key.split('.').peekable();
+    let mut at = table;
+    let mut walked = String::new();
+    while let Some(part) = parts.next() {
+        let known = || {
+            let mut k: Vec<&str> = at.keys().map(String::as_str).collect();
+            k.sort_unstable();
+            k.join(", ")
+        };
+        let Some(entry) = at.get(part) else {
+            let place = if walked.is_empty() {
+                "the trial settings".to_string()
+            } else {
+                format!("`[{walked}]`")
+            };
+            return Err(format!(
+                "not a trial setting: {place} has no `{part}` (it has: {})",
+                known()
+            ));
+        };
+        if parts.peek().is_none() {
+            if entry.is_table() {
+                return Err(format!("`{key}` is a section; name one of its settings"));
+            }
+            at.insert(part.to_string(), value);
+            return Ok(());
+        }
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(part);
+        match at.get_mut(part) {
+            Some(toml::Value::Table(t)) => at = t,
+            _ => return Err(format!("`{walked}` is a setting, not a section")),
+        }
+    }
+    Err("the key is empty".into())
+}
+
+/// The trial settings of `base` with `values` set at `keys`, checked.
+fn settings_with(
+    base: &toml::Table,
+    keys: &[GridKey],
+    values: &[toml::Value],
+) -> std::result::Result<TrialSettings, (usize, String)> {
+    let mut table = base.clone();
+    for (i, (k, v)) in keys.iter().zip(values).enumerate() {
+        set_key(&mut table, &k.key, v.clone()).map_err(|e| (i, e))?;
+    }
+    let last = keys.len().saturating_sub(1);
+    let settings: TrialSettings = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| (last, e.message().to_string()))?;
+    settings.validate().map_err(|e| (last, e.to_string()))?;
+    Ok(settings)
+}
+
+/// The grid's keys with their values, each value checked on the base settings alone.
+fn grid_keys(path: &Path, grid: &toml::Table, base: &toml::Table) -> Result<Vec<GridKey>> {
+    if grid.is_empty() {
+        return Err(bad_grid(
+            path,
+            "grid",
+            "the grid has no keys, so no cells (give `[grid]` at least one key with a list of \
+             values)"
+                .into(),
+        ));
+    }
+    let mut keys = Vec::new();
+    for (key, value) in grid {
+        let toml::Value::Array(values) = value else {
+            return Err(bad_grid(
+                path,
+                key,
+                format!("must be a list of values, got {value}"),
+            ));
+        };
+        if values.is_empty() {
+            return Err(bad_grid(path, key, "an empty list gives 0 cells".into()));
+        }
+        let one = GridKey {
+            key: key.clone(),
+            values: values.clone(),
+        };
+        for v in values {
+            let single = [GridKey {
+                key: key.clone(),
+                values: vec![v.clone()],
+            }];
+            settings_with(base, &single, std::slice::from_ref(v))
+                .map_err(|(_, e)| bad_grid(path, key, format!("value {v}: {e}")))?;
+        }
+        keys.push(one);
+    }
+    Ok(keys)
+}
+
+/// Every cell of the grid: the Cartesian product of the keys' values, the first key slowest.
+fn grid_cells(path: &Path, keys: &[GridKey], base: &toml::Table) -> Result<Vec<Cell>> {
+    let total: usize = keys.iter().map(|k| k.values.len()).product();
+    let mut cells = Vec::with_capacity(total);
+    for index in 0..total {
+        let mut rest = index;
+        let mut values = vec![toml::Value::Boolean(false); keys.len()];
+        for (i, k) in keys.iter().enumerate().rev() {
+            values[i] = k.values[rest % k.values.len()].clone();
+            rest /= k.values.len();
+        }
+        let settings = settings_with(base, keys, &values).map_err(|(i, e)| {
+            let cell: Vec<String> = keys
+                .iter()
+                .zip(&values)
+                .map(|(k, v)| format!("{} = {v}", k.key))
+                .collect();
+            bad_grid(
+                path,
+                &keys[i].key,
+                format!("cell {index} ({}): {e}", cell.join(", ")),
+            )
+        })?;
+        cells.push(Cell {
+            index,
+            values,
+            settings,
+        });
+    }
+    Ok(cells)
+}
+
+/// What `geomimic sweep` runs.
+#[derive(Debug, Clone)]
+pub struct SweepJob {
+    /// The sweep file.
+    pub file: PathBuf,
+    /// The output folder; default `reports/sweep-<file stem>`.
+    pub out: Option<PathBuf>,
+    /// Only this part of every cell's trials ([`Shard::includes`]).
+    pub shard: Option<Shard>,
+    /// Go on with the work an interrupted run of the same file left in `out`.
+    pub resume: bool,
+    /// Replace an existing output folder as a whole.
+    pub force: bool,
+}
+
+/// One row of `sweep.csv`: an analysis, a cell and a strategy.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepRow {
+    /// The analysis' name.
+    pub analysis: String,
+    /// The cell's index.
+    pub cell: usize,
+    /// The cell's value of each grid key.
+    pub values: Vec<toml::Value>,
+    /// The strategy.
+    pub strategy: Strategy,
+    /// Successful trials.
+    pub successes: usize,
+    /// Trials.
+    pub trials: usize,
+    /// The 95 % Wilson interval of the success rate, low end.
+    pub wilson_low: f64,
+    /// Its high end.
+    pub wilson_high: f64,
+    /// Failed trials by their lowest failed criterion (1-4).
+    pub failed: [usize; 4],
+}
+
+/// What [`sweep`] did.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepOutcome {
+    /// The output folder.
+    pub out: PathBuf,
+    /// The shard run, if only one.
+    pub shard: Option<Shard>,
+    /// The grid's keys.
+    pub keys: Vec<GridKey>,
+    /// Units (analysis and cell) run now.
+    pub units_run: usize,
+    /// Units kept from an earlier run (`--resume`).
+    pub units_kept: usize,
+    /// The table (none for a shard: its rows come with `merge`).
+    pub rows: Vec<SweepRow>,
+    /// The files written (tables; a shard's units).
+    pub files: Vec<PathBuf>,
+}
+
+/// `progress/sweep.json`: which file a folder's work belongs to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepMark {
+    file: PathBuf,
+    sha256: String,
+}
+
+/// One unit of work: the trials of one analysis and cell (of a shard).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Unit {
+    analysis: String,
+    cell: usize,
+    shard: Option<Shard>,
+    rows: Vec<TrialRow>,
+}
+
+/// The unit file of `analysis` and `cell` in `out` (per shard).
+fn unit_path(out: &Path, analysis: &str, cell: usize, shard: Option<Shard>) -> PathBuf {
+    let name = match shard {
+        Some(s) => format!("cell-{cell}.shard-{}-of-{}.json", s.index, s.count),
+        None => format!("cell-{cell}.json"),
+    };
+    out.join("progress").join(analysis).join(name)
+}
+
+/// Runs `geomimic sweep`: checks the file, every analysis and the output folder before any
+/// trial runs, then runs the units not already done and writes the tables.
+pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
+    let sweep = Sweep::read(&job.file)?;
+    let loaded: Vec<Skill> = sweep
+        .analyses
+        .iter()
+        .map(|p| super::load_skill_and_takes(p).map(|(s, _)| s))
+        .collect::<Result<_>>()?;
+    let mut names: Vec<&str> = loaded.iter().map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Error::DuplicateAnalysis {
+            name: w[0].to_string(),
+        });
+    }
+    let plans: Vec<Vec<Strategy>> = loaded
+        .iter()
+        .zip(&sweep.analyses)
+        .map(|(skill, file)| {
+            strategies(skill, &sweep.spec.strategies.spec()).map_err(|source| Error::InAnalysis {
+                name: skill.name.clone(),
+                file: Some(file.clone()),
+                source: Box::new(source),
+            })
+        })
+        .collect::<Result<_>>()?;
+    let out = job.out.clone().unwrap_or_else(|| {
+        let stem = job
+            .file
+            .file_stem()
+            .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+        Path::new("reports").join(format!("sweep-{stem}"))
+    });
+    prepare_out(&out, &sweep, job)?;
+
+    let mut todo = Vec::new();
+    let mut kept = Vec::new();
+    for (a, skill) in loaded.iter().enumerate() {
+        for cell in &sweep.cells {
+            let path = unit_path(&out, &skill.name, cell.index, job.shard);
+            if job.resume && path.is_file() {
+                kept.push(read_unit(&path, &skill.name, cell.index, job.shard)?);
+            } else {
+                todo.push((a, cell));
+            }
+        }
+    }
+    let per_unit = |a: usize| {
+        let trials = (0..sweep.spec.trials)
+            .filter(|&k| job.shard.is_none_or(|s| s.includes(k)))
+            .count();
+        trials * plans[a].len()
+    };
+    progress.begin(todo.iter().map(|&(a, _)| per_unit(a)).sum());
+    let mut units = kept.clone();
+    for &(a, cell) in &todo {
+        let unit = run_unit(
+            &loaded[a], &plans[a], cell, &sweep, job.shard, &out, progress,
+        )?;
+        let path = unit_path(&out, &unit.analysis, cell.index, job.shard);
+        if let Some(parent) = path.parent() {
+            super::create_dir(parent)?;
+        }
+        let bytes = serde_json::to_vec_pretty(&unit).map_err(|source| Error::Json { source })?;
+        write_file_atomic(&path, &bytes, true)?;
+        units.push(unit);
+    }
+    progress.clear();
+    let mut outcome = SweepOutcome {
+        out: out.clone(),
+        shard: job.shard,
+        keys: sweep.keys.clone(),
+        units_run: todo.len(),
+        units_kept: kept.len(),
+        rows: Vec::new(),
+        files: Vec::new(),
+    };
+    if job.shard.is_some() {
+        outcome.files = units
+            .iter()
+            .map(|u| unit_path(&out, &u.analysis, u.cell, job.shard))
+            .collect();
+        outcome.files.sort();
+        return Ok(outcome);
+    }
+    let (rows, files) = write_tables(&out, &sweep, &loaded, &plans, &units)?;
+    outcome.rows = rows;
+    outcome.files = files;
+    Ok(outcome)
+}
+
+/// Makes the output folder ready: a new one is created; an existing one is refused unless
+/// `--force` (replaced as a whole) or `--resume` (kept, when it holds this file's work).
+fn prepare_out(out: &Path, sweep: &Sweep, job: &SweepJob) -> Result<()> {
+    let mark_path = out.join("progress/sweep.json");
+    let mark = SweepMark {
+        file: crate::metrics::normalise(&sweep.file),
+        sha256: sweep.sha256.clone(),
+    };
+    let occupied = out.is_dir()
+        && std::fs::read_dir(out)
+            .map_err(|source| Error::Io {
+                path: out.to_path_buf(),
+                source,
+            })?
+            .next()
+            .is_some();
+    if occupied {
+        if job.resume {
+            let text = std::fs::read(&mark_path).map_err(|source| Error::Io {
+                path: mark_path.clone(),
+                source,
+            })?;
+            let found: SweepMark =
+                serde_json::from_slice(&text).map_err(|source| Error::BadDocument {
+                    path: mark_path.clone(),
+                    source,
+                })?;
+            if found.sha256 != mark.sha256 {
+                return Err(Error::OtherSweep {
+                    dir: out.to_path_buf(),
+                    other: found.file,
+                    found: found.sha256,
+                    expected: mark.sha256,
+                });
+            }
+            return Ok(());
+        }
+        if !job.force {
+            return Err(Error::Exists {
+                path: out.to_path_buf(),
+            });
+        }
+        super::remove(out)?;
+    }
+    super::create_dir(&out.join("progress"))?;
+    let bytes = serde_json::to_vec_pretty(&mark).map_err(|source| Error::Json { source })?;
+    write_file_atomic(&mark_path, &bytes, true)
+}
+
+/// A unit written earlier, checked to be the one expected at its place.
+fn read_unit(path: &Path, analysis: &str, cell: usize, shard: Option<Shard>) -> Result<Unit> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let unit: Unit = serde_json::from_slice(&bytes).map_err(|source| Error::BadDocument {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if unit.analysis != analysis || unit.cell != cell || unit.shard != shard {
+        let shard_text =
+            |s: Option<Shard>| s.map_or_else(|| "the whole sweep".into(), |s| format!("shard {s}"));
+        return Err(Error::BadUnit {
+            path: path.to_path_buf(),
+            reason: format!(
+                "holds analysis `{}` cell {} of {}, expected `{analysis}` cell {cell} of {}",
+                unit.analysis,
+                unit.cell,
+                shard_text(unit.shard),
+                shard_text(shard)
+            ),
+        });
+    }
+    Ok(unit)
+}
+
+/// The trials of one analysis and cell, the first of each strategy recorded.
+fn run_unit(
+    skill: &Skill,
+    order: &[Strategy],
+    cell: &Cell,
+    sweep: &Sweep,
+    shard: Option<Shard>,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<Unit> {
+    let (robot, home) = super::robot_for(skill)?;
+    let chain = robot.chain(robot.default_frame())?;
+    let plan = SweepPlan {
+        strategies: order.to_vec(),
+        trials: sweep.spec.trials,
+        seed: sweep.spec.seed,
+        controller: sweep.spec.controller,
+        perturbations: Vec::new(),
+        shard,
+        settings: cell.settings.clone(),
+    };
+    plan.validate()?;
+    let cell_dir = format!("runs/{}/cell-{}", skill.name, cell.index);
+    let rows = run_sweep(skill, &chain, &home, &plan, |t: SweepTrial| {
+        let mut run = String::new();
+        if t.trial == 0 {
+            run = format!("{cell_dir}/{}/trial-0.mcap", t.strategy.name());
+            let path = out.join(&run);
+            if let Some(parent) = path.parent() {
+                super::create_dir(parent)?;
+            }
+            let info = TrialInfo {
+                analysis: &skill.name,
+                strategy: t.strategy,
+                trial: t.trial,
+                seed: t.seed,
+                controller: plan.controller,
+                perturbed: false,
+            };
+            // A run of a unit left unfinished is written again.
+            write_trial_run(&path, skill, &robot, &chain, &info, &t.run, true)?;
+        }
+        progress.step(&skill.name);
+        Ok(TrialRow::new(&t, &run))
+    })
+    .map_err(|source| Error::InAnalysis {
+        name: skill.name.clone(),
+        file: None,
+        source: Box::new(source),
+    })?;
+    Ok(Unit {
+        analysis: skill.name.clone(),
+        cell: cell.index,
+        shard,
+        rows,
+    })
+}
+
+/// A grid value as a table cell: strings bare, numbers as Rust writes them.
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) => format!("{f}"),
+        other => other.to_string(),
+    }
+}
+
+/// The rows of the sweep's table from its units (one per analysis and cell).
+fn sweep_rows(
+    sweep: &Sweep,
+    loaded: &[Skill],
+    plans: &[Vec<Strategy>],
+    units: &[Unit],
+) -> Vec<SweepRow> {
+    let mut rows = Vec::new();
+    for (skill, order) in loaded.iter().zip(plans) {
+        for cell in &sweep.cells {
+            let trials: Vec<&TrialRow> = units
+                .iter()
+                .filter(|u| u.analysis == skill.name && u.cell == cell.index)
+                .flat_map(|u| &u.rows)
+                .collect();
+            for &strategy in order {
+                let mine: Vec<&&TrialRow> =
+                    trials.iter().filter(|r| r.strategy == strategy).collect();
+                let successes = mine.iter().filter(|r| r.success).count();
+                let mut failed = [0; 4];
+                for r in &mine {
+                    if let Some(c) = r.failed_criterion.filter(|c| (1..=4).contains(c)) {
+                        failed[usize::from(c) - 1] += 1;
+                    }
+                }
+                let (wilson_low, wilson_high) =
+                    wilson_interval(successes, mine.len(), Z95).unwrap_or((0.0, 1.0));
+                rows.push(SweepRow {
+                    analysis: skill.name.clone(),
+                    cell: cell.index,
+                    values: cell.values.clone(),
+                    strategy,
+                    successes,
+                    trials: mine.len(),
+                    wilson_low,
+                    wilson_high,
+                    failed,
+                });
+            }
+        }
+    }
+    rows
+}
+
+/// `sweep.csv`: a header of the grid's keys, then one line per row.
+pub fn sweep_csv(keys: &[GridKey], rows: &[SweepRow]) -> String {
+    let mut o = String::from("analysis,cell,");
+    for k in keys {
+        o.push_str(&k.key);
+        o.push(',');
+    }
+    o.push_str("strategy,successes,trials,rate,wilson_low,wilson_high,failed_1,failed_2,failed_3,failed_4\n");
+    for r in rows {
+        let values: Vec<String> = r.values.iter().map(value_text).collect();
+        let rate = if r.trials == 0 {
+            0.0
+        } else {
+            r.successes as f64 / r.trials as f64
+        };
+        o.push_str(&format!(
+            "{},{},{},{},{},{},{:.4},{:.4},{:.4},{},{},{},{}\n",
+            r.analysis,
+            r.cell,
+            values.join(","),
+            r.strategy.name(),
+            r.successes,
+            r.trials,
+            rate,
+            r.wilson_low,
+            r.wilson_high,
+            r.failed[0],
+            r.failed[1],
+            r.failed[2],
+            r.failed[3],
+        ));
+    }
+    o
+}
+
+/// `sweep.json`.
+#[derive(Debug, Serialize)]
+struct SweepReport<'a> {
+    file: PathBuf,
+    sha256: &'a str,
+    analyses: Vec<PathBuf>,
+    trials: usize,
+    seed: u64,
+    controller: Controller,
+    grid: &'a [GridKey],
+    rows: &'a [SweepRow],
+}
+
+/// Each cell's trials (`cells/<analysis>/cell-<c>.csv`), `sweep.csv` and `sweep.json`; returns
+/// the rows and the files.
+fn write_tables(
+    out: &Path,
+    sweep: &Sweep,
+    loaded: &[Skill],
+    plans: &[Vec<Strategy>],
+    units: &[Unit],
+) -> Result<(Vec<SweepRow>, Vec<PathBuf>)> {
+    let mut files = Vec::new();
+    for (skill, order) in loaded.iter().zip(plans) {
+        let dir = out.join("cells").join(&skill.name);
+        super::create_dir(&dir)?;
+        for cell in &sweep.cells {
+            let mut rows: Vec<TrialRow> = units
+                .iter()
+                .filter(|u| u.analysis == skill.name && u.cell == cell.index)
+                .flat_map(|u| u.rows.iter().cloned())
+                .collect();
+            let column = |s: Strategy| order.iter().position(|p| *p == s);
+            rows.sort_by_key(|r| (column(r.strategy), r.trial));
+            let path = dir.join(format!("cell-{}.csv", cell.index));
+            write_file_atomic(&path, trials_csv(&rows).as_bytes(), true)?;
+            files.push(path);
+        }
+    }
+    let rows = sweep_rows(sweep, loaded, plans, units);
+    let csv = out.join("sweep.csv");
+    write_file_atomic(&csv, sweep_csv(&sweep.keys, &rows).as_bytes(), true)?;
+    let report = SweepReport {
+        file: crate::metrics::normalise(&sweep.file),
+        sha256: &sweep.sha256,
+        analyses: sweep
+            .analyses
+            .iter()
+            .map(|a| crate::metrics::normalise(a))
+            .collect(),
+        trials: sweep.spec.trials,
+        seed: sweep.spec.seed,
+        controller: sweep.spec.controller,
+        grid: &sweep.keys,
+        rows: &rows,
+    };
+    let json = out.join("sweep.json");
+    let mut bytes = serde_json::to_vec_pretty(&report).map_err(|source| Error::Json { source })?;
+    bytes.push(b'\n');
+    write_file_atomic(&json, &bytes, true)?;
+    files.push(csv);
+    files.push(json);
+    files.sort();
+    Ok((rows, files))
+}
