@@ -18,9 +18,10 @@ pub struct Args {
     /// The output folder. Default `reports/sweep-<file stem>`.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Run only the trials k with k mod N = I of every cell (for `geomimic merge`).
-    #[arg(long, value_parser = super::parse_with::<Shard>)]
-    shard: Option<Shard>,
+    /// Run only the trials k with k mod N = I of every cell (for `geomimic merge`). Checked
+    /// with the sweep file (exit 1), not as a usage error.
+    #[arg(long)]
+    shard: Option<String>,
     /// Go on with what an interrupted run of the same file left in the output folder.
     #[arg(long, conflicts_with = "force")]
     resume: bool,
@@ -37,7 +38,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let job = SweepJob {
         file: args.file,
         out: args.out,
-        shard: args.shard,
+        shard: args.shard.as_deref().map(str::parse::<Shard>).transpose()?,
         resume: args.resume,
         force: args.force,
     };

@@ -77,6 +77,16 @@ impl Default for TrackingSettings {
     }
 }
 
+impl TrackingSettings {
+    /// Checks that the period, the control weight and the rate limits are positive and finite.
+    pub fn validate(&self) -> Result<()> {
+        crate::settings::positive("tracking.dt", self.dt)?;
+        crate::settings::positive("tracking.r", self.r)?;
+        crate::settings::positive("tracking.max_linear_speed", self.max_linear_speed)?;
+        crate::settings::positive("tracking.max_angular_speed", self.max_angular_speed)
+    }
+}
+
 /// The controller: the track and its gains.
 #[derive(Debug, Clone)]
 pub struct ManifoldLqr {

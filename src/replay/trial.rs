@@ -84,6 +84,7 @@ impl TrialSettings {
 
     /// Checks ranges (the controllers' settings included).
     pub fn validate(&self) -> Result<()> {
+        self.tracking.validate()?;
         self.impedance.validate()?;
         self.phase.validate()?;
         self.ilqr.validate()?;

@@ -25,3 +25,4 @@ mod select;
 mod skill;
 mod stats;
 mod store;
+mod sweep;

@@ -1,0 +1,279 @@
+//! `geomimic sweep` as a user runs it (issue 26): a grid's cells are `replay --settings` runs
+//! trial by trial, an interrupted sweep resumes to the same bytes, and bad sweep files are
+//! refused before anything runs.
+
+use std::path::{Path, PathBuf};
+
+use crate::common::{fails, geomimic, root, run_ok, tree};
+
+/// The stored planar-grasp analysis (no analysis to run first).
+fn planar() -> String {
+    root()
+        .join("reports/baselines/planar-grasp/analysis.json")
+        .display()
+        .to_string()
+}
+
+/// Writes `text` to `dir/name` and returns its path as a string.
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write");
+    p.display().to_string()
+}
+
+/// A sweep file over the planar grasp with `trials` trials and the grid `grid` (TOML lines).
+fn sweep_file(dir: &Path, name: &str, trials: usize, grid: &str) -> String {
+    write(
+        dir,
+        name,
+        &format!(
+            "analyses = [{:?}]\nstrategies = [\"optimal\", \"cartesian\"]\ntrials = {trials}\n\
+             seed = 3\n[grid]\n{grid}\n",
+            planar()
+        ),
+    )
+}
+
+/// The lines of a trials table without the last column (the run's path, which differs
+/// between a bundle and a sweep).
+fn without_run(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+        .collect()
+}
+
+#[test]
+fn cells_are_replays_with_their_settings_trial_by_trial() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = sweep_file(
+        tmp.path(),
+        "grid.toml",
+        3,
+        "\"tracking.r\" = [0.001, 0.1]\n\"phase.lambda\" = [1e4, 1e8]",
+    );
+    let out = tmp.path().join("out");
+    run_ok(&["sweep", &file, "--out", &out.display().to_string()]);
+    let sweep_csv = std::fs::read_to_string(out.join("sweep.csv")).expect("sweep.csv");
+    let lines: Vec<&str> = sweep_csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "analysis,cell,tracking.r,phase.lambda,strategy,successes,trials,rate,wilson_low,\
+         wilson_high,failed_1,failed_2,failed_3,failed_4"
+    );
+    assert_eq!(lines.len(), 1 + 4 * 2, "{sweep_csv}");
+    // The cells in the file's order, the first key slowest; each a replay with a settings
+    // file written by hand.
+    let cells = [
+        ("0.001", "1e4"),
+        ("0.001", "1e8"),
+        ("0.1", "1e4"),
+        ("0.1", "1e8"),
+    ];
+    for (c, (r, lambda)) in cells.iter().enumerate() {
+        let settings = write(
+            tmp.path(),
+            &format!("cell-{c}.toml"),
+            &format!("[tracking]\nr = {r}\n[phase]\nlambda = {lambda}\n"),
+        );
+        let bundle = tmp.path().join(format!("replay-{c}"));
+        run_ok(&[
+            "replay",
+            &planar(),
+            "--strategies",
+            "optimal,cartesian",
+            "--trials",
+            "3",
+            "--seed",
+            "3",
+            "--record",
+            "none",
+            "--settings",
+            &settings,
+            "--out",
+            &bundle.display().to_string(),
+        ]);
+        let replayed = std::fs::read_to_string(bundle.join("tables/trials.csv")).expect("trials");
+        let cell = std::fs::read_to_string(out.join(format!("cells/planar-grasp/cell-{c}.csv")))
+            .expect("cell");
+        assert_eq!(without_run(&cell), without_run(&replayed), "cell {c}");
+        // The sweep's counts are the replay's, with the cell's values in their columns.
+        let success = std::fs::read_to_string(bundle.join("tables/success.csv")).expect("s");
+        for (k, strategy) in ["optimal", "cartesian"].iter().enumerate() {
+            let row: Vec<&str> = lines[1 + 2 * c + k].split(',').collect();
+            assert_eq!(row[0..2], ["planar-grasp", &c.to_string()]);
+            assert_eq!(row[2].parse::<f64>().ok(), r.parse::<f64>().ok());
+            assert_eq!(row[3].parse::<f64>().ok(), lambda.parse::<f64>().ok());
+            assert_eq!(row[4], *strategy);
+            let wins = replayed
+                .lines()
+                .filter(|l| l.starts_with(&format!("{strategy},")) && l.contains(",true,"))
+                .count();
+            assert_eq!(row[5], wins.to_string(), "{strategy} in cell {c}");
+            assert_eq!(row[6], "3");
+            assert!(
+                success.contains(&format!("{strategy},{wins},3")),
+                "{success}"
+            );
+        }
+        // The first trial of each strategy is recorded.
+        for strategy in ["optimal", "cartesian"] {
+            let run = out.join(format!(
+                "runs/planar-grasp/cell-{c}/{strategy}/trial-0.mcap"
+            ));
+            assert!(run.is_file(), "{}", run.display());
+        }
+    }
+}
+
+/// The sweep's folder as (path, bytes).
+fn folder(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    tree(dir)
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_bytes_of_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = sweep_file(
+        tmp.path(),
+        "grid.toml",
+        8,
+        "\"tracking.r\" = [0.001, 0.01, 0.1]\n\"impedance.null_space_gain\" = [0.5, 2.0]",
+    );
+    let whole = tmp.path().join("whole");
+    run_ok(&["sweep", &file, "--out", &whole.display().to_string()]);
+
+    let cut = tmp.path().join("cut");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args(["sweep", &file, "--out", &cut.display().to_string()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn");
+    let first = cut.join("progress/planar-grasp/cell-0.json");
+    let started = std::time::Instant::now();
+    while !first.exists() && started.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().expect("kill -9");
+    child.wait().expect("wait");
+    assert!(first.exists(), "the first unit was written before the kill");
+    assert!(!cut.join("sweep.csv").exists(), "killed before the end");
+
+    // Without --resume the folder is refused, and left as it is.
+    let before = folder(&cut);
+    fails(
+        &["sweep", &file, "--out", &cut.display().to_string()],
+        &["cut", "already exists"],
+    );
+    assert_eq!(folder(&cut), before);
+
+    let o = run_ok(&[
+        "sweep",
+        &file,
+        "--out",
+        &cut.display().to_string(),
+        "--resume",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&o).expect("json");
+    let kept = v["units_kept"].as_u64().expect("kept");
+    let ran = v["units_run"].as_u64().expect("run");
+    assert!(kept >= 1 && ran >= 1, "kept {kept}, ran {ran}");
+    assert_eq!(kept + ran, 6);
+    // Stale temporary files of the killed process are not part of the result.
+    let visible = |d: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        folder(d)
+            .into_iter()
+            .filter(|(p, _)| {
+                !p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().ends_with(".tmp"))
+            })
+            .collect()
+    };
+    assert_eq!(visible(&cut), visible(&whole));
+
+    // A resumed folder of another sweep file is refused.
+    let other = sweep_file(tmp.path(), "other.toml", 2, "\"tracking.r\" = [0.5]");
+    fails(
+        &[
+            "sweep",
+            &other,
+            "--out",
+            &cut.display().to_string(),
+            "--resume",
+        ],
+        &["holds the work of", "grid.toml", "sha256"],
+    );
+    assert_eq!(visible(&cut), visible(&whole));
+}
+
+#[test]
+fn bad_sweeps_are_refused_before_anything_runs() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let out = tmp.path().join("out");
+    let o = out.display().to_string();
+    let cases: [(&str, &[&str]); 7] = [
+        (
+            "\"tracking.nope\" = [1.0]",
+            &[
+                "tracking.nope",
+                "not a trial setting",
+                "`[tracking]` has no `nope`",
+            ],
+        ),
+        ("\"nothing\" = [1.0]", &["nothing", "not a trial setting"]),
+        ("\"tracking\" = [1.0]", &["`tracking` is a section"]),
+        (
+            "\"tracking.r\" = [\"big\"]",
+            &["tracking.r", "value \"big\""],
+        ),
+        ("\"tracking.r\" = []", &["tracking.r", "0 cells"]),
+        ("\"tracking.r\" = 0.1", &["tracking.r", "must be a list"]),
+        ("\"tracking.r\" = [-1.0]", &["tracking.r", "value -1.0"]),
+    ];
+    for (i, (grid, needles)) in cases.iter().enumerate() {
+        let file = sweep_file(tmp.path(), &format!("bad-{i}.toml"), 2, grid);
+        fails(&["sweep", &file, "--out", &o], needles);
+        assert!(!out.exists(), "{grid}: nothing is written");
+    }
+    let empty = sweep_file(tmp.path(), "empty.toml", 2, "");
+    fails(&["sweep", &empty, "--out", &o], &["grid", "no keys"]);
+    let missing = write(
+        tmp.path(),
+        "missing.toml",
+        "analyses = [\"no-such.toml\"]\n[grid]\n\"tracking.r\" = [0.1]\n",
+    );
+    fails(
+        &["sweep", &missing, "--out", &o],
+        &["no-such.toml", "not found"],
+    );
+    let unknown = write(
+        tmp.path(),
+        "unknown.toml",
+        &format!(
+            "analyses = [{:?}]\ntrails = 3\n[grid]\n\"tracking.r\" = [0.1]\n",
+            planar()
+        ),
+    );
+    fails(
+        &["sweep", &unknown, "--out", &o],
+        &["unknown.toml", "trails"],
+    );
+    let good = sweep_file(tmp.path(), "good.toml", 2, "\"tracking.r\" = [0.1]");
+    fails(
+        &["sweep", &good, "--out", &o, "--shard", "2/2"],
+        &["shard", "2/2"],
+    );
+    assert!(!out.exists());
+    // An existing folder is refused without --force and replaced as a whole with it.
+    std::fs::create_dir(&out).expect("mkdir");
+    std::fs::write(out.join("keep.txt"), "mine").expect("write");
+    fails(
+        &["sweep", &good, "--out", &o],
+        &["already exists", "--force"],
+    );
+    assert_eq!(std::fs::read(out.join("keep.txt")).expect("kept"), b"mine");
+    let done = geomimic(&["sweep", &good, "--out", &o, "--force"]);
+    assert!(done.status.success());
+    assert!(!out.join("keep.txt").exists() && out.join("sweep.csv").is_file());
+}
