@@ -96,7 +96,7 @@ impl StrategyList {
 }
 
 /// One key of the grid with its values.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GridKey {
     /// The dotted key (`tracking.r`).
     pub key: String,
@@ -318,12 +318,7 @@ fn grid_cells(path: &Path, keys: &[GridKey], base: &toml::Table) -> Result<Vec<C
     let total: usize = keys.iter().map(|k| k.values.len()).product();
     let mut cells = Vec::with_capacity(total);
     for index in 0..total {
-        let mut rest = index;
-        let mut values = vec![toml::Value::Boolean(false); keys.len()];
-        for (i, k) in keys.iter().enumerate().rev() {
-            values[i] = k.values[rest % k.values.len()].clone();
-            rest /= k.values.len();
-        }
+        let values = cell_values(keys, index);
         let settings = settings_with(base, keys, &values).map_err(|(i, e)| {
             let cell: Vec<String> = keys
                 .iter()
@@ -402,12 +397,69 @@ pub struct SweepOutcome {
     pub files: Vec<PathBuf>,
 }
 
-/// `progress/sweep.json`: which file a folder's work belongs to.
+/// `progress/sweep.json`, written before any trial runs: which sweep file a folder's work
+/// belongs to, and everything its tables need besides the units, so that `merge` joins shards
+/// without the analyses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SweepMark {
-    file: PathBuf,
-    sha256: String,
+pub struct SweepRecord {
+    /// The sweep file (normalised).
+    pub file: PathBuf,
+    /// Its sha256.
+    pub sha256: String,
+    /// The analyses in the file's order.
+    pub analyses: Vec<AnalysisRecord>,
+    /// Trials per strategy and cell.
+    pub trials: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The controller.
+    pub controller: Controller,
+    /// The grid.
+    pub grid: Vec<GridKey>,
+}
+
+/// An analysis of a sweep: its file, its name and its strategies in column order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisRecord {
+    /// The analysis file (normalised).
+    pub file: PathBuf,
+    /// The skill's name.
+    pub name: String,
+    /// The strategies run.
+    pub strategies: Vec<Strategy>,
+}
+
+impl SweepRecord {
+    /// The cells' values in order (as [`Sweep::cells`]).
+    fn cells(&self) -> Vec<Vec<toml::Value>> {
+        let total: usize = self.grid.iter().map(|k| k.values.len()).product();
+        (0..total)
+            .map(|index| cell_values(&self.grid, index))
+            .collect()
+    }
+
+    /// Reads a folder's `progress/sweep.json`.
+    fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("progress/sweep.json");
+        let bytes = std::fs::read(&path).map_err(|source| Error::Io {
+            path: path.clone(),
+            source,
+        })?;
+        serde_json::from_slice(&bytes).map_err(|source| Error::BadDocument { path, source })
+    }
+}
+
+/// The values of cell `index`: the first key varies slowest.
+fn cell_values(keys: &[GridKey], index: usize) -> Vec<toml::Value> {
+    let mut rest = index;
+    let mut values = vec![toml::Value::Boolean(false); keys.len()];
+    for (i, k) in keys.iter().enumerate().rev() {
+        values[i] = k.values[rest % k.values.len()].clone();
+        rest /= k.values.len();
+    }
+    values
 }
 
 /// One unit of work: the trials of one analysis and cell (of a shard).
@@ -463,7 +515,25 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
             .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
         Path::new("reports").join(format!("sweep-{stem}"))
     });
-    prepare_out(&out, &sweep, job)?;
+    let record = SweepRecord {
+        file: crate::metrics::normalise(&sweep.file),
+        sha256: sweep.sha256.clone(),
+        analyses: loaded
+            .iter()
+            .zip(&sweep.analyses)
+            .zip(&plans)
+            .map(|((skill, file), order)| AnalysisRecord {
+                file: crate::metrics::normalise(file),
+                name: skill.name.clone(),
+                strategies: order.clone(),
+            })
+            .collect(),
+        trials: sweep.spec.trials,
+        seed: sweep.spec.seed,
+        controller: sweep.spec.controller,
+        grid: sweep.keys.clone(),
+    };
+    prepare_out(&out, &record, job)?;
 
     let mut todo = Vec::new();
     let mut kept = Vec::new();
@@ -493,8 +563,7 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
         if let Some(parent) = path.parent() {
             super::create_dir(parent)?;
         }
-        let bytes = serde_json::to_vec_pretty(&unit).map_err(|source| Error::Json { source })?;
-        write_file_atomic(&path, &bytes, true)?;
+        write_json(&path, &unit)?;
         units.push(unit);
     }
     progress.clear();
@@ -515,7 +584,7 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
         outcome.files.sort();
         return Ok(outcome);
     }
-    let (rows, files) = write_tables(&out, &sweep, &loaded, &plans, &units)?;
+    let (rows, files) = write_tables(&out, &record, &units)?;
     outcome.rows = rows;
     outcome.files = files;
     Ok(outcome)
@@ -523,12 +592,8 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
 
 /// Makes the output folder ready: a new one is created; an existing one is refused unless
 /// `--force` (replaced as a whole) or `--resume` (kept, when it holds this file's work).
-fn prepare_out(out: &Path, sweep: &Sweep, job: &SweepJob) -> Result<()> {
+fn prepare_out(out: &Path, mark: &SweepRecord, job: &SweepJob) -> Result<()> {
     let mark_path = out.join("progress/sweep.json");
-    let mark = SweepMark {
-        file: crate::metrics::normalise(&sweep.file),
-        sha256: sweep.sha256.clone(),
-    };
     let occupied = out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|source| Error::Io {
@@ -539,21 +604,13 @@ fn prepare_out(out: &Path, sweep: &Sweep, job: &SweepJob) -> Result<()> {
             .is_some();
     if occupied {
         if job.resume {
-            let text = std::fs::read(&mark_path).map_err(|source| Error::Io {
-                path: mark_path.clone(),
-                source,
-            })?;
-            let found: SweepMark =
-                serde_json::from_slice(&text).map_err(|source| Error::BadDocument {
-                    path: mark_path.clone(),
-                    source,
-                })?;
+            let found = SweepRecord::read(out)?;
             if found.sha256 != mark.sha256 {
                 return Err(Error::OtherSweep {
                     dir: out.to_path_buf(),
                     other: found.file,
                     found: found.sha256,
-                    expected: mark.sha256,
+                    expected: mark.sha256.clone(),
                 });
             }
             return Ok(());
@@ -566,8 +623,14 @@ fn prepare_out(out: &Path, sweep: &Sweep, job: &SweepJob) -> Result<()> {
         super::remove(out)?;
     }
     super::create_dir(&out.join("progress"))?;
-    let bytes = serde_json::to_vec_pretty(&mark).map_err(|source| Error::Json { source })?;
-    write_file_atomic(&mark_path, &bytes, true)
+    write_json(&mark_path, mark)
+}
+
+/// `value` as pretty JSON with a final newline, written atomically (replacing).
+fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let mut bytes = serde_json::to_vec_pretty(value).map_err(|source| Error::Json { source })?;
+    bytes.push(b'\n');
+    write_file_atomic(path, &bytes, true)
 }
 
 /// A unit written earlier, checked to be the one expected at its place.
@@ -665,21 +728,17 @@ fn value_text(v: &toml::Value) -> String {
 }
 
 /// The rows of the sweep's table from its units (one per analysis and cell).
-fn sweep_rows(
-    sweep: &Sweep,
-    loaded: &[Skill],
-    plans: &[Vec<Strategy>],
-    units: &[Unit],
-) -> Vec<SweepRow> {
+fn sweep_rows(record: &SweepRecord, units: &[Unit]) -> Vec<SweepRow> {
+    let cells = record.cells();
     let mut rows = Vec::new();
-    for (skill, order) in loaded.iter().zip(plans) {
-        for cell in &sweep.cells {
+    for analysis in &record.analyses {
+        for (index, values) in cells.iter().enumerate() {
             let trials: Vec<&TrialRow> = units
                 .iter()
-                .filter(|u| u.analysis == skill.name && u.cell == cell.index)
+                .filter(|u| u.analysis == analysis.name && u.cell == index)
                 .flat_map(|u| &u.rows)
                 .collect();
-            for &strategy in order {
+            for &strategy in &analysis.strategies {
                 let mine: Vec<&&TrialRow> =
                     trials.iter().filter(|r| r.strategy == strategy).collect();
                 let successes = mine.iter().filter(|r| r.success).count();
@@ -692,9 +751,9 @@ fn sweep_rows(
                 let (wilson_low, wilson_high) =
                     wilson_interval(successes, mine.len(), Z95).unwrap_or((0.0, 1.0));
                 rows.push(SweepRow {
-                    analysis: skill.name.clone(),
-                    cell: cell.index,
-                    values: cell.values.clone(),
+                    analysis: analysis.name.clone(),
+                    cell: index,
+                    values: values.clone(),
                     strategy,
                     successes,
                     trials: mine.len(),
@@ -743,68 +802,231 @@ pub fn sweep_csv(keys: &[GridKey], rows: &[SweepRow]) -> String {
     o
 }
 
-/// `sweep.json`.
+/// `sweep.json`: the sweep's record and its table.
 #[derive(Debug, Serialize)]
 struct SweepReport<'a> {
-    file: PathBuf,
-    sha256: &'a str,
-    analyses: Vec<PathBuf>,
-    trials: usize,
-    seed: u64,
-    controller: Controller,
-    grid: &'a [GridKey],
+    #[serde(flatten)]
+    record: &'a SweepRecord,
     rows: &'a [SweepRow],
+}
+
+/// The trials of one analysis and cell from its units, in `replay`'s order (strategy by
+/// strategy, trial by trial).
+fn cell_rows(units: &[Unit], analysis: &AnalysisRecord, cell: usize) -> Vec<TrialRow> {
+    let mut rows: Vec<TrialRow> = units
+        .iter()
+        .filter(|u| u.analysis == analysis.name && u.cell == cell)
+        .flat_map(|u| u.rows.iter().cloned())
+        .collect();
+    let column = |s: Strategy| analysis.strategies.iter().position(|p| *p == s);
+    rows.sort_by_key(|r| (column(r.strategy), r.trial));
+    rows
 }
 
 /// Each cell's trials (`cells/<analysis>/cell-<c>.csv`), `sweep.csv` and `sweep.json`; returns
 /// the rows and the files.
 fn write_tables(
     out: &Path,
-    sweep: &Sweep,
-    loaded: &[Skill],
-    plans: &[Vec<Strategy>],
+    record: &SweepRecord,
     units: &[Unit],
 ) -> Result<(Vec<SweepRow>, Vec<PathBuf>)> {
     let mut files = Vec::new();
-    for (skill, order) in loaded.iter().zip(plans) {
-        let dir = out.join("cells").join(&skill.name);
+    let cells = record.cells().len();
+    for analysis in &record.analyses {
+        let dir = out.join("cells").join(&analysis.name);
         super::create_dir(&dir)?;
-        for cell in &sweep.cells {
-            let mut rows: Vec<TrialRow> = units
-                .iter()
-                .filter(|u| u.analysis == skill.name && u.cell == cell.index)
-                .flat_map(|u| u.rows.iter().cloned())
-                .collect();
-            let column = |s: Strategy| order.iter().position(|p| *p == s);
-            rows.sort_by_key(|r| (column(r.strategy), r.trial));
-            let path = dir.join(format!("cell-{}.csv", cell.index));
+        for cell in 0..cells {
+            let path = dir.join(format!("cell-{cell}.csv"));
+            let rows = cell_rows(units, analysis, cell);
             write_file_atomic(&path, trials_csv(&rows).as_bytes(), true)?;
             files.push(path);
         }
     }
-    let rows = sweep_rows(sweep, loaded, plans, units);
+    let rows = sweep_rows(record, units);
     let csv = out.join("sweep.csv");
-    write_file_atomic(&csv, sweep_csv(&sweep.keys, &rows).as_bytes(), true)?;
-    let report = SweepReport {
-        file: crate::metrics::normalise(&sweep.file),
-        sha256: &sweep.sha256,
-        analyses: sweep
-            .analyses
-            .iter()
-            .map(|a| crate::metrics::normalise(a))
-            .collect(),
-        trials: sweep.spec.trials,
-        seed: sweep.spec.seed,
-        controller: sweep.spec.controller,
-        grid: &sweep.keys,
-        rows: &rows,
-    };
+    write_file_atomic(&csv, sweep_csv(&record.grid, &rows).as_bytes(), true)?;
     let json = out.join("sweep.json");
-    let mut bytes = serde_json::to_vec_pretty(&report).map_err(|source| Error::Json { source })?;
-    bytes.push(b'\n');
-    write_file_atomic(&json, &bytes, true)?;
+    write_json(
+        &json,
+        &SweepReport {
+            record,
+            rows: &rows,
+        },
+    )?;
     files.push(csv);
     files.push(json);
     files.sort();
     Ok((rows, files))
+}
+
+/// Joins the shard folders of one sweep (`geomimic sweep FILE --shard I/N --out DIR_I`, every
+/// `I` in `0..N` once) into `out`: the same bytes the unsharded sweep writes. Refused: shards of
+/// another sweep file (or of the file changed between them), a shard missing or given twice,
+/// a shard not finished (a unit missing; finish it with `--resume`), and an existing `out`
+/// without `force` (replaced as a whole with it).
+pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepOutcome> {
+    let records: Vec<SweepRecord> = shards
+        .iter()
+        .map(|d| SweepRecord::read(d))
+        .collect::<Result<_>>()?;
+    let Some(record) = records.first() else {
+        return Err(Error::Empty { what: "shards" });
+    };
+    let mut units = Vec::new();
+    let mut given: Vec<(Shard, &PathBuf)> = Vec::new();
+    for (r, dir) in records.iter().zip(shards) {
+        if r != record {
+            return Err(Error::ShardMismatch {
+                shard: dir.clone(),
+                reason: format!(
+                    "of another sweep: {} (sha256 {}), the first shard's is {} (sha256 {})",
+                    r.file.display(),
+                    r.sha256,
+                    record.file.display(),
+                    record.sha256
+                ),
+            });
+        }
+        let (shard, mine) = shard_units(dir, record)?;
+        if let Some((_, other)) = given.iter().find(|(s, _)| *s == shard) {
+            return Err(Error::ShardMismatch {
+                shard: dir.clone(),
+                reason: format!("shard {shard} is given twice (also {})", other.display()),
+            });
+        }
+        if let Some((s, _)) = given.first().filter(|(s, _)| s.count != shard.count) {
+            return Err(Error::ShardMismatch {
+                shard: dir.clone(),
+                reason: format!(
+                    "shard {shard} of a split into {} parts, not {}",
+                    shard.count, s.count
+                ),
+            });
+        }
+        given.push((shard, dir));
+        units.extend(mine);
+    }
+    let count = given.first().map_or(0, |(s, _)| s.count);
+    if let Some(missing) = (0..count).find(|i| given.iter().all(|(s, _)| s.index != *i)) {
+        return Err(Error::ShardMismatch {
+            shard: shards.first().cloned().unwrap_or_default(),
+            reason: format!("shard {missing}/{count} is missing"),
+        });
+    }
+    let cells = record.cells().len();
+    let mut merged = Vec::new();
+    for analysis in &record.analyses {
+        for cell in 0..cells {
+            merged.push(Unit {
+                analysis: analysis.name.clone(),
+                cell,
+                shard: None,
+                rows: cell_rows(&units, analysis, cell),
+            });
+        }
+    }
+    let occupied = out.is_dir()
+        && std::fs::read_dir(out)
+            .map_err(|source| Error::Io {
+                path: out.to_path_buf(),
+                source,
+            })?
+            .next()
+            .is_some();
+    if occupied {
+        if !force {
+            return Err(Error::Exists {
+                path: out.to_path_buf(),
+            });
+        }
+        super::remove(out)?;
+    }
+    super::create_dir(&out.join("progress"))?;
+    write_json(&out.join("progress/sweep.json"), record)?;
+    for unit in &merged {
+        let path = unit_path(out, &unit.analysis, unit.cell, None);
+        if let Some(parent) = path.parent() {
+            super::create_dir(parent)?;
+        }
+        write_json(&path, unit)?;
+    }
+    for dir in shards {
+        super::shard::copy_runs(dir, out, true)?;
+    }
+    let (rows, files) = write_tables(out, record, &merged)?;
+    Ok(SweepOutcome {
+        out: out.to_path_buf(),
+        shard: None,
+        keys: record.grid.clone(),
+        units_run: 0,
+        units_kept: merged.len(),
+        rows,
+        files,
+    })
+}
+
+/// Whether `dir` holds a sweep's work (`progress/sweep.json`) rather than a replay shard.
+pub fn is_sweep_folder(dir: &Path) -> bool {
+    dir.join("progress/sweep.json").is_file()
+}
+
+/// The shard a folder ran and its units, one per analysis and cell of `record`, each checked.
+fn shard_units(dir: &Path, record: &SweepRecord) -> Result<(Shard, Vec<Unit>)> {
+    let not_shard = |reason: String| Error::ShardMismatch {
+        shard: dir.to_path_buf(),
+        reason,
+    };
+    let first = record
+        .analyses
+        .first()
+        .ok_or(Error::Empty { what: "analyses" })?;
+    let probe = dir.join("progress").join(&first.name);
+    let io = |source| Error::Io {
+        path: probe.clone(),
+        source,
+    };
+    let mut shards: Vec<Shard> = Vec::new();
+    for e in std::fs::read_dir(&probe).map_err(io)? {
+        let name = e.map_err(io)?.file_name().to_string_lossy().into_owned();
+        let parsed = name
+            .strip_prefix("cell-0.shard-")
+            .and_then(|r| r.strip_suffix(".json"))
+            .and_then(|r| r.split_once("-of-"))
+            .and_then(|(i, n)| format!("{i}/{n}").parse::<Shard>().ok());
+        if let Some(s) = parsed {
+            shards.push(s);
+        }
+    }
+    shards.sort_by_key(|s| (s.count, s.index));
+    let shard = match shards.as_slice() {
+        [one] => *one,
+        [] => return Err(not_shard(
+            "not a shard of a sweep (no unit of cell 0 of a shard; was it run with --shard I/N?)"
+                .into(),
+        )),
+        _ => {
+            return Err(not_shard(format!(
+                "holds the units of several shards ({})",
+                shards
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+    };
+    let mut units = Vec::new();
+    for analysis in &record.analyses {
+        for cell in 0..record.cells().len() {
+            let path = unit_path(dir, &analysis.name, cell, Some(shard));
+            if !path.is_file() {
+                return Err(not_shard(format!(
+                    "shard {shard} is not finished: {} is missing (finish it with `geomimic sweep --shard {shard} --resume`)",
+                    path.display()
+                )));
+            }
+            units.push(read_unit(&path, &analysis.name, cell, Some(shard))?);
+        }
+    }
+    Ok((shard, units))
 }

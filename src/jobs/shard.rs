@@ -241,9 +241,17 @@ fn joined_rows(manifests: &[ShardManifest], shards: &[PathBuf]) -> Result<Vec<Tr
     Ok(all.into_iter().map(|(_, r)| r).collect())
 }
 
-/// Copies every file under `dir/runs` to the same place under `out`.
-fn copy_runs(dir: &Path, out: &Path, force: bool) -> Result<()> {
+/// Copies every file under `dir/runs` to the same place under `out` (not the temporary files
+/// of a writer that was interrupted).
+pub(crate) fn copy_runs(dir: &Path, out: &Path, force: bool) -> Result<()> {
     for rel in run_files(dir)? {
+        let temporary = rel
+            .file_name()
+            .and_then(|n| crate::store::stale::temporary_pid(&n.to_string_lossy()))
+            .is_some();
+        if temporary {
+            continue;
+        }
         let dest = out.join(&rel);
         if let Some(parent) = dest.parent() {
             super::create_dir(parent)?;

@@ -277,3 +277,84 @@ fn bad_sweeps_are_refused_before_anything_runs() {
     assert!(done.status.success());
     assert!(!out.join("keep.txt").exists() && out.join("sweep.csv").is_file());
 }
+
+#[test]
+fn shards_merge_to_the_bytes_of_the_unsharded_sweep() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = sweep_file(
+        tmp.path(),
+        "grid.toml",
+        5,
+        "\"tracking.r\" = [0.001, 0.1]\n\"phase.lambda\" = [1e4, 1e8]",
+    );
+    let whole = tmp.path().join("whole");
+    run_ok(&["sweep", &file, "--out", &whole.display().to_string()]);
+    let shard = |i: usize, n: usize| {
+        let dir = tmp.path().join(format!("shard-{i}-of-{n}"));
+        let d = dir.display().to_string();
+        run_ok(&["sweep", &file, "--shard", &format!("{i}/{n}"), "--out", &d]);
+        assert!(
+            !dir.join("sweep.csv").exists(),
+            "a shard has no table of its own"
+        );
+        d
+    };
+    let shards: Vec<String> = (0..3).map(|i| shard(i, 3)).collect();
+    let merged = tmp.path().join("merged");
+    let m = merged.display().to_string();
+    // In any order.
+    run_ok(&["merge", &shards[2], &shards[0], &shards[1], "--out", &m]);
+    assert_eq!(folder(&merged), folder(&whole));
+
+    let again = tmp.path().join("again").display().to_string();
+    fails(
+        &["merge", &shards[0], &shards[1], "--out", &again],
+        &["shard 2/3 is missing"],
+    );
+    fails(
+        &["merge", &shards[0], &shards[0], &shards[1], "--out", &again],
+        &["given twice"],
+    );
+    let other_split = shard(1, 2);
+    fails(
+        &[
+            "merge",
+            &shards[0],
+            &other_split,
+            &shards[2],
+            "--out",
+            &again,
+        ],
+        &["split into 2 parts"],
+    );
+    let other_file = sweep_file(tmp.path(), "other.toml", 5, "\"tracking.r\" = [0.5]");
+    let foreign = tmp.path().join("foreign").display().to_string();
+    run_ok(&["sweep", &other_file, "--shard", "1/3", "--out", &foreign]);
+    fails(
+        &["merge", &shards[0], &foreign, &shards[2], "--out", &again],
+        &["of another sweep", "other.toml"],
+    );
+    // An unfinished shard: a unit gone.
+    let unfinished = tmp.path().join("unfinished");
+    let u = unfinished.display().to_string();
+    run_ok(&["sweep", &file, "--shard", "1/3", "--out", &u]);
+    std::fs::remove_file(unfinished.join("progress/planar-grasp/cell-3.shard-1-of-3.json"))
+        .expect("remove");
+    fails(
+        &["merge", &shards[0], &u, &shards[2], "--out", &again],
+        &["not finished", "--resume"],
+    );
+    assert!(
+        !Path::new(&again).exists(),
+        "nothing written by a refused merge"
+    );
+    // An existing result is refused without --force and replaced with it.
+    fails(
+        &["merge", &shards[0], &shards[1], &shards[2], "--out", &m],
+        &["already exists"],
+    );
+    run_ok(&[
+        "merge", &shards[0], &shards[1], &shards[2], "--out", &m, "--force",
+    ]);
+    assert_eq!(folder(&merged), folder(&whole));
+}
