@@ -855,8 +855,101 @@ fn write_tables(
     )?;
     files.push(csv);
     files.push(json);
+    files.extend(write_figure_and_page(out, record, &rows)?);
     files.sort();
     Ok((rows, files))
+}
+
+/// `figures/sweep.{svg,png}` and `index.html`.
+fn write_figure_and_page(
+    out: &Path,
+    record: &SweepRecord,
+    rows: &[SweepRow],
+) -> Result<Vec<PathBuf>> {
+    use crate::report::sweep::{SweepAxis, SweepPoint, sweep_page, write_sweep_figure};
+    let axes: Vec<SweepAxis> = record
+        .grid
+        .iter()
+        .map(|k| SweepAxis {
+            key: k.key.clone(),
+            labels: k.values.iter().map(value_text).collect(),
+            numbers: k
+                .values
+                .iter()
+                .map(|v| match v {
+                    toml::Value::Float(f) => Some(*f),
+                    toml::Value::Integer(i) => Some(*i as f64),
+                    _ => None,
+                })
+                .collect(),
+        })
+        .collect();
+    let index_of = |key: &GridKey, v: &toml::Value| key.values.iter().position(|w| w == v);
+    let points: Vec<SweepPoint> = rows
+        .iter()
+        .map(|r| SweepPoint {
+            analysis: r.analysis.clone(),
+            strategy: r.strategy,
+            at: record
+                .grid
+                .iter()
+                .zip(&r.values)
+                .map(|(k, v)| index_of(k, v).unwrap_or(0))
+                .collect(),
+            successes: r.successes,
+            trials: r.trials,
+            interval: (r.wilson_low, r.wilson_high),
+        })
+        .collect();
+    let mut files = write_sweep_figure(out, &axes, &points)?;
+    let analyses: Vec<String> = record.analyses.iter().map(|a| a.name.clone()).collect();
+    let grid: Vec<String> = record
+        .grid
+        .iter()
+        .map(|k| {
+            let v: Vec<String> = k.values.iter().map(value_text).collect();
+            format!("{} in [{}]", k.key, v.join(", "))
+        })
+        .collect();
+    let facts = vec![
+        (
+            "Sweep file".to_string(),
+            format!("{} (sha256 {})", record.file.display(), record.sha256),
+        ),
+        ("Analyses".to_string(), analyses.join(", ")),
+        (
+            "Trials".to_string(),
+            format!(
+                "{} per strategy and cell, seed {}, controller `{}`",
+                record.trials, record.seed, record.controller
+            ),
+        ),
+        ("Grid".to_string(), grid.join("; ")),
+    ];
+    let mut links = vec![
+        "sweep.csv".to_string(),
+        "sweep.json".to_string(),
+        "figures/sweep.svg".to_string(),
+        "figures/sweep.png".to_string(),
+    ];
+    for a in &record.analyses {
+        for c in 0..record.cells().len() {
+            links.push(format!("cells/{}/cell-{c}.csv", a.name));
+        }
+    }
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).map_err(|source| Error::Io {
+        path: out.join("sweep.csv"),
+        source,
+    })?;
+    let title = record
+        .file
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    let page = sweep_page(out, &title, &facts, &csv, &links)?;
+    let index = out.join("index.html");
+    write_file_atomic(&index, page.as_bytes(), true)?;
+    files.push(index);
+    Ok(files)
 }
 
 /// Joins the shard folders of one sweep (`geomimic sweep FILE --shard I/N --out DIR_I`, every

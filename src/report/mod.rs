@@ -24,6 +24,7 @@ mod guide;
 mod reaching;
 mod replay;
 pub mod rrd;
+pub mod sweep;
 
 pub use figures::{FigureInput, write_figures};
 pub use guide::{guide_facts, guide_page, write_guide_figure};
