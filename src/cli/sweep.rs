@@ -1,4 +1,5 @@
-//! `geomimic sweep SWEEP.toml [--out DIR] [--shard I/N] [--resume] [--force] [--json]`: every
+//! `geomimic sweep SWEEP.toml [--out DIR] [--shard I/N] [--resume] [--force] [--json]
+//! [--emit-slurm N]`: every
 //! analysis, strategy and trial of a replay, once per cell of a grid of trial settings
 //! (`geomimic::jobs::grid`).
 
@@ -31,6 +32,10 @@ pub struct Args {
     /// Print the outcome as JSON.
     #[arg(long)]
     json: bool,
+    /// Write a Slurm job-array script for N shards to standard output (`> sweep.sbatch`) and
+    /// run nothing; its comments give the `sbatch` commands, the merge included.
+    #[arg(long, value_name = "N", conflicts_with_all = ["shard", "resume", "force", "json"])]
+    emit_slurm: Option<usize>,
 }
 
 /// Runs `geomimic sweep`.
@@ -42,6 +47,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         resume: args.resume,
         force: args.force,
     };
+    if let Some(tasks) = args.emit_slurm {
+        let exe = std::env::current_exe()?;
+        let cwd = std::env::current_dir()?;
+        let script = geomimic::jobs::grid::slurm_script(&job, tasks, &exe, &cwd)?;
+        std::io::stdout().lock().write_all(script.as_bytes())?;
+        return Ok(());
+    }
     let progress = super::progress::Progress::new("sweep");
     let outcome = sweep(&job, &progress)?;
     progress.finish();

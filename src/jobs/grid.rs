@@ -1123,3 +1123,88 @@ fn shard_units(dir: &Path, record: &SweepRecord) -> Result<(Shard, Vec<Unit>)> {
     }
     Ok((shard, units))
 }
+
+/// Quotes `s` for a POSIX shell: bare when it is made of safe characters, else in single quotes.
+fn shell_quote(s: &str) -> String {
+    let safe = !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/._-+=:,@%".contains(c));
+    if safe {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', r"'\''"))
+    }
+}
+
+/// The folder of shard `i` of the Slurm script's sweep into `out`: `<out>-shards/<i>`.
+pub fn slurm_shard_dir(out: &Path, i: usize) -> PathBuf {
+    let mut name = out.as_os_str().to_os_string();
+    name.push("-shards");
+    PathBuf::from(name).join(i.to_string())
+}
+
+/// A Slurm job-array script (`sbatch`) that runs the sweep `job.file` as `tasks` shards, one per
+/// array task, each into [`slurm_shard_dir`] with `--resume` (a requeued task goes on where it
+/// stopped), run by `exe` from `cwd`. Its comments give the commands that submit it and the
+/// merge as a job that depends on the array; the merged folder has the bytes of the sweep run
+/// from `cwd` unsharded. The sweep file is read and checked first.
+pub fn slurm_script(job: &SweepJob, tasks: usize, exe: &Path, cwd: &Path) -> Result<String> {
+    if tasks == 0 {
+        return Err(SettingsError::Invalid {
+            field: "emit-slurm",
+            reason: "must be at least 1 task, got 0".into(),
+        }
+        .into());
+    }
+    let sweep = Sweep::read(&job.file)?;
+    let absolute = |p: &Path| {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            cwd.join(p)
+        }
+    };
+    let file = absolute(&job.file);
+    let out = absolute(&job.out.clone().unwrap_or_else(|| {
+        let stem = job
+            .file
+            .file_stem()
+            .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+        Path::new("reports").join(format!("sweep-{stem}"))
+    }));
+    let q = |p: &Path| shell_quote(&p.to_string_lossy());
+    let stem = file
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    let shards: Vec<String> = (0..tasks).map(|i| q(&slurm_shard_dir(&out, i))).collect();
+    let merge = format!("{} merge {} --out {}", q(exe), shards.join(" "), q(&out));
+    let trials = sweep.spec.trials;
+    let cells = sweep.cells.len();
+    let base = slurm_shard_dir(&out, 0);
+    let shard_base = base.parent().unwrap_or(&out);
+    Ok(format!(
+        "#!/bin/bash\n\
+         # geomimic sweep {file} as a Slurm job array: {tasks} shards of {cells} cells x \
+         {trials} trials per strategy and analysis.\n\
+         # Submit it and the merge after it:\n\
+         #   jid=$(sbatch --parsable THIS_SCRIPT)\n\
+         #   sbatch --dependency=afterok:$jid --job-name=geomimic-merge --wrap {merge_quoted}\n\
+         #SBATCH --job-name=geomimic-sweep-{stem}\n\
+         #SBATCH --array=0-{last}\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --output=geomimic-sweep-{stem}-%A_%a.log\n\
+         set -euo pipefail\n\
+         cd {cwd}\n\
+         mkdir -p {shard_base}\n\
+         exec {exe} sweep {file_q} --shard \"$SLURM_ARRAY_TASK_ID/{tasks}\" \\\n  \
+         --out {shard_base}/\"$SLURM_ARRAY_TASK_ID\" --resume\n",
+        file = file.display(),
+        merge_quoted = shell_quote(&merge),
+        last = tasks - 1,
+        cwd = q(cwd),
+        shard_base = q(shard_base),
+        exe = q(exe),
+        // As given: the script runs from `cwd`, and the file's path is part of the tables.
+        file_q = q(&job.file),
+    ))
+}

@@ -358,3 +358,52 @@ fn shards_merge_to_the_bytes_of_the_unsharded_sweep() {
     ]);
     assert_eq!(folder(&merged), folder(&whole));
 }
+
+#[test]
+fn emit_slurm_writes_a_job_array_of_shards_and_its_merge() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = sweep_file(tmp.path(), "grid.toml", 4, "\"tracking.r\" = [0.001, 0.1]");
+    let out = tmp.path().join("res").display().to_string();
+    let script = run_ok(&["sweep", &file, "--emit-slurm", "3", "--out", &out]);
+    assert!(script.starts_with("#!/bin/bash\n"), "{script}");
+    // Every #SBATCH line before the first command (sbatch stops reading them there).
+    let first_command = script
+        .lines()
+        .position(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .expect("a command");
+    let directives: Vec<&str> = script
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| l.starts_with("#SBATCH"))
+        .map(|(i, l)| {
+            assert!(i < first_command, "{l} after the first command");
+            l
+        })
+        .collect();
+    assert!(
+        directives.contains(&"#SBATCH --array=0-2"),
+        "{directives:?}"
+    );
+    assert!(
+        script.contains(&format!("sweep {file} --shard \"$SLURM_ARRAY_TASK_ID/3\"")),
+        "{script}"
+    );
+    assert!(script.contains(&format!(
+        "--out {out}-shards/\"$SLURM_ARRAY_TASK_ID\" --resume"
+    )));
+    let merge = script
+        .lines()
+        .find(|l| l.contains("--dependency=afterok:$jid"))
+        .expect("the merge job");
+    for i in 0..3 {
+        assert!(merge.contains(&format!("{out}-shards/{i}")), "{merge}");
+    }
+    assert!(merge.contains(&format!("--out {out}'")), "{merge}");
+    assert!(!Path::new(&out).exists(), "nothing runs");
+    fails(
+        &["sweep", &file, "--emit-slurm", "0"],
+        &["emit-slurm", "at least 1"],
+    );
+    let bad = sweep_file(tmp.path(), "bad.toml", 4, "\"tracking.nope\" = [1.0]");
+    fails(&["sweep", &bad, "--emit-slurm", "3"], &["tracking.nope"]);
+}
