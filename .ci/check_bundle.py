@@ -293,8 +293,12 @@ def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--guide":
         check_guide(Path(sys.argv[2]).resolve())
         return
+    if len(sys.argv) == 3 and sys.argv[1] == "--sweep":
+        # `geomimic sweep`'s folder: its page with the sweep figure.
+        check_page(Path(sys.argv[2]).resolve(), minimum=1)
+        return
     if len(sys.argv) != 2:
-        fail("usage: check_bundle.py [--guide] DIR")
+        fail("usage: check_bundle.py [--guide|--sweep] DIR")
     bundle = Path(sys.argv[1]).resolve()
     check_page(bundle)
     check_rrd(bundle)

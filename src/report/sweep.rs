@@ -80,6 +80,20 @@ fn panels(axes: &[SweepAxis]) -> Vec<Vec<usize>> {
     out
 }
 
+/// The colours of the lines when several analyses share a panel (Tableau 10).
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
 /// The markers of the analyses, in order: circle, triangle, square, cross.
 fn marker<DB: DrawingBackend>(
     analysis: usize,
@@ -99,10 +113,7 @@ fn sweep_figure<DB: DrawingBackend>(
     axes: &[SweepAxis],
     points: &[SweepPoint],
 ) -> DrawResult<DB> {
-    let area = titled(
-        root,
-        "Successful trials against the sweep's parameters (95 % Wilson intervals)",
-    )?;
+    let area = titled(root, "Success rate per cell (95 % Wilson intervals)")?;
     let Some(first) = axes.first() else {
         return root.present();
     };
@@ -171,7 +182,12 @@ fn sweep_figure<DB: DrawingBackend>(
         };
         for (line, &(analysis, strategy)) in lines.iter().enumerate() {
             let a = analyses.iter().position(|n| *n == analysis).unwrap_or(0);
-            let colour = super::figures::strategy_colour(strategy);
+            // One analysis: the strategies' own colours; several: a colour per line.
+            let colour = if analyses.len() > 1 {
+                PALETTE[line % PALETTE.len()]
+            } else {
+                super::figures::strategy_colour(strategy)
+            };
             let mut mine: Vec<(f64, &SweepPoint)> = points
                 .iter()
                 .filter(|p| {
@@ -218,7 +234,7 @@ pub fn write_sweep_figure(
     prepare(&figures)?;
     let n = panels(axes).len();
     let (cols, rows) = (n.min(3) as u32, n.div_ceil(3) as u32);
-    let size = (80 + 460 * cols.max(1), 60 + 380 * rows.max(1));
+    let size = ((80 + 460 * cols.max(1)).max(760), 60 + 380 * rows.max(1));
     let mut files = Vec::new();
     super::render!(files, figures, "sweep", size, sweep_figure(axes, points));
     Ok(files)
@@ -247,7 +263,7 @@ pub fn sweep_page(
     for (k, v) in facts {
         let _ = writeln!(o, "<li>{}: {}</li>", esc(k), esc(v));
     }
-    o.push_str("</ul>\n<figure>");
+    o.push_str("</ul>\n<figure id=\"fig-sweep\" data-figure=\"sweep\">");
     o.push_str(svg_body(&svg));
     o.push_str("<figcaption>Success rate of each strategy against the grid's first key, one panel per value of the others; the bars are 95 % Wilson intervals.</figcaption></figure>\n<table>\n");
     for (i, line) in csv.lines().enumerate() {
