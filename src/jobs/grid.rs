@@ -15,8 +15,9 @@
 //! - `progress/<analysis>/cell-<c>.json` (`cell-<c>.shard-<I>-of-<N>.json` for a shard): one
 //!   unit of work, the trials of one analysis and cell, written atomically when it is complete,
 //!   so that `--resume` after an interruption redoes only the units not written;
-//! - `runs/<analysis>/cell-<c>/<strategy>/trial-0.mcap`: the first trial of each cell;
-//! - `cells/<analysis>/cell-<c>.csv`: each cell's trials, as `replay`'s `tables/trials.csv`;
+//! - `cells/<analysis>/cell-<c>/`: each cell's `trials.csv` and `runs/<strategy>/trial-0.mcap`,
+//!   the bytes `replay --settings <the cell's> --record first:1` writes into `tables/` and
+//!   `runs/`;
 //! - `sweep.csv` and `sweep.json`: one row per analysis, cell and strategy with the cell's
 //!   values, the successes, the trials, the 95 % Wilson interval and the failed criteria counted.
 
@@ -27,7 +28,6 @@ use serde::{Deserialize, Serialize};
 
 use super::Progress;
 use crate::replay::TrialSettings;
-use crate::replay::record::{TrialInfo, write_trial_run};
 use crate::replay::sweep::{
     Controller, Shard, SweepPlan, SweepTrial, TrialRow, run_sweep, strategies, trials_csv,
 };
@@ -472,6 +472,14 @@ struct Unit {
     rows: Vec<TrialRow>,
 }
 
+/// The folder of one analysis' cell: `cells/<analysis>/cell-<c>`, a replay bundle's
+/// `trials.csv` and `runs/` (its first trial of each strategy).
+fn cell_dir(out: &Path, analysis: &str, cell: usize) -> PathBuf {
+    out.join("cells")
+        .join(analysis)
+        .join(format!("cell-{cell}"))
+}
+
 /// The unit file of `analysis` and `cell` in `out` (per shard).
 fn unit_path(out: &Path, analysis: &str, cell: usize, shard: Option<Shard>) -> PathBuf {
     let name = match shard {
@@ -682,27 +690,17 @@ fn run_unit(
         settings: cell.settings.clone(),
     };
     plan.validate()?;
-    let cell_dir = format!("runs/{}/cell-{}", skill.name, cell.index);
+    let dir = cell_dir(out, &skill.name, cell.index);
+    let label = format!("{} cell {}", skill.name, cell.index);
     let rows = run_sweep(skill, &chain, &home, &plan, |t: SweepTrial| {
         let mut run = String::new();
         if t.trial == 0 {
-            run = format!("{cell_dir}/{}/trial-0.mcap", t.strategy.name());
-            let path = out.join(&run);
-            if let Some(parent) = path.parent() {
-                super::create_dir(parent)?;
-            }
-            let info = TrialInfo {
-                analysis: &skill.name,
-                strategy: t.strategy,
-                trial: t.trial,
-                seed: t.seed,
-                controller: plan.controller,
-                perturbed: false,
-            };
-            // A run of a unit left unfinished is written again.
-            write_trial_run(&path, skill, &robot, &chain, &info, &t.run, true)?;
+            // As `replay --record first:1` writes it; a run of a unit left unfinished is
+            // written again.
+            let arm = (&robot, &chain);
+            run = super::replay::record_trial(skill, arm, &dir, &plan, &t, false, true)?;
         }
-        progress.step(&skill.name);
+        progress.step(&label);
         Ok(TrialRow::new(&t, &run))
     })
     .map_err(|source| Error::InAnalysis {
@@ -823,7 +821,7 @@ fn cell_rows(units: &[Unit], analysis: &AnalysisRecord, cell: usize) -> Vec<Tria
     rows
 }
 
-/// Each cell's trials (`cells/<analysis>/cell-<c>.csv`), `sweep.csv` and `sweep.json`; returns
+/// Each cell's trials (`cells/<analysis>/cell-<c>/trials.csv`), `sweep.csv` and `sweep.json`; returns
 /// the rows and the files.
 fn write_tables(
     out: &Path,
@@ -833,10 +831,10 @@ fn write_tables(
     let mut files = Vec::new();
     let cells = record.cells().len();
     for analysis in &record.analyses {
-        let dir = out.join("cells").join(&analysis.name);
-        super::create_dir(&dir)?;
         for cell in 0..cells {
-            let path = dir.join(format!("cell-{cell}.csv"));
+            let dir = cell_dir(out, &analysis.name, cell);
+            super::create_dir(&dir)?;
+            let path = dir.join("trials.csv");
             let rows = cell_rows(units, analysis, cell);
             write_file_atomic(&path, trials_csv(&rows).as_bytes(), true)?;
             files.push(path);
@@ -934,7 +932,7 @@ fn write_figure_and_page(
     ];
     for a in &record.analyses {
         for c in 0..record.cells().len() {
-            links.push(format!("cells/{}/cell-{c}.csv", a.name));
+            links.push(format!("cells/{}/cell-{c}/trials.csv", a.name));
         }
     }
     let csv = std::fs::read_to_string(out.join("sweep.csv")).map_err(|source| Error::Io {
@@ -1044,7 +1042,7 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
         write_json(&path, unit)?;
     }
     for dir in shards {
-        super::shard::copy_runs(dir, out, true)?;
+        super::shard::copy_tree(dir, "cells", out, true)?;
     }
     let (rows, files) = write_tables(out, record, &merged)?;
     Ok(SweepOutcome {

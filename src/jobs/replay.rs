@@ -217,7 +217,7 @@ fn clear_trials(dir: &Path) -> Result<()> {
 
 /// Writes trial `t`'s run (and a pushed trial's unpushed twin beside it) into `dir`; returns
 /// the run's path relative to `dir`.
-fn record_trial(
+pub(crate) fn record_trial(
     skill: &Skill,
     (robot, chain): (&crate::robot::Robot, &crate::robot::Chain),
     dir: &Path,

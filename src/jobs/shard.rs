@@ -243,8 +243,14 @@ fn joined_rows(manifests: &[ShardManifest], shards: &[PathBuf]) -> Result<Vec<Tr
 
 /// Copies every file under `dir/runs` to the same place under `out` (not the temporary files
 /// of a writer that was interrupted).
-pub(crate) fn copy_runs(dir: &Path, out: &Path, force: bool) -> Result<()> {
-    for rel in run_files(dir)? {
+fn copy_runs(dir: &Path, out: &Path, force: bool) -> Result<()> {
+    copy_tree(dir, "runs", out, force)
+}
+
+/// Copies every file under `dir/sub` to the same place under `out`, but the temporary files of
+/// a writer that was interrupted.
+pub(crate) fn copy_tree(dir: &Path, sub: &str, out: &Path, force: bool) -> Result<()> {
+    for rel in files_under(dir, sub)? {
         let temporary = rel
             .file_name()
             .and_then(|n| crate::store::stale::temporary_pid(&n.to_string_lossy()))
@@ -263,9 +269,9 @@ pub(crate) fn copy_runs(dir: &Path, out: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// Every file under `dir/runs`, relative to `dir`, sorted.
-fn run_files(dir: &Path) -> Result<Vec<PathBuf>> {
-    let runs = dir.join("runs");
+/// Every file under `dir/sub`, relative to `dir`, sorted.
+fn files_under(dir: &Path, sub: &str) -> Result<Vec<PathBuf>> {
+    let runs = dir.join(sub);
     let mut out = Vec::new();
     if !runs.exists() {
         return Ok(out);

@@ -34,14 +34,6 @@ fn sweep_file(dir: &Path, name: &str, trials: usize, grid: &str) -> String {
     )
 }
 
-/// The lines of a trials table without the last column (the run's path, which differs
-/// between a bundle and a sweep).
-fn without_run(csv: &str) -> Vec<String> {
-    csv.lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
-        .collect()
-}
-
 #[test]
 fn cells_are_replays_with_their_settings_trial_by_trial() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -86,16 +78,19 @@ fn cells_are_replays_with_their_settings_trial_by_trial() {
             "--seed",
             "3",
             "--record",
-            "none",
+            "first:1",
             "--settings",
             &settings,
             "--out",
             &bundle.display().to_string(),
         ]);
+        // The cell's folder holds the replay's trials table and runs, byte for byte.
+        let cell = out.join(format!("cells/planar-grasp/cell-{c}"));
         let replayed = std::fs::read_to_string(bundle.join("tables/trials.csv")).expect("trials");
-        let cell = std::fs::read_to_string(out.join(format!("cells/planar-grasp/cell-{c}.csv")))
-            .expect("cell");
-        assert_eq!(without_run(&cell), without_run(&replayed), "cell {c}");
+        let trials = std::fs::read_to_string(cell.join("trials.csv")).expect("cell");
+        assert_eq!(trials, replayed, "cell {c}");
+        let runs = |d: &Path| tree(&d.join("runs"));
+        assert_eq!(runs(&cell), runs(&bundle), "cell {c}'s runs");
         // The sweep's counts are the replay's, with the cell's values in their columns.
         let success = std::fs::read_to_string(bundle.join("tables/success.csv")).expect("s");
         for (k, strategy) in ["optimal", "cartesian"].iter().enumerate() {
@@ -117,9 +112,7 @@ fn cells_are_replays_with_their_settings_trial_by_trial() {
         }
         // The first trial of each strategy is recorded.
         for strategy in ["optimal", "cartesian"] {
-            let run = out.join(format!(
-                "runs/planar-grasp/cell-{c}/{strategy}/trial-0.mcap"
-            ));
+            let run = cell.join(format!("runs/{strategy}/trial-0.mcap"));
             assert!(run.is_file(), "{}", run.display());
         }
     }
