@@ -493,54 +493,8 @@ fn unit_path(out: &Path, analysis: &str, cell: usize, shard: Option<Shard>) -> P
 /// trial runs, then runs the units not already done and writes the tables.
 pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
     let sweep = Sweep::read(&job.file)?;
-    let loaded: Vec<Skill> = sweep
-        .analyses
-        .iter()
-        .map(|p| super::load_skill_and_takes(p).map(|(s, _)| s))
-        .collect::<Result<_>>()?;
-    let mut names: Vec<&str> = loaded.iter().map(|s| s.name.as_str()).collect();
-    names.sort_unstable();
-    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
-        return Err(Error::DuplicateAnalysis {
-            name: w[0].to_string(),
-        });
-    }
-    let plans: Vec<Vec<Strategy>> = loaded
-        .iter()
-        .zip(&sweep.analyses)
-        .map(|(skill, file)| {
-            strategies(skill, &sweep.spec.strategies.spec()).map_err(|source| Error::InAnalysis {
-                name: skill.name.clone(),
-                file: Some(file.clone()),
-                source: Box::new(source),
-            })
-        })
-        .collect::<Result<_>>()?;
-    let out = job.out.clone().unwrap_or_else(|| {
-        let stem = job
-            .file
-            .file_stem()
-            .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
-        Path::new("reports").join(format!("sweep-{stem}"))
-    });
-    let record = SweepRecord {
-        file: crate::metrics::normalise(&sweep.file),
-        sha256: sweep.sha256.clone(),
-        analyses: loaded
-            .iter()
-            .zip(&sweep.analyses)
-            .zip(&plans)
-            .map(|((skill, file), order)| AnalysisRecord {
-                file: crate::metrics::normalise(file),
-                name: skill.name.clone(),
-                strategies: order.clone(),
-            })
-            .collect(),
-        trials: sweep.spec.trials,
-        seed: sweep.spec.seed,
-        controller: sweep.spec.controller,
-        grid: sweep.keys.clone(),
-    };
+    let (loaded, record) = load(&sweep)?;
+    let out = job.out.clone().unwrap_or_else(|| default_out(&job.file));
     prepare_out(&out, &record, job)?;
 
     let mut todo = Vec::new();
@@ -555,23 +509,26 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
             }
         }
     }
+    let order = |a: usize| &record.analyses[a].strategies;
     let per_unit = |a: usize| {
         let trials = (0..sweep.spec.trials)
             .filter(|&k| job.shard.is_none_or(|s| s.includes(k)))
             .count();
-        trials * plans[a].len()
+        trials * order(a).len()
     };
     progress.begin(todo.iter().map(|&(a, _)| per_unit(a)).sum());
     let mut units = kept.clone();
     for &(a, cell) in &todo {
         let unit = run_unit(
-            &loaded[a], &plans[a], cell, &sweep, job.shard, &out, progress,
+            &loaded[a],
+            order(a),
+            cell,
+            &sweep,
+            job.shard,
+            &out,
+            progress,
         )?;
-        let path = unit_path(&out, &unit.analysis, cell.index, job.shard);
-        if let Some(parent) = path.parent() {
-            super::create_dir(parent)?;
-        }
-        write_json(&path, &unit)?;
+        write_unit(&out, &unit)?;
         units.push(unit);
     }
     progress.clear();
@@ -598,19 +555,87 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
     Ok(outcome)
 }
 
+/// The default output folder of the sweep file `file`: `reports/sweep-<file stem>`.
+fn default_out(file: &Path) -> PathBuf {
+    let stem = file
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    Path::new("reports").join(format!("sweep-{stem}"))
+}
+
+/// The sweep's skills (analysed, or read from their `analysis.json`), checked for names that
+/// collide and for strategies they have, and the sweep's record.
+fn load(sweep: &Sweep) -> Result<(Vec<Skill>, SweepRecord)> {
+    let loaded: Vec<Skill> = sweep
+        .analyses
+        .iter()
+        .map(|p| super::load_skill_and_takes(p).map(|(s, _)| s))
+        .collect::<Result<_>>()?;
+    let mut names: Vec<&str> = loaded.iter().map(|s| s.name.as_str()).collect();
+    names.sort_unstable();
+    if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Error::DuplicateAnalysis {
+            name: w[0].to_string(),
+        });
+    }
+    let plans: Vec<Vec<Strategy>> = loaded
+        .iter()
+        .zip(&sweep.analyses)
+        .map(|(skill, file)| {
+            strategies(skill, &sweep.spec.strategies.spec()).map_err(|source| Error::InAnalysis {
+                name: skill.name.clone(),
+                file: Some(file.clone()),
+                source: Box::new(source),
+            })
+        })
+        .collect::<Result<_>>()?;
+    let record = SweepRecord {
+        file: crate::metrics::normalise(&sweep.file),
+        sha256: sweep.sha256.clone(),
+        analyses: loaded
+            .iter()
+            .zip(&sweep.analyses)
+            .zip(&plans)
+            .map(|((skill, file), order)| AnalysisRecord {
+                file: crate::metrics::normalise(file),
+                name: skill.name.clone(),
+                strategies: order.clone(),
+            })
+            .collect(),
+        trials: sweep.spec.trials,
+        seed: sweep.spec.seed,
+        controller: sweep.spec.controller,
+        grid: sweep.keys.clone(),
+    };
+    Ok((loaded, record))
+}
+
+/// Writes `unit` at its place in `out`.
+fn write_unit(out: &Path, unit: &Unit) -> Result<()> {
+    let path = unit_path(out, &unit.analysis, unit.cell, unit.shard);
+    if let Some(parent) = path.parent() {
+        super::create_dir(parent)?;
+    }
+    write_json(&path, unit)
+}
+
+/// Whether `dir` is a folder with something in it.
+fn occupied(dir: &Path) -> Result<bool> {
+    if !dir.is_dir() {
+        return Ok(false);
+    }
+    let mut entries = std::fs::read_dir(dir).map_err(|source| Error::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    Ok(entries.next().is_some())
+}
+
 /// Makes the output folder ready: a new one is created; an existing one is refused unless
 /// `--force` (replaced as a whole) or `--resume` (kept, when it holds this file's work).
 fn prepare_out(out: &Path, mark: &SweepRecord, job: &SweepJob) -> Result<()> {
     let mark_path = out.join("progress/sweep.json");
-    let occupied = out.is_dir()
-        && std::fs::read_dir(out)
-            .map_err(|source| Error::Io {
-                path: out.to_path_buf(),
-                source,
-            })?
-            .next()
-            .is_some();
-    if occupied {
+    if occupied(out)? {
         if job.resume {
             let found = SweepRecord::read(out)?;
             if found.sha256 != mark.sha256 {
@@ -1016,15 +1041,7 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
             });
         }
     }
-    let occupied = out.is_dir()
-        && std::fs::read_dir(out)
-            .map_err(|source| Error::Io {
-                path: out.to_path_buf(),
-                source,
-            })?
-            .next()
-            .is_some();
-    if occupied {
+    if occupied(out)? {
         if !force {
             return Err(Error::Exists {
                 path: out.to_path_buf(),
@@ -1035,11 +1052,7 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
     super::create_dir(&out.join("progress"))?;
     write_json(&out.join("progress/sweep.json"), record)?;
     for unit in &merged {
-        let path = unit_path(out, &unit.analysis, unit.cell, None);
-        if let Some(parent) = path.parent() {
-            super::create_dir(parent)?;
-        }
-        write_json(&path, unit)?;
+        write_unit(out, unit)?;
     }
     for dir in shards {
         super::shard::copy_tree(dir, "cells", out, true)?;
@@ -1163,13 +1176,7 @@ pub fn slurm_script(job: &SweepJob, tasks: usize, exe: &Path, cwd: &Path) -> Res
         }
     };
     let file = absolute(&job.file);
-    let out = absolute(&job.out.clone().unwrap_or_else(|| {
-        let stem = job
-            .file
-            .file_stem()
-            .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
-        Path::new("reports").join(format!("sweep-{stem}"))
-    }));
+    let out = absolute(&job.out.clone().unwrap_or_else(|| default_out(&job.file)));
     let q = |p: &Path| shell_quote(&p.to_string_lossy());
     let stem = file
         .file_stem()

@@ -108,6 +108,58 @@ fn marker<DB: DrawingBackend>(
     }
 }
 
+/// What every panel of the figure shares: the first axis, its positions and range, the
+/// analyses and the lines (analysis, strategy) in the order of the points.
+struct Layout<'a> {
+    first: &'a SweepAxis,
+    xs: Vec<f64>,
+    lo: f64,
+    hi: f64,
+    analyses: Vec<&'a str>,
+    lines: Vec<(&'a str, Strategy)>,
+}
+
+impl<'a> Layout<'a> {
+    fn new(first: &'a SweepAxis, points: &'a [SweepPoint]) -> Self {
+        let xs: Vec<f64> = (0..first.labels.len()).map(|i| x_of(first, i)).collect();
+        let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut analyses: Vec<&str> = Vec::new();
+        let mut lines: Vec<(&str, Strategy)> = Vec::new();
+        for p in points {
+            if !analyses.contains(&p.analysis.as_str()) {
+                analyses.push(&p.analysis);
+            }
+            if !lines.contains(&(p.analysis.as_str(), p.strategy)) {
+                lines.push((&p.analysis, p.strategy));
+            }
+        }
+        Self {
+            first,
+            xs,
+            lo,
+            hi,
+            analyses,
+            lines,
+        }
+    }
+
+    /// The offset of `line` at one value, so that the lines' intervals do not hide each other.
+    fn dodge(&self, line: usize) -> f64 {
+        let span = (self.hi - self.lo).max(1.0);
+        (line as f64 - (self.lines.len() as f64 - 1.0) / 2.0) * 0.012 * span
+    }
+
+    /// Line `line`'s colour: the strategy's own with one analysis, a colour per line with more.
+    fn colour(&self, line: usize) -> RGBColor {
+        if self.analyses.len() > 1 {
+            PALETTE[line % PALETTE.len()]
+        } else {
+            super::figures::strategy_colour(self.lines[line].1)
+        }
+    }
+}
+
 fn sweep_figure<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     axes: &[SweepAxis],
@@ -117,26 +169,10 @@ fn sweep_figure<DB: DrawingBackend>(
     let Some(first) = axes.first() else {
         return root.present();
     };
+    let layout = Layout::new(first, points);
     let panels = panels(axes);
-    let cols = panels.len().min(3);
-    let rows = panels.len().div_ceil(cols.max(1));
-    let cells = area.split_evenly((rows, cols.max(1)));
-    let xs: Vec<f64> = (0..first.labels.len()).map(|i| x_of(first, i)).collect();
-    let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let pad = if hi > lo { 0.08 * (hi - lo) } else { 0.5 };
-    let mut analyses: Vec<&str> = Vec::new();
-    for p in points {
-        if !analyses.contains(&p.analysis.as_str()) {
-            analyses.push(&p.analysis);
-        }
-    }
-    let mut lines: Vec<(&str, Strategy)> = Vec::new();
-    for p in points {
-        if !lines.contains(&(p.analysis.as_str(), p.strategy)) {
-            lines.push((&p.analysis, p.strategy));
-        }
-    }
+    let cols = panels.len().clamp(1, 3);
+    let cells = area.split_evenly((panels.len().div_ceil(cols), cols));
     for (panel, cell) in panels.iter().zip(&cells) {
         let caption: Vec<String> = axes
             .iter()
@@ -144,84 +180,106 @@ fn sweep_figure<DB: DrawingBackend>(
             .zip(panel)
             .map(|(a, &i)| format!("{} = {}", a.key, a.labels[i]))
             .collect();
-        let x_desc = if log_scale(first) {
-            format!("{} (log scale)", first.key)
-        } else {
-            first.key.clone()
-        };
-        let mut chart = ChartBuilder::on(cell)
-            .caption(caption.join(", "), ("sans-serif", 16))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d((lo - pad)..(hi + pad), -0.02f64..1.02)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_desc(x_desc)
-            .y_desc("success rate")
-            .x_labels(0)
-            .y_labels(11)
-            .label_style(("sans-serif", 13))
-            .draw()?;
-        // The values themselves label the axis (a log axis has no ticks of its own).
-        let below = ("sans-serif", 13).into_font().into_text_style(cell).pos(
-            plotters::style::text_anchor::Pos::new(
-                plotters::style::text_anchor::HPos::Center,
-                plotters::style::text_anchor::VPos::Top,
-            ),
-        );
-        for (x, label) in xs.iter().zip(&first.labels) {
-            let (px, py) = chart.backend_coord(&(*x, -0.02));
-            root.draw(&Text::new(label.clone(), (px, py + 4), below.clone()))?;
-        }
-        // Lines side by side at one value, so that their intervals do not hide each other.
-        let dodge = |line: usize| {
-            let span = (hi - lo).max(1.0);
-            (line as f64 - (lines.len() as f64 - 1.0) / 2.0) * 0.012 * span
-        };
-        for (line, &(analysis, strategy)) in lines.iter().enumerate() {
-            let a = analyses.iter().position(|n| *n == analysis).unwrap_or(0);
-            // One analysis: the strategies' own colours; several: a colour per line.
-            let colour = if analyses.len() > 1 {
-                PALETTE[line % PALETTE.len()]
-            } else {
-                super::figures::strategy_colour(strategy)
-            };
-            let mut mine: Vec<(f64, &SweepPoint)> = points
-                .iter()
-                .filter(|p| {
-                    p.analysis == analysis && p.strategy == strategy && p.at[1..] == panel[..]
-                })
-                .map(|p| (x_of(first, p.at[0]) + dodge(line), p))
-                .collect();
-            mine.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let rate = |p: &SweepPoint| p.successes as f64 / p.trials.max(1) as f64;
-            let label = if analyses.len() > 1 {
-                format!("{analysis}: {strategy}")
-            } else {
-                strategy.to_string()
-            };
-            chart
-                .draw_series(LineSeries::new(
-                    mine.iter().map(|(x, p)| (*x, rate(p))),
-                    colour.stroke_width(2),
-                ))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-                });
-            chart.draw_series(mine.iter().map(|(x, p)| {
-                ErrorBar::new_vertical(*x, p.interval.0, rate(p), p.interval.1, colour.filled(), 8)
-            }))?;
-            chart.draw_series(
-                mine.iter()
-                    .map(|(x, p)| marker::<DB>(a, (*x, rate(p)), colour)),
-            )?;
-        }
-        legend(&mut chart, SeriesLabelPosition::LowerRight, 0.8, 12)?;
+        draw_panel(root, cell, &layout, &caption.join(", "), panel, points)?;
     }
     root.present()
+}
+
+/// One panel: the cells whose other keys have the values `panel`, every line.
+fn draw_panel<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    cell: &DrawingArea<DB, Shift>,
+    layout: &Layout<'_>,
+    caption: &str,
+    panel: &[usize],
+    points: &[SweepPoint],
+) -> DrawResult<DB> {
+    let first = layout.first;
+    let (lo, hi) = (layout.lo, layout.hi);
+    let pad = if hi > lo { 0.08 * (hi - lo) } else { 0.5 };
+    let x_desc = if log_scale(first) {
+        format!("{} (log scale)", first.key)
+    } else {
+        first.key.clone()
+    };
+    let mut chart = ChartBuilder::on(cell)
+        .caption(caption, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d((lo - pad)..(hi + pad), -0.02f64..1.02)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_desc(x_desc)
+        .y_desc("success rate")
+        .x_labels(0)
+        .y_labels(11)
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    // The values themselves label the axis (a log axis has no ticks of its own).
+    let below = ("sans-serif", 13).into_font().into_text_style(cell).pos(
+        plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Center,
+            plotters::style::text_anchor::VPos::Top,
+        ),
+    );
+    for (x, label) in layout.xs.iter().zip(&first.labels) {
+        let (px, py) = chart.backend_coord(&(*x, -0.02));
+        root.draw(&Text::new(label.clone(), (px, py + 4), below.clone()))?;
+    }
+    for (line, &(analysis, strategy)) in layout.lines.iter().enumerate() {
+        let mut mine: Vec<(f64, &SweepPoint)> = points
+            .iter()
+            .filter(|p| p.analysis == analysis && p.strategy == strategy && p.at[1..] == *panel)
+            .map(|p| (x_of(first, p.at[0]) + layout.dodge(line), p))
+            .collect();
+        mine.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let label = if layout.analyses.len() > 1 {
+            format!("{analysis}: {strategy}")
+        } else {
+            strategy.to_string()
+        };
+        let a = layout
+            .analyses
+            .iter()
+            .position(|n| *n == analysis)
+            .unwrap_or(0);
+        draw_line(&mut chart, &mine, layout.colour(line), a, label)?;
+    }
+    legend(&mut chart, SeriesLabelPosition::LowerRight, 0.8, 12)
+}
+
+/// One line of a panel: the success rates at `points` (x, point) joined, their intervals and
+/// the markers of analysis `a`.
+fn draw_line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    points: &[(f64, &SweepPoint)],
+    colour: RGBColor,
+    a: usize,
+    label: String,
+) -> DrawResult<DB> {
+    let rate = |p: &SweepPoint| p.successes as f64 / p.trials.max(1) as f64;
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|(x, p)| (*x, rate(p))),
+            colour.stroke_width(2),
+        ))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+    chart.draw_series(points.iter().map(|(x, p)| {
+        ErrorBar::new_vertical(*x, p.interval.0, rate(p), p.interval.1, colour.filled(), 8)
+    }))?;
+    chart.draw_series(
+        points
+            .iter()
+            .map(|(x, p)| marker::<DB>(a, (*x, rate(p)), colour)),
+    )?;
+    Ok(())
 }
 
 /// Writes `figures/sweep.svg` and `.png` into `dir`; returns both.
