@@ -497,13 +497,15 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
     let out = job.out.clone().unwrap_or_else(|| default_out(&job.file));
     prepare_out(&out, &record, job)?;
 
+    // The units of an earlier run are checked; only their places are kept.
     let mut todo = Vec::new();
     let mut kept = Vec::new();
     for (a, skill) in loaded.iter().enumerate() {
         for cell in &sweep.cells {
             let path = unit_path(&out, &skill.name, cell.index, job.shard);
             if job.resume && path.is_file() {
-                kept.push(read_unit(&path, &skill.name, cell.index, job.shard)?);
+                read_unit(&path, &skill.name, cell.index, job.shard)?;
+                kept.push(path);
             } else {
                 todo.push((a, cell));
             }
@@ -529,7 +531,7 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
             progress,
         )?;
         write_unit(&out, &unit)?;
-        units.push(unit);
+        units.push(unit_path(&out, &unit.analysis, unit.cell, unit.shard));
     }
     progress.clear();
     let mut outcome = SweepOutcome {
@@ -542,14 +544,11 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
         files: Vec::new(),
     };
     if job.shard.is_some() {
-        outcome.files = units
-            .iter()
-            .map(|u| unit_path(&out, &u.analysis, u.cell, job.shard))
-            .collect();
-        outcome.files.sort();
+        units.sort();
+        outcome.files = units;
         return Ok(outcome);
     }
-    let (rows, files) = write_tables(&out, &record, &units)?;
+    let (rows, files) = write_tables(&out, &record)?;
     outcome.rows = rows;
     outcome.files = files;
     Ok(outcome)
@@ -750,44 +749,41 @@ fn value_text(v: &toml::Value) -> String {
     }
 }
 
-/// The rows of the sweep's table from its units (one per analysis and cell).
-fn sweep_rows(record: &SweepRecord, units: &[Unit]) -> Vec<SweepRow> {
-    let cells = record.cells();
-    let mut rows = Vec::new();
-    for analysis in &record.analyses {
-        for (index, values) in cells.iter().enumerate() {
-            let trials: Vec<&TrialRow> = units
-                .iter()
-                .filter(|u| u.analysis == analysis.name && u.cell == index)
-                .flat_map(|u| &u.rows)
-                .collect();
-            for &strategy in &analysis.strategies {
-                let mine: Vec<&&TrialRow> =
-                    trials.iter().filter(|r| r.strategy == strategy).collect();
-                let successes = mine.iter().filter(|r| r.success).count();
-                let mut failed = [0; 4];
-                for r in &mine {
-                    if let Some(c) = r.failed_criterion.filter(|c| (1..=4).contains(c)) {
-                        failed[usize::from(c) - 1] += 1;
-                    }
+/// The rows of the sweep's table of one analysis' cell (`values`) from its trials: one per
+/// strategy, in column order.
+fn cell_counts(
+    analysis: &AnalysisRecord,
+    cell: usize,
+    values: &[toml::Value],
+    trials: &[TrialRow],
+) -> Vec<SweepRow> {
+    analysis
+        .strategies
+        .iter()
+        .map(|&strategy| {
+            let mine: Vec<&TrialRow> = trials.iter().filter(|r| r.strategy == strategy).collect();
+            let successes = mine.iter().filter(|r| r.success).count();
+            let mut failed = [0; 4];
+            for r in &mine {
+                if let Some(c) = r.failed_criterion.filter(|c| (1..=4).contains(c)) {
+                    failed[usize::from(c) - 1] += 1;
                 }
-                let (wilson_low, wilson_high) =
-                    wilson_interval(successes, mine.len(), Z95).unwrap_or((0.0, 1.0));
-                rows.push(SweepRow {
-                    analysis: analysis.name.clone(),
-                    cell: index,
-                    values: values.clone(),
-                    strategy,
-                    successes,
-                    trials: mine.len(),
-                    wilson_low,
-                    wilson_high,
-                    failed,
-                });
             }
-        }
-    }
-    rows
+            let (wilson_low, wilson_high) =
+                wilson_interval(successes, mine.len(), Z95).unwrap_or((0.0, 1.0));
+            SweepRow {
+                analysis: analysis.name.clone(),
+                cell,
+                values: values.to_vec(),
+                strategy,
+                successes,
+                trials: mine.len(),
+                wilson_low,
+                wilson_high,
+                failed,
+            }
+        })
+        .collect()
 }
 
 /// `sweep.csv`: a header of the grid's keys, then one line per row.
@@ -833,39 +829,33 @@ struct SweepReport<'a> {
     rows: &'a [SweepRow],
 }
 
-/// The trials of one analysis and cell from its units, in `replay`'s order (strategy by
-/// strategy, trial by trial).
-fn cell_rows(units: &[Unit], analysis: &AnalysisRecord, cell: usize) -> Vec<TrialRow> {
-    let mut rows: Vec<TrialRow> = units
-        .iter()
-        .filter(|u| u.analysis == analysis.name && u.cell == cell)
-        .flat_map(|u| u.rows.iter().cloned())
-        .collect();
+/// The trials of one analysis and cell from its shards' units, in `replay`'s order (strategy
+/// by strategy, trial by trial).
+fn cell_rows(units: Vec<Unit>, analysis: &AnalysisRecord) -> Vec<TrialRow> {
+    let mut rows: Vec<TrialRow> = units.into_iter().flat_map(|u| u.rows).collect();
     let column = |s: Strategy| analysis.strategies.iter().position(|p| *p == s);
     rows.sort_by_key(|r| (column(r.strategy), r.trial));
     rows
 }
 
-/// Each cell's trials (`cells/<analysis>/cell-<c>/trials.csv`), `sweep.csv` and `sweep.json`; returns
-/// the rows and the files.
-fn write_tables(
-    out: &Path,
-    record: &SweepRecord,
-    units: &[Unit],
-) -> Result<(Vec<SweepRow>, Vec<PathBuf>)> {
+/// Each cell's trials (`cells/<analysis>/cell-<c>/trials.csv`), `sweep.csv` and `sweep.json`
+/// from the whole sweep's units in `out/progress`, read one at a time (only the counts stay in
+/// memory); returns the rows and the files.
+fn write_tables(out: &Path, record: &SweepRecord) -> Result<(Vec<SweepRow>, Vec<PathBuf>)> {
     let mut files = Vec::new();
-    let cells = record.cells().len();
+    let mut rows = Vec::new();
     for analysis in &record.analyses {
-        for cell in 0..cells {
+        for (cell, values) in record.cells().iter().enumerate() {
+            let path = unit_path(out, &analysis.name, cell, None);
+            let unit = read_unit(&path, &analysis.name, cell, None)?;
+            rows.extend(cell_counts(analysis, cell, values, &unit.rows));
             let dir = cell_dir(out, &analysis.name, cell);
             super::create_dir(&dir)?;
             let path = dir.join("trials.csv");
-            let rows = cell_rows(units, analysis, cell);
-            write_file_atomic(&path, trials_csv(&rows).as_bytes(), true)?;
+            write_file_atomic(&path, trials_csv(&unit.rows).as_bytes(), true)?;
             files.push(path);
         }
     }
-    let rows = sweep_rows(record, units);
     let csv = out.join("sweep.csv");
     write_file_atomic(&csv, sweep_csv(&record.grid, &rows).as_bytes(), true)?;
     let json = out.join("sweep.json");
@@ -988,7 +978,6 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
     let Some(record) = records.first() else {
         return Err(Error::Empty { what: "shards" });
     };
-    let mut units = Vec::new();
     let mut given: Vec<(Shard, &PathBuf)> = Vec::new();
     for (r, dir) in records.iter().zip(shards) {
         if r != record {
@@ -1003,7 +992,7 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
                 ),
             });
         }
-        let (shard, mine) = shard_units(dir, record)?;
+        let shard = shard_of(dir, record)?;
         if let Some((_, other)) = given.iter().find(|(s, _)| *s == shard) {
             return Err(Error::ShardMismatch {
                 shard: dir.clone(),
@@ -1020,7 +1009,6 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
             });
         }
         given.push((shard, dir));
-        units.extend(mine);
     }
     let count = given.first().map_or(0, |(s, _)| s.count);
     if let Some(missing) = (0..count).find(|i| given.iter().all(|(s, _)| s.index != *i)) {
@@ -1028,18 +1016,6 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
             shard: shards.first().cloned().unwrap_or_default(),
             reason: format!("shard {missing}/{count} is missing"),
         });
-    }
-    let cells = record.cells().len();
-    let mut merged = Vec::new();
-    for analysis in &record.analyses {
-        for cell in 0..cells {
-            merged.push(Unit {
-                analysis: analysis.name.clone(),
-                cell,
-                shard: None,
-                rows: cell_rows(&units, analysis, cell),
-            });
-        }
     }
     if occupied(out)? {
         if !force {
@@ -1051,19 +1027,37 @@ pub fn merge_sweep(shards: &[PathBuf], out: &Path, force: bool) -> Result<SweepO
     }
     super::create_dir(&out.join("progress"))?;
     write_json(&out.join("progress/sweep.json"), record)?;
-    for unit in &merged {
-        write_unit(out, unit)?;
+    // Each analysis' cell joined from its shards' units, one cell in memory at a time.
+    let mut merged = 0;
+    for analysis in &record.analyses {
+        for cell in 0..record.cells().len() {
+            let parts = given
+                .iter()
+                .map(|(shard, dir)| {
+                    let path = unit_path(dir, &analysis.name, cell, Some(*shard));
+                    read_unit(&path, &analysis.name, cell, Some(*shard))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let unit = Unit {
+                analysis: analysis.name.clone(),
+                cell,
+                shard: None,
+                rows: cell_rows(parts, analysis),
+            };
+            write_unit(out, &unit)?;
+            merged += 1;
+        }
     }
     for dir in shards {
         super::shard::copy_tree(dir, "cells", out, true)?;
     }
-    let (rows, files) = write_tables(out, record, &merged)?;
+    let (rows, files) = write_tables(out, record)?;
     Ok(SweepOutcome {
         out: out.to_path_buf(),
         shard: None,
         keys: record.grid.clone(),
         units_run: 0,
-        units_kept: merged.len(),
+        units_kept: merged,
         rows,
         files,
     })
@@ -1074,8 +1068,9 @@ pub fn is_sweep_folder(dir: &Path) -> bool {
     dir.join("progress/sweep.json").is_file()
 }
 
-/// The shard a folder ran and its units, one per analysis and cell of `record`, each checked.
-fn shard_units(dir: &Path, record: &SweepRecord) -> Result<(Shard, Vec<Unit>)> {
+/// The shard a folder ran, with its units (one per analysis and cell of `record`) checked to be
+/// there and to read.
+fn shard_of(dir: &Path, record: &SweepRecord) -> Result<Shard> {
     let not_shard = |reason: String| Error::ShardMismatch {
         shard: dir.to_path_buf(),
         reason,
@@ -1119,7 +1114,6 @@ fn shard_units(dir: &Path, record: &SweepRecord) -> Result<(Shard, Vec<Unit>)> {
             )));
         }
     };
-    let mut units = Vec::new();
     for analysis in &record.analyses {
         for cell in 0..record.cells().len() {
             let path = unit_path(dir, &analysis.name, cell, Some(shard));
@@ -1129,10 +1123,10 @@ fn shard_units(dir: &Path, record: &SweepRecord) -> Result<(Shard, Vec<Unit>)> {
                     path.display()
                 )));
             }
-            units.push(read_unit(&path, &analysis.name, cell, Some(shard))?);
+            read_unit(&path, &analysis.name, cell, Some(shard))?;
         }
     }
-    Ok((shard, units))
+    Ok(shard)
 }
 
 /// Quotes `s` for a POSIX shell: bare when it is made of safe characters, else in single quotes.
