@@ -359,15 +359,10 @@ fn log_references(w: &mut Writer, skill: &Skill) -> Result<()> {
                 .with_radii([0.002f32])
                 .with_labels([r.system.name()]),
         )?;
-        let n = points.len();
-        w.columns(
-            &format!("{entity}/pose"),
-            phase_times(points.iter().map(|p| p.0)),
-            ar::Points3D::new(points.iter().map(|p| p.1))
-                .with_radii(vec![0.008f32; n])
-                .with_colors(vec![c; n])
-                .columns_of_unit_batches(),
-        )?;
+        let colours = vec![c; points.len()];
+        let times = phase_times(points.iter().map(|p| p.0));
+        let at: Vec<[f32; 3]> = points.iter().map(|p| p.1).collect();
+        log_moving_point(w, &format!("{entity}/pose"), times, &at, &colours)?;
     }
     Ok(())
 }
@@ -508,6 +503,25 @@ fn log_robot(w: &mut Writer, links: &LinkFrames, times: &TimeColumn, qs: &[&[f64
     Ok(())
 }
 
+/// A point of radius 8 mm moving through `at` (one position and colour per entry of `times`)
+/// under `entity`: a trial's tool centre point, a reference's current pose.
+fn log_moving_point(
+    w: &mut Writer,
+    entity: &str,
+    times: TimeColumn,
+    at: &[[f32; 3]],
+    colours: &[Color],
+) -> Result<()> {
+    w.columns(
+        entity,
+        times,
+        ar::Points3D::new(at.iter().copied())
+            .with_radii(vec![0.008f32; at.len()])
+            .with_colors(colours.iter().copied())
+            .columns_of_unit_batches(),
+    )
+}
+
 /// The command's position (world frame) at each time of `times`, under `world/command`.
 fn log_command(w: &mut Writer, times: TimeColumn, positions: &[Vector3<f64>]) -> Result<()> {
     let n = positions.len();
@@ -646,15 +660,8 @@ fn log_trial(
     )?;
     let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
     let times = sim_times(t.iter().copied());
-    let n = t.len();
-    w.columns(
-        &format!("{entity}/tcp"),
-        times.clone(),
-        ar::Points3D::new(trail.iter().copied())
-            .with_radii(vec![0.008f32; n])
-            .with_colors(vec![c; n])
-            .columns_of_unit_batches(),
-    )?;
+    let colours = vec![c; t.len()];
+    log_moving_point(w, &format!("{entity}/tcp"), times.clone(), &trail, &colours)?;
     if run.samples.iter().any(|s| !s.q.is_empty()) {
         let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
         log_robot(w, frames, &times, &qs)?;
@@ -746,13 +753,13 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
                     .with_radii([0.002f32]),
             )?;
             let n = track.t.len().min(trail.len());
-            w.columns(
+            let times = sim_times(track.t[..n].iter().map(|t| offset + t));
+            log_moving_point(
+                &mut w,
                 &format!("{entity}/tcp"),
-                sim_times(track.t[..n].iter().map(|t| offset + t)),
-                ar::Points3D::new(trail[..n].iter().copied())
-                    .with_radii(vec![0.008f32; n])
-                    .with_colors(vec![c; n])
-                    .columns_of_unit_batches(),
+                times,
+                &trail[..n],
+                &vec![c; n],
             )?;
             end = end.max(track.t.last().copied().unwrap_or(0.0));
         }
@@ -849,19 +856,17 @@ fn log_guided_run(
     )?;
     let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
     let times = sim_times(t.iter().copied());
-    let n = t.len();
-    w.columns(
-        &format!("{entity}/tcp"),
-        times.clone(),
-        ar::Points3D::new(run.samples.iter().map(|s| v32(&s.ee_world.position)))
-            .with_radii(vec![0.008f32; n])
-            .with_colors(
-                run.samples
-                    .iter()
-                    .map(|s| object_colour(s.intention.object)),
-            )
-            .columns_of_unit_batches(),
-    )?;
+    let at: Vec<[f32; 3]> = run
+        .samples
+        .iter()
+        .map(|s| v32(&s.ee_world.position))
+        .collect();
+    let colours: Vec<Color> = run
+        .samples
+        .iter()
+        .map(|s| object_colour(s.intention.object))
+        .collect();
+    log_moving_point(w, &format!("{entity}/tcp"), times.clone(), &at, &colours)?;
     let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
     log_robot(w, links, &times, &qs)?;
     let command: Vec<Vector3<f64>> = run.samples.iter().map(|s| s.command.position).collect();
