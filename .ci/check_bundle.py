@@ -175,8 +175,8 @@ def mcap_poses(path):
 
 
 def read_rrd(rrd):
-    """The chunks of `rrd`, its entities, its timelines and, for each static trial entity
-    (`/world/trials/<a>/<b>`), the rows of its line strips."""
+    """The chunks of `rrd`, its entities, its timelines and, for each trial's static trail
+    (`/world/trials/<a>/<b>/trail`), the rows of its line strips, by trial entity."""
     from rerun.experimental import RrdReader
     chunks = RrdReader(str(rrd)).stream().to_chunks()
     entities, timelines, strips = set(), set(), {}
@@ -184,11 +184,11 @@ def read_rrd(rrd):
         e = str(c.entity_path)
         entities.add(e)
         timelines.update(c.timeline_names)
-        if re.fullmatch(r"/world/trials/[^/]+/[^/]+", e) and c.is_static:
+        if re.fullmatch(r"/world/trials/[^/]+/[^/]+/trail", e) and c.is_static:
             batch = c.to_record_batch()
             for name in batch.schema.names:
                 if name.endswith("LineStrips3D:strips"):
-                    strips[e] = batch.column(name).to_pylist()
+                    strips[e.removesuffix("/trail")] = batch.column(name).to_pylist()
     return chunks, entities, timelines, strips
 
 
@@ -210,9 +210,9 @@ def check_rrd(bundle):
     for t in ("phase", "sim_time"):
         if t not in timelines:
             fail(f"{rrd}: no `{t}` timeline (have {sorted(timelines)})")
-    required = ["/world/object", "/world/command", "/world/force"]
-    prefixes = ["/world/robot/", "/world/demos/", "/world/stages/", "/world/reference/",
-                "/world/trials/", "/plots/"]
+    required = ["/world/object"]
+    prefixes = ["/world/demos/", "/world/stages/", "/world/reference/", "/world/trials/",
+                "/plots/"]
     for r in required:
         if r not in entities:
             fail(f"{rrd}: no entity {r}")
@@ -232,33 +232,45 @@ def check_rrd(bundle):
         if trail_points.get(entity) != n:
             fail(f"{rrd}: {entity} has {trail_points.get(entity)} trail points, {run} has {n} "
                  f"poses")
-    # The drawn robot reaches the logged tool centre point: some link's capsule ends where
-    # the first trial's TCP is, at every logged time of that trial (capsules run along +z of
-    # their rotation from their translation).
-    first_tcp = None
+        for part in ("tcp", "command", "force", "robot/"):
+            if not any(e.startswith(f"{entity}/{part}") for e in entities):
+                fail(f"{rrd}: no {entity}/{part}")
+        for q in ("phase", "stage", "system", "cost"):
+            if f"/plots/{q}/{strategy}/{stem}" not in entities:
+                fail(f"{rrd}: no /plots/{q}/{strategy}/{stem}")
+    # Every trial starts at sim_time 0, so that strategies compare side by side.
+    tcps = {}
     for c in chunks:
         e = str(c.entity_path)
         if e.startswith("/world/trials/") and e.endswith("/tcp"):
             b = c.to_record_batch()
             t = b.column("sim_time").to_pylist()
-            if first_tcp is None or t[0] < first_tcp[0][0]:
-                first_tcp = (t, [p[0] for p in b.column("Points3D:positions").to_pylist()])
-    if first_tcp is None:
+            tcps[e.removesuffix("/tcp")] = (t, [p[0] for p in b.column("Points3D:positions")
+                                                .to_pylist()])
+    if not tcps:
         fail(f"{rrd}: no tool centre point on sim_time")
-    times, tcp = first_tcp
+    late = {e: t[0] for e, (t, _) in tcps.items() if t[0] != 0}
+    if late:
+        fail(f"{rrd}: trials that do not start at sim_time 0: {late}")
+    # The drawn robot reaches the logged tool centre point: some link's capsule of the first
+    # trial's robot ends where its TCP is, at every logged time of that trial (capsules run
+    # along +z of their rotation from their translation).
+    first = sorted(tcps)[0]
+    times, tcp = tcps[first]
     at = dict(zip(times, tcp))
+    robot = f"{first}/robot/"
     # A rigid link's length is static, its pose on sim_time; a prismatic one's length is
     # logged with its pose.
     static_lengths = {}
     for c in chunks:
         e = str(c.entity_path)
-        if e.startswith("/world/robot/") and c.is_static:
+        if e.startswith(robot) and c.is_static:
             b = c.to_record_batch()
             if "Capsules3D:lengths" in b.schema.names:
                 static_lengths[e] = b.column("Capsules3D:lengths").to_pylist()[-1]
     best = None
     for c in chunks:
-        if not str(c.entity_path).startswith("/world/robot/") or c.is_static:
+        if not str(c.entity_path).startswith(robot) or c.is_static:
             continue
         b = c.to_record_batch()
         worst = 0.0
@@ -325,9 +337,6 @@ def check_guide(bundle):
             e = f"/world/objects/{o['frame']}/{sub}"
             if e not in entities:
                 fail(f"{rrd}: no entity {e}")
-    for r in ("/world/command", "/world/operator_force"):
-        if r not in entities:
-            fail(f"{rrd}: no entity {r}")
     if not any(e.startswith("/plots/recognised/") for e in entities):
         fail(f"{rrd}: no /plots/recognised/")
     runs = sorted((bundle / "runs").glob("*/*.mcap"))
@@ -339,6 +348,9 @@ def check_guide(bundle):
         if segments.get(entity) != n - 1:
             fail(f"{rrd}: {entity} has {segments.get(entity)} trail segments, {run} has {n} "
                  f"poses")
+        for part in ("tcp", "command", "operator_force", "robot/"):
+            if not any(e.startswith(f"{entity}/{part}") for e in entities):
+                fail(f"{rrd}: no {entity}/{part}")
     print(f"{rrd}: {len(entities)} entities, {len(runs)} trails match their runs")
 
 

@@ -66,6 +66,7 @@ fn main() {
         shard: None,
         resume: false,
         force: false,
+        live: None,
     };
     let started = Instant::now();
     let outcome = sweep(&job, &Quiet).expect("sweep");

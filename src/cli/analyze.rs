@@ -41,6 +41,8 @@ pub struct Args {
     /// Also write the Rerun recording `<name>.rrd` (demonstrations, stages, references).
     #[arg(long)]
     rerun: bool,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 /// The analyses to run: one per file, or one from `--recordings`.
@@ -111,11 +113,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     {
         anyhow::bail!("{}: already exists (use --force to overwrite)", p.display());
     }
+    let live = args.live.viewer()?;
     use geomimic::jobs::Progress as _;
     let progress = super::progress::Progress::with_total("analyze", list.len());
     for s in &list {
         progress.step(&s.name);
-        let summary = run_one(s, &args.out, args.force, args.rerun)?;
+        let summary = run_one(s, &args.out, args.force, args.rerun, live.as_ref())?;
         progress.clear();
         std::io::stdout().lock().write_all(summary.as_bytes())?;
     }
@@ -124,9 +127,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// One analysis: reads its takes, analyses them, writes the report; returns what to print.
-fn run_one(s: &AnalysisSettings, out: &Path, force: bool, rerun: bool) -> anyhow::Result<String> {
+fn run_one(
+    s: &AnalysisSettings,
+    out: &Path,
+    force: bool,
+    rerun: bool,
+    live: Option<&geomimic::report::rrd::LiveViewer>,
+) -> anyhow::Result<String> {
     use std::fmt::Write as _;
     let (analysis, takes) = analyze(s).with_context(|| format!("analysis `{}`", s.name))?;
+    if let Some(v) = live {
+        geomimic::jobs::report::stream_analysis(v, &analysis, &takes)?;
+    }
     let dir = out.join(&s.name);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let out = dir.join("analysis.json");

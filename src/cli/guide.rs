@@ -55,6 +55,8 @@ pub struct Args {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 /// `x,y,z;x,y,z;...`: the objects' positions.
@@ -109,6 +111,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         record: args.record,
         out: args.out,
         force: args.force,
+        live: args.live.viewer()?,
     };
     let progress = super::progress::Progress::new("guide");
     let outcome = guide(&job, &progress)

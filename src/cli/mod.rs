@@ -157,3 +157,47 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
     };
     done.map(|()| 0)
 }
+
+/// `--connect [URL]` and `--spawn`: stream the recordings to a Rerun viewer while the work runs.
+#[derive(Debug, clap::Args)]
+pub struct LiveArgs {
+    /// Stream the recordings to a running Rerun viewer or server while the work runs.
+    #[arg(
+        long,
+        value_name = "URL",
+        num_args = 0..=1,
+        default_missing_value = geomimic::report::rrd::LiveViewer::DEFAULT_URL
+    )]
+    connect: Option<String>,
+    /// Start the `rerun` viewer found on PATH and stream the recordings to it.
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+}
+
+impl LiveArgs {
+    /// The viewer to stream to. A malformed URL is an error, before any work; a viewer that
+    /// does not listen (or cannot be started) is one warning, and the work goes on without it.
+    pub fn viewer(&self) -> anyhow::Result<Option<geomimic::report::rrd::LiveViewer>> {
+        use geomimic::report::rrd::LiveViewer;
+        let viewer = match (&self.connect, self.spawn) {
+            (Some(url), _) => LiveViewer::parse(url)?,
+            (None, true) => match LiveViewer::spawn() {
+                Ok(v) => v,
+                Err(e) => {
+                    eprintln!("warning: {e}; going on without a viewer");
+                    return Ok(None);
+                }
+            },
+            (None, false) => return Ok(None),
+        };
+        if viewer.listening() {
+            Ok(Some(viewer))
+        } else {
+            eprintln!(
+                "warning: no Rerun viewer listens at {}; going on without streaming",
+                viewer.url()
+            );
+            Ok(None)
+        }
+    }
+}

@@ -62,6 +62,12 @@ pub struct Args {
     /// Also write the Rerun recording `<name>.rrd` with the recorded trials.
     #[arg(long)]
     rerun: bool,
+    /// Also write each recorded run as a ROS 2 bag, `ros2/<strategy>/trial-<k>.mcap` (see
+    /// `geomimic export --ros2`).
+    #[arg(long)]
+    ros2: bool,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 /// Runs `geomimic replay`.
@@ -80,6 +86,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out: args.out,
         force: args.force,
         rerun: args.rerun,
+        live: args.live.viewer()?,
+        ros2: args.ros2,
     };
     let progress = super::progress::Progress::new("replay");
     let outcomes = replay(&job, &progress)

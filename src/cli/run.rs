@@ -54,6 +54,12 @@ pub struct Args {
     /// pages, tables, `analysis.json`, `metrics.json` and runs that `compare` reads).
     #[arg(long)]
     lean: bool,
+    /// Also write each recorded run as a ROS 2 bag, `ros2/<strategy>/trial-<k>.mcap` (see
+    /// `geomimic export --ros2`).
+    #[arg(long)]
+    ros2: bool,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 /// The command as typed, with the program named `geomimic` (not the binary's path, which
@@ -84,6 +90,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         force: args.force,
         lean: args.lean,
         command: command_line(),
+        live: args.live.viewer()?,
+        ros2: args.ros2,
     };
     let progress = super::progress::Progress::new("run");
     let done =

@@ -36,6 +36,8 @@ pub struct Args {
     /// run nothing; its comments give the `sbatch` commands, the merge included.
     #[arg(long, value_name = "N", conflicts_with_all = ["shard", "resume", "force", "json"])]
     emit_slurm: Option<usize>,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 /// Runs `geomimic sweep`.
@@ -46,6 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         shard: args.shard.as_deref().map(str::parse::<Shard>).transpose()?,
         resume: args.resume,
         force: args.force,
+        live: args.live.viewer()?,
     };
     if let Some(tasks) = args.emit_slurm {
         let exe = std::env::current_exe()?;

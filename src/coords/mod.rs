@@ -45,6 +45,14 @@ pub struct Pose3 {
 }
 
 impl Pose3 {
+    /// The identity transform `(0, 1)`.
+    pub fn identity() -> Pose3 {
+        Pose3 {
+            position: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+        }
+    }
+
     /// The composition `self b` of rigid transforms: `(p_a + q_a p_b, q_a q_b)` (`b` given in
     /// `self`'s frame, the result in `self`'s parent frame).
     pub fn compose(&self, b: &Pose3) -> Pose3 {

@@ -1,7 +1,6 @@
 //! Getting data in: tables (CSV, Parquet) read with polars, demonstrations into recordings,
 //! and recordings back out as tables.
 
-mod cdr;
 mod demos;
 mod export;
 mod markers;
@@ -10,7 +9,7 @@ mod robot;
 mod synthetic;
 mod table;
 
-pub use cdr::decode_joint_state;
+pub use crate::store::cdr::decode_joint_state;
 pub use demos::{DemoFrame, DemoOptions, LengthUnit, ingest_demos, sha256_file};
 pub use export::export;
 pub use markers::{MarkerOptions, MarkerReport, ingest_markers};

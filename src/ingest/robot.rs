@@ -7,12 +7,12 @@ use crate::error::{Error, McapError, Result, TableError};
 use std::path::{Path, PathBuf};
 
 use crate::coords::Pose3;
-use crate::ingest::cdr::decode_joint_state;
 use crate::ingest::demos::{order_rows, provenance, sha256_file};
 use crate::ingest::export::{at_message, joint_indices, positions_at};
 use crate::ingest::{Table, TableFormat};
 use crate::object::ObjectSpec;
 use crate::robot::{Chain, Robot};
+use crate::store::cdr::decode_joint_state;
 use crate::store::schema::{JOINT_STATE, JointState, TOPIC_ROBOT_EE_POSE};
 use crate::store::{RecordingKind, RecordingWriter, scan};
 

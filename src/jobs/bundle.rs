@@ -44,6 +44,10 @@ pub struct BundleJob {
     pub lean: bool,
     /// The command as typed, for the provenance.
     pub command: String,
+    /// Stream each bundle's recording to this viewer while its trials run.
+    pub live: Option<crate::report::rrd::LiveViewer>,
+    /// Also write each recorded run as a ROS 2 bag (`ros2/` beside `runs/`).
+    pub ros2: bool,
 }
 
 /// One bundle written by [`run`].
@@ -292,6 +296,14 @@ fn analyse_and_replay<'a>(
         .map(|f| TakeData::read(f))
         .collect::<Result<Vec<_>>>()?;
     let skill = analyze_takes(s, &takes)?;
+    let live = job
+        .live
+        .as_ref()
+        .map(|v| v.recording(&skill.name))
+        .transpose()?;
+    if let Some(l) = &live {
+        l.skill(&skill, &takes, true)?;
+    }
     let hashes = metrics::recording_hashes(&recordings)?;
     let read_and_analyse = t0.elapsed().as_secs_f64();
     let mut files = write_analysis(job, &dir, &skill, &takes)?;
@@ -313,8 +325,13 @@ fn analyse_and_replay<'a>(
         force: false,
         perturb: &[],
         figures: !job.lean,
+        live: live.as_ref(),
+        ros2: job.ros2,
     };
     let sweep = sweep_into(&skill, &takes, file, &dir, &plan, &outputs, progress)?;
+    if let Some(l) = live {
+        l.finish_bundle(&sweep.recorded_runs()?)?;
+    }
     files.extend(sweep.files.iter().cloned());
     files.sort();
     files.dedup();

@@ -353,6 +353,8 @@ pub struct SweepJob {
     pub resume: bool,
     /// Replace an existing output folder as a whole.
     pub force: bool,
+    /// Stream each finished cell's success rates to this viewer.
+    pub live: Option<crate::report::rrd::LiveViewer>,
 }
 
 /// One row of `sweep.csv`: an analysis, a cell and a strategy.
@@ -518,6 +520,18 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
             .count();
         trials * order(a).len()
     };
+    let live = match &job.live {
+        Some(v) => {
+            let name = out
+                .file_name()
+                .map_or("sweep".into(), |n| n.to_string_lossy());
+            let live = v.recording(&name)?;
+            let names: Vec<String> = loaded.iter().map(|s| s.name.clone()).collect();
+            live.sweep_layout(&names)?;
+            Some(live)
+        }
+        None => None,
+    };
     progress.begin(todo.iter().map(|&(a, _)| per_unit(a)).sum());
     let mut units = kept.clone();
     for &(a, cell) in &todo {
@@ -531,7 +545,17 @@ pub fn sweep(job: &SweepJob, progress: &dyn Progress) -> Result<SweepOutcome> {
             progress,
         )?;
         write_unit(&out, &unit)?;
+        if let Some(l) = &live {
+            l.sweep_cell(
+                &unit.analysis,
+                unit.cell,
+                &super::counts(order(a), &unit.rows),
+            )?;
+        }
         units.push(unit_path(&out, &unit.analysis, unit.cell, unit.shard));
+    }
+    if let Some(l) = live {
+        l.finish()?;
     }
     progress.clear();
     let mut outcome = SweepOutcome {

@@ -47,6 +47,8 @@ pub struct GuideJob {
     pub out: Option<PathBuf>,
     /// Overwrite an existing bundle.
     pub force: bool,
+    /// Stream the recording to this viewer: the objects first, each recorded trial as it ends.
+    pub live: Option<crate::report::rrd::LiveViewer>,
 }
 
 /// What [`guide`] wrote.
@@ -117,9 +119,21 @@ pub fn guide(job: &GuideJob, progress: &dyn Progress) -> Result<GuideOutcome> {
     .map(|f| dir.join(f));
     super::refuse_existing(outputs.iter().map(PathBuf::as_path), job.force)?;
     super::remove(&dir.join("runs"))?;
+    let live = job
+        .live
+        .as_ref()
+        .map(|v| v.recording("guide"))
+        .transpose()?;
+    if let Some(l) = &live {
+        l.guide_scene(&scene.objects, &scene.frames)?;
+    }
     progress.begin(job.trials);
-    let runs = run_trials(job, &scene.objects, &chain, &home, progress)?;
+    let streamed = live.as_ref().map(|l| (l, &robot));
+    let runs = run_trials(job, &scene.objects, &chain, &home, streamed, progress)?;
     progress.clear();
+    if let Some(l) = live {
+        l.finish_guide(recorded_labels(job, runs.len()).iter().map(String::as_str))?;
+    }
     write_runs(job, &dir, &scene, &robot, &chain, &runs)?;
     let summary = summarise(job, &scene, &runs)?;
     let tables = dir.join("tables");
@@ -250,11 +264,23 @@ fn frames(skills: &[&Skill]) -> Vec<String> {
 }
 
 /// Every trial, guided and compliant, in parallel; in trial order.
+/// The labels of the recorded runs of `trials` trials: `guided/<k>` and `compliant/<k>` of each
+/// recorded `k`, in trial order.
+fn recorded_labels(job: &GuideJob, trials: usize) -> Vec<String> {
+    (0..trials)
+        .filter(|k| job.record.includes(*k))
+        .flat_map(|k| [format!("guided/{k}"), format!("compliant/{k}")])
+        .collect()
+}
+
+/// Runs the trials in parallel (each with the guides and without); a recorded one is streamed
+/// to `live` (with the robot) as it ends.
 fn run_trials(
     job: &GuideJob,
     objects: &[GuideObject<'_>],
     chain: &Chain,
     home: &[f64],
+    live: Option<(&crate::report::rrd::Live, &Robot)>,
     progress: &dyn Progress,
 ) -> Result<Vec<(GuideRun, GuideRun)>> {
     let start = frame_pose(chain, home).position;
@@ -275,6 +301,12 @@ fn run_trials(
                 )
             };
             let pair = (run(true)?, run(false)?);
+            if let Some((live, robot)) = live
+                && job.record.includes(k)
+            {
+                live.guided(robot, &format!("guided/{k}"), &pair.0)?;
+                live.guided(robot, &format!("compliant/{k}"), &pair.1)?;
+            }
             progress.step("trials");
             Ok(pair)
         })
@@ -368,9 +400,10 @@ fn write_recording_and_page(
         .filter(|(k, _)| job.record.includes(*k))
         .map(|(k, (g, f))| (k, g, f))
         .collect();
-    let labelled: Vec<(String, &GuideRun)> = recorded
-        .iter()
-        .flat_map(|&(k, g, f)| [(format!("guided/{k}"), g), (format!("compliant/{k}"), f)])
+    let labels = recorded_labels(job, runs.len());
+    let labelled: Vec<(String, &GuideRun)> = labels
+        .into_iter()
+        .zip(recorded.iter().flat_map(|&(_, g, f)| [g, f]))
         .collect();
     let rrd = dir.join("guide.rrd");
     let bytes =

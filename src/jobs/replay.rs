@@ -16,6 +16,7 @@ use crate::replay::sweep::{
     run_path, run_sweep, strategies,
 };
 use crate::replay::{Perturbation, Placement, TrialSettings};
+use crate::report::rrd::{Live, LiveViewer};
 use crate::skill::{Skill, TakeData};
 use crate::store::write_file_atomic;
 
@@ -48,10 +49,14 @@ pub struct ReplayJob {
     pub force: bool,
     /// Also write the Rerun recording `<name>.rrd`.
     pub rerun: bool,
+    /// Stream each analysis' recording to this viewer while the trials run.
+    pub live: Option<LiveViewer>,
+    /// Also write each recorded run as a ROS 2 bag (`ros2/` beside `runs/`).
+    pub ros2: bool,
 }
 
 /// What is written beside the tables of one sweep.
-#[derive(Debug, Clone, Copy)]
+#[derive(Clone, Copy)]
 pub struct Outputs<'a> {
     /// Which trials are written to `runs/`.
     pub record: Record,
@@ -61,6 +66,10 @@ pub struct Outputs<'a> {
     pub perturb: &'a [String],
     /// Whether to draw the replay figures.
     pub figures: bool,
+    /// A recording streamed to a viewer: each recorded trial as it is written.
+    pub live: Option<&'a Live>,
+    /// Also write each recorded run as a ROS 2 bag, `ros2/<strategy>/trial-<k>.mcap`.
+    pub ros2: bool,
 }
 
 /// The outcome of one analysis' sweep (printed, or as JSON with `--json`).
@@ -173,6 +182,7 @@ pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutco
         let existing = [
             dir.join("tables/trials.csv"),
             dir.join("runs"),
+            dir.join("ros2"),
             dir.join("figures/replay.svg"),
         ];
         super::refuse_existing(existing.iter().chain(&rrd).map(PathBuf::as_path), job.force)?;
@@ -184,15 +194,28 @@ pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutco
         }
     }
     progress.begin(plans.iter().map(|(p, _)| p.jobs().len()).sum());
-    let outputs = Outputs {
-        record: job.record,
-        force: job.force,
-        perturb: &job.perturb,
-        figures: true,
-    };
     let mut outcomes = Vec::new();
     for (((skill, takes), (plan, dir)), input) in loaded.iter().zip(&plans).zip(&job.analyses) {
+        let live = job
+            .live
+            .as_ref()
+            .map(|v| v.recording(&skill.name))
+            .transpose()?;
+        if let Some(l) = &live {
+            l.skill(skill, takes, true)?;
+        }
+        let outputs = Outputs {
+            record: job.record,
+            force: job.force,
+            perturb: &job.perturb,
+            figures: true,
+            live: live.as_ref(),
+            ros2: job.ros2,
+        };
         let mut outcome = sweep_into(skill, takes, input, dir, plan, &outputs, progress)?;
+        if let Some(l) = live {
+            l.finish_bundle(&outcome.recorded_runs()?)?;
+        }
         if job.rerun {
             let rrd =
                 super::report::write_rrd(dir, skill, takes, &outcome.recorded_runs()?, job.force)?;
@@ -207,6 +230,7 @@ pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutco
 /// of an earlier sweep that this one does not record would otherwise stay and be drawn).
 fn clear_trials(dir: &Path) -> Result<()> {
     super::remove(&dir.join("runs"))?;
+    super::remove(&dir.join("ros2"))?;
     for f in ["replay", "perturbation"] {
         for ext in ["svg", "png"] {
             super::remove(&dir.join(format!("figures/{f}.{ext}")))?;
@@ -251,6 +275,46 @@ pub(crate) fn record_trial(
     Ok(run)
 }
 
+/// The runs of trial `t` in a bundle: the run, and a pushed trial's unpushed twin.
+fn twins(t: &SweepTrial) -> &'static [bool] {
+    if t.twin.is_some() {
+        &[false, true]
+    } else {
+        &[false]
+    }
+}
+
+/// Writes trial `t`'s recorded runs in `dir` as ROS 2 bags, `ros2/` in place of `runs/`.
+fn write_bags(dir: &Path, t: &SweepTrial, force: bool) -> Result<()> {
+    for &twin in twins(t) {
+        let run = run_path(t.strategy, t.trial, twin);
+        let bag = dir
+            .join("ros2")
+            .join(run.strip_prefix("runs/").unwrap_or(&run));
+        if let Some(parent) = bag.parent() {
+            super::create_dir(parent)?;
+        }
+        crate::store::ros2::write_ros2_bag(&dir.join(&run), &bag, force)?;
+    }
+    Ok(())
+}
+
+/// Streams trial `t`'s recorded run (and its unpushed twin) from `dir` to `live`, read back
+/// from its file as the bundle's recording reads it.
+fn stream_trial(
+    live: &Live,
+    skill: &Skill,
+    robot: &crate::robot::Robot,
+    dir: &Path,
+    t: &SweepTrial,
+) -> Result<()> {
+    for &twin in twins(t) {
+        let run = crate::replay::runs::read_run(&dir.join(run_path(t.strategy, t.trial, twin)))?;
+        live.trial(skill, robot, &run)?;
+    }
+    Ok(())
+}
+
 /// One analysis' sweep written into `dir`: its recorded runs, `tables/success.csv` and
 /// `tables/trials.csv`, for a shard its manifest (naming `input`, the analysis as given), and
 /// with `outputs.figures` the replay figures.
@@ -276,6 +340,12 @@ pub fn sweep_into(
             run = record_trial(skill, arm, dir, plan, &t, perturbed, outputs.force)?;
             let ns = u64::try_from(writing.elapsed().as_nanos()).unwrap_or(u64::MAX);
             writing_ns.fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
+            if let Some(live) = outputs.live {
+                stream_trial(live, skill, &robot, dir, &t)?;
+            }
+            if outputs.ros2 {
+                write_bags(dir, &t, outputs.force)?;
+            }
         }
         progress.step(&skill.name);
         Ok(TrialRow::new(&t, &run))

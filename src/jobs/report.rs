@@ -167,3 +167,15 @@ pub fn write_reports_index(out: &Path) -> Result<PathBuf> {
     write_file_atomic(&path, bundle::reports_index_html(&all).as_bytes(), true)?;
     Ok(path)
 }
+
+/// Streams an analysis' recording without trials (the file's [`write_rrd`] of no runs) to
+/// `viewer`: the object, the demonstrations, the stages and the references.
+pub fn stream_analysis(
+    viewer: &crate::report::rrd::LiveViewer,
+    skill: &Skill,
+    takes: &[TakeData],
+) -> Result<()> {
+    let live = viewer.recording(&skill.name)?;
+    live.skill(skill, takes, false)?;
+    live.finish_bundle(&[])
+}

@@ -1,29 +1,40 @@
 //! The bundle's Rerun recording (`<name>.rrd`, DESIGN "Report bundles"): the object, the
 //! demonstrations coloured by stage, each stage's Gaussian, the references, and every recorded
 //! trial on the `sim_time` timeline (the robot's links, the tool centre point's trail, the
-//! command, the applied force, scalars under `plots/`).
+//! command, the applied force, scalars under `plots/`), with a blueprint: the layout the viewer
+//! opens with.
 //!
-//! Entity paths: `world/object`, `world/robot/<link>`, `world/demos/<take>`,
-//! `world/stages/<i>`, `world/reference/<system>`, `world/trials/<strategy>/<k>`,
-//! `world/command`, `world/force`, `plots/<quantity>/<strategy>`. Timelines:
+//! Entity paths: `world/object`, `world/demos/<take>`, `world/stages/<i>`,
+//! `world/reference/<system>`, and per recorded trial `world/trials/<strategy>/<k>/` with
+//! `trail` (static), `tcp`, `robot/<link>`, `command`, `force` and, where its placement differs
+//! from the first recorded trial's, `object`; scalars under `plots/<quantity>/<strategy>/<k>`.
+//! Timelines:
 //! - `phase`: a sequence in thousandths of the phase (Rerun's timelines are integers or
 //!   times), carrying each demonstration's and each reference's current pose;
-//! - `sim_time`: the recorded trials one after another (in the order of
-//!   [`read_runs`](crate::replay::runs::read_runs)), each starting [`GAP`] seconds after the
-//!   previous one ends, so that one robot replays them all.
+//! - `sim_time`: every trial starts at 0, so that the strategies' trials run side by side and
+//!   compare at a glance.
 //!
 //! Demonstrations, stages and references are in the object frame; their parents
-//! (`world/object`, `world/demos`, `world/stages`, `world/reference`) carry the object's pose
-//! in the world on `sim_time` from each trial's start, so on that timeline everything is in the
-//! robot's base frame. Trails are static line strips in the world frame, one point per
-//! recorded pose.
+//! (`world/object`, `world/demos`, `world/stages`, `world/reference`) carry statically the
+//! object's pose in the world of the first recorded trial (none without trials), so that
+//! everything is in the robot's base frame. Trails are static line strips in the world frame,
+//! one point per recorded pose; their label (strategy, trial, outcome) is shown on selection
+//! only, never as a pile of text over the object.
 //!
-//! Same input, same content: every chunk and row id is a counter under a fixed time stamp, no
-//! `log_time` or `log_tick` is added, and the recording id is the bundle's name. The file's
-//! bytes still differ between two processes: Rerun 0.36's encoder writes each Arrow schema's
-//! metadata from a hash map (in a per-process order) and gives the store-info message a random
-//! row id, neither of which the SDK lets a caller set. The chunks decoded from two such files
-//! are equal (tested).
+//! The blueprint ([`Blueprint`]): a large 3-D view of `world` beside one time-series panel per
+//! quantity (the strategies' trials as its series, named `<strategy> <k>`), the time panel on
+//! `sim_time`. Every recorded trial's trail, tool centre point and command are shown; the
+//! robot of the first recorded trial only (the others overlap it; each is one click away in
+//! the blueprint panel).
+//!
+//! Same input, same content: every chunk and row id of the recording is a counter under a
+//! fixed time stamp, no `log_time` or `log_tick` is added, and the recording id is the
+//! bundle's name. The file's bytes still differ between two processes: Rerun 0.36's encoder
+//! writes each Arrow schema's metadata from a hash map (in a per-process order) and gives the
+//! store-info message a random row id, and its blueprint API draws the blueprint's store,
+//! view, container and row ids at random; the SDK lets a caller set none of these. The
+//! recording's chunks decoded from two such files are equal, and so are the blueprints' views
+//! and containers but for their ids (tested).
 //! Everything here is f64 until it is handed to Rerun as f32.
 
 use crate::error::{Error, RerunError, Result};
@@ -31,8 +42,12 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rerun::archetypes as ar;
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, TimePanel,
+    TimeSeriesView, Vertical,
+};
 use rerun::log::{Chunk, ChunkId, RowId, TimeColumn};
-use rerun::{AsComponents, Color, TimePoint, Timeline};
+use rerun::{AsComponents, Color, TimePoint};
 
 use crate::coords::Dimension;
 use crate::coords::{Pose3, System};
@@ -41,8 +56,6 @@ use crate::replay::runs::RecordedRun;
 use crate::robot::Robot;
 use crate::skill::{Skill, TakeData};
 
-/// Seconds between the end of one trial and the start of the next on `sim_time`.
-pub const GAP: f64 = 0.5;
 /// The fixed time stamp (2026-01-01T00:00:00Z, ns) in the upper half of every id.
 const ID_TIME: u128 = 1_767_225_600_000_000_000;
 /// Radius of the drawn robot links, metres.
@@ -50,10 +63,11 @@ const LINK_RADIUS: f32 = 0.04;
 /// Metres of arrow per newton of applied force.
 const FORCE_SCALE: f64 = 0.01;
 
-/// Builds chunks with ids from a counter and sends them to a recording held in memory.
+/// Builds chunks with ids from a counter and sends them to a recording held in memory (a
+/// file's) or streamed to a viewer (no storage).
 struct Writer {
     rec: rerun::RecordingStream,
-    storage: rerun::sink::MemorySinkStorage,
+    storage: Option<rerun::sink::MemorySinkStorage>,
     next: u64,
     path: PathBuf,
 }
@@ -74,16 +88,40 @@ impl Writer {
         rec.set_log_time_enabled(false);
         Ok(Self {
             rec,
-            storage,
+            storage: Some(storage),
             next: 0,
             path: path.to_path_buf(),
         })
     }
 
-    /// The recording as `.rrd` bytes.
+    /// A recording with id `recording_id` streamed to the viewer at `url` (also its name in
+    /// errors).
+    fn live(url: &rerun::external::re_uri::ProxyUri, recording_id: &str) -> Result<Self> {
+        let path = PathBuf::from(url.to_string());
+        let rec = rerun::RecordingStreamBuilder::new("geomimic")
+            .recording_id(recording_id.to_string())
+            .send_properties(false)
+            .connect_grpc_opts(url.to_string())
+            .map_err(|e| RerunError {
+                path: path.clone(),
+                source: Box::new(e),
+            })?;
+        rec.set_log_time_enabled(false);
+        Ok(Self {
+            rec,
+            storage: None,
+            next: 0,
+            path,
+        })
+    }
+
+    /// The recording as `.rrd` bytes (none for a streamed one, once all is sent).
     fn finish(self) -> Result<Vec<u8>> {
         self.rec.flush_blocking().map_err(|e| self.error(e))?;
-        self.storage.drain_as_bytes().map_err(|e| self.error(e))
+        match &self.storage {
+            Some(s) => s.drain_as_bytes().map_err(|e| self.error(e)),
+            None => Ok(Vec::new()),
+        }
     }
 
     fn id(&mut self) -> u128 {
@@ -142,6 +180,57 @@ impl Writer {
     fn fixed<A: AsComponents>(&mut self, entity: &str, a: A) -> Result<()> {
         self.rows(entity, &[(TimePoint::default(), a)])
     }
+
+    /// Sends `blueprint` as the recording's active and default layout.
+    fn blueprint(&mut self, blueprint: &Blueprint) -> Result<()> {
+        let activation = BlueprintActivation {
+            make_active: true,
+            make_default: true,
+        };
+        blueprint
+            .send(&self.rec, activation)
+            .map_err(|e| self.error(e))
+    }
+}
+
+/// The layout of a recording: `main` (the 3-D views) on the left, three fifths of the width,
+/// and beside it one time-series panel per quantity of `plots` (`plots/<quantity>`, titled by
+/// the quantity), stacked; the time panel on `timeline`.
+fn layout(main: ContainerLike, plots: &[&str], timeline: &str) -> Blueprint {
+    let root: ContainerLike = if plots.is_empty() {
+        main
+    } else {
+        let panels = plots.iter().map(|q| {
+            TimeSeriesView::new(*q)
+                .with_origin(format!("plots/{q}"))
+                .into()
+        });
+        Horizontal::new([main, Vertical::new(panels).into()])
+            .with_column_shares([3.0, 2.0])
+            .into()
+    };
+    Blueprint::new(root)
+        .with_auto_views(false)
+        .with_auto_layout(false)
+        .with_time_panel(TimePanel::new().with_timeline(timeline))
+}
+
+/// A 3-D view of `origin` named `name`, without the entities under each of `hidden`.
+fn view_3d(name: &str, origin: &str, hidden: &[String]) -> ContainerLike {
+    let contents = std::iter::once("+ $origin/**".to_string())
+        .chain(hidden.iter().map(|h| format!("- /{h}/**")));
+    Spatial3DView::new(name)
+        .with_origin(origin)
+        .with_contents(contents)
+        .into()
+}
+
+/// Names and colours the series at `entity` (a scalar plot) statically.
+fn name_series(w: &mut Writer, entity: &str, name: &str, c: Color) -> Result<()> {
+    w.fixed(
+        entity,
+        ar::SeriesLines::new().with_names([name]).with_colors([c]),
+    )
 }
 
 fn v32(v: &Vector3<f64>) -> [f32; 3] {
@@ -161,11 +250,7 @@ fn transform(p: &Pose3) -> ar::Transform3D {
     ar::Transform3D::from_translation(v32(&p.position)).with_quaternion(quat(&p.orientation))
 }
 
-fn sim_time(t: f64) -> TimePoint {
-    TimePoint::from([(Timeline::new_duration("sim_time"), (t * 1e9).round() as i64)])
-}
-
-/// The `sim_time` column of the times `t` (s), as [`sim_time`] gives each.
+/// The `sim_time` column of the times `t` (s), in nanoseconds.
 fn sim_times(t: impl IntoIterator<Item = f64>) -> TimeColumn {
     TimeColumn::new_duration_nanos("sim_time", t.into_iter().map(|t| (t * 1e9).round() as i64))
 }
@@ -447,12 +532,12 @@ fn link_colour() -> Color {
 }
 
 /// The static part of the robot's links: each rigid link's capsule length, radius and colour,
-/// once, under `world/robot/<link>` ([`log_robot`] logs their poses).
-fn log_robot_geometry(w: &mut Writer, links: &LinkFrames) -> Result<()> {
+/// once, under `<robot>/<link>` ([`log_robot`] logs their poses).
+fn log_robot_geometry(w: &mut Writer, links: &LinkFrames, robot: &str) -> Result<()> {
     for link in &links.links {
         if let Some(length) = link.length {
             w.fixed(
-                &format!("world/robot/{}", link.name),
+                &format!("{robot}/{}", link.name),
                 ar::Capsules3D::from_lengths_and_radii([length], [LINK_RADIUS])
                     .with_colors([link_colour()]),
             )?;
@@ -462,15 +547,22 @@ fn log_robot_geometry(w: &mut Writer, links: &LinkFrames) -> Result<()> {
 }
 
 /// The robot's links at each time of `times` (one per entry of `qs`, the joint positions): a
-/// capsule from each link's parent origin to its own, under `world/robot/<link>`. A rigid link
-/// (its joint not prismatic) has only its pose logged at each time, its length statically
-/// ([`log_robot_geometry`]); a prismatic one its whole capsule.
-fn log_robot(w: &mut Writer, links: &LinkFrames, times: &TimeColumn, qs: &[&[f64]]) -> Result<()> {
+/// capsule from each link's parent origin to its own, under `<robot>/<link>`, with the static
+/// geometry of [`log_robot_geometry`]. A rigid link (its joint not prismatic) has only its pose
+/// logged at each time, its length statically; a prismatic one its whole capsule.
+fn log_robot(
+    w: &mut Writer,
+    links: &LinkFrames,
+    robot: &str,
+    times: &TimeColumn,
+    qs: &[&[f64]],
+) -> Result<()> {
+    log_robot_geometry(w, links, robot)?;
     let origins: Vec<Vec<Vector3<f64>>> = qs.iter().map(|q| links.origins(q)).collect();
     let root = Vector3::zeros();
     let n = origins.len();
     for (k, link) in links.links.iter().enumerate() {
-        let entity = format!("world/robot/{}", link.name);
+        let entity = format!("{robot}/{}", link.name);
         let ends = |o: &[Vector3<f64>]| (*link.parent.map_or(&root, |p| &o[p]), o[k]);
         let (translations, quaternions): (Vec<[f32; 3]>, Vec<rerun::Quaternion>) = origins
             .iter()
@@ -522,16 +614,20 @@ fn log_moving_point(
     )
 }
 
-/// The command's position (world frame) at each time of `times`, under `world/command`.
-fn log_command(w: &mut Writer, times: TimeColumn, positions: &[Vector3<f64>]) -> Result<()> {
+/// The command's position (world frame) at each time of `times`, under `entity`.
+fn log_command(
+    w: &mut Writer,
+    entity: &str,
+    times: TimeColumn,
+    positions: &[Vector3<f64>],
+) -> Result<()> {
     let n = positions.len();
     w.columns(
-        "world/command",
+        entity,
         times,
         ar::Points3D::new(positions.iter().map(v32))
             .with_radii(vec![0.01f32; n])
             .with_colors(vec![Color::from_rgb(255, 200, 0); n])
-            .with_labels(vec!["command"; n])
             .columns_of_unit_batches(),
     )
 }
@@ -588,53 +684,52 @@ fn capsule_pose(a: &Vector3<f64>, b: &Vector3<f64>) -> ([f32; 3], rerun::Quatern
     (v32(a), quat(&rot))
 }
 
-fn log_trials(w: &mut Writer, skill: &Skill, robot: &Robot, runs: &[RecordedRun]) -> Result<()> {
-    let names: Vec<String> = robot
-        .chain(robot.default_frame())?
-        .joint_names()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let frames = LinkFrames::new(robot, &names)?;
-    if !runs.is_empty() {
-        log_robot_geometry(w, &frames)?;
-    }
+/// The quantities of a bundle's time-series panels, `plots/<quantity>/<strategy>/<k>`.
+const BUNDLE_PLOTS: [&str; 4] = ["phase", "stage", "system", "cost"];
+
+/// The entity of a recorded trial, `world/trials/<strategy>/<k>`.
+fn trial_entity(run: &RecordedRun) -> String {
+    format!("world/trials/{}/{}", run.strategy, run.name())
+}
+
+/// Every recorded trial, each from `sim_time` 0; `placement` is the pose of `world/object`.
+fn log_trials(
+    w: &mut Writer,
+    skill: &Skill,
+    robot: &Robot,
+    runs: &[RecordedRun],
+    placement: Option<&Pose3>,
+) -> Result<()> {
+    let frames = robot_links(robot)?;
     let systems = System::candidates(skill.dimension);
-    let mut offset = 0.0;
     for run in runs {
-        log_trial(w, &frames, systems, run, offset)?;
-        let end = offset + run.samples.last().map_or(0.0, |s| s.t);
-        offset = end + GAP;
+        log_trial(w, skill, &frames, systems, run, placement)?;
     }
     Ok(())
 }
 
-/// One recorded trial under `world/trials/<strategy>/<name>`, its time shifted by `start` (s):
-/// the object's placement, the trail (green for a success, red for a failure), the tool
-/// centre point, the robot, the command, the force and the scalars (`systems` numbers the
-/// selected system).
+/// Whether two placements differ (by more than rounding).
+fn moved(a: &Pose3, b: &Pose3) -> bool {
+    (a.position - b.position).norm() > 1e-9 || a.orientation.angle_to(&b.orientation) > 1e-9
+}
+
+/// One recorded trial under `world/trials/<strategy>/<k>`, from `sim_time` 0: its object where
+/// its placement differs from `placement` (the pose of `world/object`), the trail (green for a
+/// success, red for a failure), the tool centre point, the robot, the command, the force and
+/// the scalars (`systems` numbers the selected system).
 fn log_trial(
     w: &mut Writer,
+    skill: &Skill,
     frames: &LinkFrames,
     systems: &[System],
     run: &RecordedRun,
-    start: f64,
+    placement: Option<&Pose3>,
 ) -> Result<()> {
-    let entity = format!("world/trials/{}/{}", run.strategy, run.name());
-    let at = |t: f64| sim_time(start + t);
-    for parent in [
-        "world/object",
-        "world/demos",
-        "world/stages",
-        "world/reference",
-    ] {
-        w.rows(
-            parent,
-            &[(
-                at(run.samples.first().map_or(0.0, |s| s.t)),
-                transform(&run.world_t_object),
-            )],
-        )?;
+    let entity = trial_entity(run);
+    if placement.is_some_and(|p| moved(p, &run.world_t_object)) {
+        let object = format!("{entity}/object");
+        w.fixed(&object, transform(&run.world_t_object))?;
+        log_object_at(w, &object, skill)?;
     }
     let trail: Vec<[f32; 3]> = run
         .samples
@@ -647,7 +742,7 @@ fn log_trial(
         Color::from_rgb(214, 39, 40)
     };
     w.fixed(
-        &entity,
+        &format!("{entity}/trail"),
         ar::LineStrips3D::new([trail.clone()])
             .with_colors([c])
             .with_radii([0.002f32])
@@ -656,22 +751,23 @@ fn log_trial(
                 run.strategy,
                 run.trial,
                 if run.success { "success" } else { "failure" }
-            )]),
+            )])
+            .with_show_labels(false),
     )?;
-    let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
+    let t: Vec<f64> = run.samples.iter().map(|s| s.t).collect();
     let times = sim_times(t.iter().copied());
     let colours = vec![c; t.len()];
     log_moving_point(w, &format!("{entity}/tcp"), times.clone(), &trail, &colours)?;
     if run.samples.iter().any(|s| !s.q.is_empty()) {
         let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
-        log_robot(w, frames, &times, &qs)?;
+        log_robot(w, frames, &format!("{entity}/robot"), &times, &qs)?;
     }
     let command: Vec<Vector3<f64>> = run
         .samples
         .iter()
         .map(|s| run.world_t_object.compose(&s.command).position)
         .collect();
-    log_command(w, times.clone(), &command)?;
+    log_command(w, &format!("{entity}/command"), times.clone(), &command)?;
     let force: Vec<_> = run
         .samples
         .iter()
@@ -681,8 +777,13 @@ fn log_trial(
             (s.ee_world.position, f)
         })
         .collect();
-    log_force(w, "world/force", times, &force)?;
-    let plot = |name: &str| format!("plots/{name}/{}", run.strategy);
+    log_force(w, &format!("{entity}/force"), times, &force)?;
+    let series = format!("{} {}", run.strategy, run.name());
+    let series_colour = colour(super::figures::strategy_colour(run.strategy));
+    let plot = |name: &str| format!("plots/{name}/{}/{}", run.strategy, run.name());
+    for q in BUNDLE_PLOTS {
+        name_series(w, &plot(q), &series, series_colour)?;
+    }
     let samples = || run.samples.iter();
     log_scalars(w, &plot("phase"), &t, samples().map(|s| Some(s.phase)))?;
     log_scalars(
@@ -706,8 +807,24 @@ fn log_trial(
     Ok(())
 }
 
-/// The bundle's recording as `.rrd` bytes (`path` only names it in errors): the object, the
-/// demonstrations, the stages, the references and every run in `runs`.
+/// The bundle's layout: the 3-D view of `world` with the robot of the first recorded trial
+/// only, and the panels of [`BUNDLE_PLOTS`] when there are trials.
+fn bundle_blueprint(runs: &[RecordedRun]) -> Blueprint {
+    let hidden: Vec<String> = runs
+        .iter()
+        .skip(1)
+        .map(|r| format!("{}/robot", trial_entity(r)))
+        .collect();
+    let main = view_3d("world", "world", &hidden);
+    if runs.is_empty() {
+        layout(main, &[], "phase")
+    } else {
+        layout(main, &BUNDLE_PLOTS, "sim_time")
+    }
+}
+
+/// The bundle's recording as `.rrd` bytes (`path` only names it in errors): its blueprint, the
+/// object, the demonstrations, the stages, the references and every run in `runs`.
 pub fn bundle_recording(
     path: &Path,
     skill: &Skill,
@@ -716,26 +833,41 @@ pub fn bundle_recording(
     runs: &[RecordedRun],
 ) -> Result<Vec<u8>> {
     let mut w = Writer::new(path, &skill.name)?;
+    w.blueprint(&bundle_blueprint(runs))?;
     w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    let placement = runs.first().map(|r| &r.world_t_object);
+    if let Some(p) = placement {
+        for parent in [
+            "world/object",
+            "world/demos",
+            "world/stages",
+            "world/reference",
+        ] {
+            w.fixed(parent, transform(p))?;
+        }
+    }
     log_object(&mut w, skill)?;
     log_demos(&mut w, skill, takes)?;
     log_stages(&mut w, skill)?;
     log_references(&mut w, skill)?;
-    log_trials(&mut w, skill, robot, runs)?;
+    log_trials(&mut w, skill, robot, runs, placement)?;
     w.finish()
 }
 
 /// The recording of a comparison (`compare.rrd`): each trial pair under `baseline/` and
 /// `candidate/` (`<side>/trials/<strategy>/<trial>`: the tool centre point's path as a static
-/// strip, its current point under `.../tcp` on `sim_time`), the pairs one after another on
-/// `sim_time` ([`GAP`] apart), both trials of a pair from the same start.
+/// strip, its current point under `.../tcp` on `sim_time`), every trial from `sim_time` 0. Its
+/// blueprint puts a 3-D view of the baseline beside one of the candidate.
 pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Result<Vec<u8>> {
     let mut w = Writer::new(path, "compare")?;
+    let sides = Horizontal::new([
+        view_3d("baseline", "baseline", &[]),
+        view_3d("candidate", "candidate", &[]),
+    ]);
+    w.blueprint(&layout(sides.into(), &[], "sim_time"))?;
     w.fixed("baseline", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     w.fixed("candidate", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
-    let mut offset = 0.0;
     for p in pairs {
-        let mut end: f64 = 0.0;
         for (side, track, c) in [
             ("baseline", &p.baseline, Color::from_rgb(31, 119, 180)),
             ("candidate", &p.candidate, Color::from_rgb(255, 127, 14)),
@@ -753,7 +885,7 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
                     .with_radii([0.002f32]),
             )?;
             let n = track.t.len().min(trail.len());
-            let times = sim_times(track.t[..n].iter().map(|t| offset + t));
+            let times = sim_times(track.t[..n].iter().copied());
             log_moving_point(
                 &mut w,
                 &format!("{entity}/tcp"),
@@ -761,21 +893,23 @@ pub fn compare_recording(path: &Path, pairs: &[crate::compare::TrialPair]) -> Re
                 &trail[..n],
                 &vec![c; n],
             )?;
-            end = end.max(track.t.last().copied().unwrap_or(0.0));
         }
-        offset += end + GAP;
     }
     w.finish()
 }
 
+/// The quantities of a guide's time-series panels, `plots/<quantity>/<label>`.
+const GUIDE_PLOTS: [&str; 4] = ["distance", "phase", "recognised", "stiffness"];
+
 /// The recording of guided trials (`geomimic guide`, `guide.rrd`): each object under
 /// `world/objects/<frame>` (its pose, its primitive under `.../shape`, its reference path under
-/// `.../reference`), and each run in `runs` (label, run) one after another on `sim_time`
-/// ([`GAP`] apart) under `world/trials/<label>`: the tool centre point's trail (static, grey
-/// where no object is recognised, else the object's colour), its current point, the robot's
-/// links, the command, the operator's force (`world/operator_force`), and the scalars
-/// `plots/distance`, `plots/phase`, `plots/recognised` (object index, -1 for none) and
-/// `plots/stiffness` (the translational `Kp`).
+/// `.../reference`), and each run in `runs` (label, run) from `sim_time` 0 under
+/// `world/trials/<label>/`: the tool centre point's `trail` (static, grey where no object is
+/// recognised, else the object's colour), its current point `tcp`, the robot's links
+/// `robot/<link>`, the `command`, the `operator_force`, and the scalars
+/// `plots/distance/<label>`, `plots/phase/<label>`, `plots/recognised/<label>` (object index,
+/// -1 for none) and `plots/stiffness/<label>` (the translational `Kp`). Its blueprint: the 3-D
+/// view (the first run's robot only) beside a panel per quantity.
 pub fn guide_recording(
     path: &Path,
     objects: &[crate::shared_control::GuideObject<'_>],
@@ -784,11 +918,52 @@ pub fn guide_recording(
     runs: &[(String, &crate::shared_control::GuideRun)],
 ) -> Result<Vec<u8>> {
     let mut w = Writer::new(path, "guide")?;
+    w.blueprint(&guide_blueprint(runs.iter().map(|(l, _)| l.as_str())))?;
+    log_guide_scene(&mut w, objects, frames)?;
+    let links = robot_links(robot)?;
+    for (label, run) in runs {
+        log_guided_run(&mut w, &links, label, run)?;
+    }
+    w.finish()
+}
+
+/// The guide's layout for the runs labelled `labels`: the 3-D view (the first run's robot
+/// only) beside a panel per quantity of [`GUIDE_PLOTS`] when there are runs.
+fn guide_blueprint<'a>(labels: impl Iterator<Item = &'a str>) -> Blueprint {
+    let labels: Vec<&str> = labels.collect();
+    let hidden: Vec<String> = labels
+        .iter()
+        .skip(1)
+        .map(|label| format!("world/trials/{label}/robot"))
+        .collect();
+    let main = view_3d("world", "world", &hidden);
+    let plots: &[&str] = if labels.is_empty() { &[] } else { &GUIDE_PLOTS };
+    layout(main, plots, "sim_time")
+}
+
+/// The links of `robot`'s default chain.
+fn robot_links(robot: &Robot) -> Result<LinkFrames> {
+    let names: Vec<String> = robot
+        .chain(robot.default_frame())?
+        .joint_names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    LinkFrames::new(robot, &names)
+}
+
+/// The guide's objects: each under `world/objects/<frame>` with its pose, its primitive and its
+/// reference path.
+fn log_guide_scene(
+    w: &mut Writer,
+    objects: &[crate::shared_control::GuideObject<'_>],
+    frames: &[String],
+) -> Result<()> {
     w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
     for (i, (o, frame)) in objects.iter().zip(frames).enumerate() {
         let entity = format!("world/objects/{frame}");
         w.fixed(&entity, transform(&o.world_t_object))?;
-        log_object_at(&mut w, &format!("{entity}/shape"), o.skill)?;
+        log_object_at(w, &format!("{entity}/shape"), o.skill)?;
         let path: Vec<[f32; 3]> = o.path.iter().map(|(_, p)| v32(p)).collect();
         w.fixed(
             &format!("{entity}/reference"),
@@ -797,21 +972,7 @@ pub fn guide_recording(
                 .with_radii([0.001f32]),
         )?;
     }
-    let names: Vec<String> = robot
-        .chain(robot.default_frame())?
-        .joint_names()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let links = LinkFrames::new(robot, &names)?;
-    log_robot_geometry(&mut w, &links)?;
-    let mut offset = 0.0;
-    for (label, run) in runs {
-        log_guided_run(&mut w, &links, label, run, offset)?;
-        let end = offset + run.samples.last().map_or(0.0, |s| s.t);
-        offset = end + GAP;
-    }
-    w.finish()
+    Ok(())
 }
 
 /// The colour of a recognised object (by index) in the guide recording; grey for none.
@@ -827,14 +988,13 @@ fn object_colour(object: Option<usize>) -> Color {
     })
 }
 
-/// One guided trial under `world/trials/<label>`, its time shifted by `start` (s): the trail,
-/// the tool centre point, the robot, the command, the operator's force and the scalars.
+/// One guided trial under `world/trials/<label>`, from `sim_time` 0: the trail, the tool
+/// centre point, the robot, the command, the operator's force and the scalars.
 fn log_guided_run(
     w: &mut Writer,
     links: &LinkFrames,
     label: &str,
     run: &crate::shared_control::GuideRun,
-    start: f64,
 ) -> Result<()> {
     let entity = format!("world/trials/{label}");
     let trail: Vec<Vec<[f32; 3]>> = run
@@ -849,12 +1009,12 @@ fn log_guided_run(
         .map(|s| object_colour(s.intention.object))
         .collect();
     w.fixed(
-        &entity,
+        &format!("{entity}/trail"),
         ar::LineStrips3D::new(trail)
             .with_colors(colours)
             .with_radii([0.002f32]),
     )?;
-    let t: Vec<f64> = run.samples.iter().map(|s| start + s.t).collect();
+    let t: Vec<f64> = run.samples.iter().map(|s| s.t).collect();
     let times = sim_times(t.iter().copied());
     let at: Vec<[f32; 3]> = run
         .samples
@@ -868,15 +1028,15 @@ fn log_guided_run(
         .collect();
     log_moving_point(w, &format!("{entity}/tcp"), times.clone(), &at, &colours)?;
     let qs: Vec<&[f64]> = run.samples.iter().map(|s| s.q.as_slice()).collect();
-    log_robot(w, links, &times, &qs)?;
+    log_robot(w, links, &format!("{entity}/robot"), &times, &qs)?;
     let command: Vec<Vector3<f64>> = run.samples.iter().map(|s| s.command.position).collect();
-    log_command(w, times.clone(), &command)?;
+    log_command(w, &format!("{entity}/command"), times.clone(), &command)?;
     let force: Vec<_> = run
         .samples
         .iter()
         .map(|s| (s.ee_world.position, Vector3::from(s.operator_force)))
         .collect();
-    log_force(w, "world/operator_force", times, &force)?;
+    log_force(w, &format!("{entity}/operator_force"), times, &force)?;
     type Of = dyn Fn(&crate::shared_control::GuideSample) -> f64;
     let scalars: [(&str, &Of); 4] = [
         ("distance", &|s| s.intention.distance),
@@ -887,8 +1047,277 @@ fn log_guided_run(
         ("stiffness", &|s| s.stiffness[0]),
     ];
     for (name, f) in scalars {
+        let plot = format!("plots/{name}/{label}");
+        name_series(w, &plot, label, Color::from_rgb(40, 40, 40))?;
         let values = run.samples.iter().map(|s| Some(f(s)));
-        log_scalars(w, &format!("plots/{name}/{label}"), &t, values)?;
+        log_scalars(w, &plot, &t, values)?;
     }
     Ok(())
+}
+
+/// A Rerun viewer or server to stream recordings to while the work runs (`--connect`,
+/// `--spawn`): a `rerun+http://HOST:PORT/proxy` URL.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveViewer {
+    url: rerun::external::re_uri::ProxyUri,
+}
+
+impl LiveViewer {
+    /// The viewer's default address, where `rerun` listens when started without arguments.
+    pub const DEFAULT_URL: &'static str = "rerun+http://127.0.0.1:9876/proxy";
+
+    /// The viewer at `url`; a malformed URL is an error naming it.
+    pub fn parse(url: &str) -> Result<Self> {
+        let url = url.parse().map_err(|e: rerun::external::re_uri::Error| {
+            crate::error::SettingsError::Invalid {
+                field: "connect",
+                reason: format!(
+                    "`{url}` is not a Rerun gRPC URL like {} ({e})",
+                    Self::DEFAULT_URL
+                ),
+            }
+        })?;
+        Ok(Self { url })
+    }
+
+    /// Starts the `rerun` viewer found on `PATH` on the default port (unless something listens
+    /// there already) and waits until it listens.
+    pub fn spawn() -> Result<Self> {
+        let viewer = Self::parse(Self::DEFAULT_URL)?;
+        rerun::spawn(&rerun::SpawnOptions::default()).map_err(|e| RerunError {
+            path: PathBuf::from("rerun"),
+            source: Box::new(e),
+        })?;
+        Ok(viewer)
+    }
+
+    /// The URL.
+    pub fn url(&self) -> String {
+        self.url.to_string()
+    }
+
+    /// Whether something accepts a TCP connection at the URL's host and port within a second.
+    pub fn listening(&self) -> bool {
+        use std::net::ToSocketAddrs;
+        let o = &self.url.origin;
+        let host = o.host.to_string();
+        let host = host.trim_start_matches('[').trim_end_matches(']');
+        let Ok(addrs) = (host, o.port).to_socket_addrs() else {
+            return false;
+        };
+        addrs.into_iter().any(|a| {
+            std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_secs(1)).is_ok()
+        })
+    }
+
+    /// A new recording with id `recording_id` (a bundle's name) streamed to the viewer.
+    pub fn recording(&self, recording_id: &str) -> Result<Live> {
+        Ok(Live {
+            state: std::sync::Mutex::new(LiveState {
+                w: Writer::live(&self.url, recording_id)?,
+                frames: None,
+                placement: None,
+            }),
+        })
+    }
+}
+
+/// One recording streamed to a viewer as its parts are ready: a bundle's skill when it is
+/// analysed, each recorded trial when it is written, a guided run when it is done. The
+/// entities and the blueprint are the file's ([`bundle_recording`], [`guide_recording`]);
+/// the trials arrive in the order they finish, and the object's pose is the first arrived
+/// trial's (the file's is the first in [`read_runs`](crate::replay::runs::read_runs) order).
+pub struct Live {
+    state: std::sync::Mutex<LiveState>,
+}
+
+impl std::fmt::Debug for Live {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Live").finish_non_exhaustive()
+    }
+}
+
+struct LiveState {
+    w: Writer,
+    /// The robot's links, from the first trial.
+    frames: Option<LinkFrames>,
+    /// The pose of `world/object` (the first trial's placement).
+    placement: Option<Pose3>,
+}
+
+impl Live {
+    fn with<T>(&self, f: impl FnOnce(&mut LiveState) -> Result<T>) -> Result<T> {
+        let mut state = self
+            .state
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        f(&mut state)
+    }
+
+    /// The skill's part of a bundle's recording: the blueprint (with the panels of the trials
+    /// when `trials` are to come), the object, the demonstrations, the stages and the
+    /// references.
+    pub fn skill(&self, skill: &Skill, takes: &[TakeData], trials: bool) -> Result<()> {
+        self.with(|s| {
+            let w = &mut s.w;
+            let main = view_3d("world", "world", &[]);
+            let bp = if trials {
+                layout(main, &BUNDLE_PLOTS, "sim_time")
+            } else {
+                layout(main, &[], "phase")
+            };
+            w.blueprint(&bp)?;
+            w.fixed("world", ar::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+            log_object(w, skill)?;
+            log_demos(w, skill, takes)?;
+            log_stages(w, skill)?;
+            log_references(w, skill)?;
+            w.rec.flush_blocking().map_err(|e| w.error(e))
+        })
+    }
+
+    /// One recorded trial of `skill` on `robot`, as it is written.
+    pub fn trial(&self, skill: &Skill, robot: &Robot, run: &RecordedRun) -> Result<()> {
+        self.with(|s| {
+            if s.frames.is_none() {
+                s.frames = Some(robot_links(robot)?);
+            }
+            if s.placement.is_none() {
+                for parent in [
+                    "world/object",
+                    "world/demos",
+                    "world/stages",
+                    "world/reference",
+                ] {
+                    s.w.fixed(parent, transform(&run.world_t_object))?;
+                }
+                s.placement = Some(run.world_t_object);
+            }
+            let LiveState {
+                w,
+                frames,
+                placement,
+            } = s;
+            let Some(frames) = frames.as_ref() else {
+                return Ok(());
+            };
+            let systems = System::candidates(skill.dimension);
+            log_trial(w, skill, frames, systems, run, placement.as_ref())?;
+            w.rec.flush_blocking().map_err(|e| w.error(e))
+        })
+    }
+
+    /// The guide's part before its trials: the blueprint (with the panels to come) and the
+    /// objects, as [`guide_recording`] has them.
+    pub fn guide_scene(
+        &self,
+        objects: &[crate::shared_control::GuideObject<'_>],
+        frames: &[String],
+    ) -> Result<()> {
+        self.with(|s| {
+            let w = &mut s.w;
+            w.blueprint(&layout(
+                view_3d("world", "world", &[]),
+                &GUIDE_PLOTS,
+                "sim_time",
+            ))?;
+            log_guide_scene(w, objects, frames)?;
+            w.rec.flush_blocking().map_err(|e| w.error(e))
+        })
+    }
+
+    /// One guided run labelled `label` (`guided/<k>`, `compliant/<k>`) on `robot`.
+    pub fn guided(
+        &self,
+        robot: &Robot,
+        label: &str,
+        run: &crate::shared_control::GuideRun,
+    ) -> Result<()> {
+        self.with(|s| {
+            if s.frames.is_none() {
+                s.frames = Some(robot_links(robot)?);
+            }
+            let LiveState { w, frames, .. } = s;
+            if let Some(frames) = frames.as_ref() {
+                log_guided_run(w, frames, label, run)?;
+            }
+            w.rec.flush_blocking().map_err(|e| w.error(e))
+        })
+    }
+
+    /// The end of a guide: the file's blueprint for the runs labelled `labels`, and
+    /// everything sent.
+    pub fn finish_guide<'a>(self, labels: impl Iterator<Item = &'a str>) -> Result<()> {
+        let mut s = self
+            .state
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        s.w.blueprint(&guide_blueprint(labels))?;
+        s.w.finish().map(|_| ())
+    }
+
+    /// A sweep's layout: one panel per analysis of `analyses` (`sweep/<analysis>`, its
+    /// strategies' success rates as series) on the `cell` timeline.
+    pub fn sweep_layout(&self, analyses: &[String]) -> Result<()> {
+        self.with(|s| {
+            let panels = analyses.iter().map(|a| {
+                TimeSeriesView::new(a.as_str())
+                    .with_origin(format!("sweep/{a}"))
+                    .into()
+            });
+            let bp = Blueprint::new(Vertical::new(panels))
+                .with_auto_views(false)
+                .with_auto_layout(false)
+                .with_time_panel(TimePanel::new().with_timeline("cell"));
+            s.w.blueprint(&bp)?;
+            s.w.rec.flush_blocking().map_err(|e| s.w.error(e))
+        })
+    }
+
+    /// One finished cell of a sweep: each strategy's success rate (`successes / trials`) in
+    /// `analysis`' cell `cell`, under `sweep/<analysis>/<strategy>` on the `cell` timeline.
+    pub fn sweep_cell(
+        &self,
+        analysis: &str,
+        cell: usize,
+        counts: &[crate::replay::sweep::SuccessCount],
+    ) -> Result<()> {
+        self.with(|s| {
+            for c in counts.iter().filter(|c| c.trials > 0) {
+                let entity = format!("sweep/{analysis}/{}", c.strategy);
+                let colour = colour(super::figures::strategy_colour(c.strategy));
+                name_series(&mut s.w, &entity, &c.strategy.to_string(), colour)?;
+                let rate = c.successes as f64 / c.trials as f64;
+                let times = TimeColumn::new_sequence("cell", [cell as i64]);
+                s.w.columns(
+                    &entity,
+                    times,
+                    ar::Scalars::new([rate]).columns_of_unit_batches(),
+                )?;
+            }
+            s.w.rec.flush_blocking().map_err(|e| s.w.error(e))
+        })
+    }
+
+    /// Everything sent.
+    pub fn finish(self) -> Result<()> {
+        let s = self
+            .state
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        s.w.finish().map(|_| ())
+    }
+
+    /// The end of a bundle: the file's blueprint for its recorded `runs` (the robot of the
+    /// first only), and everything sent.
+    pub fn finish_bundle(self, runs: &[RecordedRun]) -> Result<()> {
+        let mut s = self
+            .state
+            .into_inner()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if !runs.is_empty() {
+            s.w.blueprint(&bundle_blueprint(runs))?;
+        }
+        s.w.finish().map(|_| ())
+    }
 }

@@ -4,10 +4,12 @@
 //! [`writer`] (temporary file renamed at the end, never overwriting without `force`); streaming
 //! reading that survives damage in [`reader`].
 
+pub mod cdr;
 pub mod inspect;
 mod mcap_write;
 pub mod meta;
 pub mod reader;
+pub mod ros2;
 pub mod schema;
 pub mod stale;
 pub mod take;

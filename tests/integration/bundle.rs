@@ -278,23 +278,95 @@ fn metrics_agree_with_the_tables_the_analysis_and_the_recordings() {
     }
 }
 
-/// The chunks of an `.rrd`, decoded by Rerun's own decoder, and its store ids.
+/// The recording's chunks of an `.rrd`, decoded by Rerun's own decoder, and its recording
+/// store ids (the blueprint's are [`rrd_blueprint`]'s).
 pub fn rrd_chunks(path: &Path) -> (Vec<String>, Vec<rerun::log::Chunk>) {
+    let (stores, chunks, _) = rrd_stores(path);
+    (stores, chunks)
+}
+
+/// The recording store ids, the recording's chunks and the blueprint's chunks of an `.rrd`.
+fn rrd_stores(path: &Path) -> (Vec<String>, Vec<rerun::log::Chunk>, Vec<rerun::log::Chunk>) {
     use rerun::external::re_log_encoding::DecoderApp;
     use rerun::log::LogMsg;
     let file = std::io::BufReader::new(std::fs::File::open(path).expect("open"));
     let mut stores = Vec::new();
-    let mut chunks = Vec::new();
+    let (mut chunks, mut blueprint) = (Vec::new(), Vec::new());
+    let is_blueprint = |id: &rerun::StoreId| id.kind() == rerun::StoreKind::Blueprint;
     for m in DecoderApp::decode_lazy(file) {
         match m.expect("decodes") {
-            LogMsg::SetStoreInfo(s) => stores.push(format!("{:?}", s.info.store_id)),
-            LogMsg::ArrowMsg(_, a) => {
-                chunks.push(rerun::log::Chunk::from_arrow_msg(&a).expect("chunk"))
+            LogMsg::SetStoreInfo(s) if !is_blueprint(&s.info.store_id) => {
+                stores.push(format!("{:?}", s.info.store_id))
+            }
+            LogMsg::SetStoreInfo(_) => {}
+            LogMsg::ArrowMsg(id, a) => {
+                let c = rerun::log::Chunk::from_arrow_msg(&a).expect("chunk");
+                if is_blueprint(&id) {
+                    blueprint.push(c);
+                } else {
+                    chunks.push(c);
+                }
             }
             LogMsg::BlueprintActivationCommand(_) => {}
         }
     }
-    (stores, chunks)
+    (stores, chunks, blueprint)
+}
+
+/// A blueprint's view without its random id: class, name, origin and contents.
+pub type BlueprintView = (String, String, String, Vec<String>);
+
+/// The views of an `.rrd`'s blueprint, sorted, and the number of containers.
+pub fn rrd_blueprint(path: &Path) -> (Vec<BlueprintView>, usize) {
+    let (_, _, chunks) = rrd_stores(path);
+    let mut views: std::collections::BTreeMap<String, [String; 3]> = Default::default();
+    let mut contents: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    let mut containers = std::collections::BTreeSet::new();
+    let text = |c: &rerun::log::Chunk, field: &str| -> Vec<String> {
+        c.component_descriptors()
+            .filter(|d| d.component.as_str().ends_with(field))
+            .flat_map(|d| {
+                c.iter_slices::<String>(d.component)
+                    .flatten()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    for c in &chunks {
+        let e = c.entity_path().to_string();
+        if e.starts_with("/container/") {
+            containers.insert(e.clone());
+        }
+        if let Some(view) = e.strip_prefix("/view/") {
+            if let Some(id) = view.strip_suffix("/ViewContents") {
+                contents.insert(id.to_string(), text(c, ":query"));
+            } else if !view.contains('/') {
+                let v = views.entry(view.to_string()).or_default();
+                for (i, f) in [":class_identifier", ":display_name", ":space_origin"]
+                    .iter()
+                    .enumerate()
+                {
+                    if let Some(x) = text(c, f).into_iter().next() {
+                        v[i] = x;
+                    }
+                }
+            }
+        }
+    }
+    let mut out: Vec<_> = views
+        .into_iter()
+        .map(|(id, [class, name, origin])| {
+            (
+                class,
+                name,
+                origin,
+                contents.remove(&id).unwrap_or_default(),
+            )
+        })
+        .collect();
+    out.sort();
+    (out, containers.len())
 }
 
 /// A bundle's files with the timings of `metrics.json` zeroed and each `.rrd` replaced by the
@@ -559,6 +631,10 @@ fn analyze_and_replay_write_the_recording_with_rerun() {
         assert!(e.contains(want), "{want} not in {e:?}");
     }
     assert!(!e.iter().any(|x| x.starts_with("/world/trials")), "{e:?}");
+    // Without trials, the 3-D view alone.
+    let (views, _) = rrd_blueprint(&b.join("planar-grasp.rrd"));
+    assert_eq!(views.len(), 1, "{views:?}");
+    assert_eq!((views[0].0.as_str(), views[0].2.as_str()), ("3D", "/world"));
     run_ok(&[
         "replay",
         &b.join("analysis.json").display().to_string(),
@@ -573,13 +649,42 @@ fn analyze_and_replay_write_the_recording_with_rerun() {
     ]);
     let e = rrd_entities(&b.join("planar-grasp.rrd"));
     for want in [
-        "/world/trials/optimal/0",
+        "/world/trials/optimal/0/trail",
         "/world/trials/optimal/0/tcp",
-        "/world/robot/planar_link1",
-        "/world/command",
-        "/world/force",
-        "/plots/phase/optimal",
+        "/world/trials/optimal/0/robot/planar_link1",
+        "/world/trials/optimal/0/command",
+        "/world/trials/optimal/0/force",
+        "/plots/phase/optimal/0",
+        "/plots/cost/optimal/0",
     ] {
         assert!(e.contains(want), "{want} not in {e:?}");
     }
+    // The layout the viewer opens with: the 3-D view of world beside a panel per quantity.
+    let (views, containers) = rrd_blueprint(&b.join("planar-grasp.rrd"));
+    // The 3-D view's contents are written out (to leave robots out where there are several);
+    // a panel's are the SDK's default.
+    let view = |class: &str, name: &str, origin: &str| {
+        let contents = if class == "3D" {
+            "+ $origin/**"
+        } else {
+            "$origin/**"
+        };
+        (
+            class.to_string(),
+            name.to_string(),
+            origin.to_string(),
+            vec![contents.to_string()],
+        )
+    };
+    assert_eq!(
+        views,
+        [
+            view("3D", "world", "/world"),
+            view("TimeSeries", "cost", "/plots/cost"),
+            view("TimeSeries", "phase", "/plots/phase"),
+            view("TimeSeries", "stage", "/plots/stage"),
+            view("TimeSeries", "system", "/plots/system"),
+        ]
+    );
+    assert_eq!(containers, 2, "a horizontal split and the stack of panels");
 }
