@@ -249,7 +249,9 @@ def check_rrd(bundle):
                                                 .to_pylist()])
     if not tcps:
         fail(f"{rrd}: no tool centre point on sim_time")
-    late = {e: t[0] for e, (t, _) in tcps.items() if t[0] != 0}
+    def seconds(x):  # a duration timeline reads back as a timedelta
+        return x.total_seconds() if hasattr(x, "total_seconds") else x * 1e-9
+    late = {e: seconds(t[0]) for e, (t, _) in tcps.items() if seconds(t[0]) != 0}
     if late:
         fail(f"{rrd}: trials that do not start at sim_time 0: {late}")
     # The drawn robot reaches the logged tool centre point: some link's capsule of the first

@@ -42,9 +42,10 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rerun::archetypes as ar;
+use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel,
+    Spatial3DView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::log::{Chunk, ChunkId, RowId, TimeColumn};
 use rerun::{AsComponents, Color, TimePoint};
@@ -73,8 +74,8 @@ struct Writer {
 }
 
 impl Writer {
-    /// A recording with id `recording_id`, without properties or `log_time` (same content
-    /// for the same input); `path` names it in errors.
+    /// A recording with id and name `recording_id`, without the SDK's properties (their start
+    /// time) or `log_time` (same content for the same input); `path` names it in errors.
     fn new(path: &Path, recording_id: &str) -> Result<Self> {
         let err = |e: rerun::RecordingStreamError| RerunError {
             path: path.to_path_buf(),
@@ -86,12 +87,14 @@ impl Writer {
             .memory()
             .map_err(err)?;
         rec.set_log_time_enabled(false);
-        Ok(Self {
+        let mut w = Self {
             rec,
             storage: Some(storage),
             next: 0,
             path: path.to_path_buf(),
-        })
+        };
+        w.name(recording_id)?;
+        Ok(w)
     }
 
     /// A recording with id `recording_id` streamed to the viewer at `url` (also its name in
@@ -107,12 +110,22 @@ impl Writer {
                 source: Box::new(e),
             })?;
         rec.set_log_time_enabled(false);
-        Ok(Self {
+        let mut w = Self {
             rec,
             storage: None,
             next: 0,
             path,
-        })
+        };
+        w.name(recording_id)?;
+        Ok(w)
+    }
+
+    /// Names the recording `name` in the viewer (its `RecordingInfo`, static, counter ids).
+    fn name(&mut self, name: &str) -> Result<()> {
+        self.fixed(
+            "__properties",
+            rerun::RecordingInfo::update_fields().with_name(name),
+        )
     }
 
     /// The recording as `.rrd` bytes (none for a streamed one, once all is sent).
@@ -195,7 +208,8 @@ impl Writer {
 
 /// The layout of a recording: `main` (the 3-D views) on the left, three fifths of the width,
 /// and beside it one time-series panel per quantity of `plots` (`plots/<quantity>`, titled by
-/// the quantity), stacked; the time panel on `timeline`.
+/// the quantity), stacked; the time panel on `timeline`. The blueprint, selection and time
+/// panels start collapsed, so that the views fill the window (each opens with one click).
 fn layout(main: ContainerLike, plots: &[&str], timeline: &str) -> Blueprint {
     let root: ContainerLike = if plots.is_empty() {
         main
@@ -212,7 +226,13 @@ fn layout(main: ContainerLike, plots: &[&str], timeline: &str) -> Blueprint {
     Blueprint::new(root)
         .with_auto_views(false)
         .with_auto_layout(false)
-        .with_time_panel(TimePanel::new().with_timeline(timeline))
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline(timeline)
+                .with_state(PanelState::Collapsed),
+        )
 }
 
 /// A 3-D view of `origin` named `name`, without the entities under each of `hidden`.
@@ -223,6 +243,15 @@ fn view_3d(name: &str, origin: &str, hidden: &[String]) -> ContainerLike {
         .with_origin(origin)
         .with_contents(contents)
         .into()
+}
+
+/// A strategy's colour on the viewer's dark background: the figures' colour of its system, and
+/// near white for `optimal` (near black in the figures).
+fn strategy_colour(s: crate::skill::Strategy) -> Color {
+    match s {
+        crate::skill::Strategy::Optimal => Color::from_rgb(235, 235, 235),
+        crate::skill::Strategy::System(_) => colour(super::figures::strategy_colour(s)),
+    }
 }
 
 /// Names and colours the series at `entity` (a scalar plot) statically.
@@ -389,7 +418,8 @@ fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
                 ar::Ellipsoids3D::from_centers_and_half_sizes([centre], [half])
                     .with_quaternions([quat(&rot)])
                     .with_colors([c])
-                    .with_labels([label]),
+                    .with_labels([label])
+                    .with_show_labels(false),
             )?;
         } else {
             let points: Vec<[f32; 3]> = if skill.dimension == Dimension::Spatial {
@@ -412,7 +442,8 @@ fn log_stages(w: &mut Writer, skill: &Skill) -> Result<()> {
                 ar::Points3D::new(points)
                     .with_radii([0.0015f32])
                     .with_colors([c])
-                    .with_labels([label]),
+                    .with_labels([label])
+                    .with_show_labels(false),
             )?;
         }
     }
@@ -442,7 +473,8 @@ fn log_references(w: &mut Writer, skill: &Skill) -> Result<()> {
             ar::LineStrips3D::new([points.iter().map(|p| p.1).collect::<Vec<_>>()])
                 .with_colors([c])
                 .with_radii([0.002f32])
-                .with_labels([r.system.name()]),
+                .with_labels([r.system.name()])
+                .with_show_labels(false),
         )?;
         let colours = vec![c; points.len()];
         let times = phase_times(points.iter().map(|p| p.0));
@@ -779,7 +811,7 @@ fn log_trial(
         .collect();
     log_force(w, &format!("{entity}/force"), times, &force)?;
     let series = format!("{} {}", run.strategy, run.name());
-    let series_colour = colour(super::figures::strategy_colour(run.strategy));
+    let series_colour = strategy_colour(run.strategy);
     let plot = |name: &str| format!("plots/{name}/{}/{}", run.strategy, run.name());
     for q in BUNDLE_PLOTS {
         name_series(w, &plot(q), &series, series_colour)?;
@@ -1048,7 +1080,12 @@ fn log_guided_run(
     ];
     for (name, f) in scalars {
         let plot = format!("plots/{name}/{label}");
-        name_series(w, &plot, label, Color::from_rgb(40, 40, 40))?;
+        let c = if label.starts_with("compliant") {
+            Color::from_rgb(255, 127, 14)
+        } else {
+            Color::from_rgb(31, 119, 180)
+        };
+        name_series(w, &plot, label, c)?;
         let values = run.samples.iter().map(|s| Some(f(s)));
         log_scalars(w, &plot, &t, values)?;
     }
@@ -1285,7 +1322,7 @@ impl Live {
         self.with(|s| {
             for c in counts.iter().filter(|c| c.trials > 0) {
                 let entity = format!("sweep/{analysis}/{}", c.strategy);
-                let colour = colour(super::figures::strategy_colour(c.strategy));
+                let colour = strategy_colour(c.strategy);
                 name_series(&mut s.w, &entity, &c.strategy.to_string(), colour)?;
                 let rate = c.successes as f64 / c.trials as f64;
                 let times = TimeColumn::new_sequence("cell", [cell as i64]);
