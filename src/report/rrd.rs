@@ -1118,10 +1118,15 @@ impl LiveViewer {
     }
 
     /// Starts the `rerun` viewer found on `PATH` on the default port (unless something listens
-    /// there already) and waits until it listens.
+    /// there already) and waits until it listens (the SDK's `wait_for_bind`).
     pub fn spawn() -> Result<Self> {
         let viewer = Self::parse(Self::DEFAULT_URL)?;
-        rerun::spawn(&rerun::SpawnOptions::default()).map_err(|e| RerunError {
+        let options = rerun::SpawnOptions {
+            wait_for_bind: true,
+            hide_welcome_screen: true,
+            ..rerun::SpawnOptions::default()
+        };
+        rerun::spawn(&options).map_err(|e| RerunError {
             path: PathBuf::from("rerun"),
             source: Box::new(e),
         })?;

@@ -61,3 +61,27 @@ fn without_a_viewer_listening_the_work_goes_on_with_one_warning() {
     assert!(out.join("planar-grasp.rrd").is_file());
     assert!(out.join("tables/trials.csv").is_file());
 }
+
+#[test]
+fn spawn_without_a_viewer_on_path_warns_once_and_goes_on() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let empty = tmp.path().join("bin");
+    std::fs::create_dir(&empty).expect("mkdir");
+    let out = tmp.path().join("out");
+    let analysis = root().join("analyses/planar-grasp.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_geomimic"))
+        .args([
+            "analyze",
+            &analysis.display().to_string(),
+            "--out",
+            &out.display().to_string(),
+            "--spawn",
+        ])
+        .env("PATH", &empty)
+        .output()
+        .expect("run geomimic");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    assert_eq!(e.matches("warning:").count(), 1, "{e}");
+    assert!(out.join("planar-grasp/analysis.json").is_file());
+}
