@@ -10,7 +10,11 @@ ids differ), and a blueprint must have arrived. Prints the numbers; exits 1 on t
 difference.
 """
 import sys
+import warnings
 from collections import Counter
+
+# A receiver's file has no footer (it is written as the stream arrives); the reader says so.
+warnings.filterwarnings("ignore", message="RRD file has no footer")
 
 
 def fail(msg):

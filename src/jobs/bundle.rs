@@ -299,11 +299,8 @@ fn analyse_and_replay<'a>(
     let live = job
         .live
         .as_ref()
-        .map(|v| v.recording(&skill.name))
+        .map(|v| v.bundle(&skill, &takes))
         .transpose()?;
-    if let Some(l) = &live {
-        l.skill(&skill, &takes, true)?;
-    }
     let hashes = metrics::recording_hashes(&recordings)?;
     let read_and_analyse = t0.elapsed().as_secs_f64();
     let mut files = write_analysis(job, &dir, &skill, &takes)?;

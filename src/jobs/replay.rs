@@ -199,11 +199,8 @@ pub fn replay(job: &ReplayJob, progress: &dyn Progress) -> Result<Vec<SweepOutco
         let live = job
             .live
             .as_ref()
-            .map(|v| v.recording(&skill.name))
+            .map(|v| v.bundle(skill, takes))
             .transpose()?;
-        if let Some(l) = &live {
-            l.skill(skill, takes, true)?;
-        }
         let outputs = Outputs {
             record: job.record,
             force: job.force,

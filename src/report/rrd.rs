@@ -1152,6 +1152,14 @@ impl LiveViewer {
         })
     }
 
+    /// A bundle's recording streamed to the viewer, its skill sent at once ([`Live::skill`],
+    /// with the panels of the trials to come).
+    pub fn bundle(&self, skill: &Skill, takes: &[TakeData]) -> Result<Live> {
+        let live = self.recording(&skill.name)?;
+        live.skill(skill, takes, true)?;
+        Ok(live)
+    }
+
     /// A new recording with id `recording_id` (a bundle's name) streamed to the viewer.
     pub fn recording(&self, recording_id: &str) -> Result<Live> {
         Ok(Live {
