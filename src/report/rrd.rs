@@ -1165,6 +1165,7 @@ impl LiveViewer {
         Ok(Live {
             state: std::sync::Mutex::new(LiveState {
                 w: Writer::live(&self.url, recording_id)?,
+                lost: false,
                 frames: None,
                 placement: None,
             }),
@@ -1189,6 +1190,8 @@ impl std::fmt::Debug for Live {
 
 struct LiveState {
     w: Writer,
+    /// Whether the stream was lost (nothing more is sent).
+    lost: bool,
     /// The robot's links, from the first trial.
     frames: Option<LinkFrames>,
     /// The pose of `world/object` (the first trial's placement).
@@ -1196,12 +1199,30 @@ struct LiveState {
 }
 
 impl Live {
-    fn with<T>(&self, f: impl FnOnce(&mut LiveState) -> Result<T>) -> Result<T> {
+    /// Runs `f` on the stream unless it was lost. A failure (the viewer went away: the SDK
+    /// gives up a flush after 5 s without a connection) loses the stream with one warning on
+    /// standard error, and the work goes on: streaming never fails a job.
+    fn with(&self, f: impl FnOnce(&mut LiveState) -> Result<()>) -> Result<()> {
         let mut state = self
             .state
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner);
-        f(&mut state)
+        if state.lost {
+            return Ok(());
+        }
+        if let Err(e) = f(&mut state) {
+            state.lost = true;
+            eprintln!("warning: {e}; going on without streaming");
+        }
+        Ok(())
+    }
+
+    /// Runs `f` (the last part), then sends everything ([`Self::with`]'s rules).
+    fn end(self, f: impl FnOnce(&mut LiveState) -> Result<()>) -> Result<()> {
+        self.with(|s| {
+            f(s)?;
+            s.w.rec.flush_blocking().map_err(|e| s.w.error(e))
+        })
     }
 
     /// The skill's part of a bundle's recording: the blueprint (with the panels of the trials
@@ -1247,6 +1268,7 @@ impl Live {
                 w,
                 frames,
                 placement,
+                ..
             } = s;
             let Some(frames) = frames.as_ref() else {
                 return Ok(());
@@ -1298,12 +1320,7 @@ impl Live {
     /// The end of a guide: the file's blueprint for the runs labelled `labels`, and
     /// everything sent.
     pub fn finish_guide<'a>(self, labels: impl Iterator<Item = &'a str>) -> Result<()> {
-        let mut s = self
-            .state
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        s.w.blueprint(&guide_blueprint(labels))?;
-        s.w.finish().map(|_| ())
+        self.end(|s| s.w.blueprint(&guide_blueprint(labels)))
     }
 
     /// A sweep's layout: one panel per analysis of `analyses` (`sweep/<analysis>`, its
@@ -1351,23 +1368,18 @@ impl Live {
 
     /// Everything sent.
     pub fn finish(self) -> Result<()> {
-        let s = self
-            .state
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        s.w.finish().map(|_| ())
+        self.end(|_| Ok(()))
     }
 
     /// The end of a bundle: the file's blueprint for its recorded `runs` (the robot of the
     /// first only), and everything sent.
     pub fn finish_bundle(self, runs: &[RecordedRun]) -> Result<()> {
-        let mut s = self
-            .state
-            .into_inner()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if !runs.is_empty() {
-            s.w.blueprint(&bundle_blueprint(runs))?;
-        }
-        s.w.finish().map(|_| ())
+        self.end(|s| {
+            if runs.is_empty() {
+                Ok(())
+            } else {
+                s.w.blueprint(&bundle_blueprint(runs))
+            }
+        })
     }
 }

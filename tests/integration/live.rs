@@ -85,3 +85,40 @@ fn spawn_without_a_viewer_on_path_warns_once_and_goes_on() {
     assert_eq!(e.matches("warning:").count(), 1, "{e}");
     assert!(out.join("planar-grasp/analysis.json").is_file());
 }
+
+#[test]
+fn a_viewer_that_goes_away_loses_the_stream_with_one_warning_not_the_work() {
+    // Something accepts TCP connections and closes them at once: it listens, but no gRPC
+    // arrives. The SDK gives up after 5 s; the replay goes on and writes everything.
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let port = listener.local_addr().expect("addr").port();
+    std::thread::spawn(move || {
+        for s in listener.incoming() {
+            drop(s);
+        }
+    });
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let analysis = root().join("analyses/planar-grasp.toml");
+    let out = tmp.path().join("bundle");
+    let o = geomimic(&[
+        "replay",
+        &analysis.display().to_string(),
+        "--trials",
+        "2",
+        "--strategies",
+        "optimal",
+        "--record",
+        "all",
+        "--out",
+        &out.display().to_string(),
+        "--rerun",
+        "--connect",
+        &format!("rerun+http://127.0.0.1:{port}/proxy"),
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    assert_eq!(e.matches("warning:").count(), 1, "{e}");
+    assert!(e.contains("going on without streaming"), "{e}");
+    assert!(out.join("planar-grasp.rrd").is_file());
+    assert!(out.join("runs/optimal/trial-1.mcap").is_file());
+}
