@@ -263,7 +263,6 @@ fn frames(skills: &[&Skill]) -> Vec<String> {
         .collect()
 }
 
-/// Every trial, guided and compliant, in parallel; in trial order.
 /// The labels of the recorded runs of `trials` trials: `guided/<k>` and `compliant/<k>` of each
 /// recorded `k`, in trial order.
 fn recorded_labels(job: &GuideJob, trials: usize) -> Vec<String> {
@@ -273,7 +272,7 @@ fn recorded_labels(job: &GuideJob, trials: usize) -> Vec<String> {
         .collect()
 }
 
-/// Runs the trials in parallel (each with the guides and without); a recorded one is streamed
+/// Every trial, guided and compliant, in parallel; in trial order. A recorded one is streamed
 /// to `live` (with the robot) as it ends.
 fn run_trials(
     job: &GuideJob,
