@@ -161,7 +161,8 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
 /// `--connect [URL]` and `--spawn`: stream the recordings to a Rerun viewer while the work runs.
 #[derive(Debug, clap::Args)]
 pub struct LiveArgs {
-    /// Stream the recordings to a running Rerun viewer or server while the work runs.
+    /// Stream the recordings to a running Rerun viewer or server while the work runs
+    /// (without URL: rerun+http://127.0.0.1:9876/proxy, where `rerun` listens).
     #[arg(
         long,
         value_name = "URL",
