@@ -139,13 +139,7 @@ fn read_topic(file: &Path, topic: &str) -> Result<Exported> {
         rows.push(row);
         Ok(())
     })?;
-    if let Some(w) = s.warnings.first() {
-        return Err(McapError::Damaged {
-            path: file.to_path_buf(),
-            message: w.clone(),
-        }
-        .into());
-    }
+    let s = s.undamaged()?;
     if n == 0 {
         let mut found: Vec<String> = s.channels.values().map(|c| c.topic.clone()).collect();
         found.sort();

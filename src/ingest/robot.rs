@@ -103,13 +103,7 @@ fn read_bag(file: &Path, chain: &Chain, topic: Option<&str>) -> Result<Samples> 
 fn joint_state_topic(file: &Path, topic: Option<&str>) -> Result<String> {
     // First pass over the channels: which JointState topics are there?
     let probe = scan(file, |_| Ok(()))?;
-    if let Some(w) = probe.warnings.first() {
-        return Err(McapError::Damaged {
-            path: file.to_path_buf(),
-            message: w.clone(),
-        }
-        .into());
-    }
+    let probe = probe.undamaged()?;
     let topics: Vec<&str> = probe
         .channels
         .values()
@@ -204,13 +198,7 @@ fn read_joint_states(file: &Path, chain: &Chain, chosen: &str) -> Result<Samples
         s.dq.push(dq);
         Ok(())
     })?;
-    if let Some(w) = result.warnings.first() {
-        return Err(McapError::Damaged {
-            path: file.to_path_buf(),
-            message: w.clone(),
-        }
-        .into());
-    }
+    result.undamaged()?;
     if s.times.is_empty() {
         return Err(TableError::NoRows {
             path: file.to_path_buf(),

@@ -326,6 +326,19 @@ enum Flow {
 }
 
 impl Scan {
+    /// The scan of an undamaged file, or [`McapError::Damaged`] naming the file and its first
+    /// damage (for readers that refuse a partial file instead of using what came before).
+    pub fn undamaged(self) -> Result<Self> {
+        match self.warnings.first() {
+            Some(w) => Err(McapError::Damaged {
+                path: self.path.clone(),
+                message: w.clone(),
+            }
+            .into()),
+            None => Ok(self),
+        }
+    }
+
     /// Parses one record and folds it in; damage is a warning naming `offset` and stops.
     fn on_record<F>(
         &mut self,

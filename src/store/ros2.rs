@@ -162,13 +162,7 @@ fn read(file: &Path) -> Result<(Read, super::Scan)> {
         }
         Ok(())
     })?;
-    if let Some(w) = scanned.warnings.first() {
-        return Err(McapError::Damaged {
-            path: file.to_path_buf(),
-            message: w.clone(),
-        }
-        .into());
-    }
+    let scanned = scanned.undamaged()?;
     Ok((r, scanned))
 }
 
