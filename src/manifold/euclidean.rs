@@ -85,6 +85,10 @@ impl Manifold for Euclidean {
         let mut total = 0.0;
         for (i, row) in data.chunks_exact(stride).enumerate() {
             let w = weight(weights, i);
+            if w == 0.0 {
+                // Adds nothing: the sums are the same bit for bit.
+                continue;
+            }
             total += w;
             for (o, x) in out.iter_mut().zip(&row[offset..offset + self.d]) {
                 *o += w * x;

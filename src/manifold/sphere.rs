@@ -466,6 +466,10 @@ pub(super) fn extrinsic_sphere_mean(
     for (i, row) in data.chunks_exact(stride).enumerate() {
         let x = &row[offset..offset + n];
         let mut w = weight(weights, i);
+        if w == 0.0 {
+            // Adds nothing (0 x is a zero, and x + 0 = x): the sums are the same bit for bit.
+            continue;
+        }
         total += w.abs();
         if align && dot(first, x) < 0.0 {
             w = -w;

@@ -161,7 +161,17 @@ pub fn log_sum_exp(a: &[f64]) -> f64 {
     if !m.is_finite() {
         return m;
     }
-    m + a.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+    m + a.iter().map(|v| exp_or_zero(v - m)).sum::<f64>().ln()
+}
+
+/// `exp(x)`, with the libm call skipped where its result is 0: below `ln(2^-1075) = -745.13...`
+/// every exponential rounds to `+0` (half the smallest subnormal), so the value is the same bit
+/// for bit. In the E-steps about half the responsibilities are such zeros.
+#[inline]
+pub fn exp_or_zero(x: f64) -> f64 {
+    /// Below this every `exp` is `+0` (a margin under `ln(2^-1075)`).
+    const UNDERFLOW: f64 = -746.0;
+    if x < UNDERFLOW { 0.0 } else { x.exp() }
 }
 
 impl Gmm {
@@ -205,7 +215,7 @@ impl Gmm {
             let lse = log_sum_exp(&buf);
             ll += lse;
             for k in 0..self.len() {
-                lj[(i, k)] = (lj[(i, k)] - lse).exp();
+                lj[(i, k)] = exp_or_zero(lj[(i, k)] - lse);
             }
         }
         Ok((lj, ll))

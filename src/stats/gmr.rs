@@ -20,13 +20,15 @@ use serde::Serialize;
 
 use crate::manifold::{KnownManifold, LOG_BLOCK, Manifold, Points};
 use crate::stats::gaussian::{MeanLayout, frechet_mean_known};
-use crate::stats::gmm::{EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, factors, log_sum_exp};
+use crate::stats::gmm::{
+    EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, exp_or_zero, factors, log_sum_exp,
+};
 use crate::stats::mean::MeanSettings;
 
 /// Normalised weights from log-weights.
 fn normalise(log_w: &[f64]) -> Vec<f64> {
     let lse = log_sum_exp(log_w);
-    log_w.iter().map(|v| (v - lse).exp()).collect()
+    log_w.iter().map(|v| exp_or_zero(v - lse)).collect()
 }
 
 /// Euclidean GMR: the conditional mean and covariance of the last `d - n_in` dimensions given
@@ -225,7 +227,7 @@ impl RiemannianGmm {
             let lse = log_sum_exp(&lj);
             ll += lse;
             for c in 0..k {
-                r[(i, c)] = (lj[c] - lse).exp();
+                r[(i, c)] = exp_or_zero(lj[c] - lse);
             }
         }
         Ok((r, ll))

@@ -587,3 +587,64 @@ proptest::proptest! {
         proptest::prop_assert!((a - b).abs() <= 2.0 * f64::EPSILON * b.abs().max(f64::MIN_POSITIVE), "{y} {x}: {a} vs {b}");
     }
 }
+
+proptest::proptest! {
+    /// `exp_or_zero` is libm's `exp`, bit for bit, on both sides of the underflow threshold
+    /// where it skips the call (libm's own value is the independent source).
+    #[test]
+    fn exp_or_zero_is_exp(x in -800.0f64..20.0, tiny in -1.0f64..1.0) {
+        for v in [x, -745.1332191019412 + tiny * 1e-3, -746.0 + tiny, -708.4 + tiny] {
+            proptest::prop_assert_eq!(
+                geomimic::stats::exp_or_zero(v).to_bits(),
+                v.exp().to_bits(),
+                "{}",
+                v
+            );
+        }
+    }
+}
+
+/// A weighted mean whose weights are 0 in long runs (as the EM's responsibilities are: the
+/// M-step skips such blocks) is the unweighted mean of the points that have weight, on each
+/// sphere and on the quaternions, with runs shorter and longer than a block, at the start, in the
+/// middle and at the end.
+#[test]
+fn a_mean_with_runs_of_zero_weight_is_the_mean_of_the_weighted_points() {
+    let mut rng = Rng::new(23);
+    for m in [
+        KnownManifold::sphere(1),
+        KnownManifold::sphere(2),
+        KnownManifold::quaternion(),
+    ] {
+        let centre = normalized(
+            &(0..m.ambient_dim())
+                .map(|k| 2.0 - k as f64)
+                .collect::<Vec<_>>(),
+        );
+        let pts = cloud(&m, &centre, 1_000, 0.4, &mut rng);
+        // Weight 1 on [0, 3), [40, 45), [300, 333), [600, 601) and [990, 1000), 0 elsewhere.
+        let kept = |i: usize| {
+            [(0, 3), (40, 45), (300, 333), (600, 601), (990, 1000)]
+                .iter()
+                .any(|&(a, b)| (a..b).contains(&i))
+        };
+        let w: Vec<f64> = (0..pts.len())
+            .map(|i| f64::from(u8::from(kept(i))))
+            .collect();
+        let mut sub = Points::new(m.ambient_dim());
+        for (i, x) in pts.iter().enumerate() {
+            if kept(i) {
+                sub.push(x).expect("length");
+            }
+        }
+        let weighted = RiemannianGaussian::fit(&m, &pts, Some(&w), &MeanSettings::default())
+            .expect("fit")
+            .mean;
+        let plain = RiemannianGaussian::fit(&m, &sub, None, &MeanSettings::default())
+            .expect("fit")
+            .mean;
+        assert_eq!(weighted.status, MeanStatus::Converged, "{m:?}");
+        let d = m.dist(&weighted.mean, &plain.mean);
+        assert!(d < 1e-12, "{m:?}: {d}");
+    }
+}
