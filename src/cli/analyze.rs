@@ -184,6 +184,22 @@ fn run_one(
             cells[6]
         )?;
     }
+    let unsettled: Vec<String> = analysis
+        .references
+        .iter()
+        .filter_map(|r| {
+            let em = r.em.as_ref()?;
+            (em.status != geomimic::stats::EmStatus::Converged)
+                .then(|| format!("{} ({} iterations)", r.system.name(), em.iterations))
+        })
+        .collect();
+    if !unsettled.is_empty() {
+        writeln!(
+            o,
+            "references whose EM did not settle (each is regressed from its last iterate): {}",
+            unsettled.join(", ")
+        )?;
+    }
     writeln!(o, "{}", out.display())?;
     for f in figures.iter().chain(&rrd) {
         writeln!(o, "{}", f.display())?;

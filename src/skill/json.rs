@@ -8,7 +8,8 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::model::{
-    Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm,
+    Assignment, Precision, Reference, ReferenceEm, Skill, Stage, StageCandidate, StageFit,
+    StagingGmm,
 };
 use crate::coords::{Dimension, Pose3, System};
 use crate::error::{Error, Result};
@@ -73,6 +74,18 @@ struct ReferenceJson {
     phase: Vec<f64>,
     mean: Rows,
     covariance: Vec<Rows>,
+    /// Absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    em: Option<ReferenceEmJson>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReferenceEmJson {
+    status: EmStatus,
+    iterations: usize,
+    log_likelihood: f64,
+    history: Vec<f64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -244,6 +257,12 @@ impl Skill {
                             phase: r.phase.clone(),
                             mean: r.mean.iter().map(|m| m.iter().copied().collect()).collect(),
                             covariance: r.covariance.iter().map(rows).collect(),
+                            em: r.em.as_ref().map(|e| ReferenceEmJson {
+                                status: e.status,
+                                iterations: e.iterations,
+                                log_likelihood: e.log_likelihood,
+                                history: e.history.clone(),
+                            }),
                         },
                     )
                 })
@@ -441,6 +460,32 @@ fn read_gmm(g: &GmmJson, stages: usize) -> Result<Gmm> {
     Ok(gmm)
 }
 
+/// A reference's EM record, checked: one log-likelihood per iteration and the start, the last
+/// the record's.
+fn read_reference_em(name: &str, e: ReferenceEmJson) -> Result<ReferenceEm> {
+    let field = format!("references.{name}.em");
+    if e.history.len() != e.iterations + 1 || e.history.last() != Some(&e.log_likelihood) {
+        return Err(malformed(
+            &field,
+            format!(
+                "{} iterations need {} log-likelihoods, the last the record's, got {}",
+                e.iterations,
+                e.iterations + 1,
+                e.history.len()
+            ),
+        ));
+    }
+    if e.history.iter().any(|v| !v.is_finite()) || !e.log_likelihood.is_finite() {
+        return Err(malformed(&field, "log-likelihoods must be finite".into()));
+    }
+    Ok(ReferenceEm {
+        status: e.status,
+        iterations: e.iterations,
+        log_likelihood: e.log_likelihood,
+        history: e.history,
+    })
+}
+
 /// Each candidate system's reference over phase, in reporting order (as the analysis made
 /// them).
 fn read_references(
@@ -471,6 +516,7 @@ fn read_references(
                 .enumerate()
                 .map(|(i, c)| matrix(&format!("references.{name}.covariance[{i}]"), c))
                 .collect::<Result<_>>()?,
+            em: r.em.map(|e| read_reference_em(&name, e)).transpose()?,
             phase: r.phase,
         });
     }

@@ -54,8 +54,8 @@ mod pipeline;
 pub mod settings;
 
 pub use model::{
-    Assignment, DO_NOT_MATTER_VARIANCE, Precision, Reference, Skill, Stage, StageCandidate,
-    StageFit, StagingGmm, Strategy, Target, stage_precision,
+    Assignment, DO_NOT_MATTER_VARIANCE, Precision, Reference, ReferenceEm, Skill, Stage,
+    StageCandidate, StageFit, StagingGmm, Strategy, Target, stage_precision,
 };
 pub use pipeline::{TakeData, analyze, analyze_takes, phases, planar};
 pub use settings::{AnalysisSettings, Staging};

@@ -108,6 +108,26 @@ pub struct Reference {
     pub mean: Vec<DVector<f64>>,
     /// The GMR covariance at each grid phase (tangent coordinates at the mean).
     pub covariance: Vec<DMatrix<f64>>,
+    /// How the EM of the GMM it is regressed from ended; `None` in an `analysis.json` written
+    /// before it was recorded.
+    pub em: Option<ReferenceEm>,
+}
+
+/// How the EM of a reference's GMM over `[phase, pose]` ended
+/// ([`crate::stats::fit_riemannian_gmm`]; the reference is regressed from its last iterate).
+/// Where the stage's points spread round a circle or over several orientations the EM need not
+/// settle: on the bundled chips can the cylindrical-z fit alternates between two mixtures
+/// about 75 nats apart from iteration 28 to the limit of 200.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceEm {
+    /// `converged` (the log-likelihood settled) or `max_iterations`.
+    pub status: EmStatus,
+    /// Iterations run.
+    pub iterations: usize,
+    /// The last iterate's log-likelihood (eq. 8's tangent-space densities).
+    pub log_likelihood: f64,
+    /// The log-likelihood after the start and every iteration.
+    pub history: Vec<f64>,
 }
 
 /// The precision of the `optimal` strategy on the phase grid, and the stage responsibilities.

@@ -7,8 +7,8 @@ use std::path::Path;
 use nalgebra::DMatrix;
 
 use super::model::{
-    Assignment, Precision, Reference, Skill, Stage, StageCandidate, StageFit, StagingGmm, argmax,
-    blend, responsibilities, stage_precision,
+    Assignment, Precision, Reference, ReferenceEm, Skill, Stage, StageCandidate, StageFit,
+    StagingGmm, argmax, blend, responsibilities, stage_precision,
 };
 use super::settings::{AnalysisSettings, Staging};
 use crate::coords::{Dimension, Pose2, Pose3, PoseSet, System};
@@ -324,6 +324,12 @@ fn reference(
         phase: grid.to_vec(),
         mean: Vec::with_capacity(grid.len()),
         covariance: Vec::with_capacity(grid.len()),
+        em: Some(ReferenceEm {
+            status: fit.status,
+            iterations: fit.iterations,
+            log_likelihood: fit.log_likelihood,
+            history: fit.history.clone(),
+        }),
     };
     for &t in grid {
         let p = fit.gmm.regress(t, &MeanSettings::default())?;

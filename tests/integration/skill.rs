@@ -98,6 +98,48 @@ fn analysis_json_round_trips_to_the_same_bytes() {
     assert_eq!(written, bytes);
 }
 
+/// Each reference records how its EM ended, and the record says the truth: a status
+/// `converged` only where the last change of the log-likelihood is within the tolerance
+/// (`1e-10` relative, `GmmSettings`' default), `max_iterations` with 200 iterations otherwise,
+/// one log-likelihood per iteration and the start, the last the fit's. On the chips can the
+/// cylindrical-z EM never settles: from iteration 28 it alternates between two mixtures, so over
+/// its last 50 iterations the log-likelihood goes down about as often as up, by tens of nats.
+#[test]
+fn references_record_how_their_em_ended() {
+    let skill = chips_can();
+    assert_eq!(skill.references.len(), 5);
+    for r in &skill.references {
+        let em = r.em.as_ref().expect("recorded");
+        let name = r.system.name();
+        let h = &em.history;
+        assert_eq!(h.len(), em.iterations + 1, "{name}");
+        assert_eq!(h.last(), Some(&em.log_likelihood), "{name}");
+        let settled = (h[h.len() - 1] - h[h.len() - 2]).abs() <= 1e-10 * h[h.len() - 2].abs();
+        match em.status {
+            geomimic::stats::EmStatus::Converged => assert!(settled, "{name}"),
+            geomimic::stats::EmStatus::MaxIterations => {
+                assert_eq!(em.iterations, 200, "{name}");
+            }
+            s => panic!("{name}: {s:?}"),
+        }
+    }
+    let z = skill
+        .references
+        .iter()
+        .find(|r| r.system == System::Cylindrical(Axis::Z))
+        .and_then(|r| r.em.as_ref())
+        .expect("cylindrical-z");
+    assert_eq!(z.status, geomimic::stats::EmStatus::MaxIterations);
+    let tail = &z.history[z.history.len() - 50..];
+    let downs = tail.windows(2).filter(|w| w[1] < w[0]).count();
+    assert!((15..=35).contains(&downs), "{downs} decreases");
+    let swing = tail
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(swing > 10.0, "largest change {swing}");
+}
+
 #[test]
 fn malformed_analysis_json_names_the_field() {
     let skill = chips_can();
@@ -111,6 +153,26 @@ fn malformed_analysis_json_names_the_field() {
             if p.as_path() == std::path::Path::new("a.json") && field.starts_with("stages[1].candidates[0]")),
         "{e:?}"
     );
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    v["references"]["spherical"]["em"]["history"] = serde_json::json!([1.0, 2.0]);
+    let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
+        .expect_err("a history that is not the iterations'");
+    assert!(
+        matches!(&e, geomimic::Error::MalformedSkill { field, .. } if field == "references.spherical.em"),
+        "{e:?}"
+    );
+    // A file written before the EM was recorded still reads, without the record.
+    let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
+    for r in v["references"]
+        .as_object_mut()
+        .expect("references")
+        .values_mut()
+    {
+        r.as_object_mut().expect("reference").remove("em");
+    }
+    let old = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
+        .expect("an analysis.json without EM records");
+    assert!(old.references.iter().all(|r| r.em.is_none()));
     let mut v: serde_json::Value = serde_json::from_str(&text).expect("json");
     v["stages"][0]["selected"] = serde_json::json!("conical");
     let e = Skill::from_json(v.to_string().as_bytes(), std::path::Path::new("a.json"))
