@@ -51,6 +51,7 @@ impl Manifold for Euclidean {
     }
 
     /// The standard basis: coordinates are the vector itself.
+    #[inline]
     fn to_coords_into(&self, _base: &[f64], v: &[f64], out: &mut [f64]) {
         out.copy_from_slice(v);
     }

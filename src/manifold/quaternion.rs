@@ -76,6 +76,7 @@ impl Manifold for UnitQuaternions {
         }
     }
 
+    #[inline]
     fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
         for (o, b) in out.iter_mut().zip(basis(base)) {
             *o = dot(&b, v);

@@ -403,6 +403,7 @@ impl Manifold for Sphere {
         }
     }
 
+    #[inline]
     fn to_coords_into(&self, base: &[f64], v: &[f64], out: &mut [f64]) {
         if self.d == 1 {
             out[0] = -base[1] * v[0] + base[0] * v[1];
