@@ -117,7 +117,7 @@ pub struct Reference {
 /// ([`crate::stats::fit_riemannian_gmm`]; the reference is regressed from its last iterate).
 /// Where the stage's points spread round a circle or over several orientations the EM need not
 /// settle: on the bundled chips can the cylindrical-z fit alternates between two mixtures
-/// about 75 nats apart from iteration 28 to the limit of 200.
+/// about 38 nats apart from iteration 28 to the limit of 200.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferenceEm {
     /// `converged` (the log-likelihood settled) or `max_iterations`.

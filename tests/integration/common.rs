@@ -225,3 +225,12 @@ pub fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     out.sort();
     out
 }
+
+/// The MCAP recording a command wrote into `dir` (`ingest robot --out DIR`).
+pub fn the_recording_in(dir: &Path) -> PathBuf {
+    std::fs::read_dir(dir)
+        .expect("read_dir")
+        .map(|e| e.expect("entry").path())
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .expect("a recording")
+}

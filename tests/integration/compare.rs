@@ -405,11 +405,7 @@ fn a_real_robot_run_ingested_from_csv_compares_with_its_replay() {
         "--out",
         &robot.display().to_string(),
     ]);
-    let run = std::fs::read_dir(&robot)
-        .expect("read_dir")
-        .map(|e| e.expect("entry").path())
-        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
-        .expect("the ingested run");
+    let run = crate::common::the_recording_in(&robot);
     let (code, out, err) = compare(&[
         &replay.display().to_string(),
         &run.display().to_string(),

@@ -197,11 +197,7 @@ fn a_replay_run_exports_as_a_ros2_bag_and_ingests_back() {
         "--out",
         &back.display().to_string(),
     ]);
-    let file = std::fs::read_dir(&back)
-        .expect("out")
-        .map(|e| e.expect("entry").path())
-        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
-        .expect("one recording");
+    let file = crate::common::the_recording_in(&back);
     let again = messages(&file, "/robot/joint_states");
     assert_eq!(again.len(), json.len());
     for ((t, a), (u, b)) in json.iter().zip(&again) {
