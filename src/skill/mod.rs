@@ -58,4 +58,4 @@ pub use model::{
     StageCandidate, StageFit, StagingGmm, Strategy, Target, stage_precision,
 };
 pub use pipeline::{TakeData, analyze, analyze_takes, phases, planar};
-pub use settings::{AnalysisSettings, Staging};
+pub use settings::{AnalysisSettings, ReferenceEmSettings, Staging};

@@ -311,12 +311,7 @@ fn reference(
         &manifold,
         &s.phase,
         &points,
-        &GmmSettings {
-            components: settings.reference_component_count(),
-            regularization: settings.regularization,
-            seed: settings.seed,
-            ..GmmSettings::default()
-        },
+        &settings.reference_gmm_settings(),
         &MeanSettings::default(),
     )?;
     let mut r = Reference {

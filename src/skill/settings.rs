@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::coords::System;
 use crate::select::Criterion;
+use crate::stats::GmmSettings;
 
 /// How the samples are segmented into stages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -93,6 +94,34 @@ pub struct AnalysisSettings {
     /// rim at phase 1, where the demonstrations all end on it).
     #[serde(default)]
     pub reference_components: Option<usize>,
+    /// How long each reference's EM may run. Default (`None`): at most 200 iterations, stopped
+    /// when the log-likelihood's relative change is at most 1e-10 ([`GmmSettings`]'s defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_em: Option<ReferenceEmSettings>,
+}
+
+/// The stopping rule of the references' EM (`[reference_em]` in an analysis file). Where the
+/// stages' points spread round a circle or over several orientations the EM need not settle and
+/// runs to its limit (`analyze` names those references); pbdlib's `EM_GMM` stops at 100
+/// iterations or when the average log-likelihood changes by less than 1e-4.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReferenceEmSettings {
+    /// The most iterations. Default 200.
+    pub max_iterations: usize,
+    /// Also stop when the average log-likelihood per sample changes by at most this (after 5
+    /// iterations; [`GmmSettings::average_tolerance`]). Default `None`.
+    pub average_tolerance: Option<f64>,
+}
+
+impl Default for ReferenceEmSettings {
+    fn default() -> Self {
+        let gmm = GmmSettings::default();
+        Self {
+            max_iterations: gmm.max_iterations,
+            average_tolerance: gmm.average_tolerance,
+        }
+    }
 }
 
 impl AnalysisSettings {
@@ -109,6 +138,7 @@ impl AnalysisSettings {
             seed: 0,
             reference_points: DEFAULT_REFERENCE_POINTS,
             reference_components: None,
+            reference_em: None,
         }
     }
 
@@ -160,6 +190,36 @@ impl AnalysisSettings {
         if self.reference_components == Some(0) {
             return bad("reference_components", "must be at least 1".into());
         }
-        Ok(())
+        self.reference_gmm_settings()
+            .validate()
+            .map_err(|e| match e {
+                Error::Settings(SettingsError::Invalid { field, reason }) => {
+                    SettingsError::Invalid {
+                        field: match field {
+                            "max_iterations" => "reference_em.max_iterations",
+                            "average_tolerance" => "reference_em.average_tolerance",
+                            other => other,
+                        },
+                        reason,
+                    }
+                    .into()
+                }
+                other => other,
+            })
+    }
+
+    /// The EM settings of each system's reference GMM: twice the stages' components (or
+    /// `reference_components`), this analysis's regularisation and seed, and `reference_em`'s
+    /// stopping rule.
+    pub fn reference_gmm_settings(&self) -> GmmSettings {
+        let em = self.reference_em.unwrap_or_default();
+        GmmSettings {
+            components: self.reference_component_count(),
+            regularization: self.regularization,
+            seed: self.seed,
+            max_iterations: em.max_iterations,
+            average_tolerance: em.average_tolerance,
+            ..GmmSettings::default()
+        }
     }
 }

@@ -6,7 +6,9 @@
 //! is exponentiated before normalising) and the log-likelihood `sum_i LSE_k ln p_ik`.
 //! M-step: `N_k = sum_i r_ik`, `pi_k = N_k / n`, `mu_k = sum_i r_ik x_i / N_k`,
 //! `Sigma_k = sum_i r_ik (x_i - mu_k)(x_i - mu_k)^T / N_k + lambda I`.
-//! The iteration stops when the relative change of the log-likelihood is below the tolerance.
+//! The iteration stops when the relative change of the log-likelihood is below the tolerance
+//! or, with an average tolerance, when the average log-likelihood per sample changes by less
+//! than it ([`GmmSettings::settled`]).
 //! A component that loses all its samples keeps its previous mean and covariance, and its weight
 //! is floored at `f64::MIN_POSITIVE` so that its logarithm stays finite.
 
@@ -42,7 +44,16 @@ pub struct GmmSettings {
     pub init: GmmInit,
     /// Seed for k-means++. Default 0.
     pub seed: u64,
+    /// Also stop when `|LL_t - LL_(t-1)| / n <= average_tolerance` (the average log-likelihood
+    /// per sample settled), after at least [`MIN_ITERATIONS_AVERAGE`] iterations: pbdlib's
+    /// `EM_GMM` rule (1e-4, 5 to 100 iterations), which takes the change's sign where this
+    /// takes its size. Default `None` (only the relative tolerance).
+    pub average_tolerance: Option<f64>,
 }
+
+/// The iterations an EM runs before [`GmmSettings::average_tolerance`] may stop it (pbdlib's
+/// `nbMinSteps`).
+pub const MIN_ITERATIONS_AVERAGE: usize = 5;
 
 impl Default for GmmSettings {
     fn default() -> Self {
@@ -53,6 +64,7 @@ impl Default for GmmSettings {
             regularization: 1e-8,
             init: GmmInit::TimeBased,
             seed: 0,
+            average_tolerance: None,
         }
     }
 }
@@ -81,7 +93,27 @@ impl GmmSettings {
                 format!("must be finite and >= 0, got {}", self.regularization),
             );
         }
+        if let Some(t) = self.average_tolerance
+            && !(t.is_finite() && t >= 0.0)
+        {
+            return bad(
+                "average_tolerance",
+                format!("must be finite and >= 0, got {t}"),
+            );
+        }
         Ok(())
+    }
+
+    /// Whether EM stops after `iteration` (1 for the first) took the log-likelihood of `n`
+    /// samples from `previous` to `current`: `|LL_t - LL_(t-1)| <= tolerance |LL_(t-1)|`, or,
+    /// with an average tolerance and from iteration [`MIN_ITERATIONS_AVERAGE`] on,
+    /// `|LL_t - LL_(t-1)| / n <= average_tolerance`.
+    pub fn settled(&self, iteration: usize, n: usize, previous: f64, current: f64) -> bool {
+        let change = (current - previous).abs();
+        change <= self.tolerance * previous.abs()
+            || self.average_tolerance.is_some_and(|t| {
+                iteration >= MIN_ITERATIONS_AVERAGE && change / n.max(1) as f64 <= t
+            })
     }
 }
 
@@ -405,11 +437,10 @@ pub fn fit_gmm(data: &DMatrix<f64>, settings: &GmmSettings) -> Result<GmmFit> {
         gmm = m_step(data, &r, settings.regularization, Some(&gmm));
         let (r2, ll2) = gmm.responsibilities(data)?;
         r = r2;
-        let change = (ll2 - ll).abs();
         history.push(ll2);
         let prev = ll;
         ll = ll2;
-        if change <= settings.tolerance * prev.abs() {
+        if settings.settled(iterations, n, prev, ll) {
             status = EmStatus::Converged;
             break;
         }

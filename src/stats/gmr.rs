@@ -473,7 +473,7 @@ pub fn fit_riemannian_gmm(
         let (next, residuals) = m_step.run(&r, gmm.as_ref())?;
         let (r2, ll2) = next.responsibilities_of(&residuals)?;
         history.push(ll2);
-        let converged = it > 0 && (ll2 - ll).abs() <= settings.tolerance * ll.abs();
+        let converged = it > 0 && settings.settled(it, n, ll, ll2);
         r = r2;
         ll = ll2;
         gmm = Some(next);

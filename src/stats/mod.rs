@@ -14,8 +14,8 @@ pub use gaussian::{
     tangent_covariance,
 };
 pub use gmm::{
-    EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, exp_or_zero, fit_gmm, fit_gmm_to_labels,
-    log_sum_exp, time_based,
+    EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, MIN_ITERATIONS_AVERAGE, exp_or_zero, fit_gmm,
+    fit_gmm_to_labels, log_sum_exp, time_based,
 };
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};
 pub use mean::{FrechetMean, MeanSettings, MeanStatus};

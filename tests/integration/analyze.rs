@@ -325,6 +325,51 @@ fn references_end_where_the_demonstrations_end() {
     assert!(e.contains("reference_components"), "{e}");
 }
 
+/// `[reference_em]` sets the references' stopping rule: with at most 7 iterations every
+/// reference's EM records at most 7, and those that did not settle say `max_iterations` after
+/// exactly 7; bad values are refused naming the field.
+#[test]
+fn reference_em_settings_bound_every_reference_fit() {
+    use geomimic::skill::{AnalysisSettings, ReferenceEmSettings, analyze};
+    use geomimic::stats::EmStatus;
+    let path = crate::common::root().join("analyses/planar-grasp.toml");
+    let mut settings = AnalysisSettings::from_file(&path).expect("settings");
+    settings.reference_em = Some(ReferenceEmSettings {
+        max_iterations: 7,
+        average_tolerance: None,
+    });
+    let (skill, _) = analyze(&settings).expect("analysis");
+    assert!(!skill.references.is_empty());
+    for r in &skill.references {
+        let em = r.em.as_ref().expect("em");
+        assert!(em.iterations <= 7, "{:?}: {}", r.system, em.iterations);
+        assert_eq!(em.history.len(), em.iterations + 1);
+        if em.status == EmStatus::MaxIterations {
+            assert_eq!(em.iterations, 7);
+        }
+    }
+    for (em, field) in [
+        (
+            ReferenceEmSettings {
+                max_iterations: 0,
+                average_tolerance: None,
+            },
+            "reference_em.max_iterations",
+        ),
+        (
+            ReferenceEmSettings {
+                max_iterations: 100,
+                average_tolerance: Some(-1.0),
+            },
+            "reference_em.average_tolerance",
+        ),
+    ] {
+        settings.reference_em = Some(em);
+        let e = settings.validate().unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}
+
 /// The start Gaussian's mean is the Fréchet mean of the takes' first poses (eq. 10): the mean
 /// tangent vector `sum_k Log_mu(x_k)` on the Cartesian manifold vanishes at it (computed here
 /// with the manifold's own Log), while at the normalised arithmetic quaternion mean it does

@@ -233,3 +233,93 @@ fn riemannian_em_steps_match_their_equations() {
         assert_eq!(g.covariances[c], g.covariances[c].transpose(), "symmetric");
     }
 }
+
+/// The average tolerance (pbdlib's `EM_GMM` rule) stops the Riemannian EM at the first
+/// iteration `i >= 5` where `|LL_i - LL_(i-1)| / n <= tol`, found here in the history of the
+/// fit without it: the same iterations are the same numbers, so the shorter fit's history is
+/// that history's first `i + 1` values. The Euclidean EM follows the same rule.
+#[test]
+fn an_average_tolerance_stops_the_em_where_its_rule_first_holds() {
+    let m = KnownManifold::product(vec![
+        KnownManifold::euclidean(3),
+        KnownManifold::quaternion(),
+    ]);
+    let mut rng = Rng::new(3);
+    let mut times = Vec::new();
+    let mut points = Points::new(7);
+    for i in 0..400 {
+        let t = i as f64 / 399.0;
+        let raw: Vec<f64> = (0..4).map(|_| rng.normal(1.0)).collect();
+        let n = raw.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut x = vec![t, (3.0 * t).sin() + rng.normal(0.05), rng.normal(0.1)];
+        x.extend(raw.iter().map(|v| v / n));
+        times.push(t);
+        points.push(&x).expect("point");
+    }
+    let n = points.len() as f64;
+    let settings = |average_tolerance| GmmSettings {
+        components: 5,
+        regularization: 1e-4,
+        average_tolerance,
+        ..GmmSettings::default()
+    };
+    let fit = |s: &GmmSettings| {
+        fit_riemannian_gmm(&m, &times, &points, s, &MeanSettings::default()).expect("fit")
+    };
+    let long = fit(&settings(None));
+    let h = &long.history;
+    for tol in [1e-2, 1e-3, 1e-4] {
+        let expected = (5..h.len())
+            .find(|&i| (h[i] - h[i - 1]).abs() / n <= tol)
+            .expect("the rule holds somewhere in the long fit");
+        assert!(
+            expected < long.iterations,
+            "tol {tol}: stops at {expected}, the long fit ran {}",
+            long.iterations
+        );
+        let short = fit(&settings(Some(tol)));
+        assert_eq!(short.iterations, expected, "tol {tol}");
+        assert_eq!(short.status, geomimic::stats::EmStatus::Converged);
+        assert_eq!(short.history[..], h[..=expected], "tol {tol}");
+        assert_eq!(short.log_likelihood, h[expected]);
+    }
+    // The Euclidean EM on the positions, likewise.
+    let data = DMatrix::from_fn(points.len(), 3, |i, j| {
+        if j == 0 { times[i] } else { points.get(i)[j] }
+    });
+    let euclid = |average_tolerance| {
+        fit_gmm(
+            &data,
+            &GmmSettings {
+                components: 5,
+                regularization: 1e-6,
+                tolerance: 1e-14,
+                average_tolerance,
+                ..GmmSettings::default()
+            },
+        )
+        .expect("fit")
+    };
+    let long = euclid(None);
+    let h = &long.history;
+    let tol = 1e-4;
+    let expected = (5..h.len())
+        .find(|&i| (h[i] - h[i - 1]).abs() / n <= tol)
+        .expect("the rule holds");
+    assert!(expected < long.iterations);
+    let short = euclid(Some(tol));
+    assert_eq!(short.iterations, expected);
+    assert_eq!(short.history[..], h[..=expected]);
+    for bad in [-1e-4, f64::NAN, f64::INFINITY] {
+        let e = fit_gmm(
+            &data,
+            &GmmSettings {
+                average_tolerance: Some(bad),
+                ..GmmSettings::default()
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("average_tolerance"), "{e}");
+    }
+}
