@@ -119,6 +119,24 @@ fn riemannian_gmr_on_the_sphere_follows_a_known_geodesic() {
     }
 }
 
+/// `n` samples on R^3 x S^3 at times `t = i / (n - 1)`: the position `(t, y(t) + N(0.05),
+/// N(0.1))` and a uniformly random orientation (a normalised Gaussian 4-vector, drawn first).
+fn spread_poses(seed: u64, n: usize, y: impl Fn(f64) -> f64) -> (Vec<f64>, Points) {
+    let mut rng = Rng::new(seed);
+    let mut times = Vec::new();
+    let mut points = Points::new(7);
+    for i in 0..n {
+        let t = i as f64 / (n - 1) as f64;
+        let raw: Vec<f64> = (0..4).map(|_| rng.normal(1.0)).collect();
+        let norm = raw.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut x = vec![t, y(t) + rng.normal(0.05), rng.normal(0.1)];
+        x.extend(raw.iter().map(|v| v / norm));
+        times.push(t);
+        points.push(&x).expect("point");
+    }
+    (times, points)
+}
+
 /// The Riemannian EM against a direct computation of its equations, on R^3 x S^3 (the
 /// Cartesian system's manifold) with spread data: the E-step's densities (eq. 8 with
 /// `[t - mu_t; Log_mu(x)]`, Cholesky solve and log-determinant by nalgebra) and the M-step
@@ -131,18 +149,7 @@ fn riemannian_em_steps_match_their_equations() {
         KnownManifold::euclidean(3),
         KnownManifold::quaternion(),
     ]);
-    let mut rng = Rng::new(11);
-    let mut times = Vec::new();
-    let mut points = Points::new(7);
-    for i in 0..300 {
-        let t = i as f64 / 299.0;
-        let raw: Vec<f64> = (0..4).map(|_| rng.normal(1.0)).collect();
-        let n = raw.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut x = vec![t, 0.3 * t * t + rng.normal(0.05), rng.normal(0.1)];
-        x.extend(raw.iter().map(|v| v / n));
-        times.push(t);
-        points.push(&x).expect("point");
-    }
+    let (times, points) = spread_poses(11, 300, |t| 0.3 * t * t);
     let settings = |iterations| GmmSettings {
         components: 4,
         regularization: 1e-4,
@@ -244,18 +251,7 @@ fn an_average_tolerance_stops_the_em_where_its_rule_first_holds() {
         KnownManifold::euclidean(3),
         KnownManifold::quaternion(),
     ]);
-    let mut rng = Rng::new(3);
-    let mut times = Vec::new();
-    let mut points = Points::new(7);
-    for i in 0..400 {
-        let t = i as f64 / 399.0;
-        let raw: Vec<f64> = (0..4).map(|_| rng.normal(1.0)).collect();
-        let n = raw.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut x = vec![t, (3.0 * t).sin() + rng.normal(0.05), rng.normal(0.1)];
-        x.extend(raw.iter().map(|v| v / n));
-        times.push(t);
-        points.push(&x).expect("point");
-    }
+    let (times, points) = spread_poses(3, 400, |t| (3.0 * t).sin());
     let n = points.len() as f64;
     let settings = |average_tolerance| GmmSettings {
         components: 5,
