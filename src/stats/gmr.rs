@@ -144,6 +144,17 @@ struct Residuals {
     data: Vec<f64>,
 }
 
+impl Residuals {
+    /// Room for `k` components' residuals of `n` samples, `width` values each.
+    fn new(width: usize, n: usize, k: usize) -> Self {
+        Self {
+            width,
+            n,
+            data: vec![0.0; k * n * width],
+        }
+    }
+}
+
 impl RiemannianGmm {
     /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`): the
     /// Logs a block of points at a time ([`KnownManifold::log_rows_into`], the same bits as
@@ -151,18 +162,26 @@ impl RiemannianGmm {
     fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
         let (width, na) = (1 + self.manifold.dim(), self.manifold.ambient_dim());
         let base = &self.means[c];
-        let mut logs = vec![0.0; LOG_BLOCK * na];
+        // A block's Logs on the stack for the known systems (at most 8 ambient coordinates).
+        let mut stack = [0.0; LOG_BLOCK * 8];
+        let mut heap = Vec::new();
+        let logs: &mut [f64] = if na <= 8 {
+            &mut stack[..LOG_BLOCK * na]
+        } else {
+            heap.resize(LOG_BLOCK * na, 0.0);
+            &mut heap
+        };
         let mut first = 0;
         while first < points.len() {
             let count = (points.len() - first).min(LOG_BLOCK);
             self.manifold
-                .log_rows_into(base, points, first, count, &mut logs);
+                .log_rows_into(base, points, first, count, logs);
             let rows = &mut out[first * width..(first + count) * width];
             for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
                 row[0] = t - self.time_means[c];
             }
             self.manifold
-                .coords_rows_into(base, &logs, count, rows, width, 1);
+                .coords_rows_into(base, logs, count, rows, width, 1);
             first += count;
         }
     }
@@ -170,21 +189,32 @@ impl RiemannianGmm {
     /// Every component's joint residuals of `(times, points)`.
     fn residuals(&self, times: &[f64], points: &Points) -> Residuals {
         let (n, k, width) = (points.len(), self.weights.len(), 1 + self.manifold.dim());
-        let mut data = vec![0.0; k * n * width];
-        for (c, block) in data.chunks_exact_mut(n * width).enumerate() {
+        let mut residuals = Residuals::new(width, n, k);
+        for (c, block) in residuals.data.chunks_exact_mut(n * width).enumerate() {
             self.component_residuals(c, times, points, block);
         }
-        Residuals { width, n, data }
+        residuals
     }
 
     /// Responsibilities (n x K) and log-likelihood of `(times, points)` with the densities of
     /// eq. (8) on `R x M`.
     pub fn responsibilities(&self, times: &[f64], points: &Points) -> Result<(DMatrix<f64>, f64)> {
-        self.responsibilities_of(&self.residuals(times, points))
+        let residuals = self.residuals(times, points);
+        let mut q = Vec::new();
+        let mut r = DMatrix::zeros(points.len(), self.weights.len());
+        let ll = self.responsibilities_into(&residuals, &mut q, &mut r)?;
+        Ok((r, ll))
     }
 
-    /// [`RiemannianGmm::responsibilities`] from the joint residuals.
-    fn responsibilities_of(&self, residuals: &Residuals) -> Result<(DMatrix<f64>, f64)> {
+    /// [`RiemannianGmm::responsibilities`] from the joint residuals, into `r` (n x K, every
+    /// entry written), with `q` as room for the quadratic forms: the EM's iterations reuse both.
+    /// Returns the log-likelihood.
+    fn responsibilities_into(
+        &self,
+        residuals: &Residuals,
+        q: &mut Vec<f64>,
+        r: &mut DMatrix<f64>,
+    ) -> Result<f64> {
         let k = self.weights.len();
         let (n, width) = (residuals.n, residuals.width);
         let chols = factors(&self.covariances)?;
@@ -205,8 +235,8 @@ impl RiemannianGmm {
             .iter()
             .map(|(_, ld)| width as f64 * LN_2PI + ld)
             .collect();
-        // q[c n + i] = |L_c^-1 res_ci|^2, a block of samples at a time.
-        let mut q = vec![0.0; k * n];
+        // q[c n + i] = |L_c^-1 res_ci|^2, a block of samples at a time (every entry written).
+        q.resize(k * n, 0.0);
         let arch = pulp::Arch::new();
         for (c, out) in q.chunks_exact_mut(n).enumerate() {
             let l = &chols[c].0;
@@ -217,7 +247,6 @@ impl RiemannianGmm {
                 out,
             });
         }
-        let mut r = DMatrix::zeros(n, k);
         let mut ll = 0.0;
         let mut lj = vec![0.0; k];
         for i in 0..n {
@@ -230,7 +259,7 @@ impl RiemannianGmm {
                 r[(i, c)] = exp_or_zero(lj[c] - lse);
             }
         }
-        Ok((r, ll))
+        Ok(ll)
     }
 
     /// GMR at time `t` on M (see the module docs).
@@ -469,12 +498,17 @@ pub fn fit_riemannian_gmm(
         mean_settings,
         layout: MeanLayout::new(manifold, points),
     };
+    // The iterations' buffers, allocated once: the joint residuals, the quadratic forms and
+    // the next responsibilities (swapped with `r` after each E-step).
+    let mut residuals = Residuals::new(1 + manifold.dim(), n, k);
+    let mut q = Vec::with_capacity(k * n);
+    let mut r_next = DMatrix::zeros(n, k);
     for it in 0..=settings.max_iterations {
-        let (next, residuals) = m_step.run(&r, gmm.as_ref())?;
-        let (r2, ll2) = next.responsibilities_of(&residuals)?;
+        let next = m_step.run(&r, gmm.as_ref(), &mut residuals)?;
+        let ll2 = next.responsibilities_into(&residuals, &mut q, &mut r_next)?;
         history.push(ll2);
         let converged = it > 0 && settings.settled(it, n, ll, ll2);
-        r = r2;
+        std::mem::swap(&mut r, &mut r_next);
         ll = ll2;
         gmm = Some(next);
         if it > 0 {
@@ -531,12 +565,14 @@ impl MStep<'_> {
     /// The mixture that the responsibilities `r` (one column per component) weight: weights,
     /// time means, Fréchet means (eq. 10) and joint covariances (+ lambda I). A component
     /// without weight keeps its previous parameters (`prev`; at the start the first point and
-    /// the identity) with weight 0.
+    /// the identity) with weight 0. Every component's joint residuals at its new parameters go
+    /// into `residuals` (all of it written), for the E-step that follows.
     fn run(
         &self,
         r: &DMatrix<f64>,
         prev: Option<&RiemannianGmm>,
-    ) -> Result<(RiemannianGmm, Residuals)> {
+        residuals: &mut Residuals,
+    ) -> Result<RiemannianGmm> {
         let (manifold, times, points) = (self.manifold, self.times, self.points);
         let (settings, mean_settings, lo) = (self.settings, self.mean_settings, self.lo);
         let (n, k) = (points.len(), r.ncols());
@@ -549,14 +585,10 @@ impl MStep<'_> {
             covariances: Vec::with_capacity(k),
         };
         let width = 1 + d;
-        let mut residuals = Residuals {
-            width,
-            n,
-            data: vec![0.0; k * n * width],
-        };
         for c in 0..k {
             let block = &mut residuals.data[c * n * width..(c + 1) * n * width];
-            let w: Vec<f64> = r.column(c).iter().copied().collect();
+            // Column c of the column-major n x K responsibilities.
+            let w = &r.as_slice()[c * n..(c + 1) * n];
             let nk: f64 = w.iter().sum();
             if nk <= f64::MIN_POSITIVE * n as f64 {
                 next.weights.push(0.0);
@@ -573,18 +605,18 @@ impl MStep<'_> {
             let tm = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
             let mu = self
                 .layout
-                .mean(manifold, points, Some(&w), mean_settings)?
+                .mean(manifold, points, Some(w), mean_settings)?
                 .mean;
             next.weights.push(nk / n as f64);
             next.time_means.push(tm);
             next.means.push(mu);
             next.covariances.push(DMatrix::zeros(1 + d, 1 + d));
             next.component_residuals(c, times, points, block);
-            let mut cov = weighted_scatter(block, width, &w);
+            let mut cov = weighted_scatter(block, width, w);
             cov /= nk;
             super::linalg::add_to_diagonal(&mut cov, settings.regularization);
             next.covariances[c] = cov;
         }
-        Ok((next, residuals))
+        Ok(next)
     }
 }
