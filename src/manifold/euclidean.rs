@@ -82,21 +82,42 @@ impl Manifold for Euclidean {
         weights: Option<&[f64]>,
         out: &mut [f64],
     ) {
-        out.fill(0.0);
-        let mut total = 0.0;
-        for (i, row) in data.chunks_exact(stride).enumerate() {
-            let w = weight(weights, i);
-            if w == 0.0 {
-                // Adds nothing: the sums are the same bit for bit.
-                continue;
-            }
-            total += w;
-            for (o, x) in out.iter_mut().zip(&row[offset..offset + self.d]) {
-                *o += w * x;
-            }
+        // The same code with the dimension a constant for the spaces geomimic uses most.
+        match self.d {
+            1 => arithmetic_mean(data, stride, offset, 1, weights, out),
+            2 => arithmetic_mean(data, stride, offset, 2, weights, out),
+            3 => arithmetic_mean(data, stride, offset, 3, weights, out),
+            d => arithmetic_mean(data, stride, offset, d, weights, out),
         }
-        for o in out.iter_mut() {
-            *o /= total;
+    }
+}
+
+/// `sum_n w_n x_n / sum_n w_n` of the rows' coordinates `offset..offset + d`, inlined where
+/// `d` is a constant.
+#[inline(always)]
+fn arithmetic_mean(
+    data: &[f64],
+    stride: usize,
+    offset: usize,
+    d: usize,
+    weights: Option<&[f64]>,
+    out: &mut [f64],
+) {
+    let out = &mut out[..d];
+    out.fill(0.0);
+    let mut total = 0.0;
+    for (i, row) in data.chunks_exact(stride).enumerate() {
+        let w = weight(weights, i);
+        if w == 0.0 {
+            // Adds nothing: the sums are the same bit for bit.
+            continue;
         }
+        total += w;
+        for (o, x) in out.iter_mut().zip(&row[offset..offset + d]) {
+            *o += w * x;
+        }
+    }
+    for o in out.iter_mut() {
+        *o /= total;
     }
 }

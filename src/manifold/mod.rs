@@ -187,100 +187,76 @@ impl KnownManifold {
         }
     }
 
-    /// [`Manifold::to_coords_into`] of `count` ambient tangent vectors at the one `base`: row
-    /// `k` of `logs` (`ambient_dim` values from `k * ambient_dim`) into `out[k * stride + offset..]`
-    /// (`dim` values). The same bits as one `to_coords_into` per row: a product's factors are
-    /// taken one at a time over the rows, each with its own type's method.
-    pub fn coords_rows_into(
-        &self,
-        base: &[f64],
-        logs: &[f64],
-        count: usize,
-        out: &mut [f64],
-        stride: usize,
-        offset: usize,
-    ) {
-        let (na, nt) = (self.ambient_dim(), self.dim());
-        let factors: &[KnownManifold] = match self {
-            Self::Product(p) => p.factors(),
-            _ => std::slice::from_ref(self),
-        };
-        let (mut a0, mut t0) = (0, offset);
-        for f in factors {
-            let (ra, rt) = (a0..a0 + f.ambient_dim(), t0..t0 + f.dim());
-            (a0, t0) = (ra.end, rt.end);
-            let b = &base[ra.clone()];
-            let rows = logs
-                .chunks_exact(na)
-                .zip(out.chunks_mut(stride))
-                .take(count);
-            // Each factor's own type, so that its method is inlined into the loop.
-            fn each<'a, M: Manifold>(
-                m: &M,
-                b: &[f64],
-                rows: impl Iterator<Item = (&'a [f64], &'a mut [f64])>,
-                ra: &std::ops::Range<usize>,
-                rt: &std::ops::Range<usize>,
-            ) {
-                for (v, o) in rows {
-                    m.to_coords_into(b, &v[ra.clone()], &mut o[rt.clone()]);
-                }
-            }
-            match f {
-                Self::Euclidean(m) => each(m, b, rows, &ra, &rt),
-                Self::Sphere(m) => each(m, b, rows, &ra, &rt),
-                Self::Quaternion(m) => each(m, b, rows, &ra, &rt),
-                Self::Product(m) => each(m, b, rows, &ra, &rt),
-            }
-        }
-        debug_assert_eq!((a0, t0), (na, offset + nt));
-    }
-
-    /// `Log_base(x_i)` (ambient coordinates) of the points `first..first + count` of `points`
-    /// (`count` at most [`LOG_BLOCK`]), row by row into `out`: the same bits as
-    /// [`Manifold::log_into`] point by point, with the sphere and quaternion factors of
-    /// `S^1`, `S^2` and `S^3` done a block at a time ([`log_block`]: their arc tangents in one
-    /// pass).
-    pub fn log_rows_into(
+    /// The tangent coordinates of `Log_base(x_i)` ([`Manifold::log_into`], then
+    /// [`Manifold::to_coords_into`]) of the points `first..first + count` of `points` (`count`
+    /// at most [`LOG_BLOCK`]): row `k` into `out[k * stride + offset..]` (`dim` values). The
+    /// same bits as the two calls point by point. A product's factors are taken one at a time
+    /// over the rows, each with its own type: a Euclidean factor's `x - base` directly, a
+    /// sphere or quaternion factor of `S^1`, `S^2` or `S^3` a block at a time ([`log_block`]:
+    /// their arc tangents in one pass) and then its basis, computed once for the block (for a
+    /// quaternion `{mu i, mu j, mu k}`, eq. 6's coordinates).
+    #[allow(clippy::too_many_arguments)]
+    pub fn log_coords_rows_into(
         &self,
         base: &[f64],
         points: &Points,
         first: usize,
         count: usize,
         out: &mut [f64],
+        stride: usize,
+        offset: usize,
     ) {
+        let count = count.min(LOG_BLOCK);
         let na = self.ambient_dim();
         let factors: &[KnownManifold] = match self {
             Self::Product(p) => p.factors(),
             _ => std::slice::from_ref(self),
         };
-        let mut start = 0;
+        let rows = &points.as_slice()[first * na..(first + count) * na];
+        let (mut a0, mut t0) = (0, offset);
         for f in factors {
-            let r = start..start + f.ambient_dim();
-            start = r.end;
-            let done = match f {
+            let (ra, rt) = (a0..a0 + f.ambient_dim(), t0..t0 + f.dim());
+            (a0, t0) = (ra.end, rt.end);
+            let b = &base[ra.clone()];
+            let block = FactorBlock {
+                rows,
+                na,
+                count,
+                ra: &ra,
+                rt: &rt,
+                stride,
+            };
+            match f {
+                Self::Euclidean(_) => {
+                    for (x, o) in rows.chunks_exact(na).zip(out.chunks_mut(stride)) {
+                        for ((o, x), b) in o[rt.clone()].iter_mut().zip(&x[ra.clone()]).zip(b) {
+                            *o = x - b;
+                        }
+                    }
+                }
                 Self::Sphere(s) if s.dim() == 1 => {
-                    log_factor_block::<2>(base, points, first, count, &r, false, out, na)
+                    block.sphere::<2>(f, b, false, out, |b, v, o| {
+                        o[0] = -b[1] * v[0] + b[0] * v[1];
+                    });
                 }
                 Self::Sphere(s) if s.dim() == 2 => {
-                    log_factor_block::<3>(base, points, first, count, &r, false, out, na)
+                    block.sphere::<3>(f, b, false, out, |b, v, o| s.to_coords_into(b, v, o));
                 }
                 Self::Sphere(s) if s.dim() == 3 => {
-                    log_factor_block::<4>(base, points, first, count, &r, false, out, na)
+                    block.sphere::<4>(f, b, false, out, |b, v, o| s.to_coords_into(b, v, o));
                 }
                 Self::Quaternion(_) => {
-                    log_factor_block::<4>(base, points, first, count, &r, true, out, na)
+                    let basis = quaternion::basis(b);
+                    block.sphere::<4>(f, b, true, out, |_, v, o| {
+                        for (o, e) in o.iter_mut().zip(&basis) {
+                            *o = dot(e, v);
+                        }
+                    });
                 }
-                _ => [false; LOG_BLOCK],
-            };
-            for (k, done) in done.iter().enumerate().take(count) {
-                if !done {
-                    let x = &points.get(first + k)[r.clone()];
-                    let o = &mut out[k * na + r.start..k * na + r.end];
-                    f.log_into(&base[r.clone()], x, o);
-                }
+                _ => block.generic(f, b, out),
             }
         }
+        debug_assert_eq!((a0, t0), (na, offset + self.dim()));
     }
 
     /// The one-letter kind used in reports: `R` Euclidean, `S` sphere, `Q` quaternion, `P`
@@ -298,43 +274,77 @@ impl KnownManifold {
 /// The most points [`KnownManifold::log_rows_into`] takes at once.
 pub const LOG_BLOCK: usize = 8;
 
-/// One sphere (or, `aligned`, quaternion) factor's logs for [`KnownManifold::log_rows_into`]:
-/// the factor's coordinates `r` of each point (brought into the base's hemisphere first for a
-/// quaternion, as its `log_into` does) through [`log_block`]; which points it did.
-#[allow(clippy::too_many_arguments)]
-fn log_factor_block<const N: usize>(
-    base: &[f64],
-    points: &Points,
-    first: usize,
-    count: usize,
-    r: &std::ops::Range<usize>,
-    aligned: bool,
-    out: &mut [f64],
+/// One factor of [`KnownManifold::log_coords_rows_into`]: the block's rows (`na` ambient
+/// values each, `count` of them), the factor's ambient range `ra` in a row and its coordinates'
+/// range `rt` in an output row of `stride` values.
+struct FactorBlock<'a> {
+    rows: &'a [f64],
     na: usize,
-) -> [bool; LOG_BLOCK] {
-    let Ok(b) = <[f64; N]>::try_from(&base[r.clone()]) else {
-        return [false; LOG_BLOCK];
-    };
-    let mut ys = [[0.0; N]; LOG_BLOCK];
-    for (k, y) in ys.iter_mut().enumerate().take(count) {
-        let x = &points.get(first + k)[r.clone()];
-        if aligned {
-            let a = quaternion::aligned(&b, x);
-            y.copy_from_slice(&a[..N]);
-        } else {
-            y.copy_from_slice(x);
+    count: usize,
+    ra: &'a std::ops::Range<usize>,
+    rt: &'a std::ops::Range<usize>,
+    stride: usize,
+}
+
+impl FactorBlock<'_> {
+    /// Any factor: its `log_into` and `to_coords_into` point by point.
+    fn generic(&self, f: &KnownManifold, b: &[f64], out: &mut [f64]) {
+        let mut log = vec![0.0; f.ambient_dim()];
+        for (x, o) in self
+            .rows
+            .chunks_exact(self.na)
+            .zip(out.chunks_mut(self.stride))
+        {
+            f.log_into(b, &x[self.ra.clone()], &mut log);
+            f.to_coords_into(b, &log, &mut o[self.rt.clone()]);
         }
     }
-    let mut logs = [[0.0; N]; LOG_BLOCK];
-    let mut done = log_block(&b, &ys, &mut logs);
-    for (k, log) in logs.iter().enumerate() {
-        if k >= count {
-            done[k] = false;
-        } else if done[k] {
-            out[k * na + r.start..k * na + r.end].copy_from_slice(log);
+
+    /// A sphere (or, `aligned`, quaternion) factor in `R^N`: each point's coordinates `ra`
+    /// (brought into the base's hemisphere first for a quaternion, as its `log_into` does)
+    /// through [`log_block`], then `coords(base, log, out)`; a point at or next to the antipode
+    /// or at the base through the factor's own `log_into`.
+    fn sphere<const N: usize>(
+        &self,
+        f: &KnownManifold,
+        b: &[f64],
+        aligned: bool,
+        out: &mut [f64],
+        coords: impl Fn(&[f64], &[f64], &mut [f64]),
+    ) {
+        let Ok(base) = <[f64; N]>::try_from(b) else {
+            self.generic(f, b, out);
+            return;
+        };
+        let mut ys = [[0.0; N]; LOG_BLOCK];
+        for (y, x) in ys.iter_mut().zip(self.rows.chunks_exact(self.na)) {
+            let x = &x[self.ra.clone()];
+            if aligned {
+                let a = quaternion::aligned(&base, x);
+                y.copy_from_slice(&a[..N]);
+            } else {
+                y.copy_from_slice(x);
+            }
+        }
+        let mut logs = [[0.0; N]; LOG_BLOCK];
+        let done = log_block(&base, &ys, &mut logs);
+        let mut fallback = [0.0; N];
+        for (k, (x, o)) in self
+            .rows
+            .chunks_exact(self.na)
+            .zip(out.chunks_mut(self.stride))
+            .take(self.count)
+            .enumerate()
+        {
+            let o = &mut o[self.rt.clone()];
+            if done[k] {
+                coords(&base, &logs[k], o);
+            } else {
+                f.log_into(&base, &x[self.ra.clone()], &mut fallback);
+                coords(&base, &fallback, o);
+            }
         }
     }
-    done
 }
 
 macro_rules! dispatch {

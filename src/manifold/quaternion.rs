@@ -14,13 +14,14 @@ pub struct UnitQuaternions;
 const S3: Sphere = Sphere::new_const(3);
 
 /// `q` or `-q`, whichever lies in the hemisphere of `base`.
+#[inline]
 pub(super) fn aligned(base: &[f64], q: &[f64]) -> [f64; 4] {
     let s = if dot(base, q) < 0.0 { -1.0 } else { 1.0 };
     [s * q[0], s * q[1], s * q[2], s * q[3]]
 }
 
 /// The basis vectors `mu * i`, `mu * j`, `mu * k` of the tangent space at `mu`.
-fn basis(mu: &[f64]) -> [[f64; 4]; 3] {
+pub(super) fn basis(mu: &[f64]) -> [[f64; 4]; 3] {
     let (a0, a1, a2, a3) = (mu[0], mu[1], mu[2], mu[3]);
     [[-a1, a0, a3, -a2], [-a2, -a3, a0, a1], [-a3, a2, -a1, a0]]
 }

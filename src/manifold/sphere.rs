@@ -442,12 +442,19 @@ impl Manifold for Sphere {
         weights: Option<&[f64]>,
         out: &mut [f64],
     ) {
-        extrinsic_sphere_mean(data, stride, offset, self.d + 1, weights, false, out);
+        // The same code with the length a constant for the spheres geomimic uses most.
+        match self.d {
+            1 => extrinsic_sphere_mean(data, stride, offset, 2, weights, false, out),
+            2 => extrinsic_sphere_mean(data, stride, offset, 3, weights, false, out),
+            d => extrinsic_sphere_mean(data, stride, offset, d + 1, weights, false, out),
+        }
     }
 }
 
 /// Normalised weighted mean of unit vectors of length `n` at column `offset` of each row; with
-/// `align`, each row is first flipped into the first row's hemisphere (quaternions).
+/// `align`, each row is first flipped into the first row's hemisphere (quaternions). Inlined,
+/// so that where `n` is a constant the row loops are unrolled.
+#[inline(always)]
 pub(super) fn extrinsic_sphere_mean(
     data: &[f64],
     stride: usize,
@@ -457,6 +464,7 @@ pub(super) fn extrinsic_sphere_mean(
     align: bool,
     out: &mut [f64],
 ) {
+    let out = &mut out[..n];
     out.fill(0.0);
     let mut rows = data.chunks_exact(stride);
     let first = match rows.next() {

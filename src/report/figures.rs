@@ -1186,29 +1186,44 @@ pub(super) fn write_timelines(dir: &Path, input: &FigureInput<'_>) -> Result<Vec
     Ok(files)
 }
 
-/// Writes the figures into `dir` (created if missing); returns the files.
+/// Writes the figures into `dir` (created if missing); returns the files. The four figures
+/// are drawn in parallel (each is the same bytes whichever thread draws it); the files and the
+/// first error are in the order below.
 pub fn write_figures(dir: &Path, input: &FigureInput<'_>) -> Result<Vec<PathBuf>> {
     prepare(dir)?;
-    let mut files = Vec::new();
-    render!(
-        files,
-        dir,
-        "determinants",
-        (1000, 560),
-        determinants(input.analysis)
+    let determinants_and_demonstrations = || -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        render!(
+            files,
+            dir,
+            "determinants",
+            (1000, 560),
+            determinants(input.analysis)
+        );
+        render!(
+            files,
+            dir,
+            "demonstrations",
+            (1200, 560),
+            demonstrations(input)
+        );
+        Ok(files)
+    };
+    let ellipses_figure = || -> Result<Vec<PathBuf>> {
+        let mut files = Vec::new();
+        if input.analysis.dimension == Dimension::Spatial {
+            render!(files, dir, "ellipses", (1200, 560), ellipses(input));
+        } else {
+            render!(files, dir, "ellipses", (1300, 600), planar_ellipses(input));
+        }
+        Ok(files)
+    };
+    let (timelines, (first, ellipses)) = rayon::join(
+        || write_timelines(dir, input),
+        || rayon::join(determinants_and_demonstrations, ellipses_figure),
     );
-    render!(
-        files,
-        dir,
-        "demonstrations",
-        (1200, 560),
-        demonstrations(input)
-    );
-    files.extend(write_timelines(dir, input)?);
-    if input.analysis.dimension == Dimension::Spatial {
-        render!(files, dir, "ellipses", (1200, 560), ellipses(input));
-    } else {
-        render!(files, dir, "ellipses", (1300, 600), planar_ellipses(input));
-    }
+    let mut files = first?;
+    files.extend(timelines?);
+    files.extend(ellipses?);
     Ok(files)
 }

@@ -24,6 +24,17 @@ pub fn frechet_mean<M: Manifold>(
 ) -> Result<FrechetMean> {
     settings.validate()?;
     let total = check_data(m, points, weights)?;
+    Ok(gauss_newton(m, points, weights, total, settings))
+}
+
+/// The iteration of [`frechet_mean`] on checked data and settings, `total` the weights' sum.
+fn gauss_newton<M: Manifold>(
+    m: &M,
+    points: &Points,
+    weights: Option<&[f64]>,
+    total: f64,
+    settings: &MeanSettings,
+) -> FrechetMean {
     let n = m.ambient_dim();
     let mut mean = vec![0.0; n];
     m.extrinsic_mean_into(points.as_slice(), n, 0, weights, &mut mean);
@@ -56,7 +67,7 @@ pub fn frechet_mean<M: Manifold>(
             break;
         }
     }
-    Ok(FrechetMean::ended(mean, status, history))
+    FrechetMean::ended(mean, status, history)
 }
 
 /// [`frechet_mean`] for the known manifolds: on S^1, S^2, S^3 and unit quaternions by
@@ -140,13 +151,17 @@ impl MeanLayout {
         let mut history: Vec<f64> = Vec::new();
         let mut status = MeanStatus::Converged;
         for (i, (f, (sub, layout))) in p.factors().iter().zip(parts).enumerate() {
-            let fm = match layout {
+            let fm = match (layout, f) {
                 // The factor's points are the product's, so its checks and weight sum are the
                 // product's: only the start is left to find (`mean_start`'s extrinsic mean).
-                Self::Sphere(sphere) => {
+                (Self::Sphere(sphere), _) => {
                     let mut start = vec![0.0; f.ambient_dim()];
                     f.extrinsic_mean_into(sub.as_slice(), f.ambient_dim(), 0, weights, &mut start);
                     sphere.mean(f, weights, total, &start, settings, false)
+                }
+                // Likewise; and with the factor's own type, so that its maps are inlined.
+                (Self::Plain, KnownManifold::Euclidean(e)) => {
+                    gauss_newton(e, sub, weights, total, settings)
                 }
                 _ => layout.mean(f, sub, weights, settings)?,
             };

@@ -168,11 +168,11 @@ pub(super) fn factors(covs: &[DMatrix<f64>]) -> Result<Vec<(DMatrix<f64>, f64)>>
         .collect()
 }
 
-/// `ln N(x | mu, L L^T)` given the Cholesky factor and log-determinant.
-fn log_normal(x: &[f64], mu: &DVector<f64>, l: &DMatrix<f64>, log_det: f64) -> f64 {
+/// `ln N(x | mu, L L^T)` given the Cholesky factor and log-determinant; `y` is room for the
+/// forward substitution (`d` values).
+fn log_normal(x: &[f64], mu: &DVector<f64>, l: &DMatrix<f64>, log_det: f64, y: &mut [f64]) -> f64 {
     let d = mu.len();
     // Forward substitution of L y = x - mu.
-    let mut y = vec![0.0; d];
     let mut quad = 0.0;
     for i in 0..d {
         let mut s = x[i] - mu[i];
@@ -223,13 +223,18 @@ impl Gmm {
         let n = data.nrows();
         let mut out = DMatrix::zeros(n, self.len());
         let mut row = vec![0.0; data.ncols()];
+        let mut y = vec![0.0; data.ncols()];
+        let log_w: Vec<f64> = self
+            .weights
+            .iter()
+            .map(|w| w.max(f64::MIN_POSITIVE).ln())
+            .collect();
         for i in 0..n {
             for (j, r) in row.iter_mut().enumerate() {
                 *r = data[(i, j)];
             }
             for k in 0..self.len() {
-                out[(i, k)] = self.weights[k].max(f64::MIN_POSITIVE).ln()
-                    + log_normal(&row, &self.means[k], &f[k].0, f[k].1);
+                out[(i, k)] = log_w[k] + log_normal(&row, &self.means[k], &f[k].0, f[k].1, &mut y);
             }
         }
         Ok(out)

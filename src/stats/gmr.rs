@@ -157,31 +157,21 @@ impl Residuals {
 
 impl RiemannianGmm {
     /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`): the
-    /// Logs a block of points at a time ([`KnownManifold::log_rows_into`], the same bits as
-    /// one `log_into` per point), then their coordinates ([`KnownManifold::coords_rows_into`]).
+    /// time's, then the tangent coordinates of the Logs a block of points at a time
+    /// ([`KnownManifold::log_coords_rows_into`], the same bits as one `log_into` and one
+    /// `to_coords_into` per point).
     fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
-        let (width, na) = (1 + self.manifold.dim(), self.manifold.ambient_dim());
+        let width = 1 + self.manifold.dim();
         let base = &self.means[c];
-        // A block's Logs on the stack for the known systems (at most 8 ambient coordinates).
-        let mut stack = [0.0; LOG_BLOCK * 8];
-        let mut heap = Vec::new();
-        let logs: &mut [f64] = if na <= 8 {
-            &mut stack[..LOG_BLOCK * na]
-        } else {
-            heap.resize(LOG_BLOCK * na, 0.0);
-            &mut heap
-        };
         let mut first = 0;
         while first < points.len() {
             let count = (points.len() - first).min(LOG_BLOCK);
-            self.manifold
-                .log_rows_into(base, points, first, count, logs);
             let rows = &mut out[first * width..(first + count) * width];
             for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
                 row[0] = t - self.time_means[c];
             }
             self.manifold
-                .coords_rows_into(base, logs, count, rows, width, 1);
+                .log_coords_rows_into(base, points, first, count, rows, width, 1);
             first += count;
         }
     }

@@ -291,6 +291,10 @@ fn block_logs_equal_point_logs_bit_for_bit() {
             q(),
         ]),
         KnownManifold::product(vec![KnownManifold::euclidean(2), KnownManifold::sphere(1)]),
+        KnownManifold::product(vec![
+            KnownManifold::product(vec![KnownManifold::euclidean(1), KnownManifold::sphere(1)]),
+            KnownManifold::sphere(3),
+        ]),
         KnownManifold::sphere(2),
         q(),
         KnownManifold::euclidean(2),
@@ -315,34 +319,32 @@ fn block_logs_equal_point_logs_bit_for_bit() {
             points.push(&random_point(&mut rng)).expect("push");
         }
         let n = points.len();
-        let mut block = vec![0.0; LOG_BLOCK * na];
+        let (nt, stride) = (m.dim(), m.dim() + 3);
         let mut one = vec![0.0; na];
+        let mut one_coords = vec![0.0; nt];
+        let same_bits = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
         let mut first = 0;
         while first < n {
             let count = (n - first).min(LOG_BLOCK);
-            m.log_rows_into(&base, &points, first, count, &mut block);
-            // Their coordinates, a block at once against one row at a time.
-            let (nt, stride) = (m.dim(), m.dim() + 2);
-            let mut coords = vec![f64::NAN; LOG_BLOCK * stride];
-            m.coords_rows_into(&base, &block, count, &mut coords, stride, 2);
-            let mut one_coords = vec![0.0; nt];
-            let same_bits = |a: &[f64], b: &[f64]| {
-                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-            };
+            // The coordinates from column 2 on, one column past them left alone.
+            let mut coords = vec![f64::NAN; count * stride];
+            m.log_coords_rows_into(&base, &points, first, count, &mut coords, stride, 2);
             for k in 0..count {
                 m.log_into(&base, points.get(first + k), &mut one);
-                let got = &block[k * na..(k + 1) * na];
-                assert!(
-                    same_bits(got, &one),
-                    "{}: point {}: {got:?} against {one:?}",
-                    m.name(),
-                    first + k
-                );
-                m.to_coords_into(&base, got, &mut one_coords);
-                let got = &coords[k * stride + 2..k * stride + 2 + nt];
+                m.to_coords_into(&base, &one, &mut one_coords);
+                let row = &coords[k * stride..(k + 1) * stride];
+                let got = &row[2..2 + nt];
                 assert!(
                     same_bits(got, &one_coords),
                     "{}: coordinates of point {}: {got:?} against {one_coords:?}",
+                    m.name(),
+                    first + k
+                );
+                assert!(
+                    row[..2].iter().chain(&row[2 + nt..]).all(|v| v.is_nan()),
+                    "{}: point {}: wrote outside its coordinates: {row:?}",
                     m.name(),
                     first + k
                 );
