@@ -228,29 +228,34 @@ impl KnownManifold {
             };
             match f {
                 Self::Euclidean(_) => {
-                    for (x, o) in rows.chunks_exact(na).zip(out.chunks_mut(stride)) {
-                        for ((o, x), b) in o[rt.clone()].iter_mut().zip(&x[ra.clone()]).zip(b) {
-                            *o = x - b;
+                    for k in 0..count {
+                        let (x, o) = (k * na + ra.start, k * stride + rt.start);
+                        for (j, b) in b.iter().enumerate() {
+                            out[o + j] = rows[x + j] - b;
                         }
                     }
                 }
                 Self::Sphere(s) if s.dim() == 1 => {
-                    block.sphere::<2>(f, b, false, out, |b, v, o| {
-                        o[0] = -b[1] * v[0] + b[0] * v[1];
-                    });
+                    block.sphere::<2, 1>(f, b, false, out, |b, v| [-b[1] * v[0] + b[0] * v[1]]);
                 }
                 Self::Sphere(s) if s.dim() == 2 => {
-                    block.sphere::<3>(f, b, false, out, |b, v, o| s.to_coords_into(b, v, o));
+                    block.sphere::<3, 2>(f, b, false, out, |b, v| {
+                        let mut c = [0.0; 2];
+                        s.to_coords_into(b, v, &mut c);
+                        c
+                    })
                 }
                 Self::Sphere(s) if s.dim() == 3 => {
-                    block.sphere::<4>(f, b, false, out, |b, v, o| s.to_coords_into(b, v, o));
+                    block.sphere::<4, 3>(f, b, false, out, |b, v| {
+                        let mut c = [0.0; 3];
+                        s.to_coords_into(b, v, &mut c);
+                        c
+                    })
                 }
                 Self::Quaternion(_) => {
-                    let basis = quaternion::basis(b);
-                    block.sphere::<4>(f, b, true, out, |_, v, o| {
-                        for (o, e) in o.iter_mut().zip(&basis) {
-                            *o = dot(e, v);
-                        }
+                    let [e1, e2, e3] = quaternion::basis(b);
+                    block.sphere::<4, 3>(f, b, true, out, |_, v| {
+                        [dot(&e1, v), dot(&e2, v), dot(&e3, v)]
                     });
                 }
                 _ => block.generic(f, b, out),
@@ -300,25 +305,25 @@ impl FactorBlock<'_> {
         }
     }
 
-    /// A sphere (or, `aligned`, quaternion) factor in `R^N`: each point's coordinates `ra`
-    /// (brought into the base's hemisphere first for a quaternion, as its `log_into` does)
-    /// through [`log_block`], then `coords(base, log, out)`; a point at or next to the antipode
-    /// or at the base through the factor's own `log_into`.
-    fn sphere<const N: usize>(
+    /// A sphere (or, `aligned`, quaternion) factor in `R^N` with `D` coordinates: each
+    /// point's coordinates `ra` (brought into the base's hemisphere first for a quaternion, as
+    /// its `log_into` does) through [`log_block`], then `coords(base, log)`; a point at or next
+    /// to the antipode or at the base through the factor's own `log_into`.
+    fn sphere<const N: usize, const D: usize>(
         &self,
         f: &KnownManifold,
         b: &[f64],
         aligned: bool,
         out: &mut [f64],
-        coords: impl Fn(&[f64], &[f64], &mut [f64]),
+        coords: impl Fn(&[f64], &[f64]) -> [f64; D],
     ) {
-        let Ok(base) = <[f64; N]>::try_from(b) else {
+        let (Ok(base), true) = (<[f64; N]>::try_from(b), self.rt.len() == D) else {
             self.generic(f, b, out);
             return;
         };
         let mut ys = [[0.0; N]; LOG_BLOCK];
-        for (y, x) in ys.iter_mut().zip(self.rows.chunks_exact(self.na)) {
-            let x = &x[self.ra.clone()];
+        for (k, y) in ys.iter_mut().enumerate().take(self.count) {
+            let x = &self.rows[k * self.na + self.ra.start..][..N];
             if aligned {
                 let a = quaternion::aligned(&base, x);
                 y.copy_from_slice(&a[..N]);
@@ -328,21 +333,13 @@ impl FactorBlock<'_> {
         }
         let mut logs = [[0.0; N]; LOG_BLOCK];
         let done = log_block(&base, &ys, &mut logs);
-        let mut fallback = [0.0; N];
-        for (k, (x, o)) in self
-            .rows
-            .chunks_exact(self.na)
-            .zip(out.chunks_mut(self.stride))
-            .take(self.count)
-            .enumerate()
-        {
-            let o = &mut o[self.rt.clone()];
-            if done[k] {
-                coords(&base, &logs[k], o);
-            } else {
-                f.log_into(&base, &x[self.ra.clone()], &mut fallback);
-                coords(&base, &fallback, o);
+        for (k, log) in logs.iter_mut().enumerate().take(self.count) {
+            if !done[k] {
+                let x = &self.rows[k * self.na + self.ra.start..][..N];
+                f.log_into(&base, x, log);
             }
+            let o = k * self.stride + self.rt.start;
+            out[o..o + D].copy_from_slice(&coords(&base, log));
         }
     }
 }
