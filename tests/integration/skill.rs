@@ -99,11 +99,12 @@ fn analysis_json_round_trips_to_the_same_bytes() {
 }
 
 /// Each reference records how its EM ended, and the record says the truth: a status
-/// `converged` only where the last change of the log-likelihood is within the tolerance
-/// (`1e-10` relative, `GmmSettings`' default), `max_iterations` with 200 iterations otherwise,
-/// one log-likelihood per iteration and the start, the last the fit's. On the chips can the
-/// cylindrical-z EM never settles: from iteration 28 it alternates between two mixtures, so over
-/// its last 50 iterations the log-likelihood goes down about as often as up, by tens of nats.
+/// `converged` where the last change of the log-likelihood is within the tolerance (`1e-10`
+/// relative, `GmmSettings`' default) and no earlier one was, `max_iterations` with 200
+/// iterations where none was, one log-likelihood per iteration and the start, the last the
+/// fit's. On the chips can the cylindrical-z EM never settles: from iteration 28 it alternates
+/// between two mixtures, so over its last 50 iterations the log-likelihood goes down about as
+/// often as up, by tens of nats.
 #[test]
 fn references_record_how_their_em_ended() {
     let skill = chips_can();
@@ -114,11 +115,16 @@ fn references_record_how_their_em_ended() {
         let h = &em.history;
         assert_eq!(h.len(), em.iterations + 1, "{name}");
         assert_eq!(h.last(), Some(&em.log_likelihood), "{name}");
-        let settled = (h[h.len() - 1] - h[h.len() - 2]).abs() <= 1e-10 * h[h.len() - 2].abs();
+        // The first iteration where the change is within the tolerance: the last for a fit
+        // that converged, none for one that ran to the limit.
+        let first = (1..h.len()).find(|&t| (h[t] - h[t - 1]).abs() <= 1e-10 * h[t - 1].abs());
         match em.status {
-            geomimic::stats::EmStatus::Converged => assert!(settled, "{name}"),
+            geomimic::stats::EmStatus::Converged => {
+                assert_eq!(first, Some(em.iterations), "{name}");
+            }
             geomimic::stats::EmStatus::MaxIterations => {
                 assert_eq!(em.iterations, 200, "{name}");
+                assert_eq!(first, None, "{name}");
             }
             s => panic!("{name}: {s:?}"),
         }
