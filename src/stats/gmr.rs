@@ -156,24 +156,17 @@ impl Residuals {
 }
 
 impl RiemannianGmm {
-    /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`): the
-    /// time's, then the tangent coordinates of the Logs a block of points at a time
-    /// ([`KnownManifold::log_coords_rows_into`], the same bits as one `log_into` and one
-    /// `to_coords_into` per point).
+    /// Component `c`'s joint residuals of all samples into `out` (`n` rows of `1 + d`)
+    /// ([`joint_residuals`]).
     fn component_residuals(&self, c: usize, times: &[f64], points: &Points, out: &mut [f64]) {
-        let width = 1 + self.manifold.dim();
-        let base = &self.means[c];
-        let mut first = 0;
-        while first < points.len() {
-            let count = (points.len() - first).min(LOG_BLOCK);
-            let rows = &mut out[first * width..(first + count) * width];
-            for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
-                row[0] = t - self.time_means[c];
-            }
-            self.manifold
-                .log_coords_rows_into(base, points, first, count, rows, width, 1);
-            first += count;
-        }
+        joint_residuals(
+            &self.manifold,
+            self.time_means[c],
+            &self.means[c],
+            times,
+            points,
+            out,
+        );
     }
 
     /// Every component's joint residuals of `(times, points)`.
@@ -226,9 +219,12 @@ impl RiemannianGmm {
             .map(|(_, ld)| width as f64 * LN_2PI + ld)
             .collect();
         // q[c n + i] = |L_c^-1 res_ci|^2, a block of samples at a time (every entry written).
+        // The components in parallel (each one's forms are its own: the same bits on any
+        // thread).
+        use rayon::prelude::*;
         q.resize(k * n, 0.0);
         let arch = pulp::Arch::new();
-        for (c, out) in q.chunks_exact_mut(n).enumerate() {
+        q.par_chunks_exact_mut(n).enumerate().for_each(|(c, out)| {
             let l = &chols[c].0;
             arch.dispatch(Quadratics {
                 l: l.as_slice(),
@@ -236,7 +232,7 @@ impl RiemannianGmm {
                 residuals: &residuals.data[c * n * width..(c + 1) * n * width],
                 out,
             });
-        }
+        });
         let mut ll = 0.0;
         let mut lj = vec![0.0; k];
         for i in 0..n {
@@ -301,6 +297,31 @@ impl RiemannianGmm {
             mean,
             covariance: (&cov + cov.transpose()) * 0.5,
         })
+    }
+}
+
+/// The joint residuals `[t_i - time_mean; Log_base(x_i)]` of all samples into `out` (`n` rows
+/// of `1 + d`): the time's, then the tangent coordinates of the Logs a block of points at a
+/// time ([`KnownManifold::log_coords_rows_into`], the same bits as one `log_into` and one
+/// `to_coords_into` per point).
+fn joint_residuals(
+    manifold: &KnownManifold,
+    time_mean: f64,
+    base: &[f64],
+    times: &[f64],
+    points: &Points,
+    out: &mut [f64],
+) {
+    let width = 1 + manifold.dim();
+    let mut first = 0;
+    while first < points.len() {
+        let count = (points.len() - first).min(LOG_BLOCK);
+        let rows = &mut out[first * width..(first + count) * width];
+        for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
+            row[0] = t - time_mean;
+        }
+        manifold.log_coords_rows_into(base, points, first, count, rows, width, 1);
+        first += count;
     }
 }
 
@@ -563,50 +584,91 @@ impl MStep<'_> {
         prev: Option<&RiemannianGmm>,
         residuals: &mut Residuals,
     ) -> Result<RiemannianGmm> {
-        let (manifold, times, points) = (self.manifold, self.times, self.points);
-        let (settings, mean_settings, lo) = (self.settings, self.mean_settings, self.lo);
-        let (n, k) = (points.len(), r.ncols());
-        let d = manifold.dim();
+        use rayon::prelude::*;
+        let (n, k) = (self.points.len(), r.ncols());
+        let width = 1 + self.manifold.dim();
+        // The components in parallel: each one's parameters and residuals depend on its own
+        // column of `r` alone, so the result is the same whichever thread computes it.
+        let components: Vec<Result<Component>> = residuals
+            .data
+            .par_chunks_mut(n * width)
+            .enumerate()
+            .map(|(c, block)| self.component(c, &r.as_slice()[c * n..(c + 1) * n], prev, block))
+            .collect();
         let mut next = RiemannianGmm {
-            manifold: manifold.clone(),
+            manifold: self.manifold.clone(),
             weights: Vec::with_capacity(k),
             time_means: Vec::with_capacity(k),
             means: Vec::with_capacity(k),
             covariances: Vec::with_capacity(k),
         };
-        let width = 1 + d;
-        for c in 0..k {
-            let block = &mut residuals.data[c * n * width..(c + 1) * n * width];
-            // Column c of the column-major n x K responsibilities.
-            let w = &r.as_slice()[c * n..(c + 1) * n];
-            let nk: f64 = w.iter().sum();
-            if nk <= f64::MIN_POSITIVE * n as f64 {
-                next.weights.push(0.0);
-                next.time_means.push(prev.map_or(lo, |g| g.time_means[c]));
-                next.means
-                    .push(prev.map_or_else(|| points.get(0).to_vec(), |g| g.means[c].clone()));
-                next.covariances.push(prev.map_or_else(
-                    || DMatrix::identity(1 + d, 1 + d),
-                    |g| g.covariances[c].clone(),
-                ));
-                next.component_residuals(c, times, points, block);
-                continue;
-            }
-            let tm = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
-            let mu = self
-                .layout
-                .mean(manifold, points, Some(w), mean_settings)?
-                .mean;
-            next.weights.push(nk / n as f64);
-            next.time_means.push(tm);
-            next.means.push(mu);
-            next.covariances.push(DMatrix::zeros(1 + d, 1 + d));
-            next.component_residuals(c, times, points, block);
-            let mut cov = weighted_scatter(block, width, w);
-            cov /= nk;
-            super::linalg::add_to_diagonal(&mut cov, settings.regularization);
-            next.covariances[c] = cov;
+        // The first error in the components' order.
+        for component in components {
+            let c = component?;
+            next.weights.push(c.weight);
+            next.time_means.push(c.time_mean);
+            next.means.push(c.mean);
+            next.covariances.push(c.covariance);
         }
         Ok(next)
     }
+
+    /// Component `c` weighted by `w` (column `c` of the responsibilities), its joint residuals
+    /// at its new parameters into `block`.
+    fn component(
+        &self,
+        c: usize,
+        w: &[f64],
+        prev: Option<&RiemannianGmm>,
+        block: &mut [f64],
+    ) -> Result<Component> {
+        let (manifold, times, points) = (self.manifold, self.times, self.points);
+        let n = points.len();
+        let d = manifold.dim();
+        let width = 1 + d;
+        let nk: f64 = w.iter().sum();
+        if nk <= f64::MIN_POSITIVE * n as f64 {
+            let component = Component {
+                weight: 0.0,
+                time_mean: prev.map_or(self.lo, |g| g.time_means[c]),
+                mean: prev.map_or_else(|| points.get(0).to_vec(), |g| g.means[c].clone()),
+                covariance: prev.map_or_else(
+                    || DMatrix::identity(width, width),
+                    |g| g.covariances[c].clone(),
+                ),
+            };
+            joint_residuals(
+                manifold,
+                component.time_mean,
+                &component.mean,
+                times,
+                points,
+                block,
+            );
+            return Ok(component);
+        }
+        let time_mean = w.iter().zip(times).map(|(a, b)| a * b).sum::<f64>() / nk;
+        let mean = self
+            .layout
+            .mean(manifold, points, Some(w), self.mean_settings)?
+            .mean;
+        joint_residuals(manifold, time_mean, &mean, times, points, block);
+        let mut covariance = weighted_scatter(block, width, w);
+        covariance /= nk;
+        super::linalg::add_to_diagonal(&mut covariance, self.settings.regularization);
+        Ok(Component {
+            weight: nk / n as f64,
+            time_mean,
+            mean,
+            covariance,
+        })
+    }
+}
+
+/// One component of an M-step: its weight, time mean, mean on M and joint covariance.
+struct Component {
+    weight: f64,
+    time_mean: f64,
+    mean: Vec<f64>,
+    covariance: DMatrix<f64>,
 }

@@ -319,3 +319,40 @@ fn an_average_tolerance_stops_the_em_where_its_rule_first_holds() {
         assert!(e.contains("average_tolerance"), "{e}");
     }
 }
+
+/// The Riemannian EM runs its components in parallel; the fit is the same, every value and
+/// the history, on one thread and on three (more threads than this machine's cores, so that
+/// the components are split differently), for 3, 8 and 40 components.
+#[test]
+fn the_riemannian_em_is_the_same_on_any_number_of_threads() {
+    let m = KnownManifold::product(vec![
+        KnownManifold::euclidean(3),
+        KnownManifold::quaternion(),
+    ]);
+    let (times, points) = spread_poses(23, 300, |t| (3.0 * t).sin());
+    for components in [3, 8, 40] {
+        let settings = GmmSettings {
+            components,
+            max_iterations: 30,
+            regularization: 1e-6,
+            ..GmmSettings::default()
+        };
+        let fit_in = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| {
+                    fit_riemannian_gmm(&m, &times, &points, &settings, &MeanSettings::default())
+                        .expect("fit")
+                })
+        };
+        let (one, three) = (fit_in(1), fit_in(3));
+        assert!(
+            one.iterations > 1,
+            "{components}: {} iterations",
+            one.iterations
+        );
+        assert_eq!(one, three, "{components} components");
+    }
+}
