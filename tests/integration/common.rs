@@ -234,3 +234,13 @@ pub fn the_recording_in(dir: &Path) -> PathBuf {
         .find(|p| p.extension().is_some_and(|e| e == "mcap"))
         .expect("a recording")
 }
+
+/// `f` run in a rayon pool of `threads` threads (the same work on different thread counts gives
+/// the same result wherever geomimic says so).
+pub fn in_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool")
+        .install(f)
+}

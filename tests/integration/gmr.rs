@@ -119,6 +119,14 @@ fn riemannian_gmr_on_the_sphere_follows_a_known_geodesic() {
     }
 }
 
+/// R^3 x S^3, the Cartesian system's manifold.
+fn r3_s3() -> KnownManifold {
+    KnownManifold::product(vec![
+        KnownManifold::euclidean(3),
+        KnownManifold::quaternion(),
+    ])
+}
+
 /// `n` samples on R^3 x S^3 at times `t = i / (n - 1)`: the position `(t, y(t) + N(0.05),
 /// N(0.1))` and a uniformly random orientation (a normalised Gaussian 4-vector, drawn first).
 fn spread_poses(seed: u64, n: usize, y: impl Fn(f64) -> f64) -> (Vec<f64>, Points) {
@@ -145,10 +153,7 @@ fn spread_poses(seed: u64, n: usize, y: impl Fn(f64) -> f64) -> (Vec<f64>, Point
 /// iteration shorter.
 #[test]
 fn riemannian_em_steps_match_their_equations() {
-    let m = KnownManifold::product(vec![
-        KnownManifold::euclidean(3),
-        KnownManifold::quaternion(),
-    ]);
+    let m = r3_s3();
     let (times, points) = spread_poses(11, 300, |t| 0.3 * t * t);
     let settings = |iterations| GmmSettings {
         components: 4,
@@ -247,10 +252,7 @@ fn riemannian_em_steps_match_their_equations() {
 /// that history's first `i + 1` values. The Euclidean EM follows the same rule.
 #[test]
 fn an_average_tolerance_stops_the_em_where_its_rule_first_holds() {
-    let m = KnownManifold::product(vec![
-        KnownManifold::euclidean(3),
-        KnownManifold::quaternion(),
-    ]);
+    let m = r3_s3();
     let (times, points) = spread_poses(3, 400, |t| (3.0 * t).sin());
     let n = points.len() as f64;
     let settings = |average_tolerance| GmmSettings {
@@ -325,10 +327,7 @@ fn an_average_tolerance_stops_the_em_where_its_rule_first_holds() {
 /// the components are split differently), for 3, 8 and 40 components.
 #[test]
 fn the_riemannian_em_is_the_same_on_any_number_of_threads() {
-    let m = KnownManifold::product(vec![
-        KnownManifold::euclidean(3),
-        KnownManifold::quaternion(),
-    ]);
+    let m = r3_s3();
     let (times, points) = spread_poses(23, 300, |t| (3.0 * t).sin());
     for components in [3, 8, 40] {
         let settings = GmmSettings {
@@ -338,14 +337,10 @@ fn the_riemannian_em_is_the_same_on_any_number_of_threads() {
             ..GmmSettings::default()
         };
         let fit_in = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool")
-                .install(|| {
-                    fit_riemannian_gmm(&m, &times, &points, &settings, &MeanSettings::default())
-                        .expect("fit")
-                })
+            crate::common::in_threads(threads, || {
+                fit_riemannian_gmm(&m, &times, &points, &settings, &MeanSettings::default())
+                    .expect("fit")
+            })
         };
         let (one, three) = (fit_in(1), fit_in(3));
         assert!(

@@ -437,14 +437,10 @@ fn the_newton_mean_is_the_fixed_point_of_eq_10() {
                 );
             }
             let fit_in = |threads: usize| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("pool")
-                    .install(|| {
-                        RiemannianGaussian::fit(&m, &pts, weights, &MeanSettings::default())
-                            .expect("fit")
-                    })
+                crate::common::in_threads(threads, || {
+                    RiemannianGaussian::fit(&m, &pts, weights, &MeanSettings::default())
+                        .expect("fit")
+                })
             };
             assert_eq!(fit_in(1), fit_in(2));
         }
