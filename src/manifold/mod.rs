@@ -188,12 +188,12 @@ impl KnownManifold {
     }
 
     /// The tangent coordinates of `Log_base(x_i)` ([`Manifold::log_into`], then
-    /// [`Manifold::to_coords_into`]) of the points `first..first + count` of `points` (`count`
-    /// at most [`LOG_BLOCK`]): row `k` into `out[k * stride + offset..]` (`dim` values). The
-    /// same bits as the two calls point by point. A product's factors are taken one at a time
-    /// over the rows, each with its own type: a Euclidean factor's `x - base` directly, a
-    /// sphere or quaternion factor of `S^1`, `S^2` or `S^3` a block at a time ([`log_block`]:
-    /// their arc tangents in one pass) and then its basis, computed once for the block (for a
+    /// [`Manifold::to_coords_into`]) of the points `first..first + count` of `points`: row `k`
+    /// into `out[k * stride + offset..]` (`dim` values). The same bits as the two calls point by
+    /// point. The points are taken [`LOG_BLOCK`] at a time, and in a block a product's factors
+    /// one at a time over the rows, each with its own type: a Euclidean factor's `x - base`
+    /// directly, a sphere or quaternion factor of `S^1`, `S^2` or `S^3` through [`log_block`]
+    /// (their arc tangents in one pass) and then its basis, computed once for the block (for a
     /// quaternion `{mu i, mu j, mu k}`, eq. 6's coordinates).
     #[allow(clippy::too_many_arguments)]
     pub fn log_coords_rows_into(
@@ -206,13 +206,31 @@ impl KnownManifold {
         stride: usize,
         offset: usize,
     ) {
-        let count = count.min(LOG_BLOCK);
         let na = self.ambient_dim();
+        let rows = &points.as_slice()[first * na..(first + count) * na];
+        for (k, block) in rows.chunks(LOG_BLOCK * na.max(1)).enumerate() {
+            let out = &mut out[k * LOG_BLOCK * stride..];
+            self.log_coords_block(base, block, out, (stride, offset));
+        }
+    }
+
+    /// [`KnownManifold::log_coords_rows_into`] of the points whose ambient coordinates are
+    /// `rows` (at most [`LOG_BLOCK`] of them), into `out` laid out as `(stride, offset)`.
+    fn log_coords_block(
+        &self,
+        base: &[f64],
+        rows: &[f64],
+        out: &mut [f64],
+        layout: (usize, usize),
+    ) {
+        let (stride, offset) = layout;
+        let na = self.ambient_dim();
+        let count = rows.len() / na;
+        debug_assert!(count <= LOG_BLOCK);
         let factors: &[KnownManifold] = match self {
             Self::Product(p) => p.factors(),
             _ => std::slice::from_ref(self),
         };
-        let rows = &points.as_slice()[first * na..(first + count) * na];
         let (mut a0, mut t0) = (0, offset);
         for f in factors {
             let (ra, rt) = (a0..a0 + f.ambient_dim(), t0..t0 + f.dim());
@@ -276,7 +294,7 @@ impl KnownManifold {
     }
 }
 
-/// The most points [`KnownManifold::log_rows_into`] takes at once.
+/// The points [`KnownManifold::log_coords_rows_into`] takes at once: a block.
 pub const LOG_BLOCK: usize = 8;
 
 /// One factor of [`KnownManifold::log_coords_rows_into`]: the block's rows (`na` ambient

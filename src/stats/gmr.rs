@@ -18,7 +18,7 @@ use crate::error::{Error, Result, SettingsError};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use crate::manifold::{KnownManifold, LOG_BLOCK, Manifold, Points};
+use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::gaussian::{MeanLayout, frechet_mean_known};
 use crate::stats::gmm::{
     EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, exp_or_zero, factors, log_sum_exp,
@@ -301,8 +301,8 @@ impl RiemannianGmm {
 }
 
 /// The joint residuals `[t_i - time_mean; Log_base(x_i)]` of all samples into `out` (`n` rows
-/// of `1 + d`): the time's, then the tangent coordinates of the Logs a block of points at a
-/// time ([`KnownManifold::log_coords_rows_into`], the same bits as one `log_into` and one
+/// of `1 + d`): the time's, then the tangent coordinates of the Logs
+/// ([`KnownManifold::log_coords_rows_into`], the same bits as one `log_into` and one
 /// `to_coords_into` per point).
 fn joint_residuals(
     manifold: &KnownManifold,
@@ -313,16 +313,10 @@ fn joint_residuals(
     out: &mut [f64],
 ) {
     let width = 1 + manifold.dim();
-    let mut first = 0;
-    while first < points.len() {
-        let count = (points.len() - first).min(LOG_BLOCK);
-        let rows = &mut out[first * width..(first + count) * width];
-        for (row, t) in rows.chunks_exact_mut(width).zip(&times[first..]) {
-            row[0] = t - time_mean;
-        }
-        manifold.log_coords_rows_into(base, points, first, count, rows, width, 1);
-        first += count;
+    for (row, t) in out.chunks_exact_mut(width).zip(times) {
+        row[0] = t - time_mean;
     }
+    manifold.log_coords_rows_into(base, points, 0, points.len(), out, width, 1);
 }
 
 /// `sum_i w_i res_i res_i^T` of the rows `res_i` (`width` values each) of `block`, each entry

@@ -269,11 +269,12 @@ proptest! {
     }
 }
 
-/// The block Logs equal the point-by-point ones bit for bit, on the products the coordinate
-/// systems use (R^3 x S^3, S^1 x R^2 x S^3, S^2 x R x S^3, R^2 x S^1) and lone factors, with
-/// points at the base, at the sphere's antipode and in the quaternion's other hemisphere among
-/// them, and blocks shorter than `LOG_BLOCK`; and so do their coordinates
-/// (`coords_rows_into` against `to_coords_into`).
+/// The Logs' coordinates a block at a time (`log_coords_rows_into`) equal the point-by-point
+/// ones (`log_into`, then `to_coords_into`) bit for bit, on the products the coordinate systems
+/// use (R^3 x S^3, S^1 x R^2 x S^3, S^2 x R x S^3, R^2 x S^1), a product inside a product and
+/// lone factors, with points at the base, at the sphere's antipode and in the quaternion's other
+/// hemisphere among them; in blocks of `LOG_BLOCK` (the last one shorter) and all the points in
+/// one call.
 #[test]
 fn block_logs_equal_point_logs_bit_for_bit() {
     use geomimic::manifold::{LOG_BLOCK, Points};
@@ -350,6 +351,19 @@ fn block_logs_equal_point_logs_bit_for_bit() {
                 );
             }
             first += count;
+        }
+        // All the points in one call: the same rows.
+        let mut all = vec![f64::NAN; n * stride];
+        m.log_coords_rows_into(&base, &points, 0, n, &mut all, stride, 2);
+        for k in 0..n {
+            m.log_into(&base, points.get(k), &mut one);
+            m.to_coords_into(&base, &one, &mut one_coords);
+            let got = &all[k * stride + 2..k * stride + 2 + nt];
+            assert!(
+                same_bits(got, &one_coords),
+                "{}: all at once, point {k}: {got:?} against {one_coords:?}",
+                m.name()
+            );
         }
     }
 }
