@@ -447,7 +447,7 @@ pub(crate) fn responsibilities(gmm: &Gmm, s: f64) -> Vec<f64> {
         .map(|c| {
             let m = gmm.means[c][0];
             let v = gmm.covariances[c][(0, 0)];
-            gmm.weights[c].max(f64::MIN_POSITIVE).ln()
+            crate::stats::ln_weight(gmm.weights[c])
                 - 0.5 * ((std::f64::consts::TAU * v).ln() + (s - m).powi(2) / v)
         })
         .collect();

@@ -196,6 +196,13 @@ pub fn log_sum_exp(a: &[f64]) -> f64 {
     m + a.iter().map(|v| exp_or_zero(v - m)).sum::<f64>().ln()
 }
 
+/// `ln pi` of a mixing weight, a component without weight at `ln` of the smallest positive
+/// normal (about -708) rather than `-inf`, so that its densities stay finite.
+#[inline]
+pub fn ln_weight(w: f64) -> f64 {
+    w.max(f64::MIN_POSITIVE).ln()
+}
+
 /// `exp(x)`, with the libm call skipped where its result is 0: below `ln(2^-1075) = -745.13...`
 /// every exponential rounds to `+0` (half the smallest subnormal), so the value is the same bit
 /// for bit. In the E-steps about half the responsibilities are such zeros.
@@ -224,11 +231,7 @@ impl Gmm {
         let mut out = DMatrix::zeros(n, self.len());
         let mut row = vec![0.0; data.ncols()];
         let mut y = vec![0.0; data.ncols()];
-        let log_w: Vec<f64> = self
-            .weights
-            .iter()
-            .map(|w| w.max(f64::MIN_POSITIVE).ln())
-            .collect();
+        let log_w: Vec<f64> = self.weights.iter().copied().map(ln_weight).collect();
         for i in 0..n {
             for (j, r) in row.iter_mut().enumerate() {
                 *r = data[(i, j)];

@@ -21,7 +21,7 @@ use serde::Serialize;
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::gaussian::{MeanLayout, frechet_mean_known};
 use crate::stats::gmm::{
-    EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, exp_or_zero, factors, log_sum_exp,
+    EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, exp_or_zero, factors, ln_weight, log_sum_exp,
 };
 use crate::stats::mean::MeanSettings;
 
@@ -76,8 +76,7 @@ pub fn gmr(
             .zip(&parts)
             .map(|(w, (mi, _, inv, ld, _, _))| {
                 let dx = &x - mi;
-                w.max(f64::MIN_POSITIVE).ln()
-                    - 0.5 * (n_in as f64 * LN_2PI + ld + (dx.transpose() * inv * &dx)[0])
+                ln_weight(*w) - 0.5 * (n_in as f64 * LN_2PI + ld + (dx.transpose() * inv * &dx)[0])
             })
             .collect();
         let h = normalise(&log_w);
@@ -209,11 +208,7 @@ impl RiemannianGmm {
         }
         // Per component: ln pi_c, and width ln 2 pi + ln det Sigma_c (the order of the sums as
         // written out in full below, so the values are the same to the last bit).
-        let log_w: Vec<f64> = self
-            .weights
-            .iter()
-            .map(|w| w.max(f64::MIN_POSITIVE).ln())
-            .collect();
+        let log_w: Vec<f64> = self.weights.iter().copied().map(ln_weight).collect();
         let constants: Vec<f64> = chols
             .iter()
             .map(|(_, ld)| width as f64 * LN_2PI + ld)
@@ -260,10 +255,7 @@ impl RiemannianGmm {
             let cov = &self.covariances[c];
             let stt = cov[(0, 0)];
             let dt = t - self.time_means[c];
-            log_w.push(
-                self.weights[c].max(f64::MIN_POSITIVE).ln()
-                    - 0.5 * (LN_2PI + stt.ln() + dt * dt / stt),
-            );
+            log_w.push(ln_weight(self.weights[c]) - 0.5 * (LN_2PI + stt.ln() + dt * dt / stt));
             let smt = cov.view((1, 0), (d, 1)).into_owned();
             let xi = &smt * (dt / stt);
             let y = m.exp_coords(&self.means[c], xi.as_slice());

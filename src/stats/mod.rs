@@ -15,7 +15,7 @@ pub use gaussian::{
 };
 pub use gmm::{
     EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, MIN_ITERATIONS_AVERAGE, exp_or_zero, fit_gmm,
-    fit_gmm_to_labels, log_sum_exp, time_based,
+    fit_gmm_to_labels, ln_weight, log_sum_exp, time_based,
 };
 pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};
 pub use mean::{FrechetMean, MeanSettings, MeanStatus};
