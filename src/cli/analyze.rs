@@ -189,7 +189,7 @@ fn run_one(
         .iter()
         .filter_map(|r| {
             let em = r.em.as_ref()?;
-            (em.status != geomimic::stats::EmStatus::Converged)
+            (em.status == geomimic::stats::EmStatus::MaxIterations)
                 .then(|| format!("{} ({} iterations)", r.system.name(), em.iterations))
         })
         .collect();

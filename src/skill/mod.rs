@@ -14,7 +14,10 @@
 //!    ([`stage_precision`]).
 //! 4. **References.** A Riemannian GMM over `[s, point]` per candidate gives the reference
 //!    `x_{d,n}(s)` on the phase grid by GMR; between grid points it is interpolated along the
-//!    geodesic, `Exp_a(tau Log_a(b))` ([`Skill::reference_point`]).
+//!    geodesic, `Exp_a(tau Log_a(b))` ([`Skill::reference_point`]). Its components are by
+//!    default the Gaussians of equal phase intervals, four per stage, without EM
+//!    ([`ReferenceFit::Phase`]: each averages every demonstration at its phases), or EM's
+//!    ([`ReferenceFit::Em`]).
 //! 5. **Precisions.** `Q_{n,i} = (Sigma_{n,i} + lambda I)^-1`, except along do-not-matter
 //!    directions, blended over phase (below).
 //!
@@ -58,4 +61,4 @@ pub use model::{
     StageCandidate, StageFit, StagingGmm, Strategy, Target, stage_precision,
 };
 pub use pipeline::{TakeData, analyze, analyze_takes, phases, planar};
-pub use settings::{AnalysisSettings, ReferenceEmSettings, Staging};
+pub use settings::{AnalysisSettings, ReferenceEmSettings, ReferenceFit, Staging};

@@ -10,13 +10,13 @@ use super::model::{
     Assignment, Precision, Reference, ReferenceEm, Skill, Stage, StageCandidate, StageFit,
     StagingGmm, argmax, blend, responsibilities, stage_precision,
 };
-use super::settings::{AnalysisSettings, Staging};
+use super::settings::{AnalysisSettings, ReferenceFit, Staging};
 use crate::coords::{Dimension, Pose2, Pose3, PoseSet, System};
 use crate::manifold::{Manifold, Points};
 use crate::select::{Candidate, SelectSettings, encode_poses, select};
 use crate::stats::{
     Gmm, GmmFit, GmmSettings, MeanSettings, fit_gmm, fit_gmm_to_labels, fit_riemannian_gmm,
-    frechet_mean_known, tangent_covariance, time_based,
+    fit_riemannian_gmm_to_labels, frechet_mean_known, phase_slices, tangent_covariance, time_based,
 };
 use crate::store::read_take;
 
@@ -307,13 +307,24 @@ fn reference(
         return Ok(None);
     };
     let manifold = system.manifold(s.dimension)?;
-    let fit = fit_riemannian_gmm(
-        &manifold,
-        &s.phase,
-        &points,
-        &settings.reference_gmm_settings(),
-        &MeanSettings::default(),
-    )?;
+    let gmm_settings = settings.reference_gmm_settings();
+    let fit = match settings.reference_fit {
+        ReferenceFit::Phase => fit_riemannian_gmm_to_labels(
+            &manifold,
+            &s.phase,
+            &points,
+            &phase_slices(&s.phase, gmm_settings.components),
+            &gmm_settings,
+            &MeanSettings::default(),
+        )?,
+        ReferenceFit::Em => fit_riemannian_gmm(
+            &manifold,
+            &s.phase,
+            &points,
+            &gmm_settings,
+            &MeanSettings::default(),
+        )?,
+    };
     let mut r = Reference {
         system,
         phase: grid.to_vec(),

@@ -39,6 +39,44 @@ impl std::str::FromStr for Staging {
     }
 }
 
+/// How each candidate system's reference GMM over `[phase, pose]` is fitted (the components
+/// its GMR conditions on phase).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceFit {
+    /// K equal phase intervals, each component the Gaussian of its interval's samples on the
+    /// system's manifold (the Fréchet mean of eq. 10 and the joint covariance over
+    /// `[phase, Log]`), without EM: pbdlib's time-based GMM, and the paper's "GMR with the
+    /// staging GMM" (Sec. 5.4), whose components are phase intervals. Every component averages
+    /// every demonstration at its phases, so where the demonstrations disagree (the baseball
+    /// grasped from several sides) the reference is their mean and the covariance their spread.
+    /// The default.
+    #[default]
+    Phase,
+    /// EM from those intervals on the joint density of `[phase, pose]` (`[reference_em]` sets
+    /// its stopping rule). Where the demonstrations disagree the EM may give components to
+    /// subsets of them: on the bundled baseball its cylindrical-z fit alternates between two
+    /// mixtures to its iteration limit, and the GMR reference then turns its orientation by
+    /// about 150 degrees between phases 0.28 and 0.42 and back, between one subset's mean and
+    /// another's.
+    Em,
+}
+
+impl std::str::FromStr for ReferenceFit {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "phase" => Ok(Self::Phase),
+            "em" => Ok(Self::Em),
+            _ => Err(SettingsError::Invalid {
+                field: "reference_fit",
+                reason: format!("`{s}` is not one of phase, em"),
+            }
+            .into()),
+        }
+    }
+}
+
 /// Default number of stages.
 pub const DEFAULT_STAGES: usize = 4;
 /// Default `lambda` of `Sigma + lambda I`.
@@ -88,14 +126,23 @@ pub struct AnalysisSettings {
     #[serde(default = "default_points")]
     pub reference_points: usize,
     /// Components of each system's GMR over [phase, pose] that gives its reference. Default
-    /// (`None`) twice the stages: the conditional mean of one component is linear in phase, and
-    /// with one component per stage a stage that moves and then pauses (a grasp held at its
-    /// end) gets a reference that overshoots the pause (on the bundled bowl 2.4 cm below the
-    /// rim at phase 1, where the demonstrations all end on it).
+    /// (`None`) four times the stages with `reference_fit = "phase"`, twice with `em`: the
+    /// conditional mean of one component is linear in phase, and with one component per stage
+    /// a stage that moves and then pauses (a grasp held at its end) gets a reference that
+    /// overshoots the pause (on the bundled bowl at phase 1, where the demonstrations all end
+    /// on the rim, 2.4 cm below it with EM and 1.2 cm with phase intervals). Fixed intervals cannot gather where the motion bends as
+    /// EM's components can, so they are more: on the bundled baseball and chips can (closed
+    /// loop, optimal, seeds 0-9, 500 trials each) 8 intervals gave 410 and 417 successes, 12
+    /// gave 415 and 428, 16 gave 414 and 427, and the EM's 8 components 421 and 426; on the
+    /// planar box opening (three stages) 9 intervals 473, 12 and the EM's 6 components 478.
     #[serde(default)]
     pub reference_components: Option<usize>,
-    /// How long each reference's EM may run. Default (`None`): at most 200 iterations, stopped
-    /// when the log-likelihood's relative change is at most 1e-10 ([`GmmSettings`]'s defaults).
+    /// How the references' GMMs are fitted. Default `phase`.
+    #[serde(default)]
+    pub reference_fit: ReferenceFit,
+    /// How long each reference's EM may run (only with `reference_fit = "em"`). Default
+    /// (`None`): at most 200 iterations, stopped when the log-likelihood's relative change is at
+    /// most 1e-10 ([`GmmSettings`]'s defaults).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reference_em: Option<ReferenceEmSettings>,
 }
@@ -138,13 +185,19 @@ impl AnalysisSettings {
             seed: 0,
             reference_points: DEFAULT_REFERENCE_POINTS,
             reference_components: None,
+            reference_fit: ReferenceFit::default(),
             reference_em: None,
         }
     }
 
-    /// The GMR components of the references: `reference_components`, or twice the stages.
+    /// The GMR components of the references: `reference_components`, or four times the
+    /// stages (phase intervals) or twice (EM).
     pub fn reference_component_count(&self) -> usize {
-        self.reference_components.unwrap_or(2 * self.stages)
+        let per_stage = match self.reference_fit {
+            ReferenceFit::Phase => 4,
+            ReferenceFit::Em => 2,
+        };
+        self.reference_components.unwrap_or(per_stage * self.stages)
     }
 
     /// Reads and validates an analysis file; recording paths are resolved against its folder.
@@ -190,6 +243,12 @@ impl AnalysisSettings {
         if self.reference_components == Some(0) {
             return bad("reference_components", "must be at least 1".into());
         }
+        if self.reference_em.is_some() && self.reference_fit != ReferenceFit::Em {
+            return bad(
+                "reference_em",
+                "sets the references' EM, which runs only with reference_fit = \"em\"".into(),
+            );
+        }
         self.reference_gmm_settings()
             .validate()
             .map_err(|e| match e {
@@ -208,8 +267,8 @@ impl AnalysisSettings {
             })
     }
 
-    /// The EM settings of each system's reference GMM: twice the stages' components (or
-    /// `reference_components`), this analysis's regularisation and seed, and `reference_em`'s
+    /// The settings of each system's reference GMM: [`Self::reference_component_count`]
+    /// components, this analysis's regularisation and seed, and `reference_em`'s
     /// stopping rule.
     pub fn reference_gmm_settings(&self) -> GmmSettings {
         let em = self.reference_em.unwrap_or_default();

@@ -341,7 +341,7 @@ fn m_step(data: &DMatrix<f64>, r: &DMatrix<f64>, lambda: f64, previous: Option<&
 }
 
 /// Hard assignments as one-hot responsibilities.
-fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
+pub(super) fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
     let mut r = DMatrix::zeros(labels.len(), k);
     for (i, &l) in labels.iter().enumerate() {
         r[(i, l)] = 1.0;
@@ -349,12 +349,25 @@ fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
     r
 }
 
-/// pbdlib's time-based initialisation: K equal slices of the first column's range.
+/// pbdlib's time-based initialisation: K equal slices of the first column's range
+/// ([`phase_slices`]).
 pub fn time_based(data: &DMatrix<f64>, k: usize) -> Vec<usize> {
-    let t = data.column(0);
-    let (lo, hi) = (t.min(), t.max());
+    let t: Vec<f64> = data.column(0).iter().copied().collect();
+    phase_slices(&t, k)
+}
+
+/// The label of each time in `k` equal slices of the times' range,
+/// `min(floor((t - lo) / (hi - lo) k), k - 1)` (the last slice closed): pbdlib's
+/// `init_GMM_timeBased`.
+pub fn phase_slices(times: &[f64], k: usize) -> Vec<usize> {
+    let (lo, hi) = times
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+            (a.min(*t), b.max(*t))
+        });
     let span = (hi - lo).max(f64::MIN_POSITIVE);
-    t.iter()
+    times
+        .iter()
         .map(|v| (((v - lo) / span * k as f64) as usize).min(k - 1))
         .collect()
 }
@@ -462,6 +475,27 @@ pub fn fit_gmm(data: &DMatrix<f64>, settings: &GmmSettings) -> Result<GmmFit> {
     })
 }
 
+/// Checks that there are `n` labels, each in `0..k`, and that every component has one.
+pub(super) fn check_labels(labels: &[usize], n: usize, k: usize) -> Result<()> {
+    if labels.len() != n {
+        return Err(Error::Length {
+            what: "labels",
+            expected: n,
+            got: labels.len(),
+        });
+    }
+    if let Some(&bad) = labels.iter().find(|&&l| l >= k) {
+        return Err(Error::BadLabel {
+            label: bad,
+            components: k,
+        });
+    }
+    if let Some(empty) = (0..k).find(|c| !labels.contains(c)) {
+        return Err(Error::EmptyComponent { component: empty });
+    }
+    Ok(())
+}
+
 /// Fits one component to each label's samples: the M-step of EM with hard responsibilities,
 /// `pi_k = n_k / n`, `mu_k` the mean and `Sigma_k = 1/n_k sum (x - mu_k)(x - mu_k)^T + lambda I`
 /// of the rows labelled `k`. No EM follows: the status is [`EmStatus::Labelled`], with no
@@ -474,24 +508,9 @@ pub fn fit_gmm_to_labels(
 ) -> Result<GmmFit> {
     settings.validate()?;
     let k = settings.components;
-    if labels.len() != data.nrows() {
-        return Err(Error::Length {
-            what: "labels",
-            expected: data.nrows(),
-            got: labels.len(),
-        });
-    }
+    check_labels(labels, data.nrows(), k)?;
     if data.iter().any(|v| !v.is_finite()) {
         return Err(Error::NonFinite { what: "data" });
-    }
-    if let Some(&bad) = labels.iter().find(|&&l| l >= k) {
-        return Err(Error::BadLabel {
-            label: bad,
-            components: k,
-        });
-    }
-    if let Some(empty) = (0..k).find(|c| !labels.contains(c)) {
-        return Err(Error::EmptyComponent { component: empty });
     }
     let gmm = m_step(data, &one_hot(labels, k), settings.regularization, None);
     let ll = gmm.log_likelihood(data)?;

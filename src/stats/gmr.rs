@@ -21,7 +21,8 @@ use serde::Serialize;
 use crate::manifold::{KnownManifold, Manifold, Points};
 use crate::stats::gaussian::{MeanLayout, frechet_mean_known};
 use crate::stats::gmm::{
-    EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, exp_or_zero, factors, ln_weight, log_sum_exp,
+    EmStatus, Gmm, GmmInit, GmmSettings, LN_2PI, check_labels, exp_or_zero, factors, ln_weight,
+    log_sum_exp, one_hot, phase_slices,
 };
 use crate::stats::mean::MeanSettings;
 
@@ -460,19 +461,7 @@ pub fn fit_riemannian_gmm(
 ) -> Result<RiemannianGmmFit> {
     settings.validate()?;
     let (n, k) = (points.len(), settings.components);
-    if times.len() != n {
-        return Err(Error::Length {
-            what: "times",
-            expected: n,
-            got: times.len(),
-        });
-    }
-    if n < k {
-        return Err(Error::TooFewSamples {
-            samples: n,
-            components: k,
-        });
-    }
+    check_samples(times, points, k)?;
     if settings.init != GmmInit::TimeBased {
         return Err(SettingsError::Invalid {
             field: "init",
@@ -480,21 +469,13 @@ pub fn fit_riemannian_gmm(
         }
         .into());
     }
-    let (mut r, lo) = time_slices(times, k);
+    let mut r = one_hot(&phase_slices(times, k), k);
     let mut gmm: Option<RiemannianGmm> = None;
     let mut history = Vec::new();
     let mut ll = f64::NEG_INFINITY;
     let mut status = EmStatus::MaxIterations;
     let mut iterations = 0;
-    let m_step = MStep {
-        manifold,
-        times,
-        points,
-        lo,
-        settings,
-        mean_settings,
-        layout: MeanLayout::new(manifold, points),
-    };
+    let m_step = MStep::new(manifold, times, points, settings, mean_settings);
     // The iterations' buffers, allocated once: the joint residuals, the quadratic forms and
     // the next responsibilities (swapped with `r` after each E-step).
     let mut residuals = Residuals::new(1 + manifold.dim(), n, k);
@@ -529,20 +510,62 @@ pub fn fit_riemannian_gmm(
     })
 }
 
-/// The time-based start of the EM: `k` equal slices of the time span, each sample's
-/// responsibility 1 for its slice. Also returns the earliest time.
-fn time_slices(times: &[f64], k: usize) -> (DMatrix<f64>, f64) {
-    let (lo, hi) = times
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
-            (a.min(*t), b.max(*t))
+/// The earliest of `times`: an empty component's time mean before it had one.
+fn earliest(times: &[f64]) -> f64 {
+    times.iter().copied().fold(f64::INFINITY, f64::min)
+}
+
+/// Checks that there is one time per point and at least `k` samples.
+fn check_samples(times: &[f64], points: &Points, k: usize) -> Result<()> {
+    let n = points.len();
+    if times.len() != n {
+        return Err(Error::Length {
+            what: "times",
+            expected: n,
+            got: times.len(),
         });
-    let span = (hi - lo).max(f64::MIN_POSITIVE);
-    let mut r = DMatrix::zeros(times.len(), k);
-    for (i, t) in times.iter().enumerate() {
-        r[(i, (((t - lo) / span * k as f64) as usize).min(k - 1))] = 1.0;
     }
-    (r, lo)
+    if n < k {
+        return Err(Error::TooFewSamples {
+            samples: n,
+            components: k,
+        });
+    }
+    Ok(())
+}
+
+/// Fits one component to each label's samples on `R x M`: the M-step of
+/// [`fit_riemannian_gmm`] with hard responsibilities, `pi_k = n_k / n`, the arithmetic mean
+/// of the times, the Fréchet mean on M (eq. 10) and the joint covariance
+/// `1/n_k sum [t - mu_t; Log_mu(x)] [t - mu_t; Log_mu(x)]^T + lambda I` of the samples labelled
+/// `k`. No EM follows: the status is [`EmStatus::Labelled`], with no iterations and the
+/// log-likelihood of the samples under the result (eq. 8's densities). Labels must be in
+/// `0..components`, and every component needs a sample. With the labels of
+/// [`crate::stats::phase_slices`] this is pbdlib's time-based GMM, without EM.
+pub fn fit_riemannian_gmm_to_labels(
+    manifold: &KnownManifold,
+    times: &[f64],
+    points: &Points,
+    labels: &[usize],
+    settings: &GmmSettings,
+    mean_settings: &MeanSettings,
+) -> Result<RiemannianGmmFit> {
+    settings.validate()?;
+    let (n, k) = (points.len(), settings.components);
+    check_samples(times, points, k)?;
+    check_labels(labels, n, k)?;
+    let m_step = MStep::new(manifold, times, points, settings, mean_settings);
+    let mut residuals = Residuals::new(1 + manifold.dim(), n, k);
+    let gmm = m_step.run(&one_hot(labels, k), None, &mut residuals)?;
+    let mut r = DMatrix::zeros(n, k);
+    let ll = gmm.responsibilities_into(&residuals, &mut Vec::new(), &mut r)?;
+    Ok(RiemannianGmmFit {
+        gmm,
+        log_likelihood: ll,
+        iterations: 0,
+        status: EmStatus::Labelled,
+        history: vec![ll],
+    })
 }
 
 /// The M-step of [`fit_riemannian_gmm`].
@@ -558,7 +581,26 @@ struct MStep<'a> {
     layout: MeanLayout,
 }
 
-impl MStep<'_> {
+impl<'a> MStep<'a> {
+    /// The M-step of `settings` for these samples (the points laid out once).
+    fn new(
+        manifold: &'a KnownManifold,
+        times: &'a [f64],
+        points: &'a Points,
+        settings: &'a GmmSettings,
+        mean_settings: &'a MeanSettings,
+    ) -> Self {
+        Self {
+            manifold,
+            times,
+            points,
+            lo: earliest(times),
+            settings,
+            mean_settings,
+            layout: MeanLayout::new(manifold, points),
+        }
+    }
+
     /// The mixture that the responsibilities `r` (one column per component) weight: weights,
     /// time means, Fréchet means (eq. 10) and joint covariances (+ lambda I). A component
     /// without weight keeps its previous parameters (`prev`; at the start the first point and

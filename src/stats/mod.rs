@@ -15,8 +15,11 @@ pub use gaussian::{
 };
 pub use gmm::{
     EmStatus, Gmm, GmmFit, GmmInit, GmmSettings, MIN_ITERATIONS_AVERAGE, exp_or_zero, fit_gmm,
-    fit_gmm_to_labels, ln_weight, log_sum_exp, time_based,
+    fit_gmm_to_labels, ln_weight, log_sum_exp, phase_slices, time_based,
 };
-pub use gmr::{ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm, gmr};
+pub use gmr::{
+    ManifoldPrediction, RiemannianGmm, RiemannianGmmFit, fit_riemannian_gmm,
+    fit_riemannian_gmm_to_labels, gmr,
+};
 pub use mean::{FrechetMean, MeanSettings, MeanStatus};
 pub use search::golden_section;

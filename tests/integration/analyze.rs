@@ -290,7 +290,7 @@ fn takes_of_different_objects_or_a_lid_without_hinge_are_refused() {
 
 /// The bowl's demonstrations all end on the rim (z = 2.75 cm) after a 0.6 s pause. With one GMR
 /// component per stage the last component's conditional mean, linear in phase, runs on past
-/// the pause; with the default (twice the stages) the reference ends on the rim.
+/// the pause (1.2 cm with the phase intervals, 2.4 cm with EM); with the default (four phase intervals per stage) the reference ends on the rim.
 #[test]
 fn references_end_where_the_demonstrations_end() {
     use geomimic::coords::{Axis, System};
@@ -307,7 +307,7 @@ fn references_end_where_the_demonstrations_end() {
         // Cylindrical coordinates (r, cos, sin, z, quaternion): z is the fourth.
         (r.mean.last().expect("last")[3], mean_end)
     };
-    assert_eq!(settings.reference_component_count(), 8);
+    assert_eq!(settings.reference_component_count(), 16);
     let (z, rim) = end_z(&settings);
     assert!(
         (rim - 0.0275).abs() < 0.002,
@@ -319,13 +319,14 @@ fn references_end_where_the_demonstrations_end() {
     );
     settings.reference_components = Some(settings.stages);
     let (z, rim) = end_z(&settings);
-    assert!(rim - z > 0.015, "one component per stage: {z} vs {rim}");
+    assert!(rim - z > 0.01, "one component per stage: {z} vs {rim}");
     settings.reference_components = Some(0);
     let e = settings.validate().unwrap_err().to_string();
     assert!(e.contains("reference_components"), "{e}");
 }
 
-/// `[reference_em]` sets the references' stopping rule: with at most 7 iterations every
+/// `[reference_em]` sets the references' stopping rule (with `reference_fit = "em"`; refused
+/// without it): with at most 7 iterations every
 /// reference's EM records at most 7, and those that did not settle say `max_iterations` after
 /// exactly 7; bad values are refused naming the field.
 #[test]
@@ -334,10 +335,18 @@ fn reference_em_settings_bound_every_reference_fit() {
     use geomimic::stats::EmStatus;
     let path = crate::common::root().join("analyses/planar-grasp.toml");
     let mut settings = AnalysisSettings::from_file(&path).expect("settings");
-    settings.reference_em = Some(ReferenceEmSettings {
+    let seven = ReferenceEmSettings {
         max_iterations: 7,
         average_tolerance: None,
-    });
+    };
+    // Only the EM has a stopping rule: with the phase intervals it is refused.
+    settings.reference_em = Some(seven);
+    let e = settings.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("reference_em") && e.contains("reference_fit"),
+        "{e}"
+    );
+    settings.reference_fit = geomimic::skill::ReferenceFit::Em;
     let (skill, _) = analyze(&settings).expect("analysis");
     assert!(!skill.references.is_empty());
     for r in &skill.references {

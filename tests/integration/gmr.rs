@@ -145,6 +145,46 @@ fn spread_poses(seed: u64, n: usize, y: impl Fn(f64) -> f64) -> (Vec<f64>, Point
     (times, points)
 }
 
+/// The E-step of a Riemannian GMM written out (eq. 8 with `[t - mu_t; Log_mu(x)]`, Cholesky
+/// solve and log-determinant by nalgebra): the responsibilities and the log-likelihood.
+fn direct_e_step(
+    m: &KnownManifold,
+    times: &[f64],
+    points: &Points,
+    g: &geomimic::stats::RiemannianGmm,
+) -> (DMatrix<f64>, f64) {
+    let d = m.dim();
+    let k = g.weights.len();
+    let mut r = DMatrix::zeros(points.len(), k);
+    let mut ll = 0.0;
+    for i in 0..points.len() {
+        let lj: Vec<f64> = (0..k)
+            .map(|c| {
+                let mut res = vec![times[i] - g.time_means[c]];
+                res.extend(m.log_coords(&g.means[c], points.get(i)));
+                let chol = g.covariances[c].clone().cholesky().expect("SPD");
+                let y = chol
+                    .l()
+                    .solve_lower_triangular(&nalgebra::DVector::from_vec(res));
+                let y = y.expect("solve");
+                let log_det = 2.0 * chol.l().diagonal().map(f64::ln).sum();
+                g.weights[c].ln()
+                    - 0.5
+                        * ((1 + d) as f64 * (2.0 * std::f64::consts::PI).ln()
+                            + log_det
+                            + y.norm_squared())
+            })
+            .collect();
+        let top = lj.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lse = top + lj.iter().map(|v| (v - top).exp()).sum::<f64>().ln();
+        ll += lse;
+        for c in 0..k {
+            r[(i, c)] = (lj[c] - lse).exp();
+        }
+    }
+    (r, ll)
+}
+
 /// The Riemannian EM against a direct computation of its equations, on R^3 x S^3 (the
 /// Cartesian system's manifold) with spread data: the E-step's densities (eq. 8 with
 /// `[t - mu_t; Log_mu(x)]`, Cholesky solve and log-determinant by nalgebra) and the M-step
@@ -175,38 +215,7 @@ fn riemannian_em_steps_match_their_equations() {
     let (before, after) = (fit(2), fit(3));
     let d = m.dim();
     // E-step: responsibilities and log-likelihood of `before`.
-    let direct = |g: &geomimic::stats::RiemannianGmm| {
-        let k = g.weights.len();
-        let mut r = DMatrix::zeros(points.len(), k);
-        let mut ll = 0.0;
-        for i in 0..points.len() {
-            let lj: Vec<f64> = (0..k)
-                .map(|c| {
-                    let mut res = vec![times[i] - g.time_means[c]];
-                    res.extend(m.log_coords(&g.means[c], points.get(i)));
-                    let chol = g.covariances[c].clone().cholesky().expect("SPD");
-                    let y = chol
-                        .l()
-                        .solve_lower_triangular(&nalgebra::DVector::from_vec(res));
-                    let y = y.expect("solve");
-                    let log_det = 2.0 * chol.l().diagonal().map(f64::ln).sum();
-                    g.weights[c].ln()
-                        - 0.5
-                            * ((1 + d) as f64 * (2.0 * std::f64::consts::PI).ln()
-                                + log_det
-                                + y.norm_squared())
-                })
-                .collect();
-            let top = lj.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let lse = top + lj.iter().map(|v| (v - top).exp()).sum::<f64>().ln();
-            ll += lse;
-            for c in 0..k {
-                r[(i, c)] = (lj[c] - lse).exp();
-            }
-        }
-        (r, ll)
-    };
-    let (r, ll) = direct(&before.gmm);
+    let (r, ll) = direct_e_step(&m, &times, &points, &before.gmm);
     assert!(
         (ll - before.log_likelihood).abs() <= 1e-12 * ll.abs(),
         "log-likelihood {} against {ll}",
@@ -349,5 +358,148 @@ fn the_riemannian_em_is_the_same_on_any_number_of_threads() {
             one.iterations
         );
         assert_eq!(one, three, "{components} components");
+    }
+}
+
+/// The labelled fit (the references' default: pbdlib's time-based GMM, without EM) against
+/// its equations on R^3 x S^3: the labels are `min(floor(6 t), 5)` for times spanning [0, 1];
+/// per label the weight `n_k / n`, the arithmetic time mean, the Fréchet mean of the label's
+/// samples alone (eq. 10: the sum of their Logs vanishes there, computed with the manifold's
+/// own Log), the joint covariance `1/n_k sum res res^T + lambda I` over them; the status
+/// `labelled` with no iterations, and the log-likelihood of the direct E-step. Bad labels are
+/// refused.
+#[test]
+fn a_labelled_riemannian_fit_is_each_labels_gaussian() {
+    use geomimic::stats::{EmStatus, fit_riemannian_gmm_to_labels, phase_slices};
+    let m = r3_s3();
+    let (times, points) = spread_poses(5, 240, |t| (2.0 * t).cos());
+    let k = 6;
+    let labels = phase_slices(&times, k);
+    for (t, l) in times.iter().zip(&labels) {
+        assert_eq!(*l, ((6.0 * t) as usize).min(5), "t = {t}");
+    }
+    let settings = GmmSettings {
+        components: k,
+        regularization: 1e-4,
+        ..GmmSettings::default()
+    };
+    let means = MeanSettings::default();
+    let fit =
+        fit_riemannian_gmm_to_labels(&m, &times, &points, &labels, &settings, &means).expect("fit");
+    assert_eq!(fit.status, EmStatus::Labelled);
+    assert_eq!(fit.iterations, 0);
+    assert_eq!(fit.history, vec![fit.log_likelihood]);
+    let (_, ll) = direct_e_step(&m, &times, &points, &fit.gmm);
+    assert!(
+        (ll - fit.log_likelihood).abs() <= 1e-12 * ll.abs(),
+        "log-likelihood {} against {ll}",
+        fit.log_likelihood
+    );
+    let d = m.dim();
+    let g = &fit.gmm;
+    for c in 0..k {
+        let members: Vec<usize> = (0..times.len()).filter(|&i| labels[i] == c).collect();
+        let nk = members.len() as f64;
+        assert!(nk >= 30.0, "label {c}: {nk} samples");
+        assert_eq!(g.weights[c], nk / times.len() as f64);
+        let tm = members.iter().map(|&i| times[i]).sum::<f64>() / nk;
+        assert!((g.time_means[c] - tm).abs() < 1e-14, "label {c}: time mean");
+        // The mean: the Logs of its members sum to zero (relative to their size).
+        let mut sum = vec![0.0; d];
+        let mut size = 0.0;
+        for &i in &members {
+            for (s, v) in sum.iter_mut().zip(m.log_coords(&g.means[c], points.get(i))) {
+                *s += v;
+                size += v.abs();
+            }
+        }
+        let worst = sum.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        assert!(worst <= 1e-10 * size, "label {c}: Logs sum to {sum:?}");
+        let mut cov = DMatrix::<f64>::identity(1 + d, 1 + d) * 1e-4;
+        for &i in &members {
+            let mut res = vec![times[i] - tm];
+            res.extend(m.log_coords(&g.means[c], points.get(i)));
+            let v = nalgebra::DVector::from_vec(res);
+            cov += &v * v.transpose() / nk;
+        }
+        let err = (&cov - &g.covariances[c]).amax();
+        assert!(
+            err < 1e-12 * cov.amax(),
+            "label {c}: covariance off by {err}"
+        );
+    }
+    let fit = |labels: &[usize]| {
+        fit_riemannian_gmm_to_labels(&m, &times, &points, labels, &settings, &means)
+            .map(|_| ())
+            .unwrap_err()
+    };
+    let mut bad = labels.clone();
+    bad[7] = k;
+    assert!(matches!(
+        fit(&bad),
+        geomimic::Error::BadLabel {
+            label: 6,
+            components: 6
+        }
+    ));
+    let empty: Vec<usize> = labels.iter().map(|&l| if l == 2 { 3 } else { l }).collect();
+    assert!(matches!(
+        fit(&empty),
+        geomimic::Error::EmptyComponent { component: 2 }
+    ));
+    assert!(matches!(
+        fit(&labels[1..]),
+        geomimic::Error::Length { what: "labels", .. }
+    ));
+}
+
+/// Where the demonstrations disagree, the phase-interval references are their mean: two
+/// demonstrations at every time, turned by +a and -a (a = 50 degrees; 100 degrees apart)
+/// about z, moving along x as `x = t`. The GMR of the labelled fit gives at every phase the position `(t, 0, 0)`
+/// (each interval's regression on phase is exact for a linear motion), the orientation
+/// midway (the identity), and the orientation's variance about z `(a / 2)^2 + lambda` (the
+/// half-angle tangent coordinates of DESIGN: each sample's Log is `+-a / 2`), closed forms
+/// (lambda = 1e-12, so that its bias of the regression on phase stays below 1e-10).
+#[test]
+fn phase_interval_references_average_disagreeing_demonstrations() {
+    use geomimic::stats::{fit_riemannian_gmm_to_labels, phase_slices};
+    let m = r3_s3();
+    let a = 50f64.to_radians();
+    let (mut times, mut points) = (Vec::new(), Points::new(7));
+    for i in 0..200 {
+        let t = i as f64 / 199.0;
+        for sign in [1.0, -1.0] {
+            let h = sign * a / 2.0;
+            points
+                .push(&[t, 0.0, 0.0, h.cos(), 0.0, 0.0, h.sin()])
+                .expect("point");
+            times.push(t);
+        }
+    }
+    let settings = GmmSettings {
+        components: 8,
+        regularization: 1e-12,
+        ..GmmSettings::default()
+    };
+    let means = MeanSettings::default();
+    let labels = phase_slices(&times, 8);
+    let fit =
+        fit_riemannian_gmm_to_labels(&m, &times, &points, &labels, &settings, &means).expect("fit");
+    for j in 0..=40 {
+        let t = j as f64 / 40.0;
+        let p = fit.gmm.regress(t, &means).expect("regress");
+        let expected = [t, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+        let off = p
+            .mean
+            .iter()
+            .zip(expected)
+            .fold(0.0_f64, |w, (x, e)| w.max((x - e).abs()));
+        assert!(off < 1e-9, "t = {t}: {:?}", p.mean);
+        let var = (a / 2.0).powi(2) + 1e-12;
+        assert!(
+            (p.covariance[(5, 5)] - var).abs() < 1e-9 * var,
+            "t = {t}: variance about z {} against {var}",
+            p.covariance[(5, 5)]
+        );
     }
 }

@@ -707,8 +707,9 @@ fn panda_and_chips_can() -> (geomimic::robot::Chain, ObjectSpec) {
 }
 
 /// The open-loop kinematic plan (paper Fig. 7a), executed exactly: on the chips can the optimal
-/// strategy's plans end at a demonstrated grasp up to the can's symmetry, the Cartesian ones
-/// (pulled to the demonstrations' mean side of the can) at none; every logged configuration is
+/// strategy's plans end at a demonstrated grasp up to the can's symmetry (at least 4 of 5), the
+/// Cartesian ones (pulled to the demonstrations' mean side of the can) at most once (0 to 5 of
+/// 50 on seeds 0-2 in Table 4); every logged configuration is
 /// within the joint limits and one command period apart.
 #[test]
 fn open_loop_plans_grasp_the_can_under_the_optimal_strategy_only() {
@@ -739,6 +740,6 @@ fn open_loop_plans_grasp_the_can_under_the_optimal_strategy_only() {
     };
     let optimal = successes(Strategy::Optimal);
     let cartesian = successes(Strategy::System(System::Cartesian));
-    assert!(optimal >= 3, "optimal: {optimal} of 5");
-    assert_eq!(cartesian, 0, "cartesian: {cartesian} of 5");
+    assert!(optimal >= 4, "optimal: {optimal} of 5");
+    assert!(cartesian <= 1, "cartesian: {cartesian} of 5");
 }

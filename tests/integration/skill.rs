@@ -98,7 +98,8 @@ fn analysis_json_round_trips_to_the_same_bytes() {
     assert_eq!(written, bytes);
 }
 
-/// Each reference records how its EM ended, and the record says the truth: a status
+/// With `reference_fit = "em"`, each reference records how its EM ended, and the record says
+/// the truth: a status
 /// `converged` where the last change of the log-likelihood is within the tolerance (`1e-10`
 /// relative, `GmmSettings`' default) and no earlier one was, `max_iterations` with 200
 /// iterations where none was, one log-likelihood per iteration and the start, the last the
@@ -107,7 +108,11 @@ fn analysis_json_round_trips_to_the_same_bytes() {
 /// often as up, by tens of nats.
 #[test]
 fn references_record_how_their_em_ended() {
-    let skill = chips_can();
+    use geomimic::skill::{AnalysisSettings, ReferenceFit, analyze};
+    let path = crate::common::root().join("analyses/grasp-3d-chips_can.toml");
+    let mut settings = AnalysisSettings::from_file(&path).expect("settings");
+    settings.reference_fit = ReferenceFit::Em;
+    let (skill, _) = analyze(&settings).expect("analysis");
     assert_eq!(skill.references.len(), 5);
     for r in &skill.references {
         let em = r.em.as_ref().expect("recorded");
@@ -144,6 +149,29 @@ fn references_record_how_their_em_ended() {
         .map(|w| (w[1] - w[0]).abs())
         .fold(0.0, f64::max);
     assert!(swing > 10.0, "largest change {swing}");
+}
+
+/// By default each reference is fitted to its phase intervals without EM: every record says
+/// `labelled`, with no iterations and the one log-likelihood of the fit, and the
+/// intervals are four per stage.
+#[test]
+fn default_references_are_fitted_to_phase_intervals() {
+    let skill = chips_can();
+    assert_eq!(skill.references.len(), 5);
+    for r in &skill.references {
+        let em = r.em.as_ref().expect("recorded");
+        assert_eq!(
+            em.status,
+            geomimic::stats::EmStatus::Labelled,
+            "{:?}",
+            r.system
+        );
+        assert_eq!(em.iterations, 0);
+        assert_eq!(em.history, vec![em.log_likelihood]);
+    }
+    let path = crate::common::root().join("analyses/grasp-3d-chips_can.toml");
+    let settings = geomimic::skill::AnalysisSettings::from_file(&path).expect("settings");
+    assert_eq!(settings.reference_component_count(), 4 * settings.stages);
 }
 
 #[test]
