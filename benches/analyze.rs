@@ -1,8 +1,9 @@
 //! Every bundled analysis (`analyses/*.toml`) as `geomimic analyze` runs it, less the process:
 //! the recordings read, the analysis, `analysis.json` and its figures written (into a
-//! temporary folder). Then the Riemannian EM on its own: the chips can's spherical reference
-//! mixture started and taken one iteration (`max_iterations = 1`: the time-based start's
-//! M-step and E-step, then one M-step and E-step), and the staging GMM's whole EM.
+//! temporary folder). Then the references' fits on their own, for the chips can's spherical
+//! reference: the default's Gaussians of the phase intervals, and the EM's
+//! (`reference_fit = "em"`) start and one iteration (`max_iterations = 1`: the time-based
+//! start's M-step and E-step, then one M-step and E-step); and the staging GMM's whole EM.
 //!
 //! `cargo bench --bench analyze [-- FILTER]`
 
@@ -12,8 +13,11 @@ use std::path::{Path, PathBuf};
 use criterion::{Criterion, criterion_group, criterion_main};
 use geomimic::coords::{PoseSet, System};
 use geomimic::select::encode_poses;
-use geomimic::skill::{AnalysisSettings, TakeData, analyze};
-use geomimic::stats::{GmmSettings, MeanSettings, fit_gmm, fit_riemannian_gmm};
+use geomimic::skill::{AnalysisSettings, ReferenceFit, TakeData, analyze};
+use geomimic::stats::{
+    GmmSettings, MeanSettings, fit_gmm, fit_riemannian_gmm, fit_riemannian_gmm_to_labels,
+    phase_slices,
+};
 use nalgebra::DMatrix;
 
 /// The bundled analysis files, sorted.
@@ -73,12 +77,12 @@ fn bench(c: &mut Criterion) {
     let manifold = system
         .manifold(geomimic::coords::Dimension::Spatial)
         .expect("manifold");
+    // One iteration of the references' EM (`reference_fit = "em"`, two components per stage).
+    let mut with_em = chips.clone();
+    with_em.reference_fit = ReferenceFit::Em;
     let em = GmmSettings {
-        components: chips.reference_component_count(),
-        regularization: chips.regularization,
-        seed: chips.seed,
         max_iterations: 1,
-        ..GmmSettings::default()
+        ..with_em.reference_gmm_settings()
     };
     group.bench_function("riemannian_em_one_iteration_chips_can_spherical", |b| {
         b.iter(|| {
@@ -90,6 +94,23 @@ fn bench(c: &mut Criterion) {
                 &MeanSettings::default(),
             )
             .expect("em")
+        })
+    });
+
+    // The default references' fit: the Gaussians of the phase intervals, without EM.
+    let intervals = chips.reference_gmm_settings();
+    let labels = phase_slices(&phases, intervals.components);
+    group.bench_function("reference_phase_intervals_chips_can_spherical", |b| {
+        b.iter(|| {
+            fit_riemannian_gmm_to_labels(
+                &manifold,
+                black_box(&phases),
+                black_box(&points),
+                &labels,
+                &intervals,
+                &MeanSettings::default(),
+            )
+            .expect("fit")
         })
     });
 
