@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use geomimic::select::Criterion;
-use geomimic::skill::{AnalysisSettings, Staging, analyze};
+use geomimic::skill::{AnalysisSettings, ReferenceFit, Staging, analyze};
 use geomimic::store::write_file_atomic;
 
 /// Arguments of `geomimic analyze`.
@@ -26,6 +26,10 @@ pub struct Args {
     /// (equal phase intervals).
     #[arg(long, default_value = "gmm", value_parser = super::parse_with::<Staging>)]
     staging: Staging,
+    /// How each system's reference GMM is fitted (with --recordings): `phase` (the Gaussians
+    /// of equal phase intervals, four per stage, without EM) or `em`.
+    #[arg(long, default_value = "phase", value_parser = super::parse_with::<ReferenceFit>)]
+    reference_fit: ReferenceFit,
     /// Report name (with --recordings; default: the first folder's name).
     #[arg(long)]
     name: Option<String>,
@@ -94,6 +98,7 @@ fn from_recordings(args: &Args) -> anyhow::Result<AnalysisSettings> {
             AnalysisSettings {
                 stages: args.stages,
                 staging: args.staging,
+                reference_fit: args.reference_fit,
                 ..AnalysisSettings::new(name, args.recordings.clone())
             }
         }

@@ -435,3 +435,70 @@ fn the_start_mean_is_the_frechet_mean_of_the_first_poses() {
     assert!(apart > 1.0, "{apart} degrees");
     assert!(mean_step(&extrinsic) > 1e-3);
 }
+
+/// `analyze --recordings` takes the references' fit on the command line: by default the phase
+/// intervals (every reference `labelled`, no iterations), with `--reference-fit em` the EM
+/// (every reference
+/// `converged` or `max_iterations`, at least one iteration); an unknown fit is a usage error
+/// (exit 2) naming the option.
+#[test]
+fn analyze_from_recordings_takes_the_reference_fit() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let recordings = root().join("recordings/planar-grasp").display().to_string();
+    let statuses = |fit: Option<&str>, name: &str| -> Vec<(String, u64)> {
+        let out = dir.path().display().to_string();
+        let mut args = vec![
+            "analyze",
+            "--recordings",
+            &recordings,
+            "--stages",
+            "3",
+            "--staging",
+            "phase",
+            "--name",
+            name,
+            "--out",
+            &out,
+        ];
+        if let Some(f) = fit {
+            args.extend(["--reference-fit", f]);
+        }
+        crate::common::run_ok(&args);
+        let text = std::fs::read_to_string(dir.path().join(name).join("analysis.json"))
+            .expect("analysis.json");
+        let v: serde_json::Value = serde_json::from_str(&text).expect("json");
+        let refs = v["references"].as_object().expect("references");
+        assert_eq!(refs.len(), 2, "cartesian and polar");
+        refs.values()
+            .map(|r| {
+                let em = &r["em"];
+                (
+                    em["status"].as_str().expect("status").to_string(),
+                    em["iterations"].as_u64().expect("iterations"),
+                )
+            })
+            .collect()
+    };
+    for (status, iterations) in statuses(None, "intervals") {
+        assert_eq!((status.as_str(), iterations), ("labelled", 0));
+    }
+    for (status, iterations) in statuses(Some("em"), "em") {
+        assert!(
+            ["converged", "max_iterations"].contains(&status.as_str()) && iterations >= 1,
+            "{status} after {iterations}"
+        );
+    }
+    let o = geomimic(&[
+        "analyze",
+        "--recordings",
+        &recordings,
+        "--reference-fit",
+        "kmeans",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("--reference-fit") && e.contains("phase, em"),
+        "{e}"
+    );
+}
