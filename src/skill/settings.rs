@@ -130,8 +130,9 @@ pub struct AnalysisSettings {
     /// conditional mean of one component is linear in phase, and with one component per stage
     /// a stage that moves and then pauses (a grasp held at its end) gets a reference that
     /// overshoots the pause (on the bundled bowl at phase 1, where the demonstrations all end
-    /// on the rim, 2.4 cm below it with EM and 1.2 cm with phase intervals). Fixed intervals cannot gather where the motion bends as
-    /// EM's components can, so they are more: on the bundled baseball and chips can (closed
+    /// on the rim, 2.4 cm below it with EM and 1.2 cm with phase intervals). Fixed intervals
+    /// cannot gather where the motion bends as EM's components can, so there are more of
+    /// them: on the bundled baseball and chips can (closed
     /// loop, optimal, seeds 0-9, 500 trials each) 8 intervals gave 410 and 417 successes, 12
     /// gave 415 and 428, 16 gave 414 and 427, and the EM's 8 components 421 and 426; on the
     /// planar box opening (three stages) 9 intervals 473, 12 and the EM's 6 components 478.

@@ -352,8 +352,8 @@ pub(super) fn one_hot(labels: &[usize], k: usize) -> DMatrix<f64> {
 /// pbdlib's time-based initialisation: K equal slices of the first column's range
 /// ([`phase_slices`]).
 pub fn time_based(data: &DMatrix<f64>, k: usize) -> Vec<usize> {
-    let t: Vec<f64> = data.column(0).iter().copied().collect();
-    phase_slices(&t, k)
+    // Column-major storage: the first column is the first `nrows` values.
+    phase_slices(&data.as_slice()[..data.nrows()], k)
 }
 
 /// The label of each time in `k` equal slices of the times' range,
