@@ -31,7 +31,7 @@
 //! singular values `sigma`, so it stays bounded at a singularity, and away from one it is the
 //! exact null-space projector (the damped one would leak the null-space motion into the task).
 //!
-//! **Free directions** (an option, `limit_gain`). Where the task does not care (round a can,
+//! **Free directions** (`limit_gain`, on by default). Where the task does not care (round a can,
 //! round a bowl, the angle about a planar object), the arm may move without leaving the task,
 //! and the closed loop can use that to stay clear of the joint limits. With `P` the projector
 //! onto the twists the task is precise about (the track's precision pulled back to the twist at
@@ -48,21 +48,28 @@
 //!
 //! Without it the closed loop is local. On `planar-grasp` trial 1 it turned the gripper by
 //! 256 degrees at a fixed angle round the object until joints 2 and 3 met their limits; the
-//! plan moved 186 degrees round the object instead. With `k_lim = 30`, `f = 0.5` (optimal,
-//! closed loop, 50 trials, seeds 0, 1 and 2), against the default:
-//! - chips can 49, 45, 48 (43, 46, 45);
-//! - baseball 42, 40, 43 (39, 41, 43);
-//! - planar grasp 45, 46, 46 (40, 43, 44);
-//! - cracker box 49 in each (47 in each);
-//! - pitcher 50, 50, 49 (50, 49, 47);
-//! - box opening 49, 50, 50 (50 in each);
-//! - the others within 1.
+//! plan moved 186 degrees round the object instead. The slide is on by default (`k_lim = 30`,
+//! `f = 0.5`). Optimal, closed loop, 50 trials on each of seeds 0-9, with it (and with
+//! `limit_gain = 0`):
+//! - chips can 45-50, 483 of 500 (39-47, 427);
+//! - planar grasp 43-48, 455 (38-44, 417);
+//! - baseball 38-46, 419 (39-46, 414);
+//! - box opening 49-50, 497 (500); the other five within 2 of their sums without it.
 //!
-//! It is not the default because it spends the same freedom a push uses. Fig. 14's push round
-//! the can (`Placement::Home`, seeds 100-104) is kept in 3 of 5 with it, against 4 of 5 without:
-//! where the pushed arm stands in a band, the slide takes it back round the can. With
-//! `k_lim = 5` or `10`, 2 of 5 are kept. The chips can is also sensitive to `f`: 49, 42 and 32
-//! of 50 at 0.5, 0.6 and 0.7 (seed 0).
+//! Every remaining failure meets a joint limit: with the limits lifted (a build whose URDF
+//! limits are +-9 rad) the closed loop reaches 49-50 of 50 on every object (seeds 0-2).
+//! `k_lim` of 10 or 100 gives the same counts within 2.
+//!
+//! A joint held at a limit (the clamping loop of [`dls_step`]) leaves the slide to the joints
+//! still moving: the slide is projected with the Jacobian whose held columns are zero, so the
+//! others take it without moving the precise directions. Projected with the full Jacobian,
+//! the others' share fought the task, and on the chips can the arm stalled at joint 2's limit
+//! until the trial's end (21 of 50 at `f = 0.8`; 49 with the held columns out).
+//!
+//! It spends the freedom a push uses: where the pushed arm stands in a band, the slide takes
+//! it back round the can. Fig. 14's push round the can (`Placement::Home`, seeds 100-104) is
+//! kept in 4 of 5 with it (seed 102's pushed grasp enters the can by 11.5 mm) and 5 of 5
+//! without; at `f = 0.7` or `0.8` it is kept in none of the 5.
 //!
 //! **Joint speed limits.** A real arm refuses joint velocities beyond its limits (libfranka
 //! aborts the motion with a velocity violation), so the replay keeps to them: where the step's
@@ -133,8 +140,8 @@ pub struct ImpedanceSettings {
     /// least squares asks (the replays before the limits, for comparison).
     pub joint_speed_limits: bool,
     /// Gain `k_lim` (1/s) of the joints' slide away from their limits along the track's
-    /// do-not-matter directions (module docs, "Free directions"). Default 0 (off: a push along
-    /// a do-not-matter direction is then kept, Fig. 14); 30 is the measured choice.
+    /// do-not-matter directions (module docs, "Free directions"). Default 30; 0 turns the
+    /// slide off (a push along a do-not-matter direction is then always kept, Fig. 14).
     pub limit_gain: f64,
     /// Where the slide starts: at this fraction of the way from the null-space attractor
     /// (home) to each limit. Default 0.5.
@@ -157,7 +164,7 @@ impl Default for ImpedanceSettings {
             null_space: NullSpace::Home,
             plan_period: 0.1,
             joint_speed_limits: true,
-            limit_gain: 0.0,
+            limit_gain: 30.0,
             limit_band: 0.5,
             free_threshold: 1e-6,
         }
@@ -507,10 +514,8 @@ fn dls_step_from(
 ) -> Vec<f64> {
     let n = q.len();
     let mut v = *twist;
-    let slide = match (precise, q_home) {
-        (Some(p), Some(home)) if settings.limit_gain > 0.0 => {
-            Some(limit_slide(chain, q, home, &(p * &jac), settings))
-        }
+    let slide_home = match (precise, q_home) {
+        (Some(p), Some(home)) if settings.limit_gain > 0.0 => Some((p, home)),
         _ => None,
     };
     let dt = settings.dt;
@@ -518,8 +523,10 @@ fn dls_step_from(
     let mut held: Vec<Option<f64>> = vec![None; n];
     for _ in 0..=n {
         let mut qdot = dls_velocities(&jac, &v, q, q_home, settings);
-        if let Some(slide) = &slide {
-            qdot += slide;
+        // The slide in the null space of the free joints' precise rows (a held joint's column
+        // is zero): the joints still moving take it without moving the precise directions.
+        if let Some((p, home)) = slide_home {
+            qdot += limit_slide(chain, q, home, &(p * &jac), settings);
         }
         for (i, h) in held.iter().enumerate() {
             if let Some(h) = h {

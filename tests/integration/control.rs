@@ -789,6 +789,66 @@ mod impedance {
         }
     }
 
+    /// A joint held at its limit leaves the slide to the joints still moving: joint 2 at its
+    /// lower limit (-1.7628 rad, home -0.785: 0.49 rad inside its band, so `g_2` = 14.7 rad/s
+    /// before the projection) with a twist that drives it further down (50 rad/s through its
+    /// own column) is held, and with the orientation free (`P` = the position rows) the step
+    /// with the slide puts the flange where the step without it does: joint 2 is the only one
+    /// the slide asks to move, and it cannot. The slide once came from the full Jacobian and was added to
+    /// the joints still moving after the held one's share was dropped; their motion then
+    /// fought the task, and on the chips can the arm stalled at a limit until the trial's end
+    /// (29 of 50 failed at `limit_band = 0.8`).
+    #[test]
+    fn a_joint_held_at_its_limit_leaves_the_slide_to_the_others() {
+        use geomimic::control::dls_step_within;
+        use nalgebra::Matrix6;
+        let robot = Robot::panda().expect("panda");
+        let chain = robot.chain(robot.default_frame()).expect("chain");
+        let mut q = PANDA_HOME.to_vec();
+        let (lower, _) = chain.joints[1].bounds();
+        q[1] = lower;
+        let jacobian = chain
+            .forward_unchecked(&q, true)
+            .jacobian
+            .expect("jacobian");
+        let twist: Vector6<f64> = jacobian.column(1) * -50.0;
+        let slide = ImpedanceSettings {
+            limit_gain: 30.0,
+            null_space_gain: 0.0,
+            ..ImpedanceSettings::default()
+        };
+        let still = ImpedanceSettings {
+            limit_gain: 0.0,
+            ..slide.clone()
+        };
+        let mut precise = Matrix6::zeros();
+        for i in 0..3 {
+            precise[(i, i)] = 1.0;
+        }
+        let with = dls_step_within(
+            &chain,
+            &q,
+            &twist,
+            Some(&PANDA_HOME),
+            Some(&precise),
+            &slide,
+        );
+        let without = dls_step_within(
+            &chain,
+            &q,
+            &twist,
+            Some(&PANDA_HOME),
+            Some(&precise),
+            &still,
+        );
+        assert_eq!(with[1], lower, "joint 2 is held: {with:?}");
+        assert_eq!(without[1], lower, "{without:?}");
+        let moved: f64 = with.iter().zip(&q).map(|(a, b)| (a - b).abs()).sum();
+        assert!(moved > 1e-3, "the task moves the other joints: {moved} rad");
+        let apart = pose_error(&frame_pose(&chain, &with), &frame_pose(&chain, &without)).norm();
+        assert!(apart < 1e-9, "{apart} apart for a step of {moved} rad");
+    }
+
     /// `speed_scale` is `min(1, min_j v_j / |qdot_j|)`: by hand on the Panda's limits.
     #[test]
     fn the_speed_scale_is_the_tightest_joints_ratio() {
