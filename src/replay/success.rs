@@ -18,11 +18,12 @@
 //!    - articulated object (a hinge in the object spec): translations along the hinge axis
 //!      within the object's extent along it;
 //!    - planar grasp: rotations about the origin (the planar poses lie in `z = 0`; no flip, which
-//!      would reverse the heading).
-//! 2. **Opening** (articulated objects): while the angle about the hinge goes from its start to
-//!    [`OPENING_FRACTION`] of the demonstrated opening, the distance to the hinge axis stays
-//!    within [`HINGE_RADIUS_TOLERANCE`] of the hinge radius: some stretch of consecutive samples
-//!    at the radius sweeps that angle ([`check_opening`]; the lid's start is where the hand
+//!      would reverse the heading); a planar lid (a hinge about the plane's normal) has no
+//!      symmetry and no flip.
+//! 2. **Opening** (articulated objects, planar lids included): while the angle about the hinge
+//!    goes from its start to [`OPENING_FRACTION`] of the demonstrated opening, the distance to
+//!    the hinge axis stays within [`HINGE_RADIUS_TOLERANCE`] of the hinge radius: some stretch
+//!    of consecutive samples at the radius sweeps that angle ([`check_opening`]; the lid's start is where the hand
 //!    reaches the handle, not where the trial started).
 //! 3. **No penetration**: the signed distance of the tool centre point to the primitive
 //!    (centred on the object origin, box dimensions full edge lengths) never falls below
@@ -79,17 +80,27 @@ pub enum Symmetry {
         /// Half the object's extent along it.
         half_extent: f64,
     },
-    /// Rotations about the origin of a planar task.
+    /// Rotations about the origin of a planar grasp.
     Planar,
+    /// A planar articulated object (a lid turning about the plane's normal): translations
+    /// along the hinge axis leave the plane, so the poses are compared as they are, without the
+    /// flip (which would reverse the heading).
+    PlanarHinge,
 }
 
 impl Symmetry {
-    /// The symmetry of an object: its hinge if it has one, else its primitive's; planar tasks
-    /// (`dimension` 2) rotate about the origin. `goals` (the demonstrated final poses) choose
-    /// the grasped face of a box.
+    /// The symmetry of an object: its hinge if it has one, else its primitive's; planar grasps
+    /// (`dimension` 2) rotate about the origin, a planar lid has none. `goals` (the
+    /// demonstrated final poses) choose the grasped face of a box.
     pub fn of(spec: &ObjectSpec, dimension: Dimension, goals: &[Pose3]) -> Result<Self> {
         if dimension.is_planar() {
-            return Ok(Self::Planar);
+            return Ok(match &spec.hinge {
+                Some(h) => {
+                    h.validate()?;
+                    Self::PlanarHinge
+                }
+                None => Self::Planar,
+            });
         }
         let shape = Shape::from_spec(spec)?;
         if let Some(h) = &spec.hinge {
@@ -161,7 +172,7 @@ fn angle_deg(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
 /// symmetry.
 fn compare(symmetry: &Symmetry, f: &Pose3, g: &Pose3) -> (f64, f64) {
     match *symmetry {
-        Symmetry::None => (
+        Symmetry::None | Symmetry::PlanarHinge => (
             (f.position - g.position).norm(),
             angle_deg(&f.orientation, &g.orientation),
         ),
@@ -238,7 +249,7 @@ fn compare(symmetry: &Symmetry, f: &Pose3, g: &Pose3) -> (f64, f64) {
 /// goals.
 pub fn match_final_pose(symmetry: &Symmetry, f: &Pose3, goals: &[Pose3]) -> Result<PoseMatch> {
     let flip = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
-    let flips: &[bool] = if *symmetry == Symmetry::Planar {
+    let flips: &[bool] = if matches!(symmetry, Symmetry::Planar | Symmetry::PlanarHinge) {
         &[false]
     } else {
         &[false, true]
@@ -401,11 +412,11 @@ pub fn judge(
     };
     let pose = match_final_pose(&symmetry, last, goals)?;
     let opening = match &spec.hinge {
-        Some(h) if dimension == Dimension::Spatial => {
+        Some(h) => {
             let positions: Vec<Vector3<f64>> = path.poses.iter().map(|p| p.position).collect();
             Some(check_opening(h, &positions)?)
         }
-        _ => None,
+        None => None,
     };
     let min_signed_distance_m = path
         .poses

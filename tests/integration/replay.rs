@@ -278,6 +278,78 @@ fn a_planar_grasp_turns_about_the_origin_without_a_flip() {
     assert!(!m.meets(), "{m:?}");
 }
 
+/// The planar lid (the bundled `planar-box-opening`: a 0.2 m handle turning 100 degrees about
+/// the plane's normal through the origin) is judged as an articulated object, not as a planar
+/// grasp: the demonstrated arc succeeds; the demonstrated final pose turned about the origin
+/// (a planar grasp's symmetry) is another pose (criterion 1, by the chord `2 r sin(a/2)`); a
+/// hand that reaches the final pose along the radius, never sweeping the lid, has not opened
+/// it (criterion 2). The lid's trials were once judged as planar grasps without criterion 2:
+/// a `workspace` plan that held the handle at 157 degrees for the whole trial counted.
+#[test]
+fn a_planar_lid_must_be_opened_where_it_was_demonstrated() {
+    let mut spec: ObjectSpec = "box:x=0.3,y=0.2,z=0.1".parse().expect("spec");
+    spec.hinge = Some(Hinge {
+        axis: [0.0, 0.0, 1.0],
+        point: [0.0, 0.0, 0.0],
+        radius: 0.2,
+        opening_deg: 100.0,
+    });
+    // The handle at angle `a` on the circle, the gripper pointing at the hinge.
+    let handle = |a: f64, r: f64| {
+        pose(
+            [r * a.cos(), r * a.sin(), 0.0],
+            rz(a + std::f64::consts::PI),
+        )
+    };
+    let open = 100f64.to_radians();
+    let goals = [handle(open, 0.2)];
+    let planar = geomimic::coords::Dimension::Planar;
+    assert_eq!(
+        Symmetry::of(&spec, planar, &goals).expect("symmetry"),
+        Symmetry::PlanarHinge
+    );
+    let verdict = |poses: &[Pose3]| {
+        let last = *poses.last().expect("last");
+        judge(
+            &spec,
+            planar,
+            &goals,
+            &TrialPath {
+                poses,
+                final_command: last,
+                limit_violation: None,
+            },
+        )
+        .expect("verdict")
+    };
+    let arc: Vec<Pose3> = (0..=100)
+        .map(|i| handle(open * i as f64 / 100.0, 0.2))
+        .collect();
+    let v = verdict(&arc);
+    assert!(v.success, "{v:?}");
+    let opening = v.opening.expect("opening checked");
+    assert!(
+        (opening.reached_deg - 90.0).abs() < 1.0 + 1e-9,
+        "{opening:?}"
+    );
+    // The same grasp 1 rad further round: 2 (0.2 m) sin(0.5) = 19.2 cm off.
+    let turned: Vec<Pose3> = arc
+        .iter()
+        .map(|p| pose((rz(1.0) * p.position).into(), rz(1.0) * p.orientation))
+        .collect();
+    let v = verdict(&turned);
+    assert_eq!(v.failed_criterion, Some(1), "{v:?}");
+    let chord = 2.0 * 0.2 * 0.5f64.sin();
+    assert!((v.pose.position_error_m - chord).abs() < 1e-9, "{v:?}");
+    // Straight in along the radius to the open handle: at the goal, nothing swept.
+    let radial: Vec<Pose3> = (0..=100)
+        .map(|i| handle(open, 0.5 - 0.3 * i as f64 / 100.0))
+        .collect();
+    let v = verdict(&radial);
+    assert_eq!(v.failed_criterion, Some(2), "{v:?}");
+    assert!(v.opening.expect("opening").reached_deg < 1e-9, "{v:?}");
+}
+
 #[test]
 fn a_can_grasp_off_the_surface_or_through_the_can_fails() {
     let can: ObjectSpec = "cylinder:radius=0.04,height=0.2".parse().expect("spec");
