@@ -5,7 +5,7 @@
 //! [`Placement`] ([`place_trial`]; by default upright in reach, the robot at the inverse
 //! kinematics solution of the drawn start). Every command period (`tracking.dt`, 100 Hz by
 //! default) the measured pose `x = T_wo^-1 FK(q)` gives the phase `s = argmin ...` (predicted
-//! `s_prev + dt/T`; unregularised at the first step), the LQR the command `x_c`, and for the
+//! `s_prev + dt/T`; 0 at the first step), the LQR the command `x_c`, and for the
 //! `tracking.dt / impedance.dt` impedance steps that follow (1 kHz) the end effector moves
 //! towards `T_wo x_c` under the external wrench of any active [`Perturbation`], the joints
 //! following its twist by damped least squares (null space towards home, or with
@@ -15,6 +15,15 @@
 //! period. The trial ends when the phase has reached 1 and the arm has settled (twist below
 //! [`TrialSettings::settle_linear_speed`] and [`TrialSettings::settle_angular_speed`]), or after
 //! [`TrialSettings::timeout`] `T`; then the four criteria of [`crate::replay::success`] judge it.
+//!
+//! **The first phase.** A trial's start is drawn from the demonstrations' first poses, so its
+//! phase is 0: the first estimate is regularised about 0 like every later one about its
+//! prediction. Unregularised, the precision-weighted estimate of eq. (18) put the planar lid's
+//! start (at the handle, 2 cm and 0.1 rad from the demonstrated start by the start draw's
+//! regularisation) at phase 0.43-0.47, in the broad sweep stage rather than the tight pause at
+//! the handle, and the arm swept the lid in half the time; with joint 3 at its limit it cut
+//! inside the handle's circle. `planar-box-opening`, closed loop, optimal, seeds 0-5: 44-46 of
+//! 50 (25-36 unregularised), `workspace` 13 (0); the other objects within 2 on each seed.
 
 use crate::error::{Error, Result, RobotError, SettingsError};
 use nalgebra::{Vector3, Vector6};
@@ -247,7 +256,9 @@ pub fn run_trial_from(
         let t = k as f64 * dt;
         let ee_world = frame_pose(setup.chain, &arm.q);
         let ee_object = ow.compose(&ee_world);
-        let predicted = phase.map(|s| (s + dt / skill.duration).min(1.0));
+        // The trial starts where the demonstrations start: the first estimate is regularised
+        // about phase 0 (module docs).
+        let predicted = Some(phase.map_or(0.0, |s| (s + dt / skill.duration).min(1.0)));
         let est = estimate_phase(&track, &ee_object, predicted, &settings.phase)?;
         let s = est.phase;
         phase = Some(s);

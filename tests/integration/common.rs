@@ -156,6 +156,12 @@ pub fn planar_grasp_skill() -> &'static geomimic::skill::Skill {
     analysed(&SKILL, "planar-grasp.toml")
 }
 
+/// The bundled planar lid's Skill (`analyses/planar-box-opening.toml`).
+pub fn planar_lid_skill() -> &'static geomimic::skill::Skill {
+    static SKILL: std::sync::OnceLock<geomimic::skill::Skill> = std::sync::OnceLock::new();
+    analysed(&SKILL, "planar-box-opening.toml")
+}
+
 pub fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));

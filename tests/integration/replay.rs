@@ -756,6 +756,59 @@ fn each_bundled_bowl_grasp_matches_another_under_the_symmetry() {
     }
 }
 
+/// A trial starts where the demonstrations start, at phase 0. The bundled planar lid's first
+/// stage is the pause at the handle (phases 0-0.22, a tight Gaussian), its second the 100
+/// degree sweep (broad along the angle); a start drawn 2 cm and 0.1 rad from the handle costs
+/// less in the sweep's precision, and the unregularised first estimate put it at 0.43-0.47:
+/// the arm then swept the lid in half the demonstrated time and, at joint 3's limit, cut inside
+/// the handle's circle (criterion 2 in 23 of 50 trials). On ten seeded trials the first phase
+/// is below 0.1, the sweep from 10 to 90 degrees takes at least 80 % of the demonstration's
+/// 1.2 s, and at least 8 open the lid (measured 9; seed 1 started at 0.44 before).
+#[test]
+fn a_trial_starts_at_phase_zero_and_sweeps_the_lid_at_its_pace() {
+    use geomimic::replay::{TrialSettings, TrialSetup, run_trial};
+    use geomimic::rng::Rng;
+    let skill = crate::common::planar_lid_skill();
+    let robot = geomimic::robot::Robot::planar_arm().expect("planar arm");
+    let chain = robot.chain(robot.default_frame()).expect("chain");
+    let setup = TrialSetup {
+        skill,
+        strategy: geomimic::skill::Strategy::Optimal,
+        chain: &chain,
+        home: &geomimic::robot::PLANAR_HOME,
+        object: &skill.object,
+    };
+    let mut opened = 0;
+    for k in 0..10u64 {
+        let run = run_trial(
+            &setup,
+            &TrialSettings::default(),
+            &[],
+            &mut Rng::new(1000 + k),
+        )
+        .expect("trial");
+        let first = run.samples[0].phase;
+        assert!(first < 0.1, "seed {k}: first phase {first}");
+        // The handle's angle about the hinge from 10 to 90 degrees of the 100 opened.
+        let angle = |x: &geomimic::replay::TrialSample| {
+            let p = x.ee_object.position;
+            p.y.atan2(p.x).to_degrees()
+        };
+        let at = |deg: f64| run.samples.iter().find(|x| angle(x) >= deg).map(|x| x.t);
+        if let (Some(a), Some(b)) = (at(10.0), at(90.0)) {
+            // The demonstration's smoothstep `3 t^2 - 2 t^3` covers 10.4-89.6 % of its opening
+            // in 0.2-0.8 of its 2 s: 10-90 degrees in about 1.2 s (measured 1.11-1.44 s).
+            assert!(
+                b - a >= 0.8 * 1.2,
+                "seed {k}: swept 10-90 degrees in {} s",
+                b - a
+            );
+        }
+        opened += usize::from(run.verdict.success);
+    }
+    assert!(opened >= 8, "opened {opened} of 10");
+}
+
 /// A trial of the bundled chips can's skill with `strategy` on `chain` from the Panda's home.
 fn can_setup<'a>(
     chain: &'a geomimic::robot::Chain,
