@@ -435,18 +435,16 @@ fn null_space_projection(
     Some(z - a.tr_mul(&near.solve(&az)))
 }
 
-/// The joints' slide away from their limits along the free directions (module docs, "Free
-/// directions"): `N_P k_lim g(q)`, with
+/// The joints' push out of their bands, `k_lim g(q)` with
 /// `g_i = max(0, lo_i + f (h_i - lo_i) - q_i) - max(0, q_i - hi_i + f (hi_i - h_i))` (`h` the
-/// null-space attractor, `f` [`ImpedanceSettings::limit_band`]) and `N_P` the null space of the
-/// precise rows `P J`.
-fn limit_slide(
+/// null-space attractor, `f` [`ImpedanceSettings::limit_band`]); `None` where every joint is
+/// outside its bands (no slide).
+fn limit_push(
     chain: &Chain,
     q: &[f64],
     home: &[f64],
-    precise_rows: &Matrix6xX<f64>,
     settings: &ImpedanceSettings,
-) -> DVector<f64> {
+) -> Option<DVector<f64>> {
     let f = settings.limit_band;
     let g = DVector::from_fn(q.len(), |i, _| {
         let (lo, hi) = chain.joints[i].bounds();
@@ -463,8 +461,27 @@ fn limit_slide(
         };
         settings.limit_gain * (below - above)
     });
-    null_space_projection(precise_rows, &gram(precise_rows), &g)
-        .unwrap_or_else(|| DVector::zeros(q.len()))
+    g.iter().any(|v| *v != 0.0).then_some(g)
+}
+
+/// The joints' slide away from their limits along the free directions (module docs, "Free
+/// directions"): `N_P k_lim g(q)` ([`limit_push`]), `N_P` the null space of the precise rows
+/// `P J`; `None` where no joint stands in a band.
+fn limit_slide(
+    chain: &Chain,
+    q: &[f64],
+    home: &[f64],
+    precise: &Matrix6<f64>,
+    jac: &Matrix6xX<f64>,
+    settings: &ImpedanceSettings,
+) -> Option<DVector<f64>> {
+    let g = limit_push(chain, q, home, settings)?;
+    // `P J` column by column: fixed 6 x 6 products (a general product packs for a GEMM).
+    let mut rows = Matrix6xX::zeros(jac.ncols());
+    for (mut r, c) in rows.column_iter_mut().zip(jac.column_iter()) {
+        r.copy_from(&(precise * c));
+    }
+    Some(null_space_projection(&rows, &gram(&rows), &g).unwrap_or_else(|| DVector::zeros(q.len())))
 }
 
 /// One DLS step of the chain: `q <- q + dt qdot` for the twist `v` within the joint limits;
@@ -525,8 +542,10 @@ fn dls_step_from(
         let mut qdot = dls_velocities(&jac, &v, q, q_home, settings);
         // The slide in the null space of the free joints' precise rows (a held joint's column
         // is zero): the joints still moving take it without moving the precise directions.
-        if let Some((p, home)) = slide_home {
-            qdot += limit_slide(chain, q, home, &(p * &jac), settings);
+        if let Some(slide) =
+            slide_home.and_then(|(p, home)| limit_slide(chain, q, home, p, &jac, settings))
+        {
+            qdot += slide;
         }
         for (i, h) in held.iter().enumerate() {
             if let Some(h) = h {

@@ -33,7 +33,8 @@ pub const PANDA_URDF: &str = include_str!("panda.urdf");
 pub const PLANAR_ARM_URDF: &str = include_str!("planar_arm.urdf");
 
 /// The planar arm's home configuration `(0, pi/2, -pi/2)` (rad): an L-shaped arm with the tool at
-/// (0.15, 0.4) m pointing along x: its null-space attractor and start.
+/// (0.55, 0.3) m pointing along x (the elbow at (0.4, 0), the wrist at (0.4, 0.3)): its null-space
+/// attractor and start.
 pub const PLANAR_HOME: [f64; 3] = [
     0.0,
     std::f64::consts::FRAC_PI_2,

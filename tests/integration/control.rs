@@ -998,6 +998,11 @@ mod impedance {
         assert!(close(p.position.x, x, 1e-12) && close(p.position.y, y, 1e-12));
         assert!(p.position.z.abs() < 1e-15);
         assert!(close(p.orientation.euler_angles().2, a, 1e-12));
+        // Home (0, pi/2, -pi/2): the elbow at (0.4, 0), the wrist 0.3 m up at (0.4, 0.3), the
+        // tool 0.15 m along x from there, pointing along x.
+        let home = frame_pose(&chain, &geomimic::robot::PLANAR_HOME);
+        assert!((home.position - nalgebra::Vector3::new(0.55, 0.3, 0.0)).norm() < 1e-12);
+        assert!(home.orientation.angle() < 1e-12);
     }
 }
 
