@@ -94,6 +94,32 @@ pub(super) fn titled<DB: DrawingBackend>(
     root.titled(title, ("sans-serif", 22))
 }
 
+/// Fills `root` white and writes `lines` centred at its top, the first at 22 px and the rest
+/// at 16 px (a title too long for a narrow figure, such as the planar arm's one panel per
+/// row, broken into its parts); returns the area below them.
+pub(super) fn titled_lines<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    lines: &[&str],
+) -> std::result::Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    root.fill(&WHITE)?;
+    let size = |i: usize| if i == 0 { 22 } else { 16 };
+    let height: u32 = (0..lines.len()).map(|i| size(i) + 8).sum::<u32>() + 8;
+    let (top, rest) = root.split_vertically(height);
+    let centre = (top.dim_in_pixel().0 / 2) as i32;
+    let mut y = 6;
+    for (i, line) in lines.iter().enumerate() {
+        let style = TextStyle::from(("sans-serif", size(i)).into_font()).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Top,
+            ),
+        );
+        top.draw(&Text::new(line.to_string(), (centre, y), style))?;
+        y += (size(i) + 8) as i32;
+    }
+    Ok(rest)
+}
+
 /// Draws the series labels of `chart` in a box at `position`: white at `opacity`, black
 /// border, `font` px text.
 pub(super) fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(

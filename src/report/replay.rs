@@ -10,7 +10,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::figures::{
-    DrawResult, FigureInput, figure_error, legend, plane_chart, prepare, titled, write_timelines,
+    DrawResult, FigureInput, figure_error, legend, plane_chart, prepare, titled, titled_lines,
+    write_timelines,
 };
 use crate::coords::{Dimension, Pose3};
 use crate::error::Result;
@@ -185,12 +186,18 @@ fn trials_figure<DB: DrawingBackend>(
     pushed: bool,
 ) -> DrawResult<DB> {
     let shape = Shape::from_spec(&skill.object).ok();
-    let title = if pushed {
-        "pushed trials (solid, push in cyan) and their unpushed twins (dashed)"
+    let title: [&str; 2] = if pushed {
+        [
+            "pushed trials (solid, push in cyan)",
+            "and their unpushed twins (dashed)",
+        ]
     } else {
-        "recorded trials in the object frame (green: success, red: failure; lines: approach axis)"
+        [
+            "recorded trials in the object frame",
+            "green: success, red: failure; lines: approach axis",
+        ]
     };
-    let area = titled(root, &format!("{}: {title}", skill.name))?;
+    let area = titled_lines(root, &[&skill.name, title[0], title[1]])?;
     let rows = rows(order, runs, pushed);
     let all: Vec<&RecordedRun> = rows.iter().flat_map(|(_, r)| r.iter().copied()).collect();
     let ext = extent(&all, shape.as_ref());
