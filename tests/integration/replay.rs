@@ -624,9 +624,10 @@ fn on_the_chips_can_the_optimal_strategy_succeeds_where_cartesian_fails() {
 /// along the radius is rejected (the grasp ends where the unpushed twin's does), and under
 /// `cartesian` the circumferential push is pulled back. Each property must hold in at least
 /// four of the five seeds (measured: the push is kept in 4 of 5, seed 102's pushed grasp
-/// enters the can by 11.5 mm; 5 of 5 with the limit slide off, `limit_gain = 0`). With the
-/// upright placement the push is kept in only 1 of the 5 (the arm starting at the IK solution
-/// does not realise the pushed twist; see the issue).
+/// enters the can by 11.5 mm, 5 of 5 with the limit slide off, `limit_gain = 0`; rejected and
+/// pulled back in 5 of 5). With the upright placement the push is kept in none of the 5 (1 of
+/// 5 before the slide: the arm starting at the IK solution does not realise the pushed twist;
+/// see the issue).
 #[test]
 fn a_push_round_the_can_is_kept_under_cylindrical_z_and_pulled_back_under_cartesian() {
     use geomimic::coords::{Axis, System};
